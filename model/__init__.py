@@ -1,0 +1,39 @@
+"""Unified state-space model of an EV powertrain: Thevenin battery + DC-equivalent PMSM drivetrain.
+
+Start here:
+- :mod:`model.parameters`  the parameters, their units and validation (``Parameters.from_mapping``)
+- :mod:`model.statespace`  every matrix: ``unified``, ``drivetrain_only``, ``battery_only``
+- :mod:`model.modes`       poles, damping, time constants, physical labels
+- :mod:`model.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
+- :mod:`model.simulate`    exact simulation, equilibria, input scenarios
+- :mod:`model.energy`      power, energy and the energy balance
+"""
+
+from .parameters import Battery, Drivetrain, InitialState, ParameterError, Parameters, UNITS
+from .statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
+                         initial_state_vector, unified, unified_matrices)
+from .modes import modes
+from .frequency import bandwidth, dc_gain, frequency_response, minimal_channel
+from .simulate import Simulation, equilibrium, simulate, step_inputs, time_grid
+from . import energy
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Battery", "Drivetrain", "InitialState", "ParameterError", "Parameters", "UNITS",
+    "EXTRA_OUTPUTS", "FORMULATIONS", "INPUTS", "STATES", "battery_only", "drivetrain_only",
+    "initial_state_vector", "unified", "unified_matrices", "modes", "bandwidth", "dc_gain",
+    "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",
+    "time_grid", "energy", "load_parameters", "__version__",
+]
+
+
+def load_parameters(path) -> Parameters:
+    """Read a YAML parameter file (or pipeline config) and validate it."""
+    import yaml
+
+    with open(path) as f:
+        data = yaml.safe_load(f)
+    if not isinstance(data, dict):
+        raise ParameterError(str(path), data, "must be a YAML mapping")
+    return Parameters.from_config(data)

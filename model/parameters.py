@@ -1,0 +1,218 @@
+"""Parameters of the unified EV powertrain model (paper Section 5.3), typed, immutable and validated.
+
+Every physical quantity of the project is defined here once, with its SI unit:
+
+Battery (Thevenin equivalent circuit, Section 4.3.2)
+    Voc      open-circuit voltage at the operating point            [V]
+    Rs       series (ohmic) resistance                             [Ohm]
+    Rth      Thevenin (polarisation) resistance                    [Ohm]
+    Cth      Thevenin (polarisation) capacitance                   [F]
+    Qnom_Ah  nominal capacity                                      [Ah]  (Qnom = 3600 * Qnom_Ah [C])
+
+Drivetrain (DC-equivalent PMSM + gearbox + vehicle, Section 4.3.1)
+    Ra       armature resistance                                   [Ohm]
+    La       armature inductance                                   [H]
+    Kt       torque constant                                       [N m / A]
+    Kv       back-EMF constant                                     [V s / rad]
+    Jeq      equivalent inertia referred to the motor shaft        [kg m^2]
+    Beq      equivalent viscous friction referred to the shaft     [N m s / rad]
+
+Initial state (x = [Vc, ia, wm, SOC], paper convention)
+    Vc       Thevenin capacitor voltage                            [V]
+    ia       armature current                                      [A]
+    wm       motor angular speed                                   [rad/s]
+    SOC      state of charge                                       [-], in [0, 1]
+
+Validation rules (a judgement call, documented in docs/model.md):
+- every value is a real number (int or float, not bool, not a string) and finite;
+- strictly positive: Voc, Rth, Cth, Qnom_Ah, La, Kt, Kv, Jeq.  ``Rth`` divides in both
+  formulations (1/(Rth*Cth)), ``La``, ``Jeq``, ``Cth``, ``Qnom_Ah`` are denominators, and a zero
+  ``Kt``/``Kv`` decouples the motor from the shaft, which is not a motor;
+- non-negative: Rs, Ra, Beq.  Zero leaves every matrix finite and the model well posed
+  (a lossless element);
+- ``SOC`` in [0, 1]; ``Vc``, ``ia``, ``wm`` any finite value.
+A violation raises :class:`ParameterError` naming the key, the value and the rule; unknown keys
+get a "did you mean" suggestion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+__all__ = ["ParameterError", "Battery", "Drivetrain", "InitialState", "Parameters", "UNITS"]
+
+#: SI unit of every parameter and state, by symbol.
+UNITS: dict[str, str] = {
+    "Voc": "V", "Rs": "Ohm", "Rth": "Ohm", "Cth": "F", "Qnom_Ah": "Ah", "Qnom": "C",
+    "Ra": "Ohm", "La": "H", "Kt": "N m/A", "Kv": "V s/rad", "Jeq": "kg m^2", "Beq": "N m s/rad",
+    "Vc": "V", "ia": "A", "wm": "rad/s", "SOC": "1",
+}
+
+
+class ParameterError(ValueError):
+    """A parameter value or key broke a rule.  ``key`` is the dotted path, e.g. ``battery.Cth``."""
+
+    def __init__(self, key: str, value: Any, rule: str):
+        self.key, self.value, self.rule = key, value, rule
+        super().__init__(f"{key} = {value!r}: {rule}")
+
+
+POSITIVE = "must be > 0"
+NON_NEGATIVE = "must be >= 0"
+ANY_FINITE = "must be finite"
+UNIT_INTERVAL = "must lie in [0, 1]"
+
+
+def _number(key: str, value: Any, rule: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(key, value, f"must be a real number, got {type(value).__name__}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ParameterError(key, value, "must be finite (not NaN or inf)")
+    if rule == POSITIVE and not x > 0:
+        raise ParameterError(key, value, POSITIVE)
+    if rule == NON_NEGATIVE and not x >= 0:
+        raise ParameterError(key, value, NON_NEGATIVE)
+    if rule == UNIT_INTERVAL and not 0.0 <= x <= 1.0:
+        raise ParameterError(key, value, UNIT_INTERVAL)
+    return x
+
+
+def _rules(cls) -> dict[str, str]:
+    return {f.name: f.metadata["rule"] for f in fields(cls)}
+
+
+def _check_keys(section: str, mapping: Any, allowed: Mapping[str, str]) -> None:
+    if not isinstance(mapping, Mapping):
+        raise ParameterError(section, mapping, f"must be a mapping with keys {sorted(allowed)}")
+    for key in mapping:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), list(allowed), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; allowed keys: {sorted(allowed)}"
+            raise ParameterError(f"{section}.{key}", mapping[key], f"unknown key{hint}")
+    for key in allowed:
+        if key not in mapping:
+            raise ParameterError(f"{section}.{key}", None, "missing required key")
+
+
+def _field(rule: str, doc: str):
+    return dataclasses.field(metadata={"rule": rule, "doc": doc})
+
+
+class _Section:
+    """Shared constructor for the three parameter groups."""
+
+    SECTION = ""
+
+    @classmethod
+    def from_mapping(cls, mapping: Any):
+        rules = _rules(cls)
+        _check_keys(cls.SECTION, mapping, rules)
+        return cls(**{k: _number(f"{cls.SECTION}.{k}", mapping[k], r) for k, r in rules.items()})
+
+    def to_mapping(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Battery(_Section):
+    """Thevenin battery: ``Voc`` behind ``Rs`` and one ``Rth || Cth`` pair, SOC over ``Qnom``."""
+
+    SECTION = "battery"
+    Voc: float = _field(POSITIVE, "open-circuit voltage [V]")
+    Rs: float = _field(NON_NEGATIVE, "series resistance [Ohm]")
+    Rth: float = _field(POSITIVE, "Thevenin resistance [Ohm]")
+    Cth: float = _field(POSITIVE, "Thevenin capacitance [F]")
+    Qnom_Ah: float = _field(POSITIVE, "nominal capacity [Ah]")
+
+    @property
+    def Qnom(self) -> float:
+        """Nominal capacity in coulombs [C]."""
+        return 3600.0 * self.Qnom_Ah
+
+
+@dataclass(frozen=True)
+class Drivetrain(_Section):
+    """DC-equivalent PMSM drivetrain referred to the motor shaft."""
+
+    SECTION = "drivetrain"
+    Ra: float = _field(NON_NEGATIVE, "armature resistance [Ohm]")
+    La: float = _field(POSITIVE, "armature inductance [H]")
+    Kt: float = _field(POSITIVE, "torque constant [N m/A]")
+    Kv: float = _field(POSITIVE, "back-EMF constant [V s/rad]")
+    Jeq: float = _field(POSITIVE, "equivalent inertia [kg m^2]")
+    Beq: float = _field(NON_NEGATIVE, "equivalent viscous friction [N m s/rad]")
+
+
+@dataclass(frozen=True)
+class InitialState(_Section):
+    """Initial state in the paper's convention (``Vc`` is the capacitor-node voltage, ~Voc at rest)."""
+
+    SECTION = "initial_state"
+    Vc: float = _field(ANY_FINITE, "Thevenin capacitor voltage [V]")
+    ia: float = _field(ANY_FINITE, "armature current [A]")
+    wm: float = _field(ANY_FINITE, "motor speed [rad/s]")
+    SOC: float = _field(UNIT_INTERVAL, "state of charge [-]")
+
+
+_SECTIONS = {"battery": Battery, "drivetrain": Drivetrain, "initial_state": InitialState}
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """The full parameter set: ``battery``, ``drivetrain`` and ``initial_state``."""
+
+    battery: Battery
+    drivetrain: Drivetrain
+    initial_state: InitialState
+
+    @classmethod
+    def from_mapping(cls, mapping: Any) -> "Parameters":
+        """Build from a mapping with exactly the keys ``battery``, ``drivetrain``, ``initial_state``.
+
+        Other top-level keys of a pipeline config (study settings) are not parameters: pass
+        ``{k: config[k] for k in Parameters.SECTIONS}`` or use :meth:`from_config`.
+        """
+        if not isinstance(mapping, Mapping):
+            raise ParameterError("parameters", mapping, "must be a mapping with keys " + str(list(_SECTIONS)))
+        for key in mapping:
+            if key not in _SECTIONS:
+                close = difflib.get_close_matches(str(key), list(_SECTIONS), n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else f"; allowed keys: {list(_SECTIONS)}"
+                raise ParameterError(str(key), mapping[key], f"unknown section{hint}")
+        missing = [k for k in _SECTIONS if k not in mapping]
+        if missing:
+            raise ParameterError(missing[0], None, "missing required section")
+        return cls(**{k: c.from_mapping(mapping[k]) for k, c in _SECTIONS.items()})
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any]) -> "Parameters":
+        """Build from a pipeline config, which also holds study settings beside the three sections."""
+        return cls.from_mapping({k: config[k] for k in _SECTIONS if k in config})
+
+    SECTIONS = tuple(_SECTIONS)
+
+    def to_mapping(self) -> dict[str, dict[str, float]]:
+        return {k: getattr(self, k).to_mapping() for k in _SECTIONS}
+
+    def replace(self, **changes: float) -> "Parameters":
+        """A copy with some values changed, by symbol: ``p.replace(Cth=5000.0, Rs=0.0)``.
+
+        The new values go through the same validation as a parameter file.
+        """
+        m = self.to_mapping()
+        for name, value in changes.items():
+            owners = [s for s, c in _SECTIONS.items() if name in _rules(c)]
+            if not owners:
+                every = [n for c in _SECTIONS.values() for n in _rules(c)]
+                close = difflib.get_close_matches(name, every, n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else ""
+                raise ParameterError(name, value, f"unknown parameter{hint}")
+            m[owners[0]][name] = value
+        return Parameters.from_mapping(m)
+
