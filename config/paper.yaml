@@ -23,3 +23,29 @@ initial_state:     # paper convention: Vc is the capacitor voltage, Vc0 = Voc is
   ia: 0.0          # A
   wm: 0.0          # rad/s
   SOC: 1.0         # -
+
+# ---- Study settings (units in the key names) -------------------------------------------
+studies:
+  poles: {}
+  pole_migration:
+    Cth_F: [2000.0, 5000.0, 10000.0, 20000.0, 50000.0]   # the paper's sweep (Fig. 6)
+    Rth_Ohm: [0.005, 0.01, 0.02, 0.04, 0.08, 0.16]
+    Rs_Ohm: [0.0, 0.02, 0.04, 0.08, 0.16, 0.32]
+  step_load:                       # paper Figs. 9-11
+    T_load_before_Nm: 0.0
+    T_load_step_Nm: 50.0           # the load torque after the step
+    t_step_s: 2.0                  # the step time, after the drive has settled
+    horizon_s: 6.0
+    dt_s: 0.001
+    start: equilibrium             # equilibrium | paper (the paper's initial_state); figures use this one
+    soc_horizon_s: 3600.0          # Fig. 11: SOC over a long horizon
+    soc_dt_s: 1.0
+  regen:
+    T_load_step_Nm: -50.0          # negative torque: the load drives the motor (regenerative braking)
+  startup:                         # from the paper's initial state (at rest, Vc = Voc), T_load = 0
+    horizon_s: 3.0
+    dt_s: 0.0001
+  bode:
+    omega_min_rad_s: 1.0e-5
+    omega_max_rad_s: 1.0e4
+    points: 600
