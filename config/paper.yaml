@@ -47,5 +47,5 @@ studies:
     dt_s: 0.0001
   bode:
     omega_min_rad_s: 1.0e-5
-    omega_max_rad_s: 1.0e4
+    omega_max_rad_s: 10000.0
     points: 600
