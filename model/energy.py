@@ -31,10 +31,10 @@ import pandas as pd
 import scipy.linalg
 
 from .parameters import Parameters
-from .simulate import Simulation
+from .simulate import Simulation, expm_balanced
 from .statespace import FORMULATIONS, unified_matrices
 
-__all__ = ["power_forms", "storage_forms", "powers", "energies", "energy_balance", "BALANCE_SOURCES",
+__all__ = ["power_forms", "storage_forms", "powers", "energies", "energy_balance", "charge_drawn", "BALANCE_SOURCES",
            "BALANCE_SINKS", "STORES"]
 
 # z index
@@ -90,6 +90,19 @@ def storage_forms(p: Parameters) -> dict[str, np.ndarray]:
     }
 
 
+def _conditioning(formulation: str) -> np.ndarray:
+    """``T`` with ``z' = T z`` well scaled for the quadratic forms.
+
+    In the paper's formulation ``Vc`` sits near ``Voc`` (400 V) and the powers of ``Rth`` and the
+    source are differences of ~1e7 W terms; in ``z'`` the first entry is ``Voc - Vc`` instead, so
+    no form cancels.  The Thevenin formulation's ``Vc`` is already the small RC-pair voltage.
+    """
+    T = np.eye(6)
+    if formulation == "paper":
+        T[VC, VC], T[VC, VOC] = -1.0, 1.0
+    return T
+
+
 def _z(sim: Simulation) -> np.ndarray:
     if sim.states[:4] != ("Vc", "ia", "wm", "SOC") or sim.inputs != ("Voc", "T_load"):
         raise ValueError("energy terms need a simulation of the unified model (states Vc, ia, wm, SOC)")
@@ -112,7 +125,7 @@ def _interval_grams(F: np.ndarray, Q: np.ndarray, h: float) -> np.ndarray:
     n = F.shape[0]
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n], M[:n, n:], M[n:, n:] = -F.T, Q, F
-    E = scipy.linalg.expm(M * h)
+    E = expm_balanced(M * h)
     return E[n:, n:].T @ E[:n, n:]
 
 
@@ -121,19 +134,23 @@ def energies(sim: Simulation, p: Parameters, formulation: str) -> pd.DataFrame:
     A, B = unified_matrices(p, formulation)
     F = np.zeros((6, 6))
     F[:4, :4], F[:4, 4:] = A, B
-    z = _z(sim)
+    T = _conditioning(formulation)
+    Ti = np.linalg.inv(T)                    # exact: T is its own inverse
+    F = T @ F @ Ti
+    z = _z(sim) @ T.T
     h = np.diff(sim.t)
     keys = np.round(h / h.max(), 12)
     uniq, inverse = np.unique(keys, return_inverse=True)
     forms = power_forms(p, formulation)
     out = {"t_s": sim.t}
     for name, Q in forms.items():
+        Q = Ti.T @ Q @ Ti
         steps = np.empty(h.size)
         for j, k in enumerate(uniq):
             G = _interval_grams(F, Q, h[np.argmax(keys == k)])
             sel = inverse == j
             steps[sel] = np.einsum("ki,ij,kj->k", z[:-1][sel], G, z[:-1][sel])
-        out[f"E_{name}_J"] = np.concatenate([[0.0], np.cumsum(steps)])
+        out[f"E_{name}_J"] = _cumsum(steps)
     return pd.DataFrame(out)
 
 
@@ -148,7 +165,8 @@ def energy_balance(sim: Simulation, p: Parameters, formulation: str) -> dict[str
     z = _z(sim)
     terms: dict[str, float] = {name: float(e[f"E_{name}_J"]) for name in BALANCE_SOURCES + BALANCE_SINKS}
     for name, Q in storage_forms(p).items():
-        terms[f"delta_{name}"] = float(z[-1] @ Q @ z[-1] - z[0] @ Q @ z[0])
+        # z1'Qz1 - z0'Qz0 = (z1 - z0)' Q (z1 + z0): no cancellation of two large stored energies
+        terms[f"delta_{name}"] = float((z[-1] - z[0]) @ Q @ (z[-1] + z[0]))
     terms["battery"] = float(e["E_battery_J"])
     terms["mechanical"] = float(e["E_mechanical_J"])
     residual = terms["source"] - sum(terms[k] for k in BALANCE_SINKS) - sum(terms[f"delta_{s}"] for s in STORES)
@@ -156,3 +174,32 @@ def energy_balance(sim: Simulation, p: Parameters, formulation: str) -> dict[str
     terms["residual"] = residual
     terms["relative_residual"] = residual / scale if scale else 0.0
     return terms
+
+
+def charge_drawn(sim: Simulation, p: Parameters, formulation: str) -> np.ndarray:
+    """Cumulative charge through the battery terminals ``int ia dt`` [C] from ``t[0]``, exact.
+
+    Computed independently of the SOC state: ``int_0^h e^{F s} ds`` from the block exponential
+    ``expm([[F, I], [0, 0]] h)``, applied to ``z_k``.  The charge balance
+    ``SOC(t) - SOC(0) = -charge(t) / Qnom`` then checks the SOC row of A.
+    """
+    A, B = unified_matrices(p, formulation)
+    F = np.zeros((6, 6))
+    F[:4, :4], F[:4, 4:] = A, B
+    z = _z(sim)
+    h = np.diff(sim.t)
+    keys = np.round(h / h.max(), 12)
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    steps = np.empty(h.size)
+    for j, k in enumerate(uniq):
+        M = np.zeros((12, 12))
+        M[:6, :6], M[:6, 6:] = F, np.eye(6)
+        phi1 = expm_balanced(M * h[np.argmax(keys == k)])[:6, 6:]
+        sel = inverse == j
+        steps[sel] = z[:-1][sel] @ phi1[IA]
+    return _cumsum(steps)
+
+
+def _cumsum(steps: np.ndarray) -> np.ndarray:
+    """Running sum from 0 in extended precision (float64 round-off grows with the step count)."""
+    return np.concatenate([[0.0], np.cumsum(steps.astype(np.longdouble)).astype(float)])

@@ -62,12 +62,30 @@ _DISCRETE_CACHE: dict = {}
 
 
 def discretise(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of ``(A, B)`` for step ``h`` [s]."""
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A, B
-    E = scipy.linalg.expm(M * h)
+    """Exact zero-order-hold discretisation ``(Ad, Bd)`` of ``(A, B)`` for step ``h`` [s]."""
+    Ad, phi1 = _phi(A, h)
+    return Ad, phi1 @ B
+
+
+def _phi(A: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``e^{A h}`` and ``Phi1 = int_0^h e^{A s} ds`` from one block exponential."""
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n], M[:n, n:] = A, np.eye(n)
+    E = expm_balanced(M * h)
     return E[:n, :n], E[:n, n:]
+
+
+def expm_balanced(M: np.ndarray) -> np.ndarray:
+    """``expm(M)`` computed on a diagonally balanced similar matrix ``D^-1 M D``.
+
+    The model's entries span ten decades (1/La = 1e3, 1/Qnom = 2.8e-6); without balancing, the
+    small entries of the exponential (the SOC row) carry the error of the large ones.  The
+    similarity is exact (powers of two), so this changes rounding only.
+    """
+    _, (scale, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    Mb = M * (1.0 / scale)[:, None] * scale[None, :]
+    return scipy.linalg.expm(Mb) * scale[:, None] * (1.0 / scale)[None, :]
 
 
 def time_grid(horizon: float, dt: float, breakpoints=()) -> np.ndarray:
@@ -119,19 +137,27 @@ def simulate(sys: ct.StateSpace, t: np.ndarray, u: np.ndarray, x0: np.ndarray, m
     # distinct steps, to rounding: one exact discretisation each
     keys = np.round(h / h.max(), 12)
     uniq, inverse = np.unique(keys, return_inverse=True)
-    mats = [discretise(A, B, h[np.argmax(keys == k)]) for k in uniq]
-    x = np.empty((t.size, n))
-    x[0] = x0
-    # Propagate runs of equal step as one vectorised block recursion.
-    Bu = np.empty((t.size - 1, n))
-    for j, (Ad, Bd) in enumerate(mats):
+    mats = [_phi(A, h[np.argmax(keys == k)]) for k in uniq]
+    # Propagate the deviation dx = x - x0: dx[k+1] = Ad dx[k] + Phi1 (A x0 + B u[k]), since
+    # Ad - I = Phi1 A and Bd = Phi1 B.  A state that moves little relative to its size (SOC near 1,
+    # Vc near Voc) keeps its full precision, and an equilibrium start (A x0 + B u = 0 up to
+    # rounding) injects no drift.
+    drive = np.empty((t.size - 1, n))
+    f0 = u[:-1] @ B.T + A @ x0
+    for j, (Ad, phi1) in enumerate(mats):
         sel = inverse == j
-        Bu[sel] = u[:-1][sel] @ Bd.T
-    Ads = [m[0] for m in mats]
-    xi = x0
+        drive[sel] = f0[sel] @ phi1.T
+    # The recursion accumulates in extended precision (np.longdouble): over 1e5 steps float64
+    # round-off in a running sum such as SOC grows to ~1e-11 relative; this keeps it near 1e-15.
+    Ads = [m[0].astype(np.longdouble) for m in mats]
+    drive = drive.astype(np.longdouble)
+    dx = np.empty((t.size, n), dtype=np.longdouble)
+    dx[0] = 0.0
+    di = dx[0]
     for k in range(t.size - 1):
-        xi = Ads[inverse[k]] @ xi + Bu[k]
-        x[k + 1] = xi
+        di = Ads[inverse[k]] @ di + drive[k]
+        dx[k + 1] = di
+    x = (x0 + dx).astype(float)
     y = x @ C.T + u @ D.T
     return Simulation(t=t, u=u, x=x, y=y, inputs=tuple(sys.input_labels), states=tuple(sys.state_labels),
                       outputs=tuple(sys.output_labels), meta=dict(meta or {}))

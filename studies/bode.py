@@ -1,0 +1,75 @@
+"""Study 6, frequency response and bandwidth (paper Section 6.3): ``Voc -> wm`` and ``T_load -> wm``.
+
+For the unified model in both formulations and the drivetrain-only model.  Bandwidth is the -3 dB
+frequency relative to the exact DC gain of each channel (:func:`model.bandwidth`; python-control's
+own ``bandwidth()`` returns ``inf`` here because of the SOC integrator).
+Outputs: ``tables/bode.csv``, ``tables/bandwidth.csv``, ``figures/bode.png``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+import model
+from studies.common import new_figure, save_figure, write_csv
+
+CHANNELS = (("Voc", "wm"), ("T_load", "wm"))
+
+
+def systems(p: model.Parameters) -> dict:
+    return {"unified": model.unified(p, "paper"), "unified_thevenin": model.unified(p, "thevenin"),
+            "drivetrain_only": model.drivetrain_only(p)}
+
+
+def omega_grid(s: dict) -> np.ndarray:
+    return np.logspace(np.log10(s["omega_min_rad_s"]), np.log10(s["omega_max_rad_s"]), int(s["points"]))
+
+
+def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    omega = omega_grid(s)
+    bode, bw = [], []
+    for name, sys in systems(p).items():
+        for u, y in CHANNELS:
+            fr = model.frequency_response(sys, u, y, omega)
+            fr.insert(0, "output", y)
+            fr.insert(0, "input", u)
+            fr.insert(0, "model", name)
+            bode.append(fr[["model", "input", "output", "omega_rad_s", "magnitude_db", "phase_deg"]])
+            w = model.bandwidth(sys, u, y)
+            bw.append({"model": name, "input": u, "output": y, "dc_gain": model.dc_gain(sys, u, y),
+                       "dc_gain_unit": f"({model.statespace.SIGNAL_UNITS[y]})/({model.statespace.SIGNAL_UNITS[u]})",
+                       "bandwidth_rad_s": w, "bandwidth_hz": w / (2 * np.pi)})
+    return pd.concat(bode, ignore_index=True), pd.DataFrame(bw)
+
+
+def figure(bode: pd.DataFrame, bw: pd.DataFrame):
+    fig, axes = new_figure(2, 2, size=(12, 7), sharex=True)
+    styles = {"unified": ("C0", "-"), "unified_thevenin": ("C3", "--"), "drivetrain_only": ("C1", ":")}
+    for col, (u, y) in enumerate(CHANNELS):
+        for name, (color, ls) in styles.items():
+            g = bode[(bode["model"] == name) & (bode["input"] == u)]
+            b = bw[(bw["model"] == name) & (bw["input"] == u)].iloc[0]
+            axes[0, col].semilogx(g["omega_rad_s"], g["magnitude_db"], color=color, ls=ls,
+                                  label=f"{name}: bandwidth {b['bandwidth_rad_s']:.4g} rad/s")
+            axes[1, col].semilogx(g["omega_rad_s"], g["phase_deg"], color=color, ls=ls)
+            if np.isfinite(b["bandwidth_rad_s"]):
+                level = 20 * np.log10(abs(b["dc_gain"])) - 3.0103
+                axes[0, col].plot([b["bandwidth_rad_s"]], [level], "o", color=color, ms=7, mfc="none")
+                axes[0, col].axvline(b["bandwidth_rad_s"], color=color, ls=ls, lw=0.6)
+        axes[0, col].set_title(f"{u} -> {y}")
+        axes[0, col].set_ylabel(f"|G| [dB re 1 ({model.statespace.SIGNAL_UNITS[y]})/({model.statespace.SIGNAL_UNITS[u]})]")
+        axes[1, col].set_ylabel("phase [deg]")
+        axes[1, col].set_xlabel("omega [rad/s]")
+        axes[0, col].legend(fontsize=7, loc="lower left")
+        for ax in axes[:, col]:
+            ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+def main(config: dict, bode_table: str, bandwidth_table: str, fig_path: str) -> None:
+    p = model.Parameters.from_config(config)
+    bode, bw = compute(p, config["studies"]["bode"])
+    write_csv(bode, bode_table)
+    write_csv(bw, bandwidth_table)
+    save_figure(figure(bode, bw), fig_path)

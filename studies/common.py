@@ -1,0 +1,116 @@
+"""Plumbing shared by the studies: config, scenarios, atomic file output, figure style."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+import model
+from model.simulate import Simulation
+
+MODEL_NAMES = {"paper": "unified", "thevenin": "unified_thevenin"}
+FORMULATION_LABEL = {"paper": "unified (paper, Fig. 3)", "thevenin": "unified (series Thevenin)"}
+
+
+def load_config(path: str | os.PathLike) -> dict[str, Any]:
+    import yaml
+
+    with open(path) as f:
+        return yaml.safe_load(f)
+
+
+def parameters(config: dict[str, Any]) -> model.Parameters:
+    return model.Parameters.from_config(config)
+
+
+# ---------------------------------------------------------------------------- scenarios
+def start_state(p: model.Parameters, formulation: str, start: str, Voc: float, T_load: float) -> np.ndarray:
+    """Initial state: ``"paper"`` = the configured ``initial_state``; ``"equilibrium"`` = the
+    equilibrium for constant inputs ``(Voc, T_load)`` with SOC at the configured initial SOC."""
+    if start == "paper":
+        return model.initial_state_vector(p, formulation)
+    if start == "equilibrium":
+        sys = model.unified(p, formulation)
+        x, _ = model.equilibrium(sys, np.array([Voc, T_load]), {"SOC": p.initial_state.SOC})
+        return x
+    raise ValueError(f"start = {start!r}: must be 'equilibrium' or 'paper'")
+
+
+def load_step(p: model.Parameters, formulation: str, *, T_before: float, T_after: float, t_step: float,
+              horizon: float, dt: float, start: str = "equilibrium") -> Simulation:
+    """The load-torque step of Section 6.2 at constant ``Voc`` (the configured battery ``Voc``)."""
+    sys = model.unified(p, formulation, extended=True)
+    Voc = p.battery.Voc
+    t = model.time_grid(horizon, dt, [t_step])
+    u = model.step_inputs(t, Voc, T_before, T_after, t_step)
+    x0 = start_state(p, formulation, start, Voc, T_before)
+    return model.simulate(sys, t, u, x0, meta={"formulation": formulation, "start": start, "t_step_s": t_step,
+                                               "T_before_Nm": T_before, "T_after_Nm": T_after})
+
+
+def step_settings(config: dict[str, Any], study: str = "step_load") -> dict[str, Any]:
+    """Settings of a load-step study: ``regen`` inherits everything but the torque from ``step_load``."""
+    base = dict(config["studies"]["step_load"])
+    if study != "step_load":
+        base.update(config["studies"].get(study, {}))
+    return base
+
+
+def step_simulation(p: model.Parameters, formulation: str, s: dict[str, Any], start: str | None = None,
+                    long: bool = False) -> Simulation:
+    """The configured step scenario; ``long=True`` uses the SOC horizon and step (Fig. 11)."""
+    return load_step(p, formulation, T_before=s["T_load_before_Nm"], T_after=s["T_load_step_Nm"],
+                     t_step=s["t_step_s"], horizon=s["soc_horizon_s"] if long else s["horizon_s"],
+                     dt=s["soc_dt_s"] if long else s["dt_s"], start=start or s["start"])
+
+
+# ---------------------------------------------------------------------------- output
+def write_study_logs(sim: Simulation, p: model.Parameters, formulation: str, study: str, mcap_path, rrd_path,
+                     settings: dict, config_text: str | None = None) -> None:
+    """The study's MCAP and Rerun logs, through the one writer :func:`model.logs.write_logs`."""
+    from model.logs import write_logs
+
+    poles = model.modes(model.unified(p, formulation))
+    write_logs(sim, p, formulation, study, mcap_path, rrd_path, settings=settings, poles=poles,
+               config_text=config_text)
+
+
+def _atomic(path: str | os.PathLike, write) -> None:
+    """Write through ``write(tmp_path)`` then rename: never a half-written file under ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_csv(df: pd.DataFrame, path: str | os.PathLike) -> None:
+    """Tidy CSV, full float precision (repr round-trips), blank for undefined values."""
+    if df.select_dtypes("number").apply(lambda c: np.isinf(c).any()).any():
+        raise ValueError(f"{path}: refusing to write inf into a table")
+    _atomic(path, lambda tmp: df.to_csv(tmp, index=False, float_format=None, lineterminator="\n"))
+
+
+def save_figure(fig, path: str | os.PathLike) -> None:
+    """PNG with fixed metadata (no timestamps, so reruns give the same bytes)."""
+    _atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None}))
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, size=(8, 5), **kw):
+    """A figure through the object API (no pyplot state: safe in Snakemake's job threads)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
+    return fig, axes

@@ -1,0 +1,99 @@
+"""Study 2, drivetrain-only comparison (paper Section 6.4.1): which battery element moves which pole.
+
+The battery is added in two steps, and each pole is followed through them:
+
+1. ``drivetrain_only``     ideal source, armature loop resistance ``Ra`` (paper Section 4.3.1);
+2. ``drivetrain_with_Rs``  the battery's series resistance ``Rs`` added to the loop (no dynamics);
+3. ``unified``             the ``Rth || Cth`` pair and the SOC integrator added (paper Fig. 3).
+
+``moved_by`` names the element added at that step and ``shift_from_previous_rad_s`` how far the
+pole moved (|delta lambda|).  Output: ``tables/drivetrain_comparison.csv``, ``figures/drivetrain_comparison.png``.
+Model functions: :func:`model.drivetrain_only`, :func:`model.unified`, :func:`model.modes`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+import model
+from studies.common import new_figure, save_figure, write_csv
+
+STAGES = [
+    ("drivetrain_only", "Ra (ideal source)", None),
+    ("drivetrain_with_Rs", "Ra + Rs", "Rs"),
+    ("unified", "Ra + Rs + Rth||Cth + SOC", "Rth||Cth"),
+]
+COLUMNS = ["mode", "model", "battery_elements", "real", "imag", "natural_freq_rad_s", "damping_ratio",
+           "time_constant_s", "shift_from_previous_rad_s", "moved_by"]
+
+
+def _match(prev: np.ndarray, new: np.ndarray) -> list[int | None]:
+    """For each new pole, the index of the previous-stage pole it continues (greedy, nearest by
+    order of real part; extra new poles are 'introduced')."""
+    order_prev = sorted(range(prev.size), key=lambda i: (prev[i].real, -prev[i].imag))
+    order_new = sorted(range(new.size), key=lambda i: (new[i].real, -new[i].imag))
+    out: list[int | None] = [None] * new.size
+    for i_new, i_prev in zip(order_new, order_prev):
+        out[i_new] = i_prev
+    return out
+
+
+def compute(p: model.Parameters) -> pd.DataFrame:
+    systems = {"drivetrain_only": model.drivetrain_only(p), "drivetrain_with_Rs": model.drivetrain_only(p, True),
+               "unified": model.unified(p, "paper")}
+    rows, prev = [], None
+    for name, elements, added in STAGES:
+        m = model.modes(systems[name], name)
+        lam = (m["real"] + 1j * m["imag"]).to_numpy()
+        if prev is None:
+            match, prev_lam = [None] * lam.size, None
+        else:
+            # only the drivetrain poles continue: match among the poles that are not new battery modes
+            prev_lam = prev
+            fast = np.argsort(lam.real)[: prev.size]
+            sub = _match(prev, lam[fast])
+            match = [None] * lam.size
+            for k, j in zip(fast, sub):
+                match[k] = j
+        for k, r in m.iterrows():
+            j = match[k]
+            if prev_lam is None:
+                shift, moved = 0.0, "-"
+            elif j is None:
+                shift, moved = np.nan, f"introduced by {'the SOC integrator (Qnom)' if r['mode'] == 'energy (SOC)' else added}"
+            else:
+                shift = float(abs(lam[k] - prev_lam[j]))
+                moved = added
+            rows.append({"mode": r["mode"], "model": name, "battery_elements": elements, "real": r["real"],
+                         "imag": r["imag"], "natural_freq_rad_s": r["natural_freq_rad_s"],
+                         "damping_ratio": r["damping_ratio"], "time_constant_s": r["time_constant_s"],
+                         "shift_from_previous_rad_s": shift, "moved_by": moved})
+        prev = lam
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def figure(df: pd.DataFrame):
+    fig, axes = new_figure(1, 2, size=(11, 4.5))
+    colors = {"drivetrain_only": "C1", "drivetrain_with_Rs": "C2", "unified": "C0"}
+    for ax, linthresh in zip(axes[0], (1e-3, None)):
+        for name, g in df.groupby("model", sort=False):
+            ax.scatter(g["real"], g["imag"], color=colors[name], s=50, label=f"{name}: {g['battery_elements'].iloc[0]}")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("real part [1/s]" + (" (symlog)" if linthresh else ""))
+        ax.set_ylabel("imaginary part [rad/s]")
+        if linthresh:
+            ax.set_xscale("symlog", linthresh=linthresh)
+    axes[0, 0].set_title("All poles")
+    axes[0, 1].set_xlim(-95, 5)
+    axes[0, 1].set_title("Drivetrain poles: Rs splits the complex pair")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    return fig
+
+
+def main(config: dict, table: str, fig_path: str) -> None:
+    df = compute(model.Parameters.from_config(config))
+    write_csv(df, table)
+    save_figure(figure(df), fig_path)

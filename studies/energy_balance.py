@@ -1,0 +1,58 @@
+"""Energy and charge balance of every time-domain study (reliability check, issue 6).
+
+For each simulated scenario (the step-load runs of :mod:`studies.step_load`, motoring and regen
+of :mod:`studies.regen`, the start-up of :mod:`studies.startup`), every term of
+
+    E_source = E_Rth + E_Rs + E_Ra + E_friction + E_load + E_coupling + dE_Cth + dE_La + dE_Jeq
+
+(J, exact, see :mod:`model.energy`) and the residual; and the charge balance
+``SOC(end) - SOC(0) = -int(ia dt)/Qnom``.  The scenarios are re-simulated here by calling the
+studies' own functions (they are deterministic and take milliseconds).
+
+``coupling`` is ``int (Kv - Kt) ia wm dt``: zero when ``Kt = Kv`` (SI units, lossless conversion).
+With ``Kt != Kv`` it is the energy the model creates or destroys in the motor; the balance still
+closes *because* it is booked, and a non-zero value is a warning about the parameters, not a
+numerical error.  Output: ``tables/energy_balance.csv``.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+import model
+from model import energy
+from studies import regen, startup, step_load
+from studies.common import step_settings, write_csv
+
+
+def scenarios(p: model.Parameters, config: dict) -> dict:
+    """``{(study, case, formulation): Simulation}`` for every time-domain study."""
+    out = {}
+    _, sims = step_load.compute(p, step_settings(config, "step_load"))
+    for (f, start), sim in sims.items():
+        out[("step_load", f"start={start}", f)] = sim
+    for (case, f), sim in regen.simulations(p, config).items():
+        out[("regen", case, f)] = sim
+    _, sims = startup.compute(p, config["studies"]["startup"])
+    for f, sim in sims.items():
+        out[("startup", "start=paper", f)] = sim
+    return out
+
+
+def compute(p: model.Parameters, config: dict) -> pd.DataFrame:
+    rows = []
+    for (study, case, f), sim in scenarios(p, config).items():
+        b = energy.energy_balance(sim, p, f)
+        q = energy.charge_drawn(sim, p, f)[-1]
+        dsoc = float(sim["SOC"][-1] - sim["SOC"][0])
+        expected = -q / p.battery.Qnom
+        rows.append({"study": study, "case": case, "formulation": f, "horizon_s": float(sim.t[-1]),
+                     **{f"{k}_J": v for k, v in b.items() if k not in ("relative_residual",)},
+                     "relative_residual": b["relative_residual"],
+                     "charge_C": q, "soc_change": dsoc, "soc_change_from_charge": expected,
+                     "charge_relative_residual": (dsoc - expected) / abs(expected) if expected else 0.0})
+    return pd.DataFrame(rows)
+
+
+def main(config: dict, table: str) -> None:
+    write_csv(compute(model.Parameters.from_config(config), config), table)

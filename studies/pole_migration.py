@@ -1,0 +1,83 @@
+"""Study 3, pole migration over battery parameters (paper Section 6.4.3, Fig. 6).
+
+One sweep per battery element, every other parameter at its configured value:
+``Cth`` (the paper's values), ``Rth`` and the series resistance ``Rs`` (battery impedance).
+The poles do not depend on the formulation (the two unified A matrices are similar), so the
+paper's is used.  Output: ``tables/pole_migration.csv`` (tidy: one row per pole per value),
+``figures/pole_migration.png``.  Model functions: :func:`model.unified`, :func:`model.modes`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+import model
+from studies.common import new_figure, save_figure, write_csv
+
+#: config key under studies.pole_migration -> (parameter symbol, unit)
+SWEEPS = {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}
+COLUMNS = ["parameter", "unit", "value", "real", "imag", "natural_freq_rad_s", "damping_ratio",
+           "time_constant_s", "mode"]
+
+
+def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
+    frames = []
+    for key, (symbol, unit) in SWEEPS.items():
+        for value in settings[key]:
+            m = model.modes(model.unified(p.replace(**{symbol: value}), "paper"), "unified")
+            m.insert(0, "value", float(value))
+            m.insert(0, "unit", unit)
+            m.insert(0, "parameter", symbol)
+            frames.append(m[COLUMNS])
+    return pd.concat(frames, ignore_index=True)
+
+
+def figure(df: pd.DataFrame, p: model.Parameters):
+    params = list(dict.fromkeys(df["parameter"]))
+    fig, axes = new_figure(2, len(params), size=(4.2 * len(params), 7.5))
+    markers = {"electrical": "o", "electromechanical": "s", "electrochemical": "D", "energy (SOC)": "x"}
+    for col, name in enumerate(params):
+        g = df[df["parameter"] == name]
+        nominal = getattr(p.battery, name)
+        # top: root-locus style, colour = parameter value (log)
+        ax = axes[0, col]
+        norm_vals = np.log10(np.maximum(g["value"].to_numpy(), 1e-12))
+        sc = None
+        for mode, gm in g.groupby("mode", sort=False):
+            c = norm_vals[g.index.get_indexer(gm.index)]
+            sc = ax.scatter(gm["real"], gm["imag"], c=c, cmap="viridis", marker=markers.get(mode, "o"), s=40,
+                            label=mode)
+            ax.plot(gm["real"][gm["imag"] >= 0], gm["imag"][gm["imag"] >= 0], color="0.7", lw=0.7, zorder=0)
+        ax.set_xscale("symlog", linthresh=1e-4)
+        ax.set_title(f"poles vs {name} (colour: log10 {name})")
+        ax.set_xlabel("real part [1/s] (symlog)")
+        ax.set_ylabel("imaginary part [rad/s]")
+        ax.grid(True, alpha=0.3)
+        if sc is not None:
+            fig.colorbar(sc, ax=ax, shrink=0.8)
+        if col == 0:
+            ax.legend(fontsize=7)
+        # bottom: decay rate of every mode vs the parameter value
+        ax = axes[1, col]
+        for mode, gm in g[g["imag"] >= 0].groupby("mode", sort=False):
+            if mode == "energy (SOC)":
+                continue
+            ax.plot(gm["value"], -gm["real"], marker=markers.get(mode, "o"), label=mode)
+        ax.axvline(nominal, color="k", ls=":", lw=0.8, label="paper value")
+        ax.set_xscale("symlog" if (g["value"] <= 0).any() else "log", **({"linthresh": 1e-2} if (g["value"] <= 0).any() else {}))
+        ax.set_yscale("log")
+        from matplotlib.ticker import NullFormatter
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(f"{name} [{g['unit'].iloc[0]}]")
+        ax.set_ylabel("decay rate -Re(lambda) [1/s]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    return fig
+
+
+def main(config: dict, table: str, fig_path: str) -> None:
+    p = model.Parameters.from_config(config)
+    df = compute(p, config["studies"]["pole_migration"])
+    write_csv(df, table)
+    save_figure(figure(df, p), fig_path)

@@ -1,0 +1,62 @@
+"""Study 1, baseline poles (paper Fig. 12): ``tables/poles.csv`` and ``figures/poles.png``.
+
+Model functions behind it: :func:`model.unified`, :func:`model.drivetrain_only`,
+:func:`model.battery_only`, :func:`model.modes`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+import model
+from studies.common import new_figure, save_figure, write_csv
+
+MARKERS = {"unified": ("o", "C0"), "unified_thevenin": ("+", "C3"), "drivetrain_only": ("s", "C1"),
+           "drivetrain_with_Rs": ("^", "C2"), "battery_only": ("x", "C4")}
+
+
+def systems(p: model.Parameters) -> dict[str, object]:
+    """Every model whose poles the project reports, by the name used in all tables."""
+    return {
+        "unified": model.unified(p, "paper"),
+        "unified_thevenin": model.unified(p, "thevenin"),
+        "drivetrain_only": model.drivetrain_only(p),
+        "drivetrain_with_Rs": model.drivetrain_only(p, include_Rs=True),
+        "battery_only": model.battery_only(p),
+    }
+
+
+def compute(p: model.Parameters) -> pd.DataFrame:
+    frames = [model.modes(sys, name) for name, sys in systems(p).items()]
+    cols = ["model", "real", "imag", "natural_freq_rad_s", "damping_ratio", "time_constant_s", "mode", "dominant_state"]
+    df = pd.concat(frames, ignore_index=True)
+    return df[cols + [f"participation_{s}" for s in model.STATES]]
+
+
+def figure(df: pd.DataFrame):
+    fig, axes = new_figure(1, 1, size=(8, 4.5))
+    ax = axes[0, 0]
+    for name, g in df.groupby("model", sort=False):
+        marker, color = MARKERS.get(name, ("o", "k"))
+        ax.scatter(g["real"], g["imag"], marker=marker, color=color, s=60, label=name,
+                   facecolors="none" if marker in "os^" else None)
+    for _, r in df[df["model"] == "unified"].iterrows():
+        ax.annotate(f"{r['real']:.4g}\n{r['mode']}", (r["real"], r["imag"]), textcoords="offset points",
+                    xytext=(0, 12), ha="center", fontsize=7)
+    ax.set_xscale("symlog", linthresh=1e-3)
+    ax.axvline(0, color="k", lw=0.5)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("real part [1/s] (symlog)")
+    ax.set_ylabel("imaginary part [rad/s]")
+    ax.set_title("Poles of the unified, drivetrain-only and battery-only models")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    return fig
+
+
+def main(config: dict, table: str, fig_path: str) -> None:
+    p = model.Parameters.from_config(config)
+    df = compute(p)
+    write_csv(df, table)
+    save_figure(figure(df), fig_path)

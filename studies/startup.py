@@ -1,0 +1,70 @@
+"""Study: start-up from the paper's initial state (Section 5.3: at rest, ``Vc0 = Voc``, ``T_load = 0``).
+
+The paper's Simulink run starts here: ``Voc`` is applied to a motor at rest, so the armature
+current rushes in (limited only by ``La`` and ``Ra + Rs``) before the back-EMF builds up.
+Outputs: ``tables/startup.csv`` (one row per formulation), ``figures/startup.png``,
+``logs/startup.{mcap,rrd}``.  Model functions: :func:`model.unified`, :func:`model.simulate`,
+:func:`model.initial_state_vector`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+import model
+from studies.common import FORMULATION_LABEL, MODEL_NAMES, new_figure, save_figure, write_csv, write_study_logs
+
+
+def simulation(p: model.Parameters, formulation: str, s: dict) -> model.Simulation:
+    sys = model.unified(p, formulation, extended=True)
+    t = model.time_grid(s["horizon_s"], s["dt_s"])
+    u = model.step_inputs(t, p.battery.Voc, 0.0, 0.0, 0.0)
+    return model.simulate(sys, t, u, model.initial_state_vector(p, formulation),
+                          meta={"formulation": formulation, "start": "paper"})
+
+
+def metrics(sim: model.Simulation, wm_ref: float) -> dict[str, float]:
+    ia, wm, t = sim["ia"], sim["wm"], sim.t
+    k = int(np.argmax(ia))
+    reach = np.nonzero(wm >= 0.9 * wm_ref)[0] if wm_ref > 0 else np.array([], int)
+    return {
+        "peak_current_A": float(ia[k]), "t_peak_current_s": float(t[k]),
+        "final_current_A": float(ia[-1]), "final_speed_rad_s": float(wm[-1]),
+        "equilibrium_speed_rad_s": float(wm_ref),
+        "t_90pct_speed_s": float(t[reach[0]]) if reach.size else np.nan,
+        "min_vterm_V": float(sim["Vterm"].min()), "soc_change": float(sim["SOC"][-1] - sim["SOC"][0]),
+    }
+
+
+def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, dict]:
+    rows, sims = [], {}
+    for f in model.FORMULATIONS:
+        sims[f] = sim = simulation(p, f, s)
+        x_eq, _ = model.equilibrium(model.unified(p, f), np.array([p.battery.Voc, 0.0]), {"SOC": p.initial_state.SOC})
+        rows.append({"model": MODEL_NAMES[f], "formulation": f, "horizon_s": s["horizon_s"], **metrics(sim, x_eq[2])})
+    return pd.DataFrame(rows), sims
+
+
+def figure(sims: dict):
+    fig, axes = new_figure(4, 1, size=(8, 8), sharex=True)
+    for f, style in (("paper", "-"), ("thevenin", "--")):
+        sim = sims[f]
+        for ax, (name, label) in zip(axes[:, 0], [("ia", "ia [A]"), ("wm", "wm [rad/s]"), ("Vterm", "Vterm [V]"),
+                                                   ("SOC", "SOC [-]")]):
+            ax.plot(sim.t, sim[name], style, label=FORMULATION_LABEL[f])
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    axes[0, 0].set_title("Start-up from the paper's initial state (at rest, Vc = Voc, T_load = 0)")
+    axes[-1, 0].set_xlabel("t [s]")
+    return fig
+
+
+def main(config: dict, table: str, fig_path: str, mcap: str, rrd: str, config_text: str | None = None) -> None:
+    p = model.Parameters.from_config(config)
+    s = config["studies"]["startup"]
+    df, sims = compute(p, s)
+    write_csv(df, table)
+    save_figure(figure(sims), fig_path)
+    write_study_logs(sims["paper"], p, "paper", "startup", mcap, rrd, s, config_text)

@@ -1,0 +1,83 @@
+"""Study 4, step load torque (paper Section 6.2, Figs. 9-11).
+
+The load torque steps from ``T_load_before_Nm`` to ``T_load_step_Nm`` at ``t_step_s`` at constant
+``Voc``.  Two starts are simulated: ``equilibrium`` (the drive settled at the pre-step load) and
+``paper`` (the paper's initial state: at rest with ``Vc = Voc``, so the start-up transient runs
+first); ``studies.step_load.start`` chooses the one the figures and logs show (default
+``equilibrium``).  Both formulations are simulated; for a torque step at constant ``Voc`` they give
+the same ``ia``, ``wm``, ``SOC`` and ``Vterm``.
+
+Outputs: ``tables/step_load.csv`` (one row per formulation and start, metrics defined in
+:mod:`model.transient`), ``figures/step_load.png`` (Fig. 10), ``figures/soc.png`` (Fig. 11,
+long horizon), ``logs/step_load.{mcap,rrd}``.
+Model functions: :func:`model.unified`, :func:`model.simulate`, :func:`model.transient.step_metrics`.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+import model
+from model.transient import step_metrics
+from studies.common import (FORMULATION_LABEL, MODEL_NAMES, new_figure, save_figure, step_settings,
+                            step_simulation, write_csv, write_study_logs)
+
+STARTS = ("equilibrium", "paper")
+
+
+def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, dict]:
+    """Metrics table and the simulations by ``(formulation, start)``."""
+    rows, sims = [], {}
+    for formulation in model.FORMULATIONS:
+        for start in STARTS:
+            sim = step_simulation(p, formulation, s, start=start)
+            sims[(formulation, start)] = sim
+            rows.append({"model": MODEL_NAMES[formulation], "formulation": formulation, "start": start,
+                         "shown_in_figures": start == s["start"], "T_load_before_Nm": s["T_load_before_Nm"],
+                         "T_load_after_Nm": s["T_load_step_Nm"], "t_step_s": s["t_step_s"],
+                         "horizon_s": s["horizon_s"], **step_metrics(sim, s["t_step_s"])})
+    return pd.DataFrame(rows), sims
+
+
+def figure_states(sims: dict, s: dict, title: str):
+    """Fig. 10: the four states (and Vterm) after the load step, both formulations."""
+    fig, axes = new_figure(5, 1, size=(8, 10), sharex=True)
+    signals = [("ia", "ia [A]"), ("wm", "wm [rad/s]"), ("Vterm", "Vterm [V]"), ("Vc", "Vc [V]"), ("SOC", "SOC [-]")]
+    for formulation, style in (("paper", "-"), ("thevenin", "--")):
+        sim = sims[(formulation, s["start"])]
+        for ax, (name, label) in zip(axes[:, 0], signals):
+            ax.plot(sim.t, sim[name], style, label=FORMULATION_LABEL[formulation], lw=1.2)
+            ax.set_ylabel(label)
+    for ax in axes[:, 0]:
+        ax.axvline(s["t_step_s"], color="k", ls=":", lw=0.8)
+        ax.grid(True, alpha=0.3)
+    axes[3, 0].set_ylabel("Vc [V]\n(paper: node voltage;\nThevenin: RC-pair voltage)", fontsize=8)
+    axes[0, 0].legend(fontsize=8)
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("t [s]")
+    return fig
+
+
+def figure_soc(sim, s: dict):
+    """Fig. 11: SOC, ia and Vc over the long horizon."""
+    fig, axes = new_figure(3, 1, size=(8, 7), sharex=True)
+    for ax, (name, label) in zip(axes[:, 0], [("SOC", "SOC [-]"), ("ia", "ia [A]"), ("Vc", "Vc [V]")]):
+        ax.plot(sim.t, sim[name], lw=1.2)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.axvline(s["t_step_s"], color="k", ls=":", lw=0.8)
+    axes[0, 0].set_title(f"SOC under a {s['T_load_step_Nm']:g} N m load step over {s['soc_horizon_s']:g} s "
+                         f"(paper formulation, {s['start']} start)")
+    axes[-1, 0].set_xlabel("t [s]")
+    return fig
+
+
+def main(config: dict, table: str, fig_states: str, fig_soc: str, mcap: str, rrd: str, config_text: str | None = None) -> None:
+    p = model.Parameters.from_config(config)
+    s = step_settings(config, "step_load")
+    df, sims = compute(p, s)
+    write_csv(df, table)
+    save_figure(figure_states(sims, s, f"Step load {s['T_load_before_Nm']:g} -> {s['T_load_step_Nm']:g} N m "
+                                       f"at t = {s['t_step_s']:g} s ({s['start']} start)"), fig_states)
+    save_figure(figure_soc(step_simulation(p, "paper", s, long=True), s), fig_soc)
+    write_study_logs(sims[("paper", s["start"])], p, "paper", "step_load", mcap, rrd, s, config_text)
