@@ -121,12 +121,26 @@ def powers(sim: Simulation, p: Parameters, formulation: str) -> pd.DataFrame:
 
 
 def _interval_grams(F: np.ndarray, Q: np.ndarray, h: float) -> np.ndarray:
-    """``int_0^h e^{F^T s} Q e^{F s} ds`` by Van Loan's block exponential."""
+    """``G(h) = int_0^h e^{F^T s} Q e^{F s} ds`` (Van Loan's block exponential), safe for long steps.
+
+    The block ``expm([[-F^T, Q], [0, F]] h)`` contains ``e^{-F^T h}``, which grows like
+    ``e^{|lambda_max| h}`` (e^82 for a 1 s step here) and cancels the result away.  So it is
+    evaluated on a short step ``h0 = h / 2^k`` with ``||F h0|| <= 0.5`` and doubled ``k`` times
+    with ``G(2s) = G(s) + e^{F^T s} G(s) e^{F s}`` (exact).
+    """
     n = F.shape[0]
+    norm = float(np.linalg.norm(F, 1)) * h
+    k = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    h0 = h / 2 ** k
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n], M[:n, n:], M[n:, n:] = -F.T, Q, F
-    E = expm_balanced(M * h)
-    return E[n:, n:].T @ E[:n, n:]
+    E = expm_balanced(M * h0)
+    phi = E[n:, n:]
+    G = phi.T @ E[:n, n:]
+    for _ in range(k):
+        G = G + phi.T @ G @ phi
+        phi = phi @ phi
+    return 0.5 * (G + G.T)
 
 
 def energies(sim: Simulation, p: Parameters, formulation: str) -> pd.DataFrame:

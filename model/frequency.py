@@ -110,7 +110,7 @@ def bandwidth(sys: ct.StateSpace, input: str, output: str, drop_db: float = -3.0
 def frequency_response(sys: ct.StateSpace, input: str, output: str, omega: np.ndarray) -> pd.DataFrame:
     """``omega_rad_s, magnitude, magnitude_db, phase_deg`` of one channel (phase unwrapped)."""
     omega = np.asarray(omega, float)
-    g = evaluate(channel(sys, input, output), 1j * omega)
+    g = evaluate(minimal_channel(sys, input, output), 1j * omega)
     mag = np.abs(g)
     return pd.DataFrame({
         "omega_rad_s": omega,

@@ -87,12 +87,18 @@ def _rules(cls) -> dict[str, str]:
     return {f.name: f.metadata["rule"] for f in fields(cls)}
 
 
+def _suggest(key: str, allowed: list[str]) -> list[str]:
+    """Close matches, case-insensitive first (``soc`` -> ``SOC``), then by spelling."""
+    same_case = [a for a in allowed if a.lower() == key.lower()]
+    return same_case or difflib.get_close_matches(key, allowed, n=1)
+
+
 def _check_keys(section: str, mapping: Any, allowed: Mapping[str, str]) -> None:
     if not isinstance(mapping, Mapping):
         raise ParameterError(section, mapping, f"must be a mapping with keys {sorted(allowed)}")
     for key in mapping:
         if key not in allowed:
-            close = difflib.get_close_matches(str(key), list(allowed), n=1)
+            close = _suggest(str(key), list(allowed))
             hint = f"; did you mean '{close[0]}'?" if close else f"; allowed keys: {sorted(allowed)}"
             raise ParameterError(f"{section}.{key}", mapping[key], f"unknown key{hint}")
     for key in allowed:
@@ -193,7 +199,12 @@ class Parameters:
     @classmethod
     def from_config(cls, config: Mapping[str, Any]) -> "Parameters":
         """Build from a pipeline config, which also holds study settings beside the three sections."""
-        return cls.from_mapping({k: config[k] for k in _SECTIONS if k in config})
+        picked = {k: config[k] for k in _SECTIONS if k in config}
+        for missing in (k for k in _SECTIONS if k not in config):
+            close = difflib.get_close_matches(missing, [str(k) for k in config], n=1, cutoff=0.7)
+            if close:
+                raise ParameterError(close[0], config[close[0]], f"unknown section; did you mean '{missing}'?")
+        return cls.from_mapping(picked)
 
     SECTIONS = tuple(_SECTIONS)
 

@@ -94,10 +94,12 @@ def time_grid(horizon: float, dt: float, breakpoints=()) -> np.ndarray:
         raise ValueError(f"horizon = {horizon!r}: must be finite and > 0")
     if not (np.isfinite(dt) and 0 < dt <= horizon):
         raise ValueError(f"dt = {dt!r}: must be finite, > 0 and <= horizon ({horizon})")
-    n = int(round(horizon / dt))
+    n = int(np.floor(horizon / dt * (1 + 1e-12)))   # whole steps that fit (rounding-tolerant)
     t = np.linspace(0.0, n * dt, n + 1)
-    if t[-1] < horizon * (1 - 1e-12):
-        t = np.append(t, horizon)
+    if horizon - t[-1] > 1e-9 * dt:
+        t = np.append(t, horizon)                      # a last, shorter step ends exactly at the horizon
+    else:
+        t[-1] = horizon
     extra = [b for b in breakpoints if 0 < b < horizon]
     if extra:
         t = np.union1d(t, extra)

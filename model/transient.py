@@ -11,10 +11,13 @@ step at ``t_step``, "final" is the last sample of the horizon):
   ``|final - initial|`` of the final value (0 if it never leaves the band);
 - ``speed_drop_rad_s``   ``wm(before) - wm(final)`` (negative: the speed rose, as in regen);
 - ``min_speed_rad_s``, ``max_speed_rad_s`` after the step;
-- ``vterm_sag_V``        ``Vterm(before) - min Vterm`` after the step (negative: it rose);
+- ``vterm_sag_V``        ``Vterm(before) - extreme Vterm`` after the step, the extreme taken in the
+  direction of the change (min when Vterm falls, max when it rises: negative in regen);
 - ``vc_change_V``        ``Vc(final) - Vc(before)``;  ``vc_initial_rate_V_s`` dVc/dt just after
   the step (the step cannot move ``Vc`` instantly: it is a capacitor voltage);
 - ``soc_change``         ``SOC(final) - SOC(0)`` over the whole horizon.
+(``Vc``, ``SOC`` and ``Vterm`` metrics are present only when the model has those signals, so the
+drivetrain-only model is measured with the same function.)
 - ``ia_oscillation_count`` sign changes of ``ia - final`` after the step beyond the 2 % band: 0 for
   a response without oscillation.
 """
@@ -36,7 +39,7 @@ def step_metrics(sim: Simulation, t_step: float) -> dict[str, float]:
     if not after.any() or after.all():
         raise ValueError(f"t_step = {t_step}: must lie inside the simulated horizon ({t[0]}, {t[-1]})")
     k0 = int(np.nonzero(after)[0][0])          # first sample with the new input
-    ia, wm, vc, soc = sim["ia"], sim["wm"], sim["Vc"], sim["SOC"]
+    ia, wm = sim["ia"], sim["wm"]
     i0, i_final = float(ia[k0]), float(ia[-1])  # ia is continuous: ia[k0] is the pre-step value
     change = i_final - i0
     seg = ia[k0:]
@@ -60,13 +63,20 @@ def step_metrics(sim: Simulation, t_step: float) -> dict[str, float]:
         "speed_drop_rad_s": float(wm[k0] - wm[-1]),
         "min_speed_rad_s": float(wm[k0:].min()),
         "max_speed_rad_s": float(wm[k0:].max()),
-        "vc_change_V": float(vc[-1] - vc[k0]),
-        "vc_initial_rate_V_s": float((vc[k0 + 1] - vc[k0]) / (t[k0 + 1] - t[k0])),
-        "soc_change": float(soc[-1] - soc[0]),
     }
-    if "Vterm" in sim.outputs:
+    names = sim.outputs + sim.states
+    if "Vc" in names:
+        vc = sim["Vc"]
+        out["vc_change_V"] = float(vc[-1] - vc[k0])
+        out["vc_initial_rate_V_s"] = float((vc[k0 + 1] - vc[k0]) / (t[k0 + 1] - t[k0]))
+    if "SOC" in names:
+        out["soc_change"] = float(sim["SOC"][-1] - sim["SOC"][0])
+    if "Vterm" in names:
         vt = sim["Vterm"]
-        out["vterm_before_V"] = float(vt[k0 - 1]) if k0 > 0 else float(vt[k0])
-        out["vterm_sag_V"] = float(out["vterm_before_V"] - vt[k0:].min())
+        before = float(vt[k0 - 1]) if k0 > 0 else float(vt[k0])
+        # the extreme in the direction of the change: a dip when loading, a rise in regen
+        extreme = float(vt[k0:].min() if vt[-1] <= before else vt[k0:].max())
+        out["vterm_before_V"] = before
+        out["vterm_sag_V"] = before - extreme
         out["vterm_final_V"] = float(vt[-1])
     return out

@@ -1,0 +1,96 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: >-
+  Pipeline config: the paper's parameter set (battery, drivetrain, initial_state) and the study
+  settings.  Physical rules (positivity, SOC range) are checked again, with the same key names,
+  by model.Parameters; cross-field rules (a step inside its horizon) by studies.settings.
+type: object
+additionalProperties: false
+required: [results, battery, drivetrain, initial_state, studies]
+definitions:
+  num: {type: number}
+  pos: {type: number, exclusiveMinimum: 0}
+  nonneg: {type: number, minimum: 0}
+  sweep:
+    type: array
+    minItems: 1
+    items: {type: number}
+properties:
+  results: {type: string, minLength: 1, default: results}
+  battery:
+    type: object
+    additionalProperties: false
+    required: [Voc, Rs, Rth, Cth, Qnom_Ah]
+    properties:
+      Voc: {$ref: "#/definitions/pos", description: "open-circuit voltage [V]"}
+      Rs: {$ref: "#/definitions/nonneg", description: "series resistance [Ohm]"}
+      Rth: {$ref: "#/definitions/pos", description: "Thevenin resistance [Ohm]"}
+      Cth: {$ref: "#/definitions/pos", description: "Thevenin capacitance [F]"}
+      Qnom_Ah: {$ref: "#/definitions/pos", description: "nominal capacity [Ah]"}
+  drivetrain:
+    type: object
+    additionalProperties: false
+    required: [Ra, La, Kt, Kv, Jeq, Beq]
+    properties:
+      Ra: {$ref: "#/definitions/nonneg", description: "armature resistance [Ohm]"}
+      La: {$ref: "#/definitions/pos", description: "armature inductance [H]"}
+      Kt: {$ref: "#/definitions/pos", description: "torque constant [N m/A]"}
+      Kv: {$ref: "#/definitions/pos", description: "back-EMF constant [V s/rad]"}
+      Jeq: {$ref: "#/definitions/pos", description: "equivalent inertia [kg m^2]"}
+      Beq: {$ref: "#/definitions/nonneg", description: "equivalent viscous friction [N m s/rad]"}
+  initial_state:
+    type: object
+    additionalProperties: false
+    required: [Vc, ia, wm, SOC]
+    properties:
+      Vc: {$ref: "#/definitions/num", description: "capacitor voltage [V] (paper convention)"}
+      ia: {$ref: "#/definitions/num", description: "armature current [A]"}
+      wm: {$ref: "#/definitions/num", description: "motor speed [rad/s]"}
+      SOC: {type: number, minimum: 0, maximum: 1, description: "state of charge [-]"}
+  studies:
+    type: object
+    additionalProperties: false
+    required: [poles, pole_migration, step_load, regen, startup, bode]
+    properties:
+      poles: {type: object, additionalProperties: false}
+      pole_migration:
+        type: object
+        additionalProperties: false
+        required: [Cth_F, Rth_Ohm, Rs_Ohm]
+        properties:
+          Cth_F: {$ref: "#/definitions/sweep"}
+          Rth_Ohm: {$ref: "#/definitions/sweep"}
+          Rs_Ohm: {$ref: "#/definitions/sweep"}
+      step_load:
+        type: object
+        additionalProperties: false
+        required: [T_load_before_Nm, T_load_step_Nm, t_step_s, horizon_s, dt_s, start, soc_horizon_s, soc_dt_s]
+        properties:
+          T_load_before_Nm: {$ref: "#/definitions/num"}
+          T_load_step_Nm: {$ref: "#/definitions/num"}
+          t_step_s: {$ref: "#/definitions/pos"}
+          horizon_s: {$ref: "#/definitions/pos"}
+          dt_s: {$ref: "#/definitions/pos"}
+          start: {enum: [equilibrium, paper]}
+          soc_horizon_s: {$ref: "#/definitions/pos"}
+          soc_dt_s: {$ref: "#/definitions/pos"}
+      regen:
+        type: object
+        additionalProperties: false
+        required: [T_load_step_Nm]
+        properties:
+          T_load_step_Nm: {type: number, exclusiveMaximum: 0, description: "negative: regenerative"}
+      startup:
+        type: object
+        additionalProperties: false
+        required: [horizon_s, dt_s]
+        properties:
+          horizon_s: {$ref: "#/definitions/pos"}
+          dt_s: {$ref: "#/definitions/pos"}
+      bode:
+        type: object
+        additionalProperties: false
+        required: [omega_min_rad_s, omega_max_rad_s, points]
+        properties:
+          omega_min_rad_s: {$ref: "#/definitions/pos"}
+          omega_max_rad_s: {$ref: "#/definitions/pos"}
+          points: {type: integer, minimum: 10, maximum: 100000}

@@ -1,0 +1,540 @@
+"""The one writer of the time-domain studies' logs: MCAP (``.mcap``) and Rerun (``.rrd``).
+
+Every time-domain study calls one function, and no study writes MCAP or Rerun code of its own::
+
+    write_logs(sim, p, formulation, study, mcap_path, rrd_path, settings,
+               poles=None, config_text=None, extra_metadata=None) -> None
+
+``sim``          a :class:`model.Simulation` of ``model.unified(p, formulation, extended=True)``
+                 (outputs ``Vc, ia, wm, SOC, Vterm, Te``, inputs ``Voc, T_load``);
+``p``            the :class:`model.Parameters` it was simulated with; ``formulation`` ``"paper"`` or
+                 ``"thevenin"``; ``study`` the study's name (``"step_load"``), used in ids and titles;
+``mcap_path``,   where the two logs go, by convention ``{results}/logs/<study>.mcap`` and ``.rrd``
+``rrd_path``     (parent directories are created);
+``settings``     the study's settings (JSON-serialisable: str, numbers, bools, lists, dicts);
+``poles``        optional :func:`model.modes` table (columns ``real``, ``imag``, ``mode``) for the
+                 pole map;
+``config_text``  optional text of the config file, stored verbatim;
+``extra_metadata`` optional ``{key: value}`` added to the MCAP metadata record (strings as they are,
+                 other values as JSON) and to the Rerun parameters document.
+
+Signals (one table, :data:`FIELDS`, drives both files; units in every schema and series name):
+
+======== ============ ================== ====== =============================================
+topic    field        Rerun entity       unit   value
+======== ============ ================== ====== =============================================
+/inputs  Voc          inputs/Voc         V      input ``Voc``
+/inputs  T_load       inputs/T_load      N m    input ``T_load``
+/battery Vc           battery/Vc         V      state ``Vc`` (its meaning depends on the formulation)
+/battery Vterm        battery/Vterm      V      output ``Vterm``
+/battery SOC          battery/SOC        1      state ``SOC``
+/battery iL           battery/current    A      battery current, ``= ia``
+/battery P_battery    battery/power      W      ``energy.powers(...)["P_battery_W"]`` (``Vterm ia``)
+/motor   ia           motor/ia           A      state ``ia``
+/motor   wm           motor/wm           rad/s  state ``wm``
+/motor   Te           motor/Te           N m    output ``Te = Kt ia``
+/energy  E_battery    energy/battery     J      ``energy.energies(...)["E_battery_J"]``
+/energy  E_losses     energy/losses      J      ``E_Rth + E_Rs + E_Ra + E_friction`` (in that order)
+/energy  E_mechanical energy/mechanical  J      ``E_mechanical_J`` (``Kt ia wm``)
+/energy  E_load       energy/load        J      ``E_load_J`` (``T_load wm``)
+/energy  E_source     energy/source      J      ``E_source_J``
+======== ============ ================== ====== =============================================
+
+Every MCAP message also carries ``t`` [s], the sample time, exactly ``sim.t[k]``.
+
+MCAP (``mcap`` 1.6): one JSON Schema (draft 2020-12, ``encoding="jsonschema"``) per topic, each
+property with ``description`` and a custom ``unit`` key; ``message_encoding="json"``.  Message
+``log_time = publish_time = round(t * 1e9)`` (simulated time, integer ns), ``sequence`` = sample
+index; messages in time order, chunked (:data:`CHUNK_SIZE`, zstd) with every index and a
+summary, so a reader can seek by time (``make_reader(f).iter_messages(starting_at=...,
+ending_before=...)``; ``start_time``/``end_time`` are deprecated in 1.6).  A metadata record
+:data:`METADATA_NAME` holds the parameters (``p.to_mapping()``), settings, formulation, study,
+project version and numpy/scipy/control versions (JSON strings); a ``poles`` record holds the pole
+table; the config text is the attachment :data:`CONFIG_ATTACHMENT` (``log_time = create_time = 0``).
+No wall-clock time, fixed profile (``""``) and library strings and JSON with ``repr`` floats
+(round-trips exactly): the same inputs give byte-identical ``.mcap`` files (with the same library
+versions; the versions are recorded in the file).
+
+Rerun (``rerun-sdk`` 0.41): one recording, application id :data:`APP_ID`, recording id
+:func:`recording_id` (a uuid5 of study, formulation, parameters and settings: stable across runs,
+distinct for different inputs, so two configurations opened together are not merged).  Each
+signal is an entity logged with ``rr.send_columns`` against the duration timeline
+:data:`TIMELINE` (integer ns, the same values as the MCAP log times), styled by a static
+``rr.SeriesLines`` named ``"<symbol> [<unit>]"``.  No ``log_time``/``log_tick`` timeline and no
+recording start time (``send_properties=False``).  Static context: ``parameters``
+(``rr.TextDocument``, markdown: parameters, settings, versions, exact poles), ``config`` (the
+config text) and ``poles/eigenvalues`` (``rr.Points2D`` at ``(Re, -Im)``: Rerun's 2-D y axis
+points down, so the imaginary axis points up on screen) with ``poles/axes``.  A blueprint
+(inputs, battery, motor rows, then energy, pole map and documents) is sent with the recording.
+The ``.rrd`` is *not* byte-deterministic: Rerun stamps row and chunk ids (TUIDs, which embed the
+wall-clock time of logging) and gives the blueprint store a random id; the content read back
+(entities, timelines, values) is identical from run to run (``rerun rrd compare a.rrd b.rrd``).
+
+Atomicity: each file is written to a temporary file in its target directory, flushed, fsync'ed,
+and renamed over the final name (``os.replace``) only after *both* files were written completely;
+on any error the temporaries are removed and files already under the final names are untouched.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import uuid
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mcap
+import numpy as np
+import pandas as pd
+from mcap.writer import CompressionType, IndexType, Writer
+
+from . import energy as _energy
+from .parameters import UNITS, Parameters
+from .simulate import Simulation
+from .statespace import FORMULATIONS
+
+__all__ = ["write_logs", "Field", "FIELDS", "TOPICS", "log_fields", "log_signals", "time_ns",
+           "recording_id", "APP_ID", "TIMELINE", "METADATA_NAME", "POLES_METADATA_NAME",
+           "CONFIG_ATTACHMENT", "CHUNK_SIZE", "MCAP_PROFILE", "mcap_library"]
+
+APP_ID = "ev_powertrain"
+#: Rerun timeline of the simulated time (a duration, integer nanoseconds).
+TIMELINE = "sim_time"
+METADATA_NAME = "ev_powertrain"
+POLES_METADATA_NAME = "poles"
+CONFIG_ATTACHMENT = "config.yaml"
+CONFIG_MEDIA_TYPE = "application/yaml"
+#: Uncompressed MCAP chunk size [bytes]: small enough that a time seek decodes little.
+CHUNK_SIZE = 256 * 1024
+#: No well-known MCAP profile applies (plain JSON messages).
+MCAP_PROFILE = ""
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+TOPICS = ("/inputs", "/battery", "/motor", "/energy")
+#: Components of the ``E_losses`` field, summed left to right.
+LOSS_TERMS = ("Rth", "Rs", "Ra", "friction")
+
+_TOPIC_DOC = {
+    "/inputs": "Model inputs u = [Voc, T_load], held constant on [t[k], t[k+1]) (zero-order hold).",
+    "/battery": "Thevenin battery: capacitor state, terminal voltage, state of charge, current, power.",
+    "/motor": "DC-equivalent PMSM drivetrain referred to the motor shaft.",
+    "/energy": ("Cumulative energies from t[0], exact for piecewise-constant inputs "
+                "(model.energy.energies, Van Loan)."),
+}
+
+
+@dataclass(frozen=True)
+class Field:
+    """One logged signal: MCAP ``topic``/``name``, Rerun ``entity``, ``unit``, meaning, colour."""
+
+    topic: str
+    name: str
+    entity: str
+    unit: str
+    description: str
+    color: tuple[int, int, int]
+
+    @property
+    def label(self) -> str:
+        """Series name shown by Rerun, e.g. ``"Vc [V]"``."""
+        return f"{self.name} [{self.unit}]"
+
+
+_VC_DOC = {
+    "paper": ("Thevenin capacitor voltage, node to ground, fed from Voc through Rth "
+              "(paper formulation: Vterm = Vc - Rs ia; ~Voc at rest)"),
+    "thevenin": ("voltage across the Rth || Cth pair (Thevenin formulation, polarisation, positive while "
+                 "discharging: Vterm = Voc - Vc - Rs ia; 0 at rest)"),
+}
+_SOURCE_DOC = {
+    "paper": "energy out of the ideal Voc source, integral of Voc (Voc - Vc)/Rth dt",
+    "thevenin": "energy out of the ideal Voc source, integral of Voc ia dt",
+}
+
+
+def log_fields(formulation: str = "paper") -> tuple[Field, ...]:
+    """Every logged signal, in file order, with descriptions for ``formulation``."""
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
+    return (
+        Field("/inputs", "Voc", "inputs/Voc", "V", "open-circuit voltage (input)", (31, 119, 180)),
+        Field("/inputs", "T_load", "inputs/T_load", "N m", "load torque at the motor shaft (input)",
+              (255, 127, 14)),
+        Field("/battery", "Vc", "battery/Vc", "V", _VC_DOC[formulation], (44, 160, 44)),
+        Field("/battery", "Vterm", "battery/Vterm", "V", "battery terminal voltage (= motor voltage Va)",
+              (214, 39, 40)),
+        Field("/battery", "SOC", "battery/SOC", "1", "state of charge", (148, 103, 189)),
+        Field("/battery", "iL", "battery/current", "A",
+              "battery current iL = ia (positive discharging)", (140, 86, 75)),
+        Field("/battery", "P_battery", "battery/power", "W",
+              "electrical power at the battery terminals, Vterm ia (positive discharging)", (227, 119, 194)),
+        Field("/motor", "ia", "motor/ia", "A", "armature current", (140, 86, 75)),
+        Field("/motor", "wm", "motor/wm", "rad/s", "motor angular speed", (23, 190, 207)),
+        Field("/motor", "Te", "motor/Te", "N m", "electromagnetic torque Te = Kt ia", (188, 189, 34)),
+        Field("/energy", "E_battery", "energy/battery", "J",
+              "cumulative electrical energy out of the battery terminals, integral of Vterm ia dt",
+              (214, 39, 40)),
+        Field("/energy", "E_losses", "energy/losses", "J",
+              "cumulative losses: Joule in Rth, Rs, Ra plus viscous friction Beq wm^2", (127, 127, 127)),
+        Field("/energy", "E_mechanical", "energy/mechanical", "J",
+              "cumulative electromagnetic energy to the shaft, integral of Kt ia wm dt", (23, 190, 207)),
+        Field("/energy", "E_load", "energy/load", "J",
+              "cumulative work against the load torque, integral of T_load wm dt (negative in regeneration)",
+              (255, 127, 14)),
+        Field("/energy", "E_source", "energy/source", "J", _SOURCE_DOC[formulation], (31, 119, 180)),
+    )
+
+
+#: The signals with the paper formulation's descriptions (names, units, entities do not depend on it).
+FIELDS = log_fields("paper")
+
+
+# ------------------------------------------------------------------------------------------ data
+def time_ns(t: np.ndarray) -> np.ndarray:
+    """Sample times as integer nanoseconds, ``round(t * 1e9)`` (the MCAP and Rerun time stamps)."""
+    return np.array([round(float(x) * 1e9) for x in np.asarray(t, float)], dtype=np.int64)
+
+
+def log_signals(sim: Simulation, p: Parameters, formulation: str) -> dict[tuple[str, str], np.ndarray]:
+    """``{(topic, field): float64 array}`` of every logged signal, exactly as written to both files."""
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
+    missing = [s for s in ("Vc", "ia", "wm", "SOC", "Vterm", "Te") if s not in sim.outputs]
+    if missing or sim.inputs != ("Voc", "T_load"):
+        raise ValueError(f"sim: needs a simulation of model.unified(p, formulation, extended=True) "
+                         f"(missing outputs {missing}, inputs {sim.inputs})")
+    P = _energy.powers(sim, p, formulation)
+    E = _energy.energies(sim, p, formulation)
+    losses = E[f"E_{LOSS_TERMS[0]}_J"].to_numpy()
+    for name in LOSS_TERMS[1:]:
+        losses = losses + E[f"E_{name}_J"].to_numpy()
+    values = {
+        ("/inputs", "Voc"): sim["Voc"], ("/inputs", "T_load"): sim["T_load"],
+        ("/battery", "Vc"): sim["Vc"], ("/battery", "Vterm"): sim["Vterm"], ("/battery", "SOC"): sim["SOC"],
+        ("/battery", "iL"): sim["ia"], ("/battery", "P_battery"): P["P_battery_W"].to_numpy(),
+        ("/motor", "ia"): sim["ia"], ("/motor", "wm"): sim["wm"], ("/motor", "Te"): sim["Te"],
+        ("/energy", "E_battery"): E["E_battery_J"].to_numpy(), ("/energy", "E_losses"): losses,
+        ("/energy", "E_mechanical"): E["E_mechanical_J"].to_numpy(), ("/energy", "E_load"): E["E_load_J"].to_numpy(),
+        ("/energy", "E_source"): E["E_source_J"].to_numpy(),
+    }
+    out = {}
+    for f in FIELDS:
+        v = np.ascontiguousarray(values[(f.topic, f.name)], dtype=np.float64)
+        if v.shape != sim.t.shape:
+            raise ValueError(f"{f.topic}/{f.name}: shape {v.shape}, expected {sim.t.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{f.topic}/{f.name}: not finite (JSON and the logs need finite values)")
+        out[(f.topic, f.name)] = v
+    return out
+
+
+def _check_time(t: np.ndarray) -> np.ndarray:
+    t = np.asarray(t, float)
+    if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)) or t[0] < 0:
+        raise ValueError("sim.t: must be a finite 1-D array starting at t >= 0 (MCAP times are unsigned)")
+    if t[-1] * 1e9 >= 2.0 ** 63:
+        raise ValueError(f"sim.t: {t[-1]} s does not fit in int64 nanoseconds")
+    ns = time_ns(t)
+    if np.any(np.diff(ns) <= 0):
+        raise ValueError("sim.t: two samples round to the same nanosecond; use a step >= 1 ns")
+    return ns
+
+
+def _plain(obj: Any) -> Any:
+    """JSON fallback for numpy scalars/arrays, tuples and paths in settings."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj)
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable: {obj!r}")
+
+
+def _json(obj: Any, **kw) -> str:
+    """Deterministic JSON: insertion order kept, floats by ``repr`` (exact round trip), no NaN."""
+    return json.dumps(obj, default=_plain, allow_nan=False, ensure_ascii=False, **kw)
+
+
+def recording_id(study: str, formulation: str, p: Parameters, settings: Mapping[str, Any]) -> str:
+    """Rerun recording id: ``uuid5(URL, "ev-powertrain/<study>/<formulation>?<sha256 of inputs>")``.
+
+    Same study, formulation, parameters and settings give the same id on every run.
+    """
+    digest = hashlib.sha256(_json({"parameters": p.to_mapping(), "settings": settings},
+                                  sort_keys=True).encode()).hexdigest()[:16]
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"ev-powertrain/{study}/{formulation}?{digest}"))
+
+
+def _versions() -> dict[str, str]:
+    import control
+    import scipy
+
+    from . import __version__
+
+    return {"project_version": __version__, "numpy_version": np.__version__,
+            "scipy_version": scipy.__version__, "control_version": control.__version__}
+
+
+def _poles_rows(poles: pd.DataFrame | None) -> list[dict[str, Any]] | None:
+    if poles is None:
+        return None
+    missing = [c for c in ("real", "imag", "mode") if c not in poles.columns]
+    if missing:
+        raise ValueError(f"poles: missing columns {missing} (expected a model.modes table)")
+    rows = [{"real": float(r), "imag": float(i), "mode": str(m)}
+            for r, i, m in zip(poles["real"], poles["imag"], poles["mode"])]
+    if not all(math.isfinite(r["real"]) and math.isfinite(r["imag"]) for r in rows):
+        raise ValueError("poles: real and imag must be finite")
+    return rows
+
+
+@dataclass(frozen=True)
+class _Log:
+    """Everything both writers need, validated once before any file is opened."""
+
+    study: str
+    formulation: str
+    t: np.ndarray
+    ns: np.ndarray
+    fields: tuple[Field, ...]
+    values: dict[tuple[str, str], np.ndarray]
+    parameters: dict
+    settings: dict
+    metadata: dict[str, str]
+    poles: list[dict[str, Any]] | None
+    config_text: str | None
+    recording_id: str
+
+
+def _prepare(sim, p, formulation, study, settings, poles, config_text, extra_metadata) -> _Log:
+    if not isinstance(study, str) or not study:
+        raise ValueError(f"study = {study!r}: must be a non-empty string")
+    if not isinstance(settings, Mapping):
+        raise ValueError(f"settings: must be a mapping, got {type(settings).__name__}")
+    settings = dict(settings)
+    ns = _check_time(sim.t)
+    values = log_signals(sim, p, formulation)
+    rows = _poles_rows(poles)
+    if config_text is not None and not isinstance(config_text, str):
+        raise ValueError("config_text: must be a str or None")
+    meta = {"study": study, "formulation": formulation, "parameters": _json(p.to_mapping()),
+            "settings": _json(settings), **_versions(), "samples": str(sim.t.size),
+            "time_base": "log_time = publish_time = round(t * 1e9): simulated time in ns"}
+    for key, value in (extra_metadata or {}).items():
+        if not isinstance(key, str) or key in meta:
+            raise ValueError(f"extra_metadata: key {key!r} must be a str not among {sorted(meta)}")
+        meta[key] = value if isinstance(value, str) else _json(value)
+    return _Log(study=study, formulation=formulation, t=np.asarray(sim.t, float), ns=ns,
+                fields=log_fields(formulation), values=values, parameters=p.to_mapping(), settings=settings,
+                metadata=meta, poles=rows, config_text=config_text,
+                recording_id=recording_id(study, formulation, p, settings))
+
+
+# ------------------------------------------------------------------------------------------ MCAP
+def mcap_library() -> str:
+    """The MCAP header's library string: fixed for a given project and mcap version."""
+    from . import __version__
+
+    return f"ev-powertrain-study {__version__} (model.logs); mcap-python {mcap.__version__}"
+
+
+def _schema(topic: str, fields: tuple[Field, ...]) -> dict:
+    props = {"t": {"type": "number", "description": "simulated time (sample time t[k])", "unit": "s"}}
+    for f in fields:
+        props[f.name] = {"type": "number", "description": f"{f.description} [{f.unit}]", "unit": f.unit}
+    return {
+        "$schema": JSON_SCHEMA_DIALECT,
+        "title": f"ev_powertrain{topic.replace('/', '.')}",
+        "description": _TOPIC_DOC[topic],
+        "type": "object",
+        "properties": props,
+        "required": list(props),
+        "additionalProperties": False,
+    }
+
+
+def _write_mcap(f, log: _Log) -> None:
+    """Write the MCAP stream to the open binary file ``f``."""
+    writer = Writer(f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+    writer.start(profile=MCAP_PROFILE, library=mcap_library())
+    channels = []
+    for topic in TOPICS:
+        fields = tuple(fl for fl in log.fields if fl.topic == topic)
+        schema_id = writer.register_schema(name=f"ev_powertrain{topic.replace('/', '.')}", encoding="jsonschema",
+                                           data=_json(_schema(topic, fields), separators=(",", ":")).encode())
+        meta = {"formulation": log.formulation, "study": log.study, "unit.t": "s",
+                **{f"unit.{fl.name}": fl.unit for fl in fields}}
+        cid = writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id, metadata=meta)
+        columns = [("t", log.t.tolist())] + [(fl.name, log.values[(topic, fl.name)].tolist()) for fl in fields]
+        channels.append((cid, columns))
+    t_ns = log.ns.tolist()
+    for k, stamp in enumerate(t_ns):
+        for cid, columns in channels:
+            data = _json({name: col[k] for name, col in columns}, separators=(",", ":")).encode()
+            writer.add_message(channel_id=cid, log_time=stamp, publish_time=stamp, sequence=k, data=data)
+    writer.add_metadata(METADATA_NAME, log.metadata)
+    if log.poles is not None:
+        writer.add_metadata(POLES_METADATA_NAME, {"columns": "real [1/s], imag [rad/s], mode",
+                                                  "table": _json(log.poles)})
+    if log.config_text is not None:
+        writer.add_attachment(create_time=0, log_time=0, name=CONFIG_ATTACHMENT, media_type=CONFIG_MEDIA_TYPE,
+                              data=log.config_text.encode("utf-8"))
+    writer.finish()
+
+
+# ------------------------------------------------------------------------------------------ Rerun
+def _markdown(log: _Log) -> str:
+    m = log.metadata
+    lines = [f"# {log.study}", "",
+             f"Unified EV powertrain model, **{log.formulation}** formulation; {m['samples']} samples, "
+             f"t = {float(log.t[0])!r} ... {float(log.t[-1])!r} s (timeline `{TIMELINE}`).", "",
+             f"Project {m['project_version']}; numpy {m['numpy_version']}, scipy {m['scipy_version']}, "
+             f"control {m['control_version']}.", "",
+             "## Parameters", "", "| section | symbol | value | unit |", "| --- | --- | --- | --- |"]
+    for section, values in log.parameters.items():
+        for sym, val in values.items():
+            lines.append(f"| {section} | {sym} | {val!r} | {UNITS.get(sym, '')} |")
+    lines += ["", "## Settings", "", "```json", _json(log.settings, indent=2), "```"]
+    if log.poles is not None:
+        lines += ["", "## Poles", "", "| real [1/s] | imag [rad/s] | mode |", "| --- | --- | --- |"]
+        lines += [f"| {r['real']!r} | {r['imag']!r} | {r['mode']} |" for r in log.poles]
+    extra = {k: v for k, v in m.items() if k not in ("study", "formulation", "parameters", "settings",
+                                                       "samples", "time_base") and not k.endswith("_version")}
+    if extra:
+        lines += ["", "## Metadata", "", "| key | value |", "| --- | --- |"]
+        lines += [f"| {k} | {v} |" for k, v in extra.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _pole_label(r: dict[str, Any]) -> str:
+    if r["imag"] == 0:
+        return f"{r['mode']}: {r['real']:.6g}"
+    sign = "+" if r["imag"] > 0 else "-"
+    return f"{r['mode']}: {r['real']:.6g} {sign} {abs(r['imag']):.6g}j"
+
+
+def _pole_bounds(rows: list[dict[str, Any]]) -> tuple[list[float], list[float]]:
+    span = max([abs(r["real"]) for r in rows] + [abs(r["imag"]) for r in rows] + [1e-9]) * 1.15
+    return [-span, 0.15 * span], [-0.6 * span, 0.6 * span]
+
+
+def _blueprint(log: _Log):
+    import rerun.blueprint as rrb
+
+    def row(topic: str, name: str):
+        return rrb.Horizontal(*[rrb.TimeSeriesView(origin=f"/{f.entity}", name=f.label)
+                                for f in log.fields if f.topic == topic], name=name)
+
+    bottom = [rrb.TimeSeriesView(origin="/energy", name="energy [J] (cumulative)")]
+    if log.poles is not None:
+        x_range, y_range = _pole_bounds(log.poles)
+        bottom.append(rrb.Spatial2DView(origin="/poles", name="poles (s-plane, up = +Im)",
+                                        visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range)))
+    docs = [rrb.TextDocumentView(origin="/parameters", name="parameters")]
+    if log.config_text is not None:
+        docs.append(rrb.TextDocumentView(origin="/config", name="config"))
+    bottom.append(rrb.Tabs(*docs, name="documents"))
+    return rrb.Blueprint(
+        rrb.Vertical(row("/inputs", "inputs"), row("/battery", "battery"), row("/motor", "motor"),
+                     rrb.Horizontal(*bottom, name="energy, poles, parameters")),
+        rrb.TimePanel(timeline=TIMELINE),
+        auto_layout=False, auto_views=False, collapse_panels=False,
+    )
+
+
+def _write_rrd(path: Path, log: _Log) -> None:
+    """Write the Rerun recording to ``path`` (a file that may exist and is overwritten)."""
+    import rerun as rr
+
+    rec = rr.RecordingStream(APP_ID, recording_id=log.recording_id, send_properties=False)
+    if not rec.is_enabled():
+        raise RuntimeError("Rerun logging is disabled (RERUN=off?): cannot write the .rrd log")
+    rec.save(path)  # before any logging: everything below goes to the file
+    try:
+        rec.send_recording_name(log.study)
+        rec.send_blueprint(_blueprint(log), make_active=True, make_default=True)
+        times = rr.TimeColumn(TIMELINE, duration=log.ns.astype("timedelta64[ns]"))
+        for f in log.fields:
+            rec.log(f.entity, rr.SeriesLines(names=[f.label], colors=[f.color], widths=[1.5]), static=True,
+                    strict=True)
+            rec.send_columns(f.entity, indexes=[times],
+                             columns=rr.Scalars.columns(scalars=log.values[(f.topic, f.name)]), strict=True)
+        rec.log("parameters", rr.TextDocument(_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True,
+                strict=True)
+        if log.config_text is not None:
+            rec.log("config", rr.TextDocument(log.config_text, media_type=rr.MediaType.TEXT), static=True,
+                    strict=True)
+        if log.poles is not None:
+            rows = log.poles
+            rec.log("poles/eigenvalues",
+                    rr.Points2D([[r["real"], 0.0 - r["imag"]] for r in rows], labels=[_pole_label(r) for r in rows],
+                                radii=rr.Radius.ui_points(5.0), colors=[(214, 39, 40)], show_labels=True),
+                    static=True, strict=True)
+            (x0, x1), (y0, y1) = _pole_bounds(rows)
+            rec.log("poles/axes", rr.LineStrips2D([[[x0, 0.0], [x1, 0.0]], [[0.0, y0], [0.0, y1]]],
+                                                  labels=["Re [1/s]", "Im [rad/s]"], colors=[(128, 128, 128)],
+                                                  radii=rr.Radius.ui_points(0.5)), static=True, strict=True)
+        rec.flush()
+    finally:
+        rec.disconnect()  # finalises the file sink (footer) and closes the file
+    if os.path.getsize(path) == 0:
+        raise RuntimeError(f"{path}: Rerun wrote nothing")
+
+
+# ------------------------------------------------------------------------------------------ files
+def _temp_beside(final: Path) -> Path:
+    """An empty temporary file next to ``final`` (same file system, so ``os.replace`` is atomic)."""
+    final.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
+    finally:
+        os.close(fd)
+    return Path(tmp)
+
+
+def _fsync(path: Path) -> None:
+    with open(path, "rb+") as f:
+        os.fsync(f.fileno())
+
+
+def write_logs(sim: Simulation, p: Parameters, formulation: str, study: str, mcap_path, rrd_path,
+               settings: Mapping[str, Any], poles: pd.DataFrame | None = None, config_text: str | None = None,
+               extra_metadata: Mapping[str, Any] | None = None) -> None:
+    """Write ``sim``'s MCAP log to ``mcap_path`` and Rerun recording to ``rrd_path`` (see the module doc).
+
+    Inputs are validated before any file is opened; both files are written to temporaries and
+    renamed into place only when both are complete, so neither final name ever holds a partial
+    file, and on error any existing files there are left as they were.
+    """
+    mcap_path, rrd_path = Path(mcap_path), Path(rrd_path)
+    if mcap_path.resolve() == rrd_path.resolve():
+        raise ValueError(f"mcap_path and rrd_path are the same file: {mcap_path}")
+    log = _prepare(sim, p, formulation, study, settings, poles, config_text, extra_metadata)
+    temps: list[Path] = []
+    try:
+        tmp_mcap = _temp_beside(mcap_path)
+        temps.append(tmp_mcap)
+        with open(tmp_mcap, "wb") as f:
+            _write_mcap(f, log)
+            f.flush()
+            os.fsync(f.fileno())
+        tmp_rrd = _temp_beside(rrd_path)
+        temps.append(tmp_rrd)
+        _write_rrd(tmp_rrd, log)
+        _fsync(tmp_rrd)
+        os.replace(tmp_mcap, mcap_path)
+        os.replace(tmp_rrd, rrd_path)
+    except BaseException:
+        for tmp in temps:
+            tmp.unlink(missing_ok=True)
+        raise

@@ -1,0 +1,185 @@
+"""Results check: the produced tables against the paper's published numbers and the project's invariants.
+
+    python -m studies.check results        # or: snakemake --cores 2 results/check.txt
+
+Prints one line per comparison (``PASS``/``FAIL``, what, expected, got) and exits 1 on any
+mismatch.  Expected values from the paper live in ``studies/paper_values.yaml`` only.
+Invariants: no inf or NaN in any table except the documented blanks (a pole at the origin has
+no time constant or damping ratio; a pole introduced at a stage has no previous position), the
+SOC pole at exactly 0, the energy balance (relative residual <= 1e-6) and charge balance
+(<= 1e-12), mirror symmetry of regen (<= 1e-9), valid claim verdicts, and the manifest (every
+output's SHA-256 and the parameter hash).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+PAPER_VALUES = Path(__file__).resolve().parent / "paper_values.yaml"
+ENERGY_TOL, CHARGE_TOL, MIRROR_TOL = 1e-6, 1e-12, 1e-9
+VERDICTS = {"reproduced", "partly", "contradicted", "not testable"}
+
+#: (table, column) -> rule saying where a blank is the documented, correct value
+ALLOWED_BLANKS = {
+    ("poles", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
+    ("poles", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
+    ("pole_migration", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
+    ("pole_migration", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
+    ("drivetrain_comparison", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
+    ("drivetrain_comparison", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
+    ("drivetrain_comparison", "shift_from_previous_rad_s"): lambda df: df["moved_by"].str.startswith("introduced"),
+    **{("poles", f"participation_{x}"): (lambda df: _state_absent(df)) for x in ("Vc", "ia", "wm", "SOC")},
+    ("claims", "measured"): lambda df: df["verdict"] == "not testable",
+    ("claims", "threshold"): lambda df: df["verdict"] == "not testable",
+}
+
+
+def _state_absent(df: pd.DataFrame) -> pd.Series:
+    """A blank participation means the model has no such state: the others then sum to 1."""
+    cols = [c for c in df.columns if c.startswith("participation_")]
+    return (df[cols].sum(axis=1, skipna=True) - 1).abs() < 1e-9
+
+
+class Checker:
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.failed = 0
+
+    def check(self, ok: bool, what: str, expected, got) -> None:
+        self.failed += not ok
+        self.lines.append(f"{'PASS' if ok else 'FAIL'}  {what}: expected {expected}, got {got}")
+        print(self.lines[-1])
+
+
+def _close(a, b, tol) -> bool:
+    return abs(a - b) <= tol
+
+
+def check_poles(c: Checker, tables: dict, paper: dict) -> None:
+    poles = tables["poles"]
+    spec = paper["poles"]["unified"]
+    for name in ("unified", "unified_thevenin"):
+        g = poles[poles["model"] == name]
+        got = sorted(g["real"].round(10))
+        exp = sorted(spec["values"])
+        ok = len(got) == len(exp) and all(_close(a, b, spec["tolerance"]) for a, b in zip(got, exp)) \
+            and (g["imag"].abs() <= spec["tolerance"]).all()
+        c.check(ok, f"{name} poles (paper Fig. 12, +/-{spec['tolerance']})", exp, [round(v, 4) for v in got])
+        soc = g[g["mode"] == "energy (SOC)"]
+        c.check(len(soc) == 1 and float(soc["real"].iloc[0]) == 0.0 and float(soc["imag"].iloc[0]) == 0.0,
+                f"{name}: exactly one SOC pole, at exactly 0", "0 + 0j", soc[["real", "imag"]].values.tolist())
+    spec = paper["poles"]["drivetrain_only"]
+    g = poles[poles["model"] == "drivetrain_only"].sort_values("imag", ascending=False)
+    exp = [complex(r, i) for r, i in zip(spec["real"], spec["imag"])]
+    got = [complex(r, i) for r, i in zip(g["real"], g["imag"])]
+    ok = len(got) == 2 and all(abs(a - b) <= spec["tolerance"] * math.sqrt(2) for a, b in zip(got, exp))
+    c.check(ok, "drivetrain-only poles (paper Fig. 12)", [f"{v:.4f}" for v in exp], [f"{v:.4f}" for v in got])
+
+
+def check_finite(c: Checker, tables: dict) -> None:
+    for name, df in tables.items():
+        num = df.select_dtypes("number")
+        inf = int(np.isinf(num.to_numpy()).sum())
+        bad = []
+        for col in num.columns:
+            blank = num[col].isna()
+            rule = ALLOWED_BLANKS.get((name, col))
+            allowed = rule(df).fillna(False).to_numpy() if rule else np.zeros(len(df), bool)
+            if (blank.to_numpy() & ~allowed).any():
+                bad.append(col)
+        c.check(inf == 0 and not bad, f"{name}.csv: no inf, blanks only where documented", "none",
+                f"{inf} inf, undocumented blanks in {bad}" if (inf or bad) else "none")
+
+
+def check_balances(c: Checker, tables: dict) -> None:
+    e = tables["energy_balance"]
+    worst = float(e["relative_residual"].abs().max())
+    c.check(worst <= ENERGY_TOL, f"energy balance, every time-domain run (relative residual <= {ENERGY_TOL:g})",
+            f"<= {ENERGY_TOL:g}", f"{worst:.3g} over {len(e)} runs")
+    worst = float(e["charge_relative_residual"].abs().max())
+    c.check(worst <= CHARGE_TOL, f"charge balance SOC change = -int(ia)/Qnom (<= {CHARGE_TOL:g})",
+            f"<= {CHARGE_TOL:g}", f"{worst:.3g}")
+    r = tables["regen"]
+    worst = float(r["mirror_deviation_rel"].abs().max())
+    c.check(worst <= MIRROR_TOL, "regen is the mirror of motoring about the operating point (linear model)",
+            f"<= {MIRROR_TOL:g}", f"{worst:.3g}")
+
+
+def check_studies(c: Checker, tables: dict, paper: dict) -> None:
+    pm = tables["pole_migration"]
+    got = sorted(float(v) for v in pm[pm["parameter"] == "Cth"]["value"].unique())
+    exp = sorted(paper["pole_migration_Cth_F"]["values"])
+    c.check(got == exp, "Cth sweep covers the paper's values (Fig. 6)", exp, got)
+    bw = tables["bandwidth"]
+    ok = bool(np.isfinite(bw["bandwidth_rad_s"]).all() and (bw["bandwidth_rad_s"] > 0).all())
+    c.check(ok, "every bandwidth finite and > 0 (python-control's bandwidth() gives inf here)", "finite",
+            bw["bandwidth_rad_s"].round(6).tolist())
+    cl = tables["claims"]
+    bad = sorted(set(cl["verdict"]) - VERDICTS)
+    c.check(not bad, "claims.csv verdicts valid", sorted(VERDICTS), bad or "all valid")
+
+
+def check_manifest(c: Checker, root: Path) -> None:
+    from studies.manifest import sha256
+
+    path = root / "manifest.json"
+    if not path.exists():
+        c.check(False, "manifest.json present", "file", "missing")
+        return
+    m = json.loads(path.read_text())
+    bad = [name for name, digest in m["outputs"].items()
+           if not (root / name).exists() or sha256(root / name) != digest]
+    c.check(not bad, f"manifest: SHA-256 of {len(m['outputs'])} outputs", "all match", bad or "all match")
+    import model
+    from studies.manifest import parameters_hash
+
+    p = model.Parameters.from_mapping(m["parameters"])
+    c.check(parameters_hash(p) == m["parameters_sha256"], "manifest: parameter hash", m["parameters_sha256"][:12],
+            parameters_hash(p)[:12])
+
+
+def run(results: str | Path) -> Checker:
+    root = Path(results)
+    paper = yaml.safe_load(PAPER_VALUES.read_text())
+    c = Checker()
+    tables = {}
+    for path in sorted((root / "tables").glob("*.csv")):
+        tables[path.stem] = pd.read_csv(path)
+    required = {"poles", "drivetrain_comparison", "pole_migration", "step_load", "regen", "bode", "bandwidth",
+                "energy_balance", "claims"}
+    missing = sorted(required - set(tables))
+    c.check(not missing, "all tables present", sorted(required), f"missing {missing}" if missing else "all present")
+    if missing:
+        return c
+    check_poles(c, tables, paper)
+    check_finite(c, tables)
+    check_balances(c, tables)
+    check_studies(c, tables, paper)
+    check_manifest(c, root)
+    return c
+
+
+def main(results: str, out: str | None = None) -> int:
+    c = run(results)
+    summary = f"{len(c.lines) - c.failed} passed, {c.failed} failed"
+    print(summary)
+    if c.failed:
+        raise SystemExit(f"results check failed: {summary}")
+    if out:
+        from studies.common import _atomic
+
+        _atomic(out, lambda tmp: Path(tmp).write_text("\n".join(c.lines + [summary]) + "\n"))
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        raise SystemExit("usage: python -m studies.check RESULTS_DIR")
+    main(sys.argv[1])

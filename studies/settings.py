@@ -1,0 +1,96 @@
+"""Validation of a whole pipeline config, run by the Snakefile before any job starts.
+
+Three layers, each naming the key, the value and the rule:
+1. the JSON schema ``config/schema.yaml`` (types, required and unknown keys, signs);
+2. :class:`model.Parameters` (the physical rules of the parameters, with "did you mean");
+3. the cross-field rules below (a step inside its horizon, a grid that increases, a sample
+   budget), which a schema cannot express.
+"""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+
+import model
+
+SCHEMA = Path(__file__).resolve().parent.parent / "config" / "schema.yaml"
+#: Upper bound on samples per simulation: keeps a typo in dt from filling the disk.
+MAX_SAMPLES = 2_000_000
+
+
+class ConfigError(ValueError):
+    def __init__(self, key: str, value, rule: str):
+        self.key, self.value, self.rule = key, value, rule
+        super().__init__(f"{key} = {value!r}: {rule}")
+
+
+def _schema_error(err) -> ConfigError:
+    key = ".".join(str(k) for k in err.absolute_path) or "(top level)"
+    if err.validator == "additionalProperties":
+        import re
+
+        extra = re.findall(r"'([^']+)' was unexpected", err.message)
+        allowed = list(err.schema.get("properties", {}))
+        if extra:
+            close = difflib.get_close_matches(extra[0], allowed, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; allowed keys: {allowed}"
+            name = f"{key}.{extra[0]}" if key != "(top level)" else extra[0]
+            return ConfigError(name, err.instance[extra[0]], "unknown key" + hint)
+    if err.validator == "required":
+        import re
+
+        missing = re.findall(r"'([^']+)' is a required property", err.message)
+        name = f"{key}.{missing[0]}" if missing and key != "(top level)" else (missing[0] if missing else key)
+        return ConfigError(name, None, "missing required key")
+    return ConfigError(key, err.instance, err.message)
+
+
+def validate_schema(config: dict) -> None:
+    import jsonschema
+    import yaml
+
+    schema = yaml.safe_load(SCHEMA.read_text())
+    validator = jsonschema.Draft202012Validator(schema)
+    errors = sorted(validator.iter_errors(config), key=lambda e: (len(list(e.absolute_path)), str(list(e.absolute_path))))
+    if errors:
+        raise _schema_error(errors[0])
+
+
+def check_config(config: dict) -> model.Parameters:
+    """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule."""
+    # physical rules first: their messages are the most specific
+    for section in model.Parameters.SECTIONS:
+        if section in config:
+            getattr(model, {"battery": "Battery", "drivetrain": "Drivetrain", "initial_state": "InitialState"}[section]).from_mapping(config[section])
+    validate_schema(config)
+    p = model.Parameters.from_config(config)
+    s = config["studies"]
+    step = s["step_load"]
+    for horizon_key in ("horizon_s", "soc_horizon_s"):
+        if not step["t_step_s"] < step[horizon_key]:
+            raise ConfigError("studies.step_load.t_step_s", step["t_step_s"],
+                              f"the load step must happen inside the horizon (< studies.step_load.{horizon_key} = {step[horizon_key]})")
+    for name, h_key, dt_key in (("step_load", "horizon_s", "dt_s"), ("step_load", "soc_horizon_s", "soc_dt_s"),
+                                ("startup", "horizon_s", "dt_s")):
+        h, dt = s[name][h_key], s[name][dt_key]
+        if dt > h:
+            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"must not exceed studies.{name}.{h_key} = {h} s")
+        if h / dt > MAX_SAMPLES:
+            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"gives {h / dt:.3g} samples; at most {MAX_SAMPLES} allowed")
+    if not step["dt_s"] < step["t_step_s"]:
+        raise ConfigError("studies.step_load.dt_s", step["dt_s"], "must be smaller than t_step_s so the pre-step state is sampled")
+    b = s["bode"]
+    if not b["omega_min_rad_s"] < b["omega_max_rad_s"]:
+        raise ConfigError("studies.bode.omega_max_rad_s", b["omega_max_rad_s"],
+                          f"the frequency grid must increase (> omega_min_rad_s = {b['omega_min_rad_s']})")
+    for key, (symbol, _unit) in {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}.items():
+        values = s["pole_migration"][key]
+        for i, v in enumerate(values):
+            try:
+                p.replace(**{symbol: v})
+            except model.ParameterError as e:
+                raise ConfigError(f"studies.pole_migration.{key}[{i}]", v, e.rule) from None
+        if len(set(values)) != len(values):
+            raise ConfigError(f"studies.pole_migration.{key}", values, "values must be distinct")
+    return p

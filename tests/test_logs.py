@@ -1,0 +1,462 @@
+"""Contract tests of the one log writer, :func:`model.logs.write_logs` (MCAP + Rerun).
+
+A 1 s load step (dt = 1 ms, step 0 -> 50 N m at 1/3 s, from equilibrium) on the paper's parameters
+is written once per module and read back with each format's own reader: schemas, units, values
+(bit for bit), time stamps, indexes, metadata and attachment; the Rerun recording, its blueprint
+and static context; ``rerun rrd verify``; determinism; the temp-file-then-rename behaviour.
+No viewer is spawned and no port is opened; the rerun CLI runs with XDG_* dirs in a temp dir.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import re
+import shutil
+import subprocess
+import sys
+import warnings
+
+import jsonschema
+import numpy as np
+import pyarrow as pa
+import pytest
+from mcap.reader import make_reader
+from rerun.chunk import RrdReader
+
+import model
+from model import logs
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+PAPER_YAML = REPO / "config" / "paper.yaml"
+STUDY = "step_load_test"
+FORMULATION = "paper"
+# t_step off the 1 ms grid: a non-uniform grid whose breakpoint needs rounding to nanoseconds
+SETTINGS = {"T_load_before_Nm": 0.0, "T_load_step_Nm": 50.0, "t_step_s": 1.0 / 3.0, "horizon_s": 1.0,
+            "dt_s": 0.001, "start": "equilibrium"}
+EXTRA = {"note": "test run", "seed_like": [1, 2.5]}
+
+
+# ------------------------------------------------------------------------------------ fixtures
+@pytest.fixture(scope="module")
+def xdg(tmp_path_factory):
+    """XDG config/cache/data dirs in a temp dir, for this process and for the rerun CLI."""
+    root = tmp_path_factory.mktemp("xdg")
+    env = {f"XDG_{k}_HOME": str(root / k.lower()) for k in ("CONFIG", "CACHE", "DATA")}
+    with pytest.MonkeyPatch.context() as mp:
+        for k, v in env.items():
+            mp.setenv(k, v)
+        mp.delenv("RERUN", raising=False)
+        yield {**os.environ, **env}
+
+
+@pytest.fixture(scope="module")
+def params() -> model.Parameters:
+    return model.load_parameters(PAPER_YAML)
+
+
+@pytest.fixture(scope="module")
+def sim(params) -> model.Simulation:
+    sys_ = model.unified(params, FORMULATION, extended=True)
+    t = model.time_grid(SETTINGS["horizon_s"], SETTINGS["dt_s"], [SETTINGS["t_step_s"]])
+    u = model.step_inputs(t, params.battery.Voc, SETTINGS["T_load_before_Nm"], SETTINGS["T_load_step_Nm"],
+                          SETTINGS["t_step_s"])
+    x0, _ = model.equilibrium(sys_, u[0], {"SOC": params.initial_state.SOC})
+    return model.simulate(sys_, t, u, x0)
+
+
+@pytest.fixture(scope="module")
+def poles(params):
+    return model.modes(model.unified(params, FORMULATION))
+
+
+@pytest.fixture(scope="module")
+def config_text() -> str:
+    return PAPER_YAML.read_text()
+
+
+def _write(sim, params, poles, config_text, directory: pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
+    mcap_path, rrd_path = directory / "logs" / f"{STUDY}.mcap", directory / "logs" / f"{STUDY}.rrd"
+    logs.write_logs(sim, params, FORMULATION, STUDY, mcap_path, rrd_path, settings=SETTINGS, poles=poles,
+                    config_text=config_text, extra_metadata=EXTRA)
+    return mcap_path, rrd_path
+
+
+@pytest.fixture(scope="module")
+def written(xdg, sim, params, poles, config_text, tmp_path_factory):
+    """Two independent writes of the same log (to test determinism), in two directories."""
+    a = _write(sim, params, poles, config_text, tmp_path_factory.mktemp("run_a"))
+    b = _write(sim, params, poles, config_text, tmp_path_factory.mktemp("run_b"))
+    return a, b
+
+
+@pytest.fixture(scope="module")
+def expected(sim, params):
+    """Every logged field computed here from the simulation and model.energy, by topic."""
+    P = model.energy.powers(sim, params, FORMULATION)
+    E = model.energy.energies(sim, params, FORMULATION)
+    losses = E["E_Rth_J"].to_numpy() + E["E_Rs_J"].to_numpy() + E["E_Ra_J"].to_numpy() + E["E_friction_J"].to_numpy()
+    return {
+        "/inputs": {"t": sim.t, "Voc": sim.u[:, 0], "T_load": sim.u[:, 1]},
+        "/battery": {"t": sim.t, "Vc": sim.x[:, 0], "Vterm": sim["Vterm"], "SOC": sim.x[:, 3], "iL": sim.x[:, 1],
+                     "P_battery": P["P_battery_W"].to_numpy()},
+        "/motor": {"t": sim.t, "ia": sim.x[:, 1], "wm": sim.x[:, 2], "Te": params.drivetrain.Kt * sim.x[:, 1]},
+        "/energy": {"t": sim.t, "E_battery": E["E_battery_J"].to_numpy(), "E_losses": losses,
+                    "E_mechanical": E["E_mechanical_J"].to_numpy(), "E_load": E["E_load_J"].to_numpy(),
+                    "E_source": E["E_source_J"].to_numpy()},
+    }
+
+
+@pytest.fixture(scope="module")
+def stamps(sim) -> list[int]:
+    return [round(float(t) * 1e9) for t in sim.t]
+
+
+def _same_bits(a, b) -> bool:
+    a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.fixture(scope="module")
+def mcap_read(written):
+    """Everything in the first MCAP file, read with mcap's seeking reader."""
+    path = written[0][0]
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no deprecated reader arguments
+            messages = [(s, c, m) for s, c, m in reader.iter_messages(log_time_order=True)]
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        attachments = list(reader.iter_attachments())
+    return {"header": header, "summary": summary, "messages": messages, "metadata": metadata,
+            "attachments": attachments}
+
+
+# ------------------------------------------------------------------------------------ MCAP
+def test_mcap_schemas_are_json_schema_with_units_and_messages_validate(mcap_read):
+    summary = mcap_read["summary"]
+    assert {c.topic for c in summary.channels.values()} == set(logs.TOPICS)
+    validators = {}
+    for cid, ch in summary.channels.items():
+        assert ch.message_encoding == "json"
+        schema = summary.schemas[ch.schema_id]
+        assert schema.encoding == "jsonschema"
+        doc = json.loads(schema.data)
+        jsonschema.Draft202012Validator.check_schema(doc)
+        assert doc["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+        fields = [f for f in logs.log_fields(FORMULATION) if f.topic == ch.topic]
+        assert list(doc["properties"]) == ["t"] + [f.name for f in fields]
+        assert doc["properties"]["t"]["unit"] == "s"
+        for f in fields:
+            prop = doc["properties"][f.name]
+            assert prop["unit"] == f.unit and f"[{f.unit}]" in prop["description"]
+            assert ch.metadata[f"unit.{f.name}"] == f.unit
+        validators[cid] = jsonschema.Draft202012Validator(doc)
+    for _, ch, msg in mcap_read["messages"]:
+        validators[ch.id].validate(json.loads(msg.data))
+    # a field's unit must match the project's unit table where the symbol is a model signal
+    units = {f.name: f.unit for f in logs.FIELDS}
+    for name in ("Vc", "ia", "wm", "SOC", "Voc", "T_load", "Vterm", "Te"):
+        assert units[name] == model.statespace.SIGNAL_UNITS[name]
+
+
+def test_mcap_values_timestamps_and_counts_are_exact(mcap_read, expected, stamps, sim):
+    n = sim.t.size
+    by_topic: dict[str, list] = {t: [] for t in logs.TOPICS}
+    for _, ch, msg in mcap_read["messages"]:
+        by_topic[ch.topic].append(msg)
+    stats = mcap_read["summary"].statistics
+    assert stats.message_count == n * len(logs.TOPICS)
+    assert stats.message_start_time == stamps[0] and stats.message_end_time == stamps[-1]
+    for cid, ch in mcap_read["summary"].channels.items():
+        msgs = by_topic[ch.topic]
+        assert len(msgs) == n == stats.channel_message_counts[cid]
+        assert [m.log_time for m in msgs] == stamps
+        assert [m.publish_time for m in msgs] == stamps
+        assert [m.sequence for m in msgs] == list(range(n))
+        decoded = [json.loads(m.data) for m in msgs]
+        for name, want in expected[ch.topic].items():
+            got = np.array([d[name] for d in decoded], dtype=np.float64)
+            assert _same_bits(got, want), f"{ch.topic}/{name} differs from the simulation"
+    assert np.any(expected["/motor"]["ia"] != 0.0)  # the step moved something: not a trivial log
+
+
+def test_mcap_summary_chunk_indexes_and_seek_by_time(written, mcap_read, stamps, expected):
+    summary = mcap_read["summary"]
+    assert summary.chunk_indexes, "no chunk index: the file is not seekable by time"
+    assert len(summary.chunk_indexes) >= 2  # ~190 kB of messages over 256 KiB-uncompressed chunks
+    every_channel = set(summary.channels)
+    for ci in summary.chunk_indexes:
+        assert ci.compression == "zstd"
+        assert set(ci.message_index_offsets) == every_channel  # message indexes written
+    assert [ci.message_start_time for ci in summary.chunk_indexes] == sorted(
+        ci.message_start_time for ci in summary.chunk_indexes)
+    assert len(summary.metadata_indexes) == 2 and len(summary.attachment_indexes) == 1
+    k0, k1 = 600, 700
+    with open(written[0][0], "rb") as f, warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = list(make_reader(f).iter_messages(topics=["/motor"], starting_at=stamps[k0],
+                                                ending_before=stamps[k1]))
+    assert [m.log_time for _, _, m in got] == stamps[k0:k1]
+    assert _same_bits([json.loads(m.data)["wm"] for _, _, m in got], expected["/motor"]["wm"][k0:k1])
+
+
+def test_mcap_header_metadata_and_attachment(mcap_read, params, config_text, poles):
+    import control
+    import scipy
+
+    header = mcap_read["header"]
+    assert header.profile == logs.MCAP_PROFILE == ""
+    assert header.library == logs.mcap_library() and model.__version__ in header.library
+    meta = mcap_read["metadata"][logs.METADATA_NAME]
+    assert json.loads(meta["parameters"]) == params.to_mapping()
+    assert json.loads(meta["settings"]) == SETTINGS
+    assert meta["formulation"] == FORMULATION and meta["study"] == STUDY
+    assert meta["project_version"] == model.__version__
+    assert meta["numpy_version"] == np.__version__
+    assert meta["scipy_version"] == scipy.__version__
+    assert meta["control_version"] == control.__version__
+    assert meta["note"] == "test run" and json.loads(meta["seed_like"]) == [1, 2.5]
+    table = json.loads(mcap_read["metadata"][logs.POLES_METADATA_NAME]["table"])
+    assert [r["real"] for r in table] == poles["real"].tolist()
+    assert [r["imag"] for r in table] == poles["imag"].tolist()
+    assert [r["mode"] for r in table] == poles["mode"].tolist()
+    (att,) = mcap_read["attachments"]
+    assert att.name == logs.CONFIG_ATTACHMENT and att.media_type == "application/yaml"
+    assert att.log_time == 0 and att.create_time == 0
+    assert att.data == config_text.encode("utf-8")
+
+
+def test_mcap_bytes_are_identical_across_writes(written):
+    (a, _), (b, _) = written
+    assert a.read_bytes() == b.read_bytes()
+
+
+# ------------------------------------------------------------------------------------ Rerun
+def _rrd_chunks(path):
+    reader = RrdReader(path)
+    return reader, list(reader.stream())
+
+
+def _series(chunks, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(ns, values)`` of the temporal Scalars of ``entity``, in time order."""
+    ns, vals = [], []
+    for c in chunks:
+        if c.entity_path == "/" + entity and not c.is_static:
+            rb = c.to_record_batch()
+            assert rb.column(logs.TIMELINE).type == pa.duration("ns")
+            scalars = rb.column("Scalars:scalars")
+            assert all(len(v) == 1 for v in scalars.to_pylist())  # one scalar per row
+            ns += rb.column(logs.TIMELINE).cast(pa.int64()).to_pylist()
+            vals += scalars.flatten().to_pylist()
+    order = np.argsort(ns, kind="stable")
+    return np.asarray(ns, np.int64)[order], np.asarray(vals, np.float64)[order]
+
+
+def _static(chunks, entity: str) -> dict:
+    out = {}
+    for c in chunks:
+        if c.entity_path == "/" + entity and c.is_static:
+            out.update(c.to_record_batch().to_pydict())
+    return out
+
+
+def test_rrd_recording_values_timestamps_and_styles(written, expected, stamps, params, sim):
+    reader, chunks = _rrd_chunks(written[0][1])
+    (rec,) = reader.recordings()
+    assert rec.application_id == logs.APP_ID
+    assert rec.recording_id == logs.recording_id(STUDY, FORMULATION, params, SETTINGS)
+    timelines = {name for c in chunks for name in c.timeline_names}
+    assert timelines == {logs.TIMELINE}, "a wall-clock or tick timeline slipped in"
+    for f in logs.FIELDS:
+        ns, vals = _series(chunks, f.entity)
+        assert ns.tolist() == stamps, f.entity
+        assert _same_bits(vals, expected[f.topic][f.name]), f"{f.entity} differs from the simulation"
+        style = _static(chunks, f.entity)
+        assert style["SeriesLines:names"] == [[f"{f.name} [{f.unit}]"]]
+    assert _static(chunks, "__properties")["RecordingInfo:name"] == [[STUDY]]
+    assert "RecordingInfo:start_time" not in _static(chunks, "__properties")
+
+
+def test_rrd_static_context_parameters_and_pole_map(written, params, poles, config_text):
+    _, chunks = _rrd_chunks(written[0][1])
+    doc = _static(chunks, "parameters")
+    assert doc["TextDocument:media_type"] == [["text/markdown"]]
+    text = doc["TextDocument:text"][0][0]
+    for section, values in params.to_mapping().items():
+        for sym, val in values.items():
+            assert re.search(rf"\| {section} \| {sym} \| {re.escape(repr(val))} \|", text), sym
+    assert _static(chunks, "config")["TextDocument:text"] == [[config_text]]
+    pts = _static(chunks, "poles/eigenvalues")
+    positions = np.array(pts["Points2D:positions"][0], dtype=np.float32)
+    want = np.column_stack([poles["real"], -poles["imag"]]).astype(np.float32)  # +Im up on screen
+    assert np.array_equal(positions, want)
+    labels = pts["Points2D:labels"][0]
+    assert len(labels) == len(poles) and all(lab.startswith(m + ":") for lab, m in zip(labels, poles["mode"]))
+    assert pts["Points2D:show_labels"] == [[True]]
+
+
+def test_rrd_carries_a_blueprint_with_every_view(written):
+    reader, _ = _rrd_chunks(written[0][1])
+    (bp,) = reader.blueprints()
+    assert bp.application_id == logs.APP_ID
+    views = {}
+    for c in reader.stream(store=bp):
+        d = c.to_record_batch().to_pydict()
+        if "ViewBlueprint:space_origin" in d:
+            views[d["ViewBlueprint:space_origin"][0][0]] = d["ViewBlueprint:class_identifier"][0][0]
+    want = {"/" + f.entity: "TimeSeries" for f in logs.FIELDS if f.topic != "/energy"}
+    want.update({"/energy": "TimeSeries", "/poles": "2D", "/parameters": "TextDocument", "/config": "TextDocument"})
+    assert views == want
+
+
+def _rerun_cli(*args, env) -> subprocess.CompletedProcess:
+    exe = shutil.which("rerun", path=os.path.dirname(sys.executable)) or shutil.which("rerun")
+    if exe is None:
+        pytest.skip("no rerun CLI next to this interpreter")
+    return subprocess.run([exe, *args], env=env, capture_output=True, text=True, timeout=60)
+
+
+def test_rrd_verify_and_content_identical_across_writes(written, xdg):
+    (_, a), (_, b) = written
+    _rerun_cli("analytics", "disable", env=xdg)
+    for path in (a, b):
+        res = _rerun_cli("rrd", "verify", str(path), env=xdg)
+        assert res.returncode == 0, res.stderr
+    res = _rerun_cli("rrd", "compare", str(a), str(b), env=xdg)
+    assert res.returncode == 0, res.stderr + res.stdout
+    # and read back programmatically: the same recording id and the same data
+    (_, ca), (_, cb) = _rrd_chunks(a), _rrd_chunks(b)
+    assert RrdReader(a).recordings() == RrdReader(b).recordings()
+    for f in logs.FIELDS:
+        (na, va), (nb, vb) = _series(ca, f.entity), _series(cb, f.entity)
+        assert na.tolist() == nb.tolist() and _same_bits(va, vb)
+
+
+# ------------------------------------------------------------------------------------ atomicity
+def _leftovers(directory: pathlib.Path) -> list[str]:
+    return sorted(p.name for p in directory.iterdir() if p.name.endswith(".tmp"))
+
+
+@pytest.mark.parametrize("where", ["mcap", "rrd"])
+def test_failure_mid_write_leaves_no_file_and_keeps_old_ones(where, xdg, sim, params, poles, tmp_path,
+                                                             monkeypatch):
+    import mcap.writer
+    import rerun as rr
+
+    calls = {"n": 0}
+    partial: dict[str, int] = {}  # temporary files and their sizes at the moment of failure
+    target = {"dir": tmp_path}
+
+    def _record_partial():
+        partial.update({p.name: p.stat().st_size for p in target["dir"].iterdir() if p.name.endswith(".tmp")})
+
+    if where == "mcap":
+        original = mcap.writer.Writer.add_message
+
+        def flaky(self, *a, **kw):
+            calls["n"] += 1
+            if calls["n"] > 3000:  # well into the data: chunks already on disk
+                _record_partial()
+                raise OSError("disk full (simulated)")
+            return original(self, *a, **kw)
+
+        monkeypatch.setattr(mcap.writer.Writer, "add_message", flaky)
+    else:
+        original = rr.RecordingStream.send_columns
+
+        def flaky(self, *a, **kw):
+            calls["n"] += 1
+            if calls["n"] > 5:  # after some entities reached the file
+                self.flush()
+                _record_partial()
+                raise OSError("disk full (simulated)")
+            return original(self, *a, **kw)
+
+        monkeypatch.setattr(rr.RecordingStream, "send_columns", flaky)
+
+    fresh = tmp_path / "fresh"
+    target["dir"] = fresh
+    with pytest.raises(OSError, match="simulated"):
+        logs.write_logs(sim, params, FORMULATION, STUDY, fresh / "s.mcap", fresh / "s.rrd", SETTINGS, poles)
+    assert not (fresh / "s.mcap").exists() and not (fresh / "s.rrd").exists()
+    assert _leftovers(fresh) == []
+    # the failing file was half-written under its temporary name
+    assert any(f".s.{where}." in name and size > 0 for name, size in partial.items()), partial
+
+    calls["n"] = 0
+    old = tmp_path / "old"
+    old.mkdir()
+    target["dir"] = old
+    (old / "s.mcap").write_bytes(b"previous mcap")
+    (old / "s.rrd").write_bytes(b"previous rrd")
+    with pytest.raises(OSError, match="simulated"):
+        logs.write_logs(sim, params, FORMULATION, STUDY, old / "s.mcap", old / "s.rrd", SETTINGS, poles)
+    assert (old / "s.mcap").read_bytes() == b"previous mcap"
+    assert (old / "s.rrd").read_bytes() == b"previous rrd"
+    assert _leftovers(old) == []
+
+
+def test_bad_inputs_are_rejected_before_any_file(xdg, params, tmp_path):
+    sys_ = model.unified(params, FORMULATION)  # not extended: no Vterm, Te
+    t = model.time_grid(0.01, 0.001)
+    sim = model.simulate(sys_, t, model.step_inputs(t, 400.0, 0.0, 0.0, 1.0),
+                         model.initial_state_vector(params, FORMULATION))
+    with pytest.raises(ValueError, match="extended=True"):
+        logs.write_logs(sim, params, FORMULATION, STUDY, tmp_path / "a.mcap", tmp_path / "a.rrd", {})
+    ext = model.simulate(model.unified(params, FORMULATION, extended=True), t, sim.u, sim.x[0])
+    with pytest.raises(ValueError, match="formulation"):
+        logs.write_logs(ext, params, "nope", STUDY, tmp_path / "a.mcap", tmp_path / "a.rrd", {})
+    with pytest.raises(ValueError, match="same file"):
+        logs.write_logs(ext, params, FORMULATION, STUDY, tmp_path / "a.log", tmp_path / "a.log", {})
+    with pytest.raises(ValueError, match="extra_metadata"):
+        logs.write_logs(ext, params, FORMULATION, STUDY, tmp_path / "a.mcap", tmp_path / "a.rrd", {},
+                        extra_metadata={"parameters": "clash"})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_written_files_have_normal_permissions(written):
+    for path in written[0]:
+        assert path.stat().st_mode & 0o777 == 0o666 & ~_umask()
+
+
+def _umask() -> int:
+    m = os.umask(0o022)
+    os.umask(m)
+    return m
+
+
+def test_no_other_module_writes_mcap_or_rerun():
+    """Issue 4: every study logs through model.logs.write_logs; no MCAP/Rerun code elsewhere."""
+    pattern = re.compile(r"^\s*(import|from)\s+(mcap|rerun)\b", re.M)
+    offenders = [str(p.relative_to(REPO)) for d in ("model", "studies") for p in (REPO / d).rglob("*.py")
+                 if p.name != "logs.py" and pattern.search(p.read_text())]
+    assert offenders == []
+
+
+def test_thevenin_formulation_documents_its_own_vc_and_source(xdg, params, tmp_path):
+    sys_ = model.unified(params, "thevenin", extended=True)
+    t = model.time_grid(0.05, 0.001, [0.01])
+    u = model.step_inputs(t, params.battery.Voc, 0.0, 50.0, 0.01)
+    sim = model.simulate(sys_, t, u, model.equilibrium(sys_, u[0], {"SOC": 1.0})[0])
+    pair = model.modes(model.drivetrain_only(params))  # a complex pair, to check the map's orientation
+    logs.write_logs(sim, params, "thevenin", "thevenin_check", tmp_path / "t.mcap", tmp_path / "t.rrd", {},
+                    poles=pair)
+    with open(tmp_path / "t.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        schemas = {c.topic: json.loads(summary.schemas[c.schema_id].data) for c in summary.channels.values()}
+        vc = [json.loads(m.data)["Vc"] for _, _, m in reader.iter_messages(topics=["/battery"])]
+    assert "Thevenin formulation" in schemas["/battery"]["properties"]["Vc"]["description"]
+    assert "Voc ia" in schemas["/energy"]["properties"]["E_source"]["description"]
+    assert _same_bits(vc, sim["Vc"])
+    chunks = _rrd_chunks(tmp_path / "t.rrd")[1]
+    assert _series(chunks, "battery/Vc")[1].tolist() == sim["Vc"].tolist()
+    pts = _static(chunks, "poles/eigenvalues")
+    positions = np.array(pts["Points2D:positions"][0], dtype=np.float32)
+    assert pair["imag"].iloc[0] > 0 and positions[0, 1] < 0  # +Im drawn up: Rerun's 2-D y axis points down
+    assert np.array_equal(positions, np.column_stack([pair["real"], -pair["imag"]]).astype(np.float32))
+    assert pts["Points2D:labels"][0][0].endswith("j") and " + " in pts["Points2D:labels"][0][0]
