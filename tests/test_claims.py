@@ -1,0 +1,341 @@
+"""Tests of studies.claims: the table's contract, the verdicts at the paper's parameters with the
+numbers behind them recomputed independently (numpy on the paper's Fig. 3 matrices, scipy), the
+flip of every parameter-dependent verdict on a parameter set that makes the opposite true, and
+the paper-vs-Thevenin rows that must differ.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import model
+from studies import claims, common
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = common.load_config(ROOT / "config" / "paper.yaml")
+P = common.parameters(CONFIG)
+
+REQUIRED_IDS = {
+    "6.2-a", "6.2-b", "6.2-c", "6.2-d", "6.2-e", "6.2-f", "6.3-a", "6.3-b", "6.4.1-a", "6.4.1-b",
+    "6.4.2-a", "6.4.2-b", "6.4.2-c", "6.4.3-a", "6.4.3-b", "6.4.3-c", "6.4.3-d", "6.4.3-e",
+    "6.4.4-a", "6.4.4-b", "6.4.4-c", "6.4.5-a", "6.4.5-b", "8.1-a",
+}
+#: claims whose reading depends on Vc's meaning or on Voc as an input: one row per formulation
+PER_FORMULATION = {"6.2-c", "6.2-d", "6.3-b", "6.4.4-a"}
+
+R, PARTLY, X, NT = claims.REPRODUCED, claims.PARTLY, claims.CONTRADICTED, claims.NOT_TESTABLE
+
+#: verdicts at the paper's Section 5.3 parameters
+PAPER_VERDICTS = {
+    ("6.2-a", "both"): R, ("6.2-b", "both"): X,
+    ("6.2-c", "paper"): X, ("6.2-c", "thevenin"): X,
+    ("6.2-d", "paper"): R, ("6.2-d", "thevenin"): PARTLY,
+    ("6.2-e", "both"): R, ("6.2-f", "both"): R,
+    ("6.3-a", "both"): R, ("6.3-b", "paper"): X, ("6.3-b", "thevenin"): R,
+    ("6.4.1-a", "both"): R, ("6.4.1-b", "both"): X, ("6.4.1-c", "both"): NT,
+    ("6.4.2-a", "both"): R, ("6.4.2-b", "both"): R, ("6.4.2-c", "both"): X,
+    ("6.4.3-a", "both"): R, ("6.4.3-b", "both"): PARTLY, ("6.4.3-c", "both"): X,
+    ("6.4.3-d", "both"): X, ("6.4.3-e", "both"): X,
+    ("6.4.4-a", "paper"): R, ("6.4.4-a", "thevenin"): PARTLY, ("6.4.4-b", "both"): X,
+    ("6.4.4-c", "both"): PARTLY,
+    ("6.4.5-a", "both"): PARTLY, ("6.4.5-b", "both"): X, ("6.4.5-c", "both"): NT,
+    ("8.1-a", "both"): X,
+}
+
+#: parameter sets that make the opposite of a paper-parameter verdict true
+SETS = {
+    # strongly underdamped drivetrain pair, kept in the unified model (the battery adds ~nothing)
+    "underdamped": dict(Rs=0.0, Ra=0.005, Beq=0.0),
+    # a fast RC pair (Rth Cth = 2 ms): Vc follows the current, Voc reaches the motor at once
+    "fast_rc": dict(Cth=0.1),
+    # RC corner (10 rad/s) between the drivetrain modes: the Thevenin Voc -> wm bandwidth is the RC's
+    "rc_near_drivetrain": dict(Rs=0.0, Rth=0.05, Cth=2.0),
+    # La-Cth ringing: a drivetrain that is overdamped alone oscillates once the RC pair is added (and
+    # its slowest drivetrain pole is slower and less damped than without the battery)
+    "lc_ringing": dict(Ra=0.005, Rs=0.0, Beq=100.0, Cth=0.1, Rth=1.0),
+    # moderately damped drivetrain (zeta ~ 0.5) whose overshoot grows with Rth
+    "overshoot_rth": dict(Cth=400.0, Ra=0.01, Rs=0.0, Beq=0.0, La=0.0007, Jeq=7.0),
+    # heavy friction: the drive draws >1 kA at rest-speed, regen torque does not reverse the current
+    "friction": dict(Beq=5.0),
+    # huge inertia and a tiny capacity: nothing settles in 4 s, SOC moves a lot
+    "slow_small": dict(Jeq=1000.0, Qnom_Ah=0.01),
+    # a lossy battery: the quadratic Joule term makes the energy asymmetry large
+    "lossy": dict(Rs=0.5),
+}
+
+FLIPS = [
+    # (set, id, formulation, verdict there)
+    ("slow_small", "6.2-a", "both", X),
+    ("friction", "6.2-a", "both", X),
+    ("underdamped", "6.2-b", "both", R),
+    ("fast_rc", "6.2-c", "paper", R),
+    ("fast_rc", "6.2-c", "thevenin", PARTLY),
+    ("fast_rc", "6.2-d", "paper", X),
+    ("fast_rc", "6.2-d", "thevenin", X),
+    ("slow_small", "6.2-e", "both", PARTLY),
+    ("slow_small", "6.2-f", "both", X),
+    ("fast_rc", "6.3-b", "paper", R),
+    ("rc_near_drivetrain", "6.3-b", "thevenin", X),
+    ("underdamped", "6.4.1-a", "both", X),
+    ("fast_rc", "6.4.1-b", "both", R),
+    ("underdamped", "6.4.2-a", "both", X),
+    ("slow_small", "6.4.2-a", "both", PARTLY),
+    ("fast_rc", "6.4.2-b", "both", X),
+    ("lc_ringing", "6.4.2-c", "both", R),
+    ("underdamped", "6.4.2-c", "both", PARTLY),
+    ("fast_rc", "6.4.3-b", "both", R),
+    ("fast_rc", "6.4.3-c", "both", R),
+    ("fast_rc", "6.4.3-d", "both", R),
+    ("lc_ringing", "6.4.3-d", "both", PARTLY),
+    ("overshoot_rth", "6.4.3-e", "both", PARTLY),
+    ("friction", "6.4.4-a", "paper", PARTLY),
+    ("friction", "6.4.4-a", "thevenin", X),
+    ("lossy", "6.4.4-c", "both", R),
+    ("underdamped", "6.4.4-c", "both", X),
+    ("lc_ringing", "6.4.5-a", "both", R),
+    ("underdamped", "6.4.5-a", "both", X),
+    ("lc_ringing", "6.4.5-b", "both", PARTLY),
+    ("underdamped", "8.1-a", "both", R),
+    ("rc_near_drivetrain", "8.1-a", "both", PARTLY),
+]
+
+
+@functools.lru_cache(maxsize=None)
+def _table(name: str) -> pd.DataFrame:
+    p = P if name == "paper" else P.replace(**SETS[name])
+    return claims.compute(p, CONFIG)
+
+
+def _row(df: pd.DataFrame, id: str, formulation: str = "both") -> pd.Series:
+    sel = df[(df["id"] == id) & (df["formulation"] == formulation)]
+    assert len(sel) == 1, (id, formulation, len(sel))
+    return sel.iloc[0]
+
+
+def _paper_A(p: model.Parameters) -> np.ndarray:
+    """The paper's Fig. 3 state matrix, written out here (not taken from model.statespace)."""
+    b, d = p.battery, p.drivetrain
+    return np.array([
+        [-1 / (b.Rth * b.Cth), -1 / b.Cth, 0, 0],
+        [1 / d.La, -(d.Ra + b.Rs) / d.La, -d.Kv / d.La, 0],
+        [0, d.Kt / d.Jeq, -d.Beq / d.Jeq, 0],
+        [0, -1 / b.Qnom, 0, 0],
+    ])
+
+
+# ---------------------------------------------------------------------------- contract
+def test_table_contract():
+    df = _table("paper")
+    assert list(df.columns) == claims.COLUMNS
+    assert REQUIRED_IDS <= set(df["id"])
+    assert set(df["verdict"]) <= set(claims.VERDICTS)
+    assert set(df["formulation"]) <= {"paper", "thevenin", "both"}
+    assert not df.duplicated(["id", "formulation"]).any()
+    for cid in PER_FORMULATION:
+        assert set(df.loc[df["id"] == cid, "formulation"]) == {"paper", "thevenin"}, cid
+    num = df[["measured", "threshold"]].to_numpy(float)
+    assert not np.isinf(num).any()
+    testable = (df["verdict"] != NT).to_numpy()
+    assert np.isfinite(num[testable]).all(), "measured/threshold blank only for 'not testable'"
+    assert np.isnan(num[~testable]).all()
+    for col in ("claim", "test", "evidence"):
+        assert df[col].map(lambda s: isinstance(s, str) and len(s) > 10).all(), col
+    assert df.loc[~testable, "test"].str.startswith("not testable").all()
+
+
+def test_paper_verdicts():
+    df = _table("paper")
+    got = {(r.id, r.formulation): r.verdict for r in df.itertuples()}
+    assert got == PAPER_VERDICTS
+
+
+def test_compute_is_fast_and_pure():
+    t0 = time.perf_counter()
+    a = claims.compute(P, CONFIG)
+    assert time.perf_counter() - t0 < 3.0
+    pd.testing.assert_frame_equal(a, _table("paper"))
+
+
+def test_main_writes_csv(tmp_path):
+    out = tmp_path / "tables" / "claims.csv"
+    claims.main(CONFIG, str(out))
+    back = pd.read_csv(out)
+    assert list(back.columns) == claims.COLUMNS
+    assert len(back) == len(_table("paper"))
+    blank = back["measured"].isna()
+    assert (back.loc[blank, "verdict"] == NT).all()
+
+
+# ---------------------------------------------------------------------------- numbers behind the verdicts
+def test_unified_poles_are_real_so_underdamping_claims_fail():
+    lam = np.linalg.eigvals(_paper_A(P))
+    assert np.all(np.abs(lam.imag) < 1e-9 * np.maximum(np.abs(lam), 1))     # no complex pair at all
+    np.testing.assert_allclose(np.sort(lam.real), [-81.8535, -8.1532, -0.0050, 0.0], atol=5e-4)
+    df = _table("paper")
+    assert _row(df, "8.1-a")["measured"] == pytest.approx(1.0)              # min damping ratio
+    assert _row(df, "6.2-b")["measured"] < claims.VISIBLE_OVERSHOOT_PCT
+    assert _row(df, "6.4.2-c")["measured"] == 0.0                          # no oscillation in ia
+
+
+def test_stability_numbers():
+    lam = np.linalg.eigvals(_paper_A(P))
+    dynamic = lam[np.abs(lam) > 1e-12]
+    assert np.sum(np.abs(lam) <= 1e-12) == 1
+    assert _row(_table("paper"), "6.3-a")["measured"] == pytest.approx(dynamic.real.max(), rel=1e-9)
+    assert dynamic.real.max() == pytest.approx(-1 / (P.battery.Rth * P.battery.Cth), rel=1e-3)
+
+
+def test_bandwidth_numbers_and_formulations_differ():
+    df = _table("paper")
+    b = P.battery
+    lam = np.sort(np.abs(np.linalg.eigvals(_paper_A(P))))
+    w_em = lam[2]                                                           # 8.1532 rad/s
+    paper, thev = _row(df, "6.3-b", "paper"), _row(df, "6.3-b", "thevenin")
+    # the paper's Voc enters through the Rth Cth low-pass: its bandwidth is 1/(Rth Cth), an artefact
+    assert paper["measured"] * w_em == pytest.approx(1 / (b.Rth * b.Cth), rel=0.01)
+    assert thev["measured"] == pytest.approx(1.0, abs=0.05)
+    assert paper["verdict"] != thev["verdict"]
+    # and the two formulations' bandwidths differ by >1000x while their poles are identical
+    assert thev["measured"] / paper["measured"] > 1000
+    for f in ("paper", "thevenin"):
+        np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(model.unified_matrices(P, f)[0])),
+                                   np.sort_complex(np.linalg.eigvals(_paper_A(P))), atol=1e-9)
+
+
+def test_eigenstructure_attribution_numbers():
+    d, b = P.drivetrain, P.battery
+    dt = np.linalg.eigvals([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
+    dt_rs = np.linalg.eigvals([[-(d.Ra + b.Rs) / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
+    uni = np.sort(np.linalg.eigvals(_paper_A(P)).real)[:2]
+    assert np.all(dt.imag != 0) and np.all(dt_rs.imag == 0)                 # Rs alone makes the pair real
+    rc_shift = np.max(np.abs(np.sort(uni) - np.sort(dt_rs.real)) / np.abs(np.sort(dt_rs.real)))
+    df = _table("paper")
+    assert _row(df, "6.4.1-b")["measured"] == pytest.approx(rc_shift, rel=1e-6)
+    assert rc_shift < claims.WEAK_INTERACTION_SHIFT
+    assert _row(df, "6.4.1-a")["measured"] == pytest.approx(abs(uni.min() - dt[0]) / abs(dt[0]), rel=1e-6)
+
+
+def test_time_scale_numbers():
+    wn = np.sort(np.abs(np.linalg.eigvals(_paper_A(P))))[::-1]
+    df = _table("paper")
+    assert _row(df, "6.4.2-a")["measured"] == pytest.approx(min(wn[0] / wn[1], wn[1] / wn[2]), rel=1e-9)
+    assert _row(df, "6.4.2-b")["measured"] == pytest.approx(wn[1] / wn[2], rel=1e-9)
+
+
+def test_margin_numbers():
+    d = P.drivetrain
+    dt = np.linalg.eigvals([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
+    slow = np.sort(np.abs(np.linalg.eigvals(_paper_A(P)).real))[2]        # 8.1532
+    assert _row(_table("paper"), "6.4.5-a")["measured"] == pytest.approx(-dt.real.max() / slow, rel=1e-9)
+
+
+def test_cth_sweep_numbers():
+    re = []
+    for c in sorted(CONFIG["studies"]["pole_migration"]["Cth_F"]):
+        lam = np.linalg.eigvals(_paper_A(P.replace(Cth=c)))
+        lam = lam[np.abs(lam) > 1e-12]
+        re.append(lam.real[np.argmin(np.abs(lam))])                           # the slow RC pole
+        assert re[-1] == pytest.approx(-1 / (P.battery.Rth * c), rel=0.01)
+    assert np.all(np.diff(re) > 0)
+    assert _row(_table("paper"), "6.4.3-a")["measured"] == 1.0
+    # the sweep is sorted before judging "increasing Cth": a reversed config gives the same row
+    cfg = {**CONFIG, "studies": {**CONFIG["studies"], "pole_migration": {
+        **CONFIG["studies"]["pole_migration"], "Cth_F": CONFIG["studies"]["pole_migration"]["Cth_F"][::-1]}}}
+    assert _row(claims.compute(P, cfg), "6.4.3-a")["verdict"] == R
+
+
+def test_regen_mirror_and_energy_numbers():
+    s, r = common.step_settings(CONFIG, "step_load"), common.step_settings(CONFIG, "regen")
+    base = common.step_simulation(P, "paper", {**s, "T_load_step_Nm": s["T_load_before_Nm"]})
+    mot, reg = common.step_simulation(P, "paper", s), common.step_simulation(P, "paper", r)
+    k = (r["T_load_step_Nm"] - r["T_load_before_Nm"]) / (s["T_load_step_Nm"] - s["T_load_before_Nm"])
+    for name in ("ia", "wm", "Vc"):
+        d_m, d_r = mot[name] - base[name], reg[name] - base[name]
+        assert np.max(np.abs(d_r - k * d_m)) <= 1e-8 * np.max(np.abs(d_m))
+    df = _table("paper")
+    assert _row(df, "6.4.4-b")["measured"] < 1e-8
+    # battery terminal energy by the trapezoid rule on Vterm * ia (independent of model.energy)
+    e = {n: np.trapezoid(x["Vterm"] * x["ia"], x.t) for n, x in (("b", base), ("m", mot), ("r", reg))}
+    dE_m, dE_r = e["m"] - e["b"], e["r"] - e["b"]
+    asym = abs(dE_m - dE_r / k) / max(abs(dE_m), abs(dE_r / k))
+    assert _row(df, "6.4.4-c")["measured"] == pytest.approx(asym, rel=1e-3)
+    assert abs(dE_r) > abs(dE_m)            # more comes back at the terminals: the sag is quadratic
+
+
+def test_capacitor_voltage_lags_the_current():
+    # Vc (paper) = Voc - Rth/(1 + s Rth Cth) ia exactly: a first-order lag of the current, so it cannot
+    # drop "immediately" while Rth Cth (200 s) >> the current's rise (~0.3 s)
+    s = common.step_settings(CONFIG)
+    sim = common.step_simulation(P, "paper", s)
+    t, vc, ia = sim.t, sim["Vc"], sim["ia"]
+    k0 = np.searchsorted(t, s["t_step_s"])
+    rise = ia[-1] - ia[k0]
+    k90 = k0 + np.argmax(np.abs(ia[k0:] - ia[k0]) >= 0.9 * abs(rise))
+    eventual = -P.battery.Rth * (ia[-1] - ia[k0])                           # Vc change at the new equilibrium
+    share = (vc[k90] - vc[k0]) / eventual
+    assert _row(_table("paper"), "6.2-c", "paper")["measured"] == pytest.approx(share, rel=0.01)
+    assert share < 0.01
+
+
+def test_ia_metrics_agree_with_step_metrics():
+    s = common.step_settings(CONFIG)
+    sim = common.step_simulation(P.replace(Rs=0.0, Ra=0.005, Beq=0.0), "paper", s)
+    ref = model.transient.step_metrics(sim, s["t_step_s"])
+    got = claims._ia_metrics(sim.t, sim["ia"], s["t_step_s"])
+    for key, val in got.items():
+        assert val == pytest.approx(ref[key], rel=1e-12, abs=1e-12), key
+
+
+# ---------------------------------------------------------------------------- flips
+@pytest.mark.parametrize("name,cid,formulation,expected", FLIPS, ids=[f"{c}-{f}-{n}" for n, c, f, _ in FLIPS])
+def test_verdict_flips(name, cid, formulation, expected):
+    before = PAPER_VERDICTS[(cid, formulation)]
+    assert expected != before, "a flip test must expect a different verdict"
+    row = _row(_table(name), cid, formulation)
+    assert row["verdict"] == expected, row["evidence"]
+    assert np.isfinite(row["measured"]) and np.isfinite(row["threshold"])
+
+
+def test_every_parameter_dependent_claim_has_a_flip():
+    flipped = {(c, f) for _, c, f, _ in FLIPS}
+    fixed = {("6.3-a", "both"),      # flipped below with an (unphysical) negative friction
+             ("6.4.3-a", "both"),    # holds for every parameter set: d lambda/d Cth = -lambda p_Vc / Cth
+             ("6.4.4-b", "both")}    # superposition: no parameter of a linear model can flip it
+    testable = {k for k, v in PAPER_VERDICTS.items() if v != NT}
+    assert testable - flipped - fixed == set()
+
+
+def test_stability_flips_with_negative_friction():
+    # Parameters validation forbids Beq < 0; dataclasses.replace builds the set anyway.  With
+    # Ra B + Kt Kv < 0 a real pole crosses into the right half-plane.
+    q = dataclasses.replace(P, drivetrain=dataclasses.replace(P.drivetrain, Beq=-12.0))
+    assert np.linalg.eigvals(_paper_A(q)).real.max() > 0
+    df = claims.compute(q, CONFIG)
+    row = _row(df, "6.3-a")
+    assert row["verdict"] == X and row["measured"] > 0
+    assert not np.isinf(df[["measured", "threshold"]].to_numpy(float)).any()
+
+
+@pytest.mark.parametrize("name", ["underdamped", "fast_rc", "lossy"])
+def test_mirror_symmetry_holds_for_any_parameters(name):
+    row = _row(_table(name), "6.4.4-b")
+    assert row["verdict"] == X and row["measured"] < 1e-8
+
+
+def test_formulation_rows_differ_where_expected():
+    df = _table("paper")
+    for cid in ("6.3-b", "6.2-d", "6.4.4-a"):
+        assert _row(df, cid, "paper")["verdict"] != _row(df, cid, "thevenin")["verdict"], cid
+    # with a fast RC pair the paper's bandwidth artefact disappears: both formulations agree
+    fast = _table("fast_rc")
+    assert _row(fast, "6.3-b", "paper")["verdict"] == _row(fast, "6.3-b", "thevenin")["verdict"] == R
+    # Vc's sign convention: the paper's node voltage falls, the Thevenin RC-pair voltage rises
+    assert _row(fast, "6.2-c", "paper")["verdict"] == R and _row(fast, "6.2-c", "thevenin")["verdict"] == PARTLY
