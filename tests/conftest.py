@@ -38,11 +38,12 @@ def snakemake_env(tmp: pathlib.Path) -> dict:
 
 
 def run_snakemake(results: pathlib.Path, *args: str, check: bool = True, timeout: float = 600):
-    """``snakemake --cores 2 --config results=RESULTS ARGS`` in the repository; returns the CompletedProcess."""
+    """``snakemake --cores 2 ARGS --config results=RESULTS`` in the repository; returns the CompletedProcess."""
     import subprocess
     import sys
 
-    cmd = [sys.executable, "-m", "snakemake", "--cores", "2", "--config", f"results={results}", *args]
+    # --config takes several values: it goes last so that targets in ARGS stay targets
+    cmd = [sys.executable, "-m", "snakemake", "--cores", "2", *args, "--config", f"results={results}"]
     proc = subprocess.run(cmd, cwd=REPO, env=snakemake_env(results.parent), capture_output=True, text=True,
                           timeout=timeout)
     if check and proc.returncode != 0:
