@@ -15,6 +15,7 @@ Model functions: :func:`model.unified`, :func:`model.simulate`, :func:`model.tra
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 import model
@@ -45,13 +46,15 @@ def figure_states(sims: dict, s: dict, title: str):
     signals = [("ia", "ia [A]"), ("wm", "wm [rad/s]"), ("Vterm", "Vterm [V]"), ("Vc", "Vc [V]"), ("SOC", "SOC [-]")]
     for formulation, style in (("paper", "-"), ("thevenin", "--")):
         sim = sims[(formulation, s["start"])]
+        k0 = int(np.searchsorted(sim.t, s["t_step_s"]))
         for ax, (name, label) in zip(axes[:, 0], signals):
-            ax.plot(sim.t, sim[name], style, label=FORMULATION_LABEL[formulation], lw=1.2)
+            y = sim[name] - sim[name][k0] if name == "Vc" else sim[name]   # Vc: change from the step
+            ax.plot(sim.t, y, style, label=FORMULATION_LABEL[formulation], lw=1.2)
             ax.set_ylabel(label)
     for ax in axes[:, 0]:
         ax.axvline(s["t_step_s"], color="k", ls=":", lw=0.8)
         ax.grid(True, alpha=0.3)
-    axes[3, 0].set_ylabel("Vc [V]\n(paper: node voltage;\nThevenin: RC-pair voltage)", fontsize=8)
+    axes[3, 0].set_ylabel("Vc - Vc(t_step) [V]\n(paper: node voltage;\nThevenin: RC-pair voltage)", fontsize=8)
     axes[0, 0].legend(fontsize=8)
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("t [s]")
