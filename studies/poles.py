@@ -51,7 +51,7 @@ def figure(df: pd.DataFrame):
     ax.set_ylabel("imaginary part [rad/s]")
     ax.set_title("Poles of the unified, drivetrain-only and battery-only models")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return fig
 
 

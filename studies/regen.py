@@ -92,6 +92,12 @@ def figure(sims: dict, p: model.Parameters, config: dict):
     for ax in axes[:, 0]:
         ax.axvline(t_step, color="k", ls=":", lw=0.8)
         ax.grid(True, alpha=0.3)
+    # the motoring response mirrored about the operating point: it lies on the regen curve
+    mot = sims[("motoring", "paper")]
+    for ax, name in zip(axes[:3, 0], ("ia", "wm", "Vterm")):
+        y = mot[name]
+        ax.plot(mot.t, 2 * y[0] - y, color="k", ls=(0, (2, 4)), lw=1.0,
+                label="motoring mirrored about the operating point" if name == "ia" else None)
     axes[0, 0].legend(fontsize=8)
     axes[0, 0].set_title("Motoring vs regenerative load step (paper formulation, equilibrium start)")
     axes[-1, 0].set_xlabel("t [s]")
