@@ -27,7 +27,10 @@ except (ConfigError, _model.ParameterError) as _err:
     raise SystemExit(f"Invalid configuration: {_err}") from None
 
 R = config["results"].rstrip("/")
-CONFIG_TEXT = yaml.safe_dump(config, sort_keys=True)
+# The effective config (file + --configfile + --config), attached to every log.  Without the
+# results path, so the logs' bytes do not depend on where they are written.
+CONFIG_TEXT = yaml.safe_dump({k: v for k, v in config.items() if k != "results"}, sort_keys=True)
+PARAMETERS = {k: config[k] for k in _model.Parameters.SECTIONS}
 CODE = sorted(str(p) for p in Path("model").glob("*.py")) + ["studies/common.py"]
 
 
@@ -56,7 +59,7 @@ rule all:
 
 rule poles:
     input: study("poles")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}
+    params: p=PARAMETERS
     output:
         table=report(f"{R}/tables/poles.csv", caption=cap("poles_table"), category="1. Baseline poles"),
         fig=report(f"{R}/figures/poles.png", caption=cap("poles"), category="1. Baseline poles"),
@@ -67,7 +70,7 @@ rule poles:
 
 rule drivetrain_comparison:
     input: study("drivetrain_comparison")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}
+    params: p=PARAMETERS
     output:
         table=report(f"{R}/tables/drivetrain_comparison.csv", caption=cap("drivetrain_comparison"), category="2. Drivetrain-only comparison"),
         fig=report(f"{R}/figures/drivetrain_comparison.png", caption=cap("drivetrain_comparison"), category="2. Drivetrain-only comparison"),
@@ -78,7 +81,7 @@ rule drivetrain_comparison:
 
 rule pole_migration:
     input: study("pole_migration")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}, s=config["studies"]["pole_migration"]
+    params: p=PARAMETERS, s=config["studies"]["pole_migration"]
     output:
         table=report(f"{R}/tables/pole_migration.csv", caption=cap("pole_migration"), category="3. Pole migration"),
         fig=report(f"{R}/figures/pole_migration.png", caption=cap("pole_migration"), category="3. Pole migration"),
@@ -89,7 +92,7 @@ rule pole_migration:
 
 rule step_load:
     input: study("step_load")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}, s=config["studies"]["step_load"]
+    params: p=PARAMETERS, s=config["studies"]["step_load"]
     output:
         table=report(f"{R}/tables/step_load.csv", caption=cap("step_load_table"), category="4. Step load"),
         fig=report(f"{R}/figures/step_load.png", caption=cap("step_load"), category="4. Step load"),
@@ -103,7 +106,7 @@ rule step_load:
 
 rule regen:
     input: study("regen")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}, s=config["studies"]["step_load"], r=config["studies"]["regen"]
+    params: p=PARAMETERS, s=config["studies"]["step_load"], r=config["studies"]["regen"]
     output:
         table=report(f"{R}/tables/regen.csv", caption=cap("regen"), category="5. Regenerative operation"),
         fig=report(f"{R}/figures/regen.png", caption=cap("regen"), category="5. Regenerative operation"),
@@ -116,7 +119,7 @@ rule regen:
 
 rule startup:
     input: study("startup")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}, s=config["studies"]["startup"]
+    params: p=PARAMETERS, s=config["studies"]["startup"]
     output:
         table=report(f"{R}/tables/startup.csv", caption=cap("startup"), category="4. Step load"),
         fig=report(f"{R}/figures/startup.png", caption=cap("startup"), category="4. Step load"),
@@ -129,7 +132,7 @@ rule startup:
 
 rule bode:
     input: study("bode")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}, s=config["studies"]["bode"]
+    params: p=PARAMETERS, s=config["studies"]["bode"]
     output:
         bode=report(f"{R}/tables/bode.csv", caption=cap("bode_table"), category="6. Bode and bandwidth"),
         bandwidth=report(f"{R}/tables/bandwidth.csv", caption=cap("bandwidth"), category="6. Bode and bandwidth"),
@@ -141,7 +144,7 @@ rule bode:
 
 rule energy_balance:
     input: study("energy_balance") + study("step_load") + study("regen") + study("startup")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}, s=config["studies"]
+    params: p=PARAMETERS, s=config["studies"]
     output:
         table=report(f"{R}/tables/energy_balance.csv", caption=cap("energy_balance"), category="7. Checks"),
     run:
@@ -151,7 +154,7 @@ rule energy_balance:
 
 rule claims:
     input: study("claims")
-    params: p=lambda w: {k: config[k] for k in _model.Parameters.SECTIONS}, s=config["studies"]
+    params: p=PARAMETERS, s=config["studies"]
     output:
         table=report(f"{R}/tables/claims.csv", caption=cap("claims"), category="8. Claims audit"),
     run:

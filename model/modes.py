@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 import scipy.linalg
 
-__all__ = ["modes", "participation_factors", "LABELS", "COUPLED_SHARE"]
+__all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_damping_ratio", "LABELS", "COUPLED_SHARE"]
 
 LABELS = {"Vc": "electrochemical", "ia": "electrical", "wm": "electromechanical", "SOC": "energy (SOC)"}
 COUPLED_SHARE = 0.25
@@ -75,3 +75,26 @@ def modes(sys: ct.StateSpace, model: str | None = None) -> pd.DataFrame:
     # fastest first; conjugates together, positive imaginary part first
     order = np.lexsort((-df["imag"].to_numpy(), df["real"].to_numpy()))
     return df.iloc[order].reset_index(drop=True)
+
+
+def pair_damping_ratio(lam1: complex, lam2: complex) -> float:
+    """Damping ratio of the second-order factor ``(s - lam1)(s - lam2) = s^2 + 2 zeta wn s + wn^2``.
+
+    ``zeta = -(lam1 + lam2) / (2 sqrt(lam1 lam2))``: for a complex pair the usual damping ratio
+    (< 1); for two real poles > 1 (overdamped), growing as they split apart.  The per-pole
+    ``damping_ratio`` of :func:`modes` is 1 for every real pole and cannot show that.
+    """
+    prod = (lam1 * lam2).real
+    if prod <= 0:
+        return float("nan")
+    return float(-(lam1 + lam2).real / (2.0 * np.sqrt(prod)))
+
+
+def drivetrain_damping_ratio(sys: ct.StateSpace) -> float:
+    """:func:`pair_damping_ratio` of the drivetrain pair: the two modes labelled electrical or
+    electromechanical (the drivetrain's complex pair, or the two real poles it splits into)."""
+    m = modes(sys)
+    lam = (m["real"] + 1j * m["imag"])[m["mode"].isin([LABELS["ia"], LABELS["wm"]])].to_numpy()
+    if lam.size != 2:
+        raise ValueError(f"{sys.name}: expected two drivetrain modes, found {lam.size}")
+    return pair_damping_ratio(lam[0], lam[1])

@@ -68,9 +68,21 @@ ANY_FINITE = "must be finite"
 UNIT_INTERVAL = "must lie in [0, 1]"
 
 
+def yaml_number_hint(value: Any) -> str:
+    """A hint for numbers that YAML read as strings: PyYAML (YAML 1.1) reads ``1e4`` and ``1.0e7``
+    as text; ``1.0e+4`` or ``10000.0`` are numbers."""
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return ""
+        return f" (YAML reads {value!r} as text: write it with a decimal point and a signed exponent, e.g. 1.0e+4, or plainly)"
+    return ""
+
+
 def _number(key: str, value: Any, rule: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(key, value, f"must be a real number, got {type(value).__name__}")
+        raise ParameterError(key, value, f"must be a real number, got {type(value).__name__}" + yaml_number_hint(value))
     x = float(value)
     if not math.isfinite(x):
         raise ParameterError(key, value, "must be finite (not NaN or inf)")

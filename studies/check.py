@@ -24,6 +24,11 @@ import yaml
 
 PAPER_VALUES = Path(__file__).resolve().parent / "paper_values.yaml"
 ENERGY_TOL, CHARGE_TOL, MIRROR_TOL = 1e-6, 1e-12, 1e-9
+EPS = float(np.finfo(float).eps)
+
+
+class CheckFailed(RuntimeError):
+    """The results check found a mismatch (a RuntimeError, so a Snakemake job fails cleanly)."""
 VERDICTS = {"reproduced", "partly", "contradicted", "not testable"}
 
 #: (table, column) -> rule saying where a blank is the documented, correct value
@@ -60,6 +65,13 @@ class Checker:
 
 def _close(a, b, tol) -> bool:
     return abs(a - b) <= tol
+
+
+def paper_parameter_differences(results: Path, paper: dict) -> list[str]:
+    """Keys where the run's parameters differ from the paper's (empty: the paper's parameter set)."""
+    m = json.loads((results / "manifest.json").read_text())["parameters"]
+    return [f"{sec}.{k} = {v!r} (paper: {paper['parameters'][sec][k]!r})"
+            for sec, values in m.items() for k, v in values.items() if paper["parameters"][sec][k] != v]
 
 
 def check_poles(c: Checker, tables: dict, paper: dict) -> None:
@@ -103,9 +115,13 @@ def check_balances(c: Checker, tables: dict) -> None:
     worst = float(e["relative_residual"].abs().max())
     c.check(worst <= ENERGY_TOL, f"energy balance, every time-domain run (relative residual <= {ENERGY_TOL:g})",
             f"<= {ENERGY_TOL:g}", f"{worst:.3g} over {len(e)} runs")
+    # 1e-12 relative, but never finer than float64 can represent: SOC is stored near 1, so a change
+    # smaller than ~1e-4 carries 4*eps*|SOC| of representation error (Qnom_Ah = 1e5 gives 1e-7).
+    err = (e["soc_change"] - e["soc_change_from_charge"]).abs()
+    allowed = CHARGE_TOL * e["soc_change_from_charge"].abs() + 4 * EPS * (e["soc_change"].abs() + 1.0)
     worst = float(e["charge_relative_residual"].abs().max())
-    c.check(worst <= CHARGE_TOL, f"charge balance SOC change = -int(ia)/Qnom (<= {CHARGE_TOL:g})",
-            f"<= {CHARGE_TOL:g}", f"{worst:.3g}")
+    c.check(bool((err <= allowed).all()), f"charge balance SOC change = -int(ia)/Qnom (<= {CHARGE_TOL:g} relative, "
+            "+ float64 representation of SOC)", f"<= {CHARGE_TOL:g}", f"{worst:.3g} relative")
     r = tables["regen"]
     worst = float(r["mirror_deviation_rel"].abs().max())
     c.check(worst <= MIRROR_TOL, "regen is the mirror of motoring about the operating point (linear model)",
@@ -158,7 +174,13 @@ def run(results: str | Path) -> Checker:
     c.check(not missing, "all tables present", sorted(required), f"missing {missing}" if missing else "all present")
     if missing:
         return c
-    check_poles(c, tables, paper)
+    differs = paper_parameter_differences(root, paper) if (root / "manifest.json").exists() else ["no manifest"]
+    if differs:
+        line = f"SKIP  comparison with the paper's numbers: the parameters are not the paper's ({'; '.join(differs[:3])})"
+        c.lines.append(line)
+        print(line)
+    else:
+        check_poles(c, tables, paper)
     check_finite(c, tables)
     check_balances(c, tables)
     check_studies(c, tables, paper)
@@ -168,10 +190,11 @@ def run(results: str | Path) -> Checker:
 
 def main(results: str, out: str | None = None) -> int:
     c = run(results)
-    summary = f"{len(c.lines) - c.failed} passed, {c.failed} failed"
+    passed = sum(line.startswith("PASS") for line in c.lines)
+    summary = f"{passed} passed, {c.failed} failed"
     print(summary)
     if c.failed:
-        raise SystemExit(f"results check failed: {summary}")
+        raise CheckFailed(f"results check failed: {summary}")
     if out:
         from studies.common import _atomic
 
@@ -182,4 +205,8 @@ def main(results: str, out: str | None = None) -> int:
 if __name__ == "__main__":
     if len(sys.argv) != 2:
         raise SystemExit("usage: python -m studies.check RESULTS_DIR")
-    main(sys.argv[1])
+    try:
+        main(sys.argv[1])
+    except CheckFailed as err:
+        print(err, file=sys.stderr)
+        sys.exit(1)

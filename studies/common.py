@@ -80,12 +80,27 @@ def write_study_logs(sim: Simulation, p: model.Parameters, formulation: str, stu
                config_text=config_text)
 
 
+def _current_umask() -> int:
+    """The process umask, read without changing it (os.umask would race with job threads)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    return 0o022
+
+
+_UMASK = _current_umask()
+
+
 def _atomic(path: str | os.PathLike, write) -> None:
     """Write through ``write(tmp_path)`` then rename: never a half-written file under ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
+    os.chmod(tmp, 0o666 & ~_UMASK)      # mkstemp makes 0600; outputs get the usual permissions
     try:
         write(tmp)
         os.replace(tmp, path)

@@ -7,7 +7,9 @@ The battery is added in two steps, and each pole is followed through them:
 3. ``unified``             the ``Rth || Cth`` pair and the SOC integrator added (paper Fig. 3).
 
 ``moved_by`` names the element added at that step and ``shift_from_previous_rad_s`` how far the
-pole moved (|delta lambda|).  Output: ``tables/drivetrain_comparison.csv``, ``figures/drivetrain_comparison.png``.
+pole moved (|delta lambda|).  ``drivetrain_damping_ratio`` is the damping ratio of the drivetrain
+pair's second-order factor (:func:`model.modes.drivetrain_damping_ratio`): < 1 for the complex
+pair, > 1 once ``Rs`` splits it into two real poles (the per-pole ``damping_ratio`` is then 1).  Output: ``tables/drivetrain_comparison.csv``, ``figures/drivetrain_comparison.png``.
 Model functions: :func:`model.drivetrain_only`, :func:`model.unified`, :func:`model.modes`.
 """
 
@@ -17,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 import model
+from model.modes import drivetrain_damping_ratio
 from studies.common import new_figure, save_figure, write_csv
 
 STAGES = [
@@ -25,7 +28,7 @@ STAGES = [
     ("unified", "Ra + Rs + Rth||Cth + SOC", "Rth||Cth"),
 ]
 COLUMNS = ["mode", "model", "battery_elements", "real", "imag", "natural_freq_rad_s", "damping_ratio",
-           "time_constant_s", "shift_from_previous_rad_s", "moved_by"]
+           "time_constant_s", "shift_from_previous_rad_s", "moved_by", "drivetrain_damping_ratio"]
 
 
 def _match(prev: np.ndarray, new: np.ndarray) -> list[int | None]:
@@ -45,6 +48,7 @@ def compute(p: model.Parameters) -> pd.DataFrame:
     rows, prev = [], None
     for name, elements, added in STAGES:
         m = model.modes(systems[name], name)
+        zeta_pair = drivetrain_damping_ratio(systems[name])
         lam = (m["real"] + 1j * m["imag"]).to_numpy()
         if prev is None:
             match, prev_lam = [None] * lam.size, None
@@ -68,17 +72,22 @@ def compute(p: model.Parameters) -> pd.DataFrame:
             rows.append({"mode": r["mode"], "model": name, "battery_elements": elements, "real": r["real"],
                          "imag": r["imag"], "natural_freq_rad_s": r["natural_freq_rad_s"],
                          "damping_ratio": r["damping_ratio"], "time_constant_s": r["time_constant_s"],
-                         "shift_from_previous_rad_s": shift, "moved_by": moved})
+                         "shift_from_previous_rad_s": shift, "moved_by": moved,
+                         "drivetrain_damping_ratio": zeta_pair})
         prev = lam
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
 def figure(df: pd.DataFrame):
-    fig, axes = new_figure(1, 2, size=(11, 4.5))
-    colors = {"drivetrain_only": "C1", "drivetrain_with_Rs": "C2", "unified": "C0"}
+    fig, axes = new_figure(1, 2, size=(12, 5))
+    style = {"drivetrain_only": ("C1", "s", 70), "drivetrain_with_Rs": ("C2", "^", 160), "unified": ("C0", "o", 22)}
     for ax, linthresh in zip(axes[0], (1e-3, None)):
         for name, g in df.groupby("model", sort=False):
-            ax.scatter(g["real"], g["imag"], color=colors[name], s=50, label=f"{name}: {g['battery_elements'].iloc[0]}")
+            color, marker, size = style[name]
+            filled = name == "unified"        # small filled dots inside the large hollow triangles
+            ax.scatter(g["real"], g["imag"], s=size, marker=marker, facecolors=color if filled else "none",
+                       edgecolors=color, linewidths=1.5,
+                       label=f"{name}: {g['battery_elements'].iloc[0]} (zeta_pair = {g['drivetrain_damping_ratio'].iloc[0]:.3g})")
         ax.axhline(0, color="k", lw=0.5)
         ax.axvline(0, color="k", lw=0.5)
         ax.grid(True, alpha=0.3)
@@ -86,10 +95,13 @@ def figure(df: pd.DataFrame):
         ax.set_ylabel("imaginary part [rad/s]")
         if linthresh:
             ax.set_xscale("symlog", linthresh=linthresh)
+    lo = float(df["real"].min())
     axes[0, 0].set_title("All poles")
-    axes[0, 1].set_xlim(-95, 5)
+    axes[0, 0].set_xlim(2.0 * lo, 1e-3)
+    axes[0, 1].set_xlim(1.15 * lo, -0.05 * lo)
     axes[0, 1].set_title("Drivetrain poles: Rs splits the complex pair")
-    axes[0, 0].legend(fontsize=7, loc="upper left")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, loc="outside lower center", ncols=3)
     return fig
 
 

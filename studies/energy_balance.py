@@ -22,15 +22,18 @@ import pandas as pd
 import model
 from model import energy
 from studies import regen, startup, step_load
-from studies.common import step_settings, write_csv
+from studies.common import step_settings, step_simulation, write_csv
 
 
 def scenarios(p: model.Parameters, config: dict) -> dict:
     """``{(study, case, formulation): Simulation}`` for every time-domain study."""
     out = {}
     _, sims = step_load.compute(p, step_settings(config, "step_load"))
+    s = step_settings(config, "step_load")
     for (f, start), sim in sims.items():
         out[("step_load", f"start={start}", f)] = sim
+    for f in model.FORMULATIONS:                       # the Fig. 11 SOC horizon
+        out[("step_load", f"soc_horizon,start={s['start']}", f)] = step_simulation(p, f, s, long=True)
     for (case, f), sim in regen.simulations(p, config).items():
         out[("regen", case, f)] = sim
     _, sims = startup.compute(p, config["studies"]["startup"])

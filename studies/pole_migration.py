@@ -3,7 +3,9 @@
 One sweep per battery element, every other parameter at its configured value:
 ``Cth`` (the paper's values), ``Rth`` and the series resistance ``Rs`` (battery impedance).
 The poles do not depend on the formulation (the two unified A matrices are similar), so the
-paper's is used.  Output: ``tables/pole_migration.csv`` (tidy: one row per pole per value),
+paper's is used.  ``drivetrain_damping_ratio`` (same on every row of one parameter value) is the
+damping ratio of the drivetrain pair's second-order factor, which, unlike the per-pole damping
+ratio (1 for any real pole), shows how far apart two real poles are.  Output: ``tables/pole_migration.csv`` (tidy: one row per pole per value),
 ``figures/pole_migration.png``.  Model functions: :func:`model.unified`, :func:`model.modes`.
 """
 
@@ -13,19 +15,22 @@ import numpy as np
 import pandas as pd
 
 import model
+from model.modes import drivetrain_damping_ratio
 from studies.common import new_figure, save_figure, write_csv
 
 #: config key under studies.pole_migration -> (parameter symbol, unit)
 SWEEPS = {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}
 COLUMNS = ["parameter", "unit", "value", "real", "imag", "natural_freq_rad_s", "damping_ratio",
-           "time_constant_s", "mode"]
+           "time_constant_s", "mode", "drivetrain_damping_ratio"]
 
 
 def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     frames = []
     for key, (symbol, unit) in SWEEPS.items():
         for value in settings[key]:
-            m = model.modes(model.unified(p.replace(**{symbol: value}), "paper"), "unified")
+            sys = model.unified(p.replace(**{symbol: value}), "paper")
+            m = model.modes(sys, "unified")
+            m["drivetrain_damping_ratio"] = drivetrain_damping_ratio(sys)
             m.insert(0, "value", float(value))
             m.insert(0, "unit", unit)
             m.insert(0, "parameter", symbol)

@@ -20,7 +20,7 @@ import pandas as pd
 import model
 from model import energy
 from model.transient import step_metrics
-from studies.common import (MODEL_NAMES, new_figure, save_figure, step_settings, step_simulation, write_csv,
+from studies.common import (MODEL_NAMES, load_step, new_figure, save_figure, step_settings, step_simulation, write_csv,
                             write_study_logs)
 
 CASES = ("motoring", "regen")
@@ -48,9 +48,14 @@ def simulations(p: model.Parameters, config: dict) -> dict:
             for f in model.FORMULATIONS}
 
 
-def compute(p: model.Parameters, config: dict) -> tuple[pd.DataFrame, dict]:
+def compute(p: model.Parameters, config: dict) -> tuple[pd.DataFrame, dict, dict]:
+    """Table, ``{(case, formulation): Simulation}`` and the no-step baselines by formulation."""
     sims = simulations(p, config)
     settings = {"motoring": step_settings(config, "step_load"), "regen": step_settings(config, "regen")}
+    base = settings["motoring"]
+    baselines = {f: load_step(p, f, T_before=base["T_load_before_Nm"], T_after=base["T_load_before_Nm"],
+                              t_step=base["t_step_s"], horizon=base["horizon_s"], dt=base["dt_s"], start=base["start"])
+                 for f in model.FORMULATIONS}                    # same start, no step
     rows = []
     for (case, f), sim in sims.items():
         s = settings[case]
@@ -59,26 +64,30 @@ def compute(p: model.Parameters, config: dict) -> tuple[pd.DataFrame, dict]:
                      "T_load_before_Nm": s["T_load_before_Nm"], "T_load_after_Nm": s["T_load_step_Nm"],
                      "t_step_s": s["t_step_s"], "horizon_s": s["horizon_s"],
                      **step_metrics(sim, s["t_step_s"]), **window_energies(sim, p, f, s["t_step_s"]),
-                     "mirror_deviation_rel": mirror_deviation(sim, other)})
-    return pd.DataFrame(rows), sims
+                     "mirror_deviation_rel": mirror_deviation(sim, other, s["t_step_s"], baselines[f])})
+    return pd.DataFrame(rows), sims, baselines
 
 
-def mirror_deviation(a, b) -> float:
-    """max |(a - x_op) + (b - x_op)| / max |a - x_op| over ia and wm, with x_op the pre-step state.
+def mirror_deviation(a, b, t_step: float, baseline=None) -> float:
+    """How far ``b`` is from the mirror image of ``a``, relative to ``a``'s excursion, over ia and wm.
 
-    0 when ``b`` is the exact mirror of ``a`` about the operating point (steps of opposite sign).
-    Only meaningful when both start from the same state with opposite steps; otherwise it is large.
+    ``max |(a - c) + (b - c)| / max |a - c|`` after the step, where ``c`` is ``baseline`` (the same
+    start with no step) or, without one, the pre-step sample held constant.  By superposition it is
+    0 (to rounding) for steps of opposite sign from the same state: with ``baseline`` for any start;
+    without, only from an equilibrium (otherwise the start-up transient still running after the
+    step is counted).
     """
-    k = 0
+    k = int(np.searchsorted(a.t, t_step))
     dev, scale = 0.0, 0.0
     for name in ("ia", "wm"):
-        da, db = a[name] - a[name][k], b[name] - b[name][k]
+        c = baseline[name][k:] if baseline is not None else a[name][k]
+        da, db = a[name][k:] - c, b[name][k:] - c
         dev = max(dev, float(np.max(np.abs(da + db))))
         scale = max(scale, float(np.max(np.abs(da))))
     return dev / scale if scale else 0.0
 
 
-def figure(sims: dict, p: model.Parameters, config: dict):
+def figure(sims: dict, p: model.Parameters, config: dict, baseline):
     fig, axes = new_figure(4, 1, size=(8, 9), sharex=True)
     t_step = step_settings(config)["t_step_s"]
     for case, color in (("motoring", "C0"), ("regen", "C3")):
@@ -92,22 +101,23 @@ def figure(sims: dict, p: model.Parameters, config: dict):
     for ax in axes[:, 0]:
         ax.axvline(t_step, color="k", ls=":", lw=0.8)
         ax.grid(True, alpha=0.3)
-    # the motoring response mirrored about the operating point: it lies on the regen curve
+    # the motoring response mirrored about the pre-step operating point: it lies on the regen curve
     mot = sims[("motoring", "paper")]
+    k = int(np.searchsorted(mot.t, t_step))
     for ax, name in zip(axes[:3, 0], ("ia", "wm", "Vterm")):
-        y = mot[name]
-        ax.plot(mot.t, 2 * y[0] - y, color="k", ls=(0, (2, 4)), lw=1.0,
-                label="motoring mirrored about the operating point" if name == "ia" else None)
+        y, c = mot[name][k:], baseline[name][k:]
+        ax.plot(mot.t[k:], 2 * c - y, color="k", ls=(0, (2, 4)), lw=1.0,
+                label="motoring mirrored about the no-step response" if name == "ia" else None)
     axes[0, 0].legend(fontsize=8)
-    axes[0, 0].set_title("Motoring vs regenerative load step (paper formulation, equilibrium start)")
+    axes[0, 0].set_title(f"Motoring vs regenerative load step (paper formulation, {step_settings(config)['start']} start)")
     axes[-1, 0].set_xlabel("t [s]")
     return fig
 
 
 def main(config: dict, table: str, fig_path: str, mcap: str, rrd: str, config_text: str | None = None) -> None:
     p = model.Parameters.from_config(config)
-    df, sims = compute(p, config)
+    df, sims, baselines = compute(p, config)
     write_csv(df, table)
-    save_figure(figure(sims, p, config), fig_path)
+    save_figure(figure(sims, p, config, baselines["paper"]), fig_path)
     write_study_logs(sims[("regen", "paper")], p, "paper", "regen", mcap, rrd, step_settings(config, "regen"),
                      config_text)

@@ -25,16 +25,25 @@ def _fmt(x, digits: int = 4) -> str:
     return str(x)
 
 
+def _cell(text: str) -> str:
+    """A Markdown table cell: ``|`` escaped (``Rth||Cth`` would split the row), no newlines."""
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
 def md_table(df: pd.DataFrame, digits: int = 4) -> str:
     cols = list(df.columns)
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines = ["| " + " | ".join(_cell(c) for c in cols) + " |", "|" + "---|" * len(cols)]
     for _, r in df.iterrows():
-        lines.append("| " + " | ".join(_fmt(r[c], digits) for c in cols) + " |")
+        lines.append("| " + " | ".join(_cell(_fmt(r[c], digits)) for c in cols) + " |")
     return "\n".join(lines)
 
 
-def _pole(r) -> str:
-    return f"{r['real']:.4f}" + (f" {'+' if r['imag'] >= 0 else '-'} {abs(r['imag']):.4f}j" if r["imag"] else "")
+def _pole(real: float, imag: float) -> str:
+    return f"{real:.4f}" + (f" {'+' if imag >= 0 else '-'} {abs(imag):.4f}j" if imag else "")
+
+
+def _poles(df: pd.DataFrame) -> str:
+    return ", ".join(_pole(a, b) for a, b in zip(df["real"], df["imag"]))
 
 
 def build(config: dict, root: Path) -> str:
@@ -54,8 +63,8 @@ def build(config: dict, root: Path) -> str:
     out += ["## 1. Baseline poles (paper Fig. 12)", "",
             "| quantity | paper | reproduced |", "|---|---|---|",
             f"| unified poles | {', '.join(f'{v:g}' for v in paper['poles']['unified']['values'])} | "
-            f"{', '.join(_pole(r) for _, r in u.iterrows())} |",
-            f"| drivetrain-only poles | -25.0033 +/- 6.4679j | {', '.join(_pole(r) for _, r in d.iterrows())} |",
+            f"{_poles(u)} |",
+            f"| drivetrain-only poles | {_poles(pd.DataFrame(paper['poles']['drivetrain_only']))} | {_poles(d)} |",
             f"| stability | {st['stability']} | non-integrator poles max real part "
             f"{u[u['natural_freq_rad_s'] > 0]['real'].max():.4g} 1/s; poles at the origin: "
             f"{int((u['natural_freq_rad_s'] == 0).sum())} ({', '.join(u[u['natural_freq_rad_s'] == 0]['mode'])}) |",
@@ -66,7 +75,7 @@ def build(config: dict, root: Path) -> str:
     # 2 comparison
     dc = t["drivetrain_comparison"]
     out += ["## 2. Drivetrain-only comparison (Section 6.4.1)", "",
-            "The battery is added in two steps: first its series resistance `Rs` alone, then the `Rth || Cth` "
+            "The battery is added in two steps: first its series resistance `Rs` alone, then the `Rth` parallel `Cth` "
             "pair and the SOC integrator. `shift_from_previous_rad_s` is how far each pole moved at that step.", "",
             md_table(dc[["mode", "model", "real", "imag", "damping_ratio", "shift_from_previous_rad_s", "moved_by"]]), "",
             "![drivetrain comparison](figures/drivetrain_comparison.png)", ""]

@@ -10,6 +10,7 @@ Three layers, each naming the key, the value and the rule:
 from __future__ import annotations
 
 import difflib
+import math
 from pathlib import Path
 
 import model
@@ -43,7 +44,8 @@ def _schema_error(err) -> ConfigError:
         missing = re.findall(r"'([^']+)' is a required property", err.message)
         name = f"{key}.{missing[0]}" if missing and key != "(top level)" else (missing[0] if missing else key)
         return ConfigError(name, None, "missing required key")
-    return ConfigError(key, err.instance, err.message)
+    hint = model.parameters.yaml_number_hint(err.instance) if err.validator == "type" else ""
+    return ConfigError(key, err.instance, err.message + hint)
 
 
 def validate_schema(config: dict) -> None:
@@ -57,6 +59,18 @@ def validate_schema(config: dict) -> None:
         raise _schema_error(errors[0])
 
 
+def _numbers(node, path: str):
+    """Every number in a nested settings mapping, with its dotted key (``[i]`` for list items)."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _numbers(v, f"{path}.{k}")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _numbers(v, f"{path}[{i}]")
+    elif isinstance(node, (int, float)) and not isinstance(node, bool):
+        yield path, float(node)
+
+
 def check_config(config: dict) -> model.Parameters:
     """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule."""
     # physical rules first: their messages are the most specific
@@ -65,6 +79,9 @@ def check_config(config: dict) -> model.Parameters:
             getattr(model, {"battery": "Battery", "drivetrain": "Drivetrain", "initial_state": "InitialState"}[section]).from_mapping(config[section])
     validate_schema(config)
     p = model.Parameters.from_config(config)
+    for key, value in _numbers(config.get("studies", {}), "studies"):
+        if not math.isfinite(value):
+            raise ConfigError(key, value, "must be finite (not NaN or inf)")
     s = config["studies"]
     step = s["step_load"]
     for horizon_key in ("horizon_s", "soc_horizon_s"):

@@ -4,3 +4,6 @@
 # threads are safe.
 cores: 2
 force-use-threads: true
+# After an interruption (Ctrl-C, SIGTERM), the same command completes the run: outputs that
+# Snakemake marked incomplete are rebuilt instead of stopping with IncompleteFilesException.
+rerun-incomplete: true
