@@ -10,14 +10,19 @@ test is a fair reading and what flips it.
 
 Columns: ``id, section, claim, test, measured, threshold, verdict, formulation, evidence``.
 ``verdict`` is one of :data:`VERDICTS`; ``measured``/``threshold`` are floats (blank only for
-"not testable"); ``formulation`` is ``paper``, ``thevenin`` or ``both`` (``both``: the quantity is
-identical in the two formulations, e.g. poles, ``ia``, ``wm``, ``SOC``, ``Vterm`` at constant
-``Voc``).  Rows whose claim involves ``Voc`` as an input or the meaning of ``Vc`` come twice.
+"not testable"; never inf); ``formulation`` is ``paper``, ``thevenin`` or ``both`` (``both``: the
+quantity is identical in the two formulations, e.g. poles, ``ia``, ``wm``, ``SOC``, ``Vterm`` at
+constant ``Voc``).  Rows whose claim involves ``Voc`` as an input or the meaning of ``Vc`` come
+twice; the capacitor-voltage rows are evaluated on the internal node voltage in both (``Vc`` for
+the paper, ``Voc - Vc`` for Thevenin), so they compare like with like; 6.3-b adds a ``both`` row
+comparing the two formulations' bandwidths.
 
-Model functions behind the rows: :func:`model.modes` (poles, damping, labels),
+Model functions behind the rows: :func:`model.modes` (poles, labels),
+:func:`model.modes.drivetrain_damping_ratio` (the drivetrain pair's equivalent damping ratio),
 :func:`model.bandwidth` / :func:`model.frequency.evaluate` (Bode), :func:`model.simulate` via
-:func:`studies.common.step_simulation` (load steps), :func:`model.transient.step_metrics`,
-:func:`model.energy.energies`.
+:func:`studies.common.step_simulation` (load steps), :func:`model.equilibrium` (post-step steady
+states, horizon-independent), :func:`model.transient.step_metrics` (unified and drivetrain-only
+steps), :func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.energy.energies`.
 """
 
 from __future__ import annotations
@@ -30,11 +35,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+import scipy.optimize
+
 import model
 from model.frequency import evaluate, minimal_channel
-from model.modes import ORIGIN_TOL
-from model.transient import SETTLING_BAND, step_metrics
+from model.modes import ORIGIN_TOL, drivetrain_damping_ratio, pair_damping_ratio
+from model.simulate import discretise, integrator_states
+from model.statespace import terminal_voltage_row
+from model.transient import step_metrics
 from studies import common
+from studies.regen import mirror_deviation
 
 __all__ = ["COLUMNS", "VERDICTS", "compute", "main", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE"]
 
@@ -49,15 +59,19 @@ IMMEDIATE_SHARE = 0.5
 IMMEDIATE_WINDOW_S = 0.010
 #: a current overshoot below this [%] is invisible on a scope ("lightly underdamped" needs more)
 VISIBLE_OVERSHOOT_PCT = 1.0
-#: "settled": speed change over the last SETTLE_TAIL_S of the horizon, relative to the drop
-SETTLE_TAIL_S = 0.5
-SETTLED_FRACTION = 0.02
 #: "quasi-constant" SOC over the short horizon: |delta SOC| below this
 SOC_QUASI_CONSTANT = 0.01
 #: "slower decay": share of Vc's eventual change still to come when the current has risen
 SLOW_SHARE = 0.5
-#: a bandwidth "reflects the drivetrain" if within this factor of the electromechanical mode
+#: the bandwidth "defines how quickly the system responds" if bandwidth x (63 % rise time of wm
+#: after a Voc step) lies within [1/BANDWIDTH_FACTOR, BANDWIDTH_FACTOR] (1 for a first-order lag);
+#: the two formulations' bandwidths "agree" within the same factor
 BANDWIDTH_FACTOR = 2.0
+#: the rise-time share (1 - 1/e) and the size of the Voc step (relative; the model is linear)
+RISE_SHARE = 1.0 - math.exp(-1.0)
+VOC_STEP_REL = 0.01
+#: samples per decade of the geometric grid on which the rise is simulated before refinement
+RISE_POINTS_PER_DECADE = 12
 #: eigenstructure "fundamentally altered": drivetrain poles move by at least this fraction
 ALTERED_SHIFT = 0.10
 #: the battery's RC "interacts" with the drivetrain modes: they move by at least this fraction
@@ -71,7 +85,7 @@ LONGER_TIME_CONSTANT = 10.0
 TREND_REL = 0.01
 #: ...and, for the current overshoot, by this many percentage points
 OVERSHOOT_TREND_PP = 0.5
-#: sag "amplified" by Rth: relative increase of the transient sag over the Rth sweep
+#: sag "amplified" by Rth: relative increase of the quasi-static sag over the Rth sweep
 SAG_AMPLIFIED = 0.10
 #: regen vs motoring trajectories "differ noticeably": mirror deviation relative to the excursion
 MIRROR_ASYMMETRY = 0.01
@@ -90,6 +104,10 @@ MONO_TOL = 1e-9
 # ---------------------------------------------------------------------------- helpers
 def _row(id, section, claim, test, measured, threshold, verdict, formulation, evidence) -> dict[str, Any]:
     assert verdict in VERDICTS, verdict
+    if verdict != NOT_TESTABLE:  # the table never holds inf, and blanks only for "not testable"
+        assert measured is not None and np.isfinite(measured) and np.isfinite(threshold), (id, measured, threshold)
+    else:
+        assert measured is None and threshold is None, id
     return {"id": id, "section": section, "claim": claim, "test": test,
             "measured": float(measured) + 0.0 if measured is not None else math.nan,
             "threshold": float(threshold) if threshold is not None else math.nan,
@@ -115,6 +133,7 @@ class _Modes:
     """Modes table of a model with the selections the claims need (never by position)."""
 
     def __init__(self, sys):
+        self.sys = sys
         self.df = model.modes(sys)
         df = self.df
         self.dynamic = df[df["natural_freq_rad_s"] > ORIGIN_TOL]
@@ -156,6 +175,17 @@ class _Modes:
         return float(self.drivetrain["damping_ratio"].min())
 
     @property
+    def drivetrain_zeta(self) -> float:
+        """Equivalent damping ratio of the drivetrain pair, ``-(l1 + l2) / (2 sqrt(l1 l2))``: < 1 for a
+        complex pair, > 1 for two real poles (growing as they split).  :func:`model.modes.drivetrain_damping_ratio`;
+        where its labels do not single out two modes (the RC mode mixed into the pair) the same formula on
+        the pair selected here by participation.  ``nan`` when ``l1 l2 <= 0`` (a pole at or right of 0)."""
+        try:
+            return drivetrain_damping_ratio(self.sys)
+        except ValueError:
+            return pair_damping_ratio(*self.drivetrain_poles)
+
+    @property
     def drivetrain_min_decay(self) -> float:
         return float((-self.drivetrain["real"]).min())
 
@@ -177,25 +207,12 @@ def _shift(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return max(abs(y - x) / abs(x) for x, y in pairs), sum(abs(y - x) for x, y in pairs)
 
 
-def _ia_metrics(t: np.ndarray, ia: np.ndarray, t_step: float) -> dict[str, float]:
-    """Peak, overshoot and oscillation count of ``ia`` after a step, with the definitions of
-    :func:`model.transient.step_metrics` (which needs the unified model's Vc and SOC)."""
-    k0 = int(np.nonzero(t >= t_step)[0][0])
-    i0, i_final = float(ia[k0]), float(ia[-1])
-    change = i_final - i0
-    seg = ia[k0:]
-    peak = float(seg.max() if change >= 0 else seg.min())
-    overshoot = 100.0 * max(0.0, (peak - i_final) / change) if change != 0 else 0.0
-    band = SETTLING_BAND * abs(change)
-    dev = seg - i_final
-    big = dev[np.abs(dev) > band]
-    osc = int(np.sum(np.diff(np.sign(big)) != 0)) if big.size > 1 else 0
-    return {"initial_current_A": i0, "peak_current_A": peak, "final_current_A": i_final,
-            "overshoot_pct": overshoot, "ia_oscillation_count": osc}
-
-
 def _drivetrain_step(p: model.Parameters, s: dict[str, Any], include_Rs: bool = False) -> model.Simulation:
-    """The configured load step on the two-state drivetrain fed by the ideal source ``Voc``."""
+    """The configured load step on the two-state drivetrain fed by the ideal source ``Voc``.
+
+    Kept here because :func:`studies.common.load_step` builds only the unified model; the grid,
+    the inputs and the start follow it (``model.time_grid``, ``model.step_inputs``, the configured
+    ``start``: the paper's initial ``ia``, ``wm``, or the equilibrium under the pre-step load)."""
     sys = model.drivetrain_only(p, include_Rs=include_Rs)
     Voc = p.battery.Voc
     t = model.time_grid(s["horizon_s"], s["dt_s"], [s["t_step_s"]])
@@ -205,6 +222,75 @@ def _drivetrain_step(p: model.Parameters, s: dict[str, Any], include_Rs: bool = 
     else:
         x0, _ = model.equilibrium(sys, np.array([Voc, s["T_load_before_Nm"]]))
     return model.simulate(sys, t, u, x0)
+
+
+def _modal_split(sys, x0: np.ndarray, u: np.ndarray, row: np.ndarray, slow_pole: complex) -> tuple[float, float]:
+    """(total, slow) change of the output ``row @ x`` from the state ``x0`` to the equilibrium under
+    the constant input ``u``; ``slow`` is the part carried by the mode ``slow_pole`` (with its
+    conjugate if complex).  Exact: ``x(t) - x_eq = sum_i v_i e^(lambda_i t) z_i`` on the states that
+    are not pure integrators (SOC feeds nothing back and is not read by ``row``'s signals)."""
+    A = np.asarray(sys.A, float)
+    keep = [j for j in range(A.shape[0]) if j not in integrator_states(sys)]
+    x_eq, _ = model.equilibrium(sys, u)
+    lam, V = np.linalg.eig(A[np.ix_(keep, keep)])
+    z = np.linalg.solve(V, (np.asarray(x0, float) - x_eq)[keep])
+    r = (np.asarray(row, float)[keep] @ V) * z          # output contribution of each mode at t = 0
+    i = int(np.argmin(np.abs(lam - slow_pole)))
+    slow = {i}
+    if abs(lam[i].imag) > REAL_TOL * abs(lam[i]):
+        slow.add(int(np.argmin(np.abs(lam - np.conj(lam[i])))))
+    return float(-r.sum().real), float(-r[sorted(slow)].sum().real)
+
+
+def _rise_time(sys, p: model.Parameters, T_load: float, output: str = "wm") -> float:
+    """63 % rise time [s] of ``output`` after a small ``Voc`` step (``VOC_STEP_REL``) from the
+    equilibrium, ``T_load`` constant; ``nan`` if it never gets there (or the channel has no change).
+
+    Simulated with :func:`model.simulate` (exact at the samples) on a grid from 1 % of the fastest to
+    50 slowest time constants, ``RISE_POINTS_PER_DECADE`` evenly spaced samples per decade; the first
+    crossing is refined on the exact solution."""
+    Voc = p.battery.Voc
+    u0, u1 = np.array([Voc, T_load]), np.array([Voc * (1 + VOC_STEP_REL), T_load])
+    soc = {"SOC": p.initial_state.SOC}
+    x0, _ = model.equilibrium(sys, u0, soc)
+    x1, _ = model.equilibrium(sys, u1, soc)
+    j = list(sys.state_labels).index(output)
+    change = x1[j] - x0[j]
+    lam = np.linalg.eigvals(np.asarray(sys.A, float))
+    lam = lam[np.abs(lam) > ORIGIN_TOL]
+    if change == 0 or not lam.size:
+        return math.nan
+    # decade by decade, uniform within each decade: one matrix exponential per decade in model.simulate
+    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
+    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
+    frac = 1.0 + 9.0 * np.arange(RISE_POINTS_PER_DECADE) / RISE_POINTS_PER_DECADE
+    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
+    sim = model.simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
+    done = (sim[output] - x0[j]) / change
+    k = np.nonzero(done >= RISE_SHARE)[0]
+    if not k.size:
+        return math.nan
+    A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)
+
+    def f(tt):
+        Ad, Bd = discretise(A, B, tt)
+        return ((Ad @ x0 + Bd @ u1)[j] - x0[j]) / change - RISE_SHARE
+
+    return float(scipy.optimize.brentq(f, t[k[0] - 1], t[k[0]], xtol=1e-9 * t[k[0]], rtol=1e-9))
+
+
+def _node(sim: model.Simulation, formulation: str) -> np.ndarray:
+    """The battery's internal node voltage (the physically comparable "capacitor voltage"): ``Vc``
+    in the paper's formulation, ``Voc - Vc`` in the Thevenin one (``Vc`` there is the RC-pair voltage)."""
+    return sim["Vc"] if formulation == "paper" else sim["Voc"] - sim["Vc"]
+
+
+def _node_eq(x: np.ndarray, formulation: str, Voc: float) -> float:
+    return float(x[0] if formulation == "paper" else Voc - x[0])
+
+
+NODE_TEXT = ("evaluated on the internal node voltage (Vc in the paper's formulation, Voc - Vc in the Thevenin "
+             "one, where the state Vc is the RC-pair voltage)")
 
 
 def _with(p: model.Parameters, name: str, value: float) -> model.Parameters:
@@ -256,6 +342,13 @@ class _Context:
             self._sims[key] = common.step_simulation(self.p, formulation, s)
         return self._sims[key]
 
+    def equilibrium(self, formulation: str, T_load: float, p: model.Parameters | None = None) -> np.ndarray:
+        """Equilibrium state under ``(Voc, T_load)``, SOC held at the configured initial SOC."""
+        p = p or self.p
+        sys = self.sys[formulation] if p is self.p else model.unified(p, formulation)
+        x, _ = model.equilibrium(sys, np.array([p.battery.Voc, T_load]), {"SOC": p.initial_state.SOC})
+        return x
+
     def metrics(self, formulation: str = "paper", which: str = "motoring") -> dict[str, float]:
         return step_metrics(self.step(formulation, which), self.t_step)
 
@@ -267,7 +360,7 @@ class _Context:
             out = []
             for v in self.sweeps[name]:
                 pv = _with(self.p, sym, v)
-                entry = {"value": v, "modes": _Modes(model.unified(pv, "paper"))}
+                entry = {"value": v, "p": pv, "modes": _Modes(model.unified(pv, "paper"))}
                 if name != "Cth_F":
                     entry["metrics"] = step_metrics(common.step_simulation(pv, "paper", self.s), self.t_step)
                 out.append(entry)
@@ -317,38 +410,36 @@ def _claims_6_2(c: _Context) -> list[dict]:
         f"overshoot {_g(ov)} %, {m['ia_oscillation_count']} oscillation(s) beyond the 2 % band; drivetrain "
         f"poles {_poles_str(c.modes.drivetrain_poles)} (min damping {_g(zeta)})."))
 
-    # 6.2-c / 6.2-d: capacitor voltage, both formulations (Vc means a different voltage in each).
-    # Vc is a capacitor voltage: continuous, it cannot jump.  "Immediate" is judged against the
-    # current that causes it: the share of Vc's eventual change (to the equilibrium under the new
-    # load) done by the time ia has completed 90 % of its rise.
+    # 6.2-c / 6.2-d: capacitor voltage, both formulations, compared like with like: on the internal
+    # node voltage (Vc in the paper's formulation, Voc - Vc in the Thevenin one).  It is a capacitor
+    # voltage: continuous, it cannot jump.  "Immediate" is judged against the current that causes it:
+    # the share of its eventual change (to the equilibrium under the new load) done by the time ia has
+    # completed 90 % of its rise.
     t_cur = c.t_step + t90 if np.isfinite(t90) else float(t[-1])
     for f in model.FORMULATIONS:
         simf = c.step(f)
-        tf, vc, vt = simf.t, simf["Vc"], simf["Vterm"]
-        vc0, vt0 = _at(tf, vc, c.t_step), _at(tf, vt, c.t_step)
-        x_eq, _ = model.equilibrium(c.sys[f], np.array([p.battery.Voc, s["T_load_step_Nm"]]),
-                                    {"SOC": p.initial_state.SOC})
-        eventual = float(x_eq[0] - vc0)
-        done = (_at(tf, vc, t_cur) - vc0) / eventual if eventual else 0.0
-        dvc10 = _at(tf, vc, c.t_step + IMMEDIATE_WINDOW_S) - vc0
+        tf, vn, vt = simf.t, _node(simf, f), simf["Vterm"]
+        vn0, vt0 = _at(tf, vn, c.t_step), _at(tf, vt, c.t_step)
+        eventual = _node_eq(c.equilibrium(f, s["T_load_step_Nm"]), f, p.battery.Voc) - vn0
+        done = (_at(tf, vn, t_cur) - vn0) / eventual if eventual else 0.0
+        dvn10 = _at(tf, vn, c.t_step + IMMEDIATE_WINDOW_S) - vn0
         dvt10 = _at(tf, vt, c.t_step + IMMEDIATE_WINDOW_S) - vt0
         falls = eventual < 0
-        meaning = ("Vc is the internal-node (capacitor-to-ground) voltage" if f == "paper" else
-                   "Vc is the RC-pair (polarisation) voltage, which rises while discharging; the internal "
-                   "node Voc - Vc is what drops")
+        state_note = ("" if f == "paper" else
+                      f"; the state Vc (RC-pair voltage) itself moves the other way, by {_g(-eventual)} V eventually")
         if done >= IMMEDIATE_SHARE:
             v = REPRODUCED if falls else PARTLY
         else:
             v = CONTRADICTED
         rows.append(_row(
             "6.2-c", "6.2", "The battery capacitor voltage shows an immediate drop due to increased current draw.",
-            f"share of Vc's eventual change (to the equilibrium under the new load) completed when ia has completed "
-            f"90 % of its rise >= {IMMEDIATE_SHARE} and Vc falls (reproduced); as fast but Vc rises (partly); "
-            "otherwise contradicted (Vc is a capacitor voltage: it lags the current, it cannot jump)",
+            f"{NODE_TEXT}: share of its eventual change (to the equilibrium under the new load) completed when ia "
+            f"has completed 90 % of its rise >= {IMMEDIATE_SHARE} and it falls (reproduced); as fast but it rises "
+            "(partly); otherwise contradicted (a capacitor voltage lags the current, it cannot jump)",
             done, IMMEDIATE_SHARE, v, f,
-            f"when ia has done 90 % of its rise ({_g(t_cur - c.t_step)} s after the step) Vc has done "
-            f"{_g(100 * done)} % of its eventual {_g(eventual)} V change; within {IMMEDIATE_WINDOW_S * 1e3:g} ms Vc "
-            f"moves {_g(dvc10)} V while the terminal voltage moves {_g(dvt10)} V; {meaning}."))
+            f"when ia has done 90 % of its rise ({_g(t_cur - c.t_step)} s after the step) the node voltage has done "
+            f"{_g(100 * done)} % of its eventual {_g(eventual)} V change; within {IMMEDIATE_WINDOW_S * 1e3:g} ms it "
+            f"moves {_g(dvn10)} V while the terminal voltage moves {_g(dvt10)} V{state_note}."))
 
         # 6.2-d: followed by a slower decay governed by electrochemical dynamics
         tau_ec = float(c.modes.electrochemical["time_constant_s"])
@@ -360,35 +451,58 @@ def _claims_6_2(c: _Context) -> list[dict]:
             v = CONTRADICTED
         rows.append(_row(
             "6.2-d", "6.2", "... followed by a slower decay governed by electrochemical dynamics.",
-            f"share of Vc's eventual change still to come when ia has completed 90 % of its rise >= {SLOW_SHARE} and "
-            "the electrochemical time constant exceeds the slowest drivetrain one, Vc decreasing (reproduced); the "
-            "same with Vc increasing (partly); otherwise contradicted",
+            f"{NODE_TEXT}: share of its eventual change still to come when ia has completed 90 % of its rise >= "
+            f"{SLOW_SHARE} and the electrochemical time constant exceeds the slowest drivetrain one, the node voltage "
+            "decreasing (reproduced); the same with it increasing (partly); otherwise contradicted",
             rest, SLOW_SHARE, v, f,
-            f"{_g(100 * rest)} % of Vc's {_g(eventual)} V change comes after the current has settled, with the "
-            f"electrochemical time constant {_g(tau_ec)} s (slowest drivetrain {_g(1.0 / c.modes.drivetrain_min_decay)}"
-            f" s); {meaning}."))
+            f"{_g(100 * rest)} % of the node voltage's {_g(eventual)} V change comes after the current has settled, "
+            f"with the electrochemical time constant {_g(tau_ec)} s (slowest drivetrain "
+            f"{_g(1.0 / c.modes.drivetrain_min_decay)} s){state_note}."))
 
-    # 6.2-e: speed drops and settles
-    drop = m["speed_drop_rad_s"]
+    # 6.2-e: speed drops and settles to a new steady state: the post-step equilibrium, reached in two
+    # stages (drivetrain modes, then the electrochemical mode), judged independently of the horizon
     wm = sim["wm"]
-    tail = abs(float(wm[-1]) - _at(t, wm, t[-1] - SETTLE_TAIL_S))
-    frac = tail / abs(drop) if drop else math.inf
-    x_eq, _ = model.equilibrium(c.sys["paper"], np.array([p.battery.Voc, s["T_load_step_Nm"]]))
-    settled = drop > 0 and frac <= SETTLED_FRACTION
-    if settled:
-        v = REPRODUCED
-    elif drop > 0:
-        v = PARTLY
-    else:
+    x_pre = sim.x[k0]                                       # the state at the step (ia, wm, Vc continuous)
+    x_eq = c.equilibrium("paper", s["T_load_step_Nm"])
+    j_wm = model.STATES.index("wm")
+    u_after = np.array([p.battery.Voc, s["T_load_step_Nm"]])
+    slope = -dT / p.drivetrain.Jeq                          # change of dwm/dt at the step
+    drop_eq = float(x_pre[j_wm] - x_eq[j_wm])
+    row_wm = np.eye(len(model.STATES))[j_wm]
+    total, slow = _modal_split(c.sys["paper"], x_pre, u_after, row_wm, complex(c.modes.electrochemical["real"],
+                                                                              c.modes.electrochemical["imag"]))
+    slow_share = slow / total if total else 0.0
+    dyn_re = float(c.modes.dynamic["real"].max())
+    converges = dyn_re < 0
+    to_come = (float(wm[-1]) - x_eq[j_wm]) / drop_eq if drop_eq else 0.0
+    if slope >= 0:
         v = CONTRADICTED
+    elif converges and drop_eq > 0:
+        v = REPRODUCED
+    else:
+        v = PARTLY
+    tau_ec = float(c.modes.electrochemical["time_constant_s"])
+    tau_dt = 1.0 / c.modes.drivetrain_min_decay
+    if not converges:
+        how = (f"it does not settle: a dynamic pole at {_g(dyn_re)} 1/s grows, so the post-step equilibrium "
+               f"({_g(x_eq[j_wm])} rad/s, {_g(drop_eq)} rad/s below wm at the step) is never approached")
+    else:
+        stages = (f"in two stages: {_g(100 * (1 - slow_share))} % of the drop on the electromechanical time scale "
+                  f"(drivetrain modes, slowest time constant {_g(tau_dt)} s), {_g(100 * slow_share)} % on the "
+                  f"electrochemical one (tau {_g(tau_ec)} s)" if tau_ec >= SCALE_SEPARATION * tau_dt else
+                  f"the electrochemical (tau {_g(tau_ec)} s) and drivetrain (slowest {_g(tau_dt)} s) time scales are "
+                  f"not separated ({_g(100 * slow_share)} % of the drop in the electrochemical mode)")
+        how = (f"settles {_g(drop_eq)} rad/s lower, at {_g(x_eq[j_wm])} rad/s (slowest dynamic pole {_g(dyn_re)} "
+               f"1/s); {stages}")
     rows.append(_row(
         "6.2-e", "6.2", "The speed instantly drops upon load application and settles to a new steady-state value.",
-        f"speed drop > 0 and |wm(end) - wm(end - {SETTLE_TAIL_S:g} s)| / drop <= {SETTLED_FRACTION} (settled "
-        "within the horizon): reproduced; drops but not settled: partly; no drop: contradicted",
-        min(frac, 1e6), SETTLED_FRACTION, v, "both",
-        f"wm drops by {_g(drop)} rad/s (initial slope -delta_T/Jeq = {_g(-dT / p.drivetrain.Jeq)} rad/s^2) and "
-        f"moves {_g(tail)} rad/s in the last {SETTLE_TAIL_S:g} s; the full equilibrium, once the RC mode "
-        f"(tau {_g(float(c.modes.electrochemical['time_constant_s']))} s) settles, is {_g(x_eq[2])} rad/s."))
+        "the step makes dwm/dt fall at once (-delta_T/Jeq < 0), every dynamic pole decays (the response converges to "
+        "the post-step equilibrium, model.equilibrium) and that equilibrium speed is lower: reproduced; drops but "
+        "does not settle to a lower speed: partly; no drop: contradicted; measured: wm at the step minus the "
+        "equilibrium speed [rad/s] (independent of the horizon)",
+        drop_eq, 0.0, v, "both",
+        f"wm starts falling at {_g(slope)} rad/s^2 and {how}; at the end of the {_g(s['horizon_s'])} s horizon wm = "
+        f"{_g(float(wm[-1]))} rad/s, {_g(100 * to_come)} % of the drop still to come."))
 
     # 6.2-f: SOC quasi-constant over short horizons
     dsoc = abs(m["soc_change"])
@@ -420,38 +534,79 @@ def _claims_6_3(c: _Context) -> list[dict]:
         f"poles {_poles_str(c.modes.poles(c.modes.df))}; {n0} at the origin "
         f"({'SOC' if soc_at_origin else 'not SOC'}); slowest dynamic decay {_g(-max_re)} 1/s."))
 
-    # 6.3-b: bandwidth Voc -> wm, both formulations
+    # 6.3-b: the Voc -> wm bandwidth "defines how quickly the system can respond": per formulation,
+    # against the speed at which wm actually follows a Voc step in that same model; then whether the two
+    # formulations (one circuit at constant Voc) agree on it
+    claim = ("Bode plots from Voc to wm determine the system bandwidth, which defines how quickly the system can "
+             "respond to changes in control inputs.")
     b = c.bode
     omega = np.logspace(np.log10(b["omega_min_rad_s"]), np.log10(b["omega_max_rad_s"]), int(b["points"]))
     w_em = float(c.modes.electromechanical["natural_freq_rad_s"])
     tau_th = c.p.battery.Rth * c.p.battery.Cth
+    T0 = c.s["T_load_before_Nm"]
     bws = {}
     for f in model.FORMULATIONS:
         sys = c.sys[f]
-        try:
-            bw = model.bandwidth(sys, "Voc", "wm")
-        except ValueError as err:  # no DC gain or no -3 dB point: not measurable
-            rows.append(_row("6.3-b", "6.3", "Voc -> wm bandwidth defines how quickly the system responds to "
-                             "control inputs.", f"not testable: {err}", None, None, NOT_TESTABLE, f, str(err)))
+        if max_re >= 0:
+            reason = f"the model is not stable (max real part {_g(max_re)} 1/s): no settled response to compare with"
+        else:
+            try:
+                bw = model.bandwidth(sys, "Voc", "wm")
+                reason = "" if np.isfinite(bw) else "|G(jw)| never falls 3 dB below |G(0)|"
+            except ValueError as err:  # no DC gain or no -3 dB point: not measurable
+                reason = str(err)
+        if not reason:
+            t63 = _rise_time(sys, c.p, T0)
+            if not np.isfinite(t63):
+                reason = "wm never reaches 63 % of its change after a Voc step"
+        if reason:
+            rows.append(_row("6.3-b", "6.3", claim, f"not testable: {reason}", None, None, NOT_TESTABLE, f,
+                             reason + "."))
             continue
         bws[f] = bw
         g0 = abs(model.dc_gain(sys, "Voc", "wm"))
         mag = np.abs(evaluate(minimal_channel(sys, "Voc", "wm"), 1j * omega))
         peak_db = 20 * np.log10(mag.max() / g0)
-        ratio = bw / w_em if np.isfinite(bw) else 0.0
-        ok = 1 / BANDWIDTH_FACTOR <= ratio <= BANDWIDTH_FACTOR
-        inside = b["omega_min_rad_s"] <= bw <= b["omega_max_rad_s"]
+        prod = bw * t63
+        ok = 1 / BANDWIDTH_FACTOR <= prod <= BANDWIDTH_FACTOR
         rows.append(_row(
-            "6.3-b", "6.3", "Bode plots from Voc to wm determine the system bandwidth, which defines how quickly "
-            "the system can respond to changes in control inputs.",
-            f"Voc -> wm -3 dB bandwidth / natural frequency of the electromechanical mode within "
-            f"[1/{BANDWIDTH_FACTOR:g}, {BANDWIDTH_FACTOR:g}] (the bandwidth measures the drivetrain's response speed)",
-            ratio, 1 / BANDWIDTH_FACTOR, REPRODUCED if ok else CONTRADICTED, f,
-            f"bandwidth {_g(bw)} rad/s vs electromechanical mode {_g(w_em)} rad/s and 1/(Rth Cth) = "
-            f"{_g(1 / tau_th)} rad/s (bandwidth x Rth Cth = {_g(bw * tau_th)}); peak |G|/|G(0)| on the Bode grid "
-            f"{_g(peak_db)} dB; {'inside' if inside else 'outside'} the configured grid."
-            + (" Voc enters only through the Rth Cth low-pass (dVc/dt), so the corner is the RC filter's."
-               if f == "paper" else " Voc reaches the terminals directly.")))
+            "6.3-b", "6.3", claim,
+            f"bandwidth x t63 within [1/{BANDWIDTH_FACTOR:g}, {BANDWIDTH_FACTOR:g}] (1 for a first-order lag), with the "
+            f"Voc -> wm -3 dB bandwidth and t63 the 63 % rise time of wm after a {100 * VOC_STEP_REL:g} % Voc step from "
+            "the equilibrium, simulated in the same model: the bandwidth is the speed at which wm follows Voc "
+            "(reproduced); otherwise contradicted",
+            prod, 1 / BANDWIDTH_FACTOR, REPRODUCED if ok else CONTRADICTED, f,
+            f"bandwidth {_g(bw)} rad/s (1/bandwidth {_g(1 / bw)} s) vs t63 {_g(t63)} s (product {_g(prod)}); "
+            f"electromechanical mode {_g(w_em)} rad/s, 1/(Rth Cth) = {_g(1 / tau_th)} rad/s; peak |G|/|G(0)| on "
+            f"the Bode grid {_g(peak_db)} dB"
+            + ("; Voc reaches the motor terminals directly." if f == "thevenin" else
+               "; Voc enters only through dVc/dt, i.e. the Rth Cth low-pass, which sets both the bandwidth and the "
+               "speed of wm's response here (see the 'both' row)." if abs(math.log(bw * tau_th)) <= math.log(BANDWIDTH_FACTOR)
+               else "; Voc enters only through dVc/dt, the Rth Cth low-pass, which does not limit the response here.")))
+
+    if len(bws) == 2:
+        ratio = bws["paper"] / bws["thevenin"]
+        agree = 1 / BANDWIDTH_FACTOR <= ratio <= BANDWIDTH_FACTOR
+        rows.append(_row(
+            "6.3-b", "6.3", claim,
+            f"the Voc -> wm bandwidth is a property of the powertrain: the two formulations (the same circuit at "
+            f"constant Voc: same poles, same load responses) give bandwidths within a factor {BANDWIDTH_FACTOR:g} "
+            "(reproduced); they differ: partly (each is its own model's response speed, see the per-formulation rows, "
+            "but the number depends on where the formulation injects Voc); measured: bandwidth paper / thevenin",
+            ratio, 1 / BANDWIDTH_FACTOR, REPRODUCED if agree else PARTLY, "both",
+            f"bandwidth {_g(bws['paper'])} rad/s in the paper's formulation (x Rth Cth = {_g(bws['paper'] * tau_th)}) vs "
+            f"{_g(bws['thevenin'])} rad/s in the Thevenin one (/ electromechanical mode = {_g(bws['thevenin'] / w_em)}): "
+            f"ratio {_g(ratio)}"
+            + ("; the RC pair does not filter Voc below the drivetrain's own bandwidth, so the formulations agree."
+               if agree else
+               "; the paper's value is the battery's Rth Cth low-pass, an artefact of feeding Voc only through dVc/dt "
+               "(the series Thevenin circuit applies Voc to the terminals): it does not describe how fast the "
+               "drivetrain responds." if abs(math.log(bws["paper"] * tau_th)) <= math.log(BANDWIDTH_FACTOR) else
+               "; where the formulation injects Voc (into the RC node through Rth, or in series with the RC pair) "
+               "changes the channel, and so its bandwidth, though the poles are the same.")))
+    else:
+        rows.append(_row("6.3-b", "6.3", claim, "not testable: a formulation's bandwidth could not be measured",
+                         None, None, NOT_TESTABLE, "both", "See the per-formulation rows."))
     return rows
 
 
@@ -541,8 +696,7 @@ def _claims_6_4_2(c: _Context) -> list[dict]:
 
     m = c.metrics("paper")
     osc = m["ia_oscillation_count"]
-    dts = _drivetrain_step(c.p, c.s, include_Rs=True)
-    osc_rs = _ia_metrics(dts.t, dts["ia"], c.t_step)["ia_oscillation_count"]
+    osc_rs = step_metrics(_drivetrain_step(c.p, c.s, include_Rs=True), c.t_step)["ia_oscillation_count"]
     if osc >= 1 and osc > osc_rs:
         v = REPRODUCED
     elif osc >= 1:
@@ -589,57 +743,86 @@ def _claims_6_4_3(c: _Context) -> list[dict]:
         f"Cth {', '.join(_g(x) for x in c.sweeps['Cth_F'])} F -> electrochemical pole "
         f"{', '.join(_g(x) for x in re)} 1/s."))
 
-    # (ii) Rth -> voltage sag (transient, on the configured horizon) and electrical damping
+    # (ii) Rth -> voltage sag and electrical damping.  The sag is measured without the horizon: the
+    # quasi-static sag Vterm(equilibrium before) - Vterm(equilibrium after), split exactly into the part
+    # done by the drivetrain modes (the transient sag) and the part carried by the electrochemical mode
     sw = c.sweep("Rth_Ohm")
     rth = c.sweeps["Rth_Ohm"]
-    sag = np.array([e["metrics"]["vterm_sag_V"] for e in sw])
-    ok, change = _trend(sag, +1, minimum=SAG_AMPLIFIED)
-    if ok:
-        v = REPRODUCED
-    elif _monotone(sag, +1) and sag[-1] > sag[0]:
-        v = PARTLY
-    else:
-        v = CONTRADICTED
-    dI = c.s["T_load_step_Nm"] - c.s["T_load_before_Nm"]
-    rows.append(_row(
-        "6.4.3-b", "6.4.3", "Higher internal resistance Rth amplifies voltage sag.",
-        f"terminal-voltage sag after the load step (within the configured horizon) increases monotonically over the "
-        f"Rth sweep by >= {100 * SAG_AMPLIFIED:g} % (reproduced); increases but by less (partly); else contradicted",
-        change, SAG_AMPLIFIED, v, "both",
-        f"Rth {_g(rth[0])} -> {_g(rth[-1])} Ohm: sag {', '.join(_g(x) for x in sag)} V (relative change "
-        f"{_g(change)}); the static sag (Rs+Rth)*delta_I would go {_g((c.p.battery.Rs + rth[0]) * dI / c.p.drivetrain.Kt)}"
-        f" -> {_g((c.p.battery.Rs + rth[-1]) * dI / c.p.drivetrain.Kt)} V but needs ~Rth*Cth "
-        f"({_g(rth[0] * c.p.battery.Cth)}-{_g(rth[-1] * c.p.battery.Cth)} s) to build up."))
+    T0, T1 = c.s["T_load_before_Nm"], c.s["T_load_step_Nm"]
+    sag_qs, sag_fast = [], []
+    for e in sw:
+        pv, mv = e["p"], e["modes"]
+        cv, dv = terminal_voltage_row(pv, "paper")
+        u0, u1 = np.array([pv.battery.Voc, T0]), np.array([pv.battery.Voc, T1])
+        x0, x1 = c.equilibrium("paper", T0, pv), c.equilibrium("paper", T1, pv)
+        total, slow = _modal_split(mv.sys, x0, u1, cv, complex(mv.electrochemical["real"], mv.electrochemical["imag"]))
+        sag_qs.append(float((cv @ x0 + dv @ u0) - (cv @ x1 + dv @ u1)))
+        sag_fast.append(-(total - slow))
+    sag_qs, sag_fast = np.array(sag_qs), np.array(sag_fast)
+    sag_ok, sag_ch = _trend(sag_qs, +1, minimum=SAG_AMPLIFIED)
+    _, fast_ch = _trend(sag_fast, +1, minimum=SAG_AMPLIFIED)
 
-    zeta = {k: np.array([e["modes"].drivetrain_min_damping for e in c.sweep(k)]) for k in ("Rth_Ohm", "Rs_Ohm")}
-    decay = {k: np.array([e["modes"].drivetrain_min_decay for e in c.sweep(k)]) for k in ("Rth_Ohm", "Rs_Ohm")}
-    over = {k: np.array([e["metrics"]["overshoot_pct"] for e in c.sweep(k)]) for k in ("Rth_Ohm", "Rs_Ohm")}
+    zeta = {k: np.array([e["modes"].drivetrain_zeta for e in c.sweep(k)]) for k in ("Rth_Ohm", "Rs_Ohm")}
     z_ok, z_ch = {}, {}
     for k in zeta:
-        z_ok[k], z_ch[k] = _trend(zeta[k], -1)
+        z_ok[k], z_ch[k] = _trend(zeta[k], -1) if np.all(np.isfinite(zeta[k])) else (False, math.nan)
 
     def _zeta_text(k):
         vals = c.sweeps[k]
-        return (f"{k.split('_')[0]} {_g(vals[0])} -> {_g(vals[-1])} Ohm: min drivetrain damping "
-                f"{', '.join(_g(x) for x in zeta[k])} (relative decrease {_g(z_ch[k])}), slowest drivetrain decay "
-                f"{_g(decay[k][0])} -> {_g(decay[k][-1])} 1/s")
+        ch = z_ch[k]
+        word = ("undefined" if not np.isfinite(ch) else "flat" if abs(ch) < TREND_REL else
+                "falls" if ch > 0 else "rises")
+        return (f"{k.split('_')[0]} {_g(vals[0])} -> {_g(vals[-1])} Ohm: drivetrain-pair damping ratio "
+                f"{', '.join(_g(x) for x in zeta[k])}, {word} (relative decrease {_g(ch)})")
 
+    no_zeta = {k: f"not testable: the drivetrain pair has no damping ratio (l1 l2 <= 0, a pole at or right of the "
+                  f"origin) somewhere on the {k.split('_')[0]} sweep" for k in zeta if not np.isfinite(z_ch[k])}
+    zeta_rule = (f"the equivalent damping ratio of the drivetrain pair, -(l1 + l2)/(2 sqrt(l1 l2)) "
+                 f"(model.modes.drivetrain_damping_ratio: < 1 complex pair, > 1 two real poles), decreases "
+                 f"monotonically by >= {100 * TREND_REL:g} % (relative)")
+    n = int(sag_ok) + int(z_ok["Rth_Ohm"])
     rows.append(_row(
-        "6.4.3-c", "6.4.3", "Higher Rth (amplifying voltage sag) indirectly reduces electrical damping in the drivetrain.",
-        f"min damping ratio of the drivetrain modes decreases monotonically over the Rth sweep by >= "
-        f"{100 * TREND_REL:g} % (relative)",
-        z_ch["Rth_Ohm"], TREND_REL, REPRODUCED if z_ok["Rth_Ohm"] else CONTRADICTED, "both",
-        _zeta_text("Rth_Ohm") + "."))
+        "6.4.3-b", "6.4.3", "Higher internal resistance Rth amplifies voltage sag, indirectly reducing electrical "
+        "damping in the drivetrain.",
+        f"two parts over the Rth sweep: (1) the quasi-static terminal-voltage sag of the load step, Vterm at the "
+        f"equilibrium before minus after (independent of the horizon), increases monotonically by >= "
+        f"{100 * SAG_AMPLIFIED:g} %; (2) {zeta_rule} (6.4.3-c); both: reproduced, one: partly, neither: "
+        "contradicted; measured: the relative increase of the quasi-static sag",
+        sag_ch, SAG_AMPLIFIED, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
+        f"Rth {_g(rth[0])} -> {_g(rth[-1])} Ohm: quasi-static sag {', '.join(_g(x) for x in sag_qs)} V (relative "
+        f"change {_g(sag_ch)}); of it, the transient part done by the drivetrain modes is "
+        f"{', '.join(_g(x) for x in sag_fast)} V (relative change {_g(fast_ch)}), the rest builds up with the "
+        f"electrochemical mode (tau ~ Rth Cth = {_g(rth[0] * c.p.battery.Cth)}-{_g(rth[-1] * c.p.battery.Cth)} s); "
+        "damping part: " + _zeta_text("Rth_Ohm") + "."))
 
-    n_ok = sum(z_ok.values())
-    rows.append(_row(
-        "6.4.3-d", "6.4.3", "The electromechanical pole pair becomes less damped as battery impedance increases.",
-        f"min damping ratio of the drivetrain modes decreases monotonically by >= {100 * TREND_REL:g} % over both the "
-        "Rs and the Rth sweeps (reproduced), over one (partly), over neither (contradicted); measured: the smaller "
-        "of the two relative decreases",
-        min(z_ch.values()), TREND_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n_ok], "both",
-        _zeta_text("Rs_Ohm") + "; " + _zeta_text("Rth_Ohm") + "."))
+    if "Rth_Ohm" in no_zeta:
+        rows.append(_row("6.4.3-c", "6.4.3", "Higher Rth (amplifying voltage sag) indirectly reduces electrical damping "
+                         "in the drivetrain.", no_zeta["Rth_Ohm"], None, None, NOT_TESTABLE, "both",
+                         _zeta_text("Rth_Ohm") + "."))
+    else:
+        rows.append(_row(
+            "6.4.3-c", "6.4.3", "Higher Rth (amplifying voltage sag) indirectly reduces electrical damping in the "
+            "drivetrain.",
+            f"over the Rth sweep, {zeta_rule} (reproduced); otherwise contradicted; measured: the relative decrease",
+            z_ch["Rth_Ohm"], TREND_REL, REPRODUCED if z_ok["Rth_Ohm"] else CONTRADICTED, "both",
+            _zeta_text("Rth_Ohm") + f"; the per-pole damping ratio is 1 for every real pole and cannot show a change "
+            f"once the pair is real."))
 
+    if no_zeta:
+        rows.append(_row("6.4.3-d", "6.4.3", "The electromechanical pole pair becomes less damped as battery impedance "
+                         "increases.", next(iter(no_zeta.values())), None, None, NOT_TESTABLE, "both",
+                         _zeta_text("Rs_Ohm") + "; " + _zeta_text("Rth_Ohm") + "."))
+    else:
+        n_ok = sum(z_ok.values())
+        rows.append(_row(
+            "6.4.3-d", "6.4.3", "The electromechanical pole pair becomes less damped as battery impedance increases.",
+            f"over both the Rs and the Rth sweeps, {zeta_rule}: both (reproduced), one (partly), neither "
+            "(contradicted); measured: the smaller of the two relative decreases",
+            min(z_ch.values()), TREND_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n_ok], "both",
+            _zeta_text("Rs_Ohm") + "; " + _zeta_text("Rth_Ohm")
+            + "."))
+
+    over = {k: np.array([e["metrics"]["overshoot_pct"] for e in c.sweep(k)]) for k in ("Rth_Ohm", "Rs_Ohm")}
     o_ok, o_ch = {}, {}
     for k in over:
         o_ok[k], o_ch[k] = _trend(over[k], +1, rel=False, minimum=OVERSHOOT_TREND_PP)
@@ -661,22 +844,26 @@ def _claims_6_4_4(c: _Context) -> list[dict]:
     dr = c.r["T_load_step_Nm"] - c.r["T_load_before_Nm"]
     k = dr / dm if dm else math.nan
 
-    # (a) regen: Vc rises, current reverses; per formulation (Vc's meaning)
+    # (a) regen: the capacitor voltage rises, the current reverses; per formulation, compared like with
+    # like on the internal node voltage (Vc for the paper, Voc - Vc for Thevenin)
     for f in model.FORMULATIONS:
+        sim = c.step(f, "regen")
         mr = c.metrics(f, "regen")
+        k0 = int(np.nonzero(sim.t >= c.t_step)[0][0])
+        vn = _node(sim, f)
+        dvn = float(vn[-1] - vn[k0])
         reversed_ = mr["final_current_A"] < 0  # the current flows into the battery: it charges
-        dvc = mr["vc_change_V"]
-        n = int(reversed_) + int(dvc > 0)
+        n = int(reversed_) + int(dvn > 0)
         rows.append(_row(
             "6.4.4-a", "6.4.4", "During regenerative operation the motor injects energy back into the battery, "
             "resulting in a rise in capacitor voltage and reversal of current direction.",
-            "under the configured regen step: Vc(end) - Vc(before) > 0 and ia(end) < 0, i.e. the battery charges (both: "
-            "reproduced; one: partly; none: contradicted); measured: the change of Vc [V]",
-            dvc, 0.0, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], f,
+            f"{NODE_TEXT}: under the configured regen step, its change node(end) - node(before) > 0 and ia(end) < 0, "
+            "i.e. the battery charges (both: reproduced; one: partly; none: contradicted); measured: the change of "
+            "the node voltage [V]",
+            dvn, 0.0, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], f,
             f"T_load {_g(c.r['T_load_before_Nm'])} -> {_g(c.r['T_load_step_Nm'])} N m: ia {_g(mr['initial_current_A'])} "
-            f"-> {_g(mr['final_current_A'])} A, Vc changes by {_g(dvc)} V"
-            + ("" if f == "paper" else f" (here Vc is the RC-pair voltage; the internal node Voc - Vc changes by "
-                                       f"{_g(-dvc)} V)")
+            f"-> {_g(mr['final_current_A'])} A, the node voltage changes by {_g(dvn)} V"
+            + ("" if f == "paper" else f" (the state Vc, the RC-pair voltage, by {_g(mr['vc_change_V'])} V)")
             + "."))
 
     if not (dm and dr):
@@ -686,27 +873,29 @@ def _claims_6_4_4(c: _Context) -> list[dict]:
                              NOT_TESTABLE, "both", f"delta_T motoring {_g(dm)} N m, regen {_g(dr)} N m."))
         return rows
 
-    # (b) trajectories: mirror image of motoring about the unstepped baseline (superposition)
+    # (b) trajectories: the regen study's mirror deviation (studies.regen.mirror_deviation, about the
+    # unstepped baseline) of the regen response from the motoring one, the motoring excursion scaled to
+    # the regen step size (k = delta_T_regen / delta_T_motoring; k = -1 in the configured study)
     worst, where = 0.0, ""
     for f in model.FORMULATIONS:
         base, mot, reg = c.step(f, "baseline"), c.step(f, "motoring"), c.step(f, "regen")
-        for name in ("Vc", "ia", "wm", "SOC", "Vterm"):
-            d_m, d_r = mot[name] - base[name], reg[name] - base[name]
-            scale = np.max(np.abs(d_m))
-            if scale == 0:
-                continue
-            dev = float(np.max(np.abs(d_r - k * d_m)) / scale)
-            if dev >= worst:
-                worst, where = dev, f"{name} ({f})"
+        if k != -1:  # the motoring excursion rescaled: base + (-k) (mot - base)
+            mot = dataclasses.replace(mot, x=base.x - k * (mot.x - base.x), y=base.y - k * (mot.y - base.y),
+                                      u=base.u - k * (mot.u - base.u))
+        dev = mirror_deviation(mot, reg, c.t_step, baseline=base)
+        if dev >= worst:
+            worst, where = dev, f
     rows.append(_row(
         "6.4.4-b", "6.4.4", "The transient response during regenerative braking differs noticeably from motoring "
         "operation, particularly in the voltage and current trajectories.",
-        f"max over Vc, ia, wm, SOC, Vterm and both formulations of max|d_regen - k d_motoring| / max|d_motoring|, "
-        f"d = response minus the unstepped baseline, k = delta_T_regen / delta_T_motoring; >= {MIRROR_ASYMMETRY} "
-        "means the trajectories differ (reproduced), below: they are scaled mirror images (contradicted)",
+        f"studies.regen.mirror_deviation of the regen response from the motoring one (max over ia and wm of "
+        f"|d_regen - k d_motoring| / max|k d_motoring|, d = response minus the unstepped baseline, k = delta_T_regen / "
+        f"delta_T_motoring), max over both formulations; >= {MIRROR_ASYMMETRY} means the trajectories differ "
+        "(reproduced), below: they are scaled mirror images (contradicted)",
         worst, MIRROR_ASYMMETRY, REPRODUCED if worst >= MIRROR_ASYMMETRY else CONTRADICTED, "both",
-        f"largest mirror deviation {_g(worst)} of the excursion, in {where} (k = {_g(k)}); a linear model obeys "
-        "superposition, so the regen excursion is k times the motoring one up to rounding."))
+        f"largest mirror deviation {_g(worst)} of the excursion ({where} formulation, k = {_g(k)}); a linear model "
+        "obeys superposition, so the regen excursion is k times the motoring one up to rounding, and so are the "
+        "voltages (Vc, Vterm: linear in the state, driven by ia)."))
 
     # (c) energy flow: battery terminal energy drawn in motoring vs recovered in regen.  The
     # terminal power Vterm*ia is the same in both formulations at constant Voc (paper used).
@@ -745,41 +934,53 @@ def _claims_6_4_4(c: _Context) -> list[dict]:
 def _claims_6_4_5(c: _Context) -> list[dict]:
     rows = []
     dec_dt, dec_uni = c.modes_dt.drivetrain_min_decay, c.modes.drivetrain_min_decay
-    z_dt, z_uni = c.modes_dt.drivetrain_min_damping, c.modes.drivetrain_min_damping
-    ratio = dec_dt / dec_uni
-    opt_decay = ratio >= 1 + MARGIN_REL
-    opt_zeta = z_dt >= z_uni + MARGIN_REL * z_uni
-    n = int(opt_decay) + int(opt_zeta)
-    rows.append(_row(
-        "6.4.5-a", "6.4.5", "Ignoring electrochemical (battery) dynamics can lead to overly optimistic stability "
-        "margins.",
-        f"drivetrain_only vs unified drivetrain modes: slowest decay rate ratio dt/unified >= {1 + MARGIN_REL:g} "
-        f"and min damping ratio dt >= unified x {1 + MARGIN_REL:g} (both optimistic: reproduced; one: partly; "
-        "neither: contradicted); measured: the decay-rate ratio",
-        ratio, 1 + MARGIN_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
-        f"slowest drivetrain decay {_g(dec_dt)} 1/s (drivetrain only) vs {_g(dec_uni)} 1/s (unified); min damping "
-        f"{_g(z_dt)} vs {_g(z_uni)}; the unified model also has the slow RC pole "
-        f"{_g(float(c.modes.electrochemical['real']))} 1/s."))
+    z_dt, z_uni = c.modes_dt.drivetrain_zeta, c.modes.drivetrain_zeta
+    claim = "Ignoring electrochemical (battery) dynamics can lead to overly optimistic stability margins."
+    if dec_uni <= 0 or not (np.isfinite(z_dt) and np.isfinite(z_uni)):
+        rows.append(_row("6.4.5-a", "6.4.5", claim, "not testable: a model has a drivetrain pole at or right of the "
+                         "origin, so no margin or damping ratio to compare", None, None, NOT_TESTABLE, "both",
+                         f"slowest drivetrain decay {_g(dec_dt)} vs {_g(dec_uni)} 1/s; pair damping {_g(z_dt)} vs "
+                         f"{_g(z_uni)}."))
+    else:
+        ratio = dec_dt / dec_uni
+        opt_decay = ratio >= 1 + MARGIN_REL
+        opt_zeta = z_dt >= z_uni + MARGIN_REL * z_uni
+        n = int(opt_decay) + int(opt_zeta)
+        rows.append(_row(
+            "6.4.5-a", "6.4.5", claim,
+            f"drivetrain_only vs unified drivetrain modes: slowest decay rate ratio dt/unified >= {1 + MARGIN_REL:g} "
+            f"and drivetrain-pair damping ratio (model.modes.drivetrain_damping_ratio) dt >= unified x "
+            f"{1 + MARGIN_REL:g} (both optimistic: reproduced; one: partly; neither: contradicted); measured: the "
+            "decay-rate ratio",
+            ratio, 1 + MARGIN_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
+            f"slowest drivetrain decay {_g(dec_dt)} 1/s (drivetrain only) vs {_g(dec_uni)} 1/s (unified); pair "
+            f"damping {_g(z_dt)} vs {_g(z_uni)}; the unified model also has the slow RC pole "
+            f"{_g(float(c.modes.electrochemical['real']))} 1/s."))
 
     m_uni = c.metrics("paper")
-    dts = _drivetrain_step(c.p, c.s)
-    m_dt = _ia_metrics(dts.t, dts["ia"], c.t_step)
+    m_dt = step_metrics(_drivetrain_step(c.p, c.s), c.t_step)
     ex_uni = abs(m_uni["peak_current_A"] - m_uni["final_current_A"])
     ex_dt = abs(m_dt["peak_current_A"] - m_dt["final_current_A"])
-    ratio = abs(m_uni["peak_current_A"]) / abs(m_dt["peak_current_A"]) if m_dt["peak_current_A"] else 1e6
-    higher_peak = ratio >= 1 + STRESS_REL
-    higher_excess = ex_uni > ex_dt * (1 + STRESS_REL) + 1e-9 * max(abs(m_uni["final_current_A"]), 1.0)
-    n = int(higher_peak) + int(higher_excess)
-    rows.append(_row(
-        "6.4.5-b", "6.4.5", "Ignoring battery dynamics leads to inaccurate prediction of (underestimates) current "
-        "stress during sudden torque demands.",
-        f"after the configured load step, each model from its own equilibrium: |peak ia| unified / drivetrain_only "
-        f">= {1 + STRESS_REL:g} and the transient excess |peak - final| is larger in the unified model (both: "
-        "reproduced; one: partly; neither: contradicted); measured: the peak ratio",
-        min(ratio, 1e6), 1 + STRESS_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
-        f"peak ia {_g(m_uni['peak_current_A'])} A unified vs {_g(m_dt['peak_current_A'])} A drivetrain only (ratio "
-        f"{_g(ratio)}); excess over the final value {_g(ex_uni)} vs {_g(ex_dt)} A (overshoot "
-        f"{_g(m_uni['overshoot_pct'])} % vs {_g(m_dt['overshoot_pct'])} %)."))
+    claim = ("Ignoring battery dynamics leads to inaccurate prediction of (underestimates) current stress during "
+             "sudden torque demands.")
+    if m_dt["peak_current_A"] == 0:
+        rows.append(_row("6.4.5-b", "6.4.5", claim, "not testable: the drivetrain-only peak current is 0 (no step)",
+                         None, None, NOT_TESTABLE, "both", f"peak ia {_g(m_uni['peak_current_A'])} A unified vs 0 A."))
+    else:
+        ratio = abs(m_uni["peak_current_A"]) / abs(m_dt["peak_current_A"])
+        higher_peak = ratio >= 1 + STRESS_REL
+        higher_excess = ex_uni > ex_dt * (1 + STRESS_REL) + 1e-9 * max(abs(m_uni["final_current_A"]), 1.0)
+        n = int(higher_peak) + int(higher_excess)
+        rows.append(_row(
+            "6.4.5-b", "6.4.5", claim,
+            f"after the configured load step, each model from its own start (model.transient.step_metrics on both): "
+            f"|peak ia| unified / drivetrain_only >= {1 + STRESS_REL:g} and the transient excess |peak - final| is "
+            "larger in the unified model (both: reproduced; one: partly; neither: contradicted); measured: the peak "
+            "ratio",
+            ratio, 1 + STRESS_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
+            f"peak ia {_g(m_uni['peak_current_A'])} A unified vs {_g(m_dt['peak_current_A'])} A drivetrain only (ratio "
+            f"{_g(ratio)}); excess over the final value {_g(ex_uni)} vs {_g(ex_dt)} A (overshoot "
+            f"{_g(m_uni['overshoot_pct'])} % vs {_g(m_dt['overshoot_pct'])} %)."))
 
     rows.append(_row(
         "6.4.5-c", "6.4.5", "The unified framework provides a critical foundation for co-design of motor "

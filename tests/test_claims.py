@@ -17,7 +17,8 @@ import pandas as pd
 import pytest
 
 import model
-from studies import claims, common
+from model.modes import drivetrain_damping_ratio
+from studies import claims, common, regen
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = common.load_config(ROOT / "config" / "paper.yaml")
@@ -29,6 +30,7 @@ REQUIRED_IDS = {
     "6.4.4-a", "6.4.4-b", "6.4.4-c", "6.4.5-a", "6.4.5-b", "8.1-a",
 }
 #: claims whose reading depends on Vc's meaning or on Voc as an input: one row per formulation
+#: (6.3-b also has a "both" row: do the two formulations agree on the bandwidth?)
 PER_FORMULATION = {"6.2-c", "6.2-d", "6.3-b", "6.4.4-a"}
 
 R, PARTLY, X, NT = claims.REPRODUCED, claims.PARTLY, claims.CONTRADICTED, claims.NOT_TESTABLE
@@ -37,14 +39,14 @@ R, PARTLY, X, NT = claims.REPRODUCED, claims.PARTLY, claims.CONTRADICTED, claims
 PAPER_VERDICTS = {
     ("6.2-a", "both"): R, ("6.2-b", "both"): X,
     ("6.2-c", "paper"): X, ("6.2-c", "thevenin"): X,
-    ("6.2-d", "paper"): R, ("6.2-d", "thevenin"): PARTLY,
+    ("6.2-d", "paper"): R, ("6.2-d", "thevenin"): R,
     ("6.2-e", "both"): R, ("6.2-f", "both"): R,
-    ("6.3-a", "both"): R, ("6.3-b", "paper"): X, ("6.3-b", "thevenin"): R,
+    ("6.3-a", "both"): R, ("6.3-b", "paper"): R, ("6.3-b", "thevenin"): R, ("6.3-b", "both"): PARTLY,
     ("6.4.1-a", "both"): R, ("6.4.1-b", "both"): X, ("6.4.1-c", "both"): NT,
     ("6.4.2-a", "both"): R, ("6.4.2-b", "both"): R, ("6.4.2-c", "both"): X,
     ("6.4.3-a", "both"): R, ("6.4.3-b", "both"): PARTLY, ("6.4.3-c", "both"): X,
     ("6.4.3-d", "both"): X, ("6.4.3-e", "both"): X,
-    ("6.4.4-a", "paper"): R, ("6.4.4-a", "thevenin"): PARTLY, ("6.4.4-b", "both"): X,
+    ("6.4.4-a", "paper"): R, ("6.4.4-a", "thevenin"): R, ("6.4.4-b", "both"): X,
     ("6.4.4-c", "both"): PARTLY,
     ("6.4.5-a", "both"): PARTLY, ("6.4.5-b", "both"): X, ("6.4.5-c", "both"): NT,
     ("8.1-a", "both"): X,
@@ -56,8 +58,15 @@ SETS = {
     "underdamped": dict(Rs=0.0, Ra=0.005, Beq=0.0),
     # a fast RC pair (Rth Cth = 2 ms): Vc follows the current, Voc reaches the motor at once
     "fast_rc": dict(Cth=0.1),
-    # RC corner (10 rad/s) between the drivetrain modes: the Thevenin Voc -> wm bandwidth is the RC's
+    # RC corner (10 rad/s) between the drivetrain modes: the formulations agree on the bandwidth, and a
+    # higher Rth lowers the drivetrain pair's damping (its RC pair acts as an inductance-like lag)
     "rc_near_drivetrain": dict(Rs=0.0, Rth=0.05, Cth=2.0),
+    # a large, fast RC pair (Rth = 2 Ohm, Cth = 3 F): in the Thevenin formulation wm follows a Voc step fast
+    # through Cth, then slowly through Rth; the -3 dB point sits at the slow corner, 12x below 1/t63
+    "split_rc": dict(Rth=2.0, Cth=3.0),
+    # mechanical decay (Beq/Jeq) faster than the electrical one (R/La): a series resistance then lowers the
+    # pair's damping (b^2 > ab + 2c), and with a fast RC pair so does Rth
+    "friction_dominated": dict(La=0.1, Beq=100.0, Cth=10.0),
     # La-Cth ringing: a drivetrain that is overdamped alone oscillates once the RC pair is added (and
     # its slowest drivetrain pole is slower and less damped than without the battery)
     "lc_ringing": dict(Ra=0.005, Rs=0.0, Beq=100.0, Cth=0.1, Rth=1.0),
@@ -77,13 +86,14 @@ FLIPS = [
     ("friction", "6.2-a", "both", X),
     ("underdamped", "6.2-b", "both", R),
     ("fast_rc", "6.2-c", "paper", R),
-    ("fast_rc", "6.2-c", "thevenin", PARTLY),
+    ("fast_rc", "6.2-c", "thevenin", R),
     ("fast_rc", "6.2-d", "paper", X),
     ("fast_rc", "6.2-d", "thevenin", X),
-    ("slow_small", "6.2-e", "both", PARTLY),
     ("slow_small", "6.2-f", "both", X),
-    ("fast_rc", "6.3-b", "paper", R),
-    ("rc_near_drivetrain", "6.3-b", "thevenin", X),
+    ("lc_ringing", "6.3-b", "paper", X),
+    ("split_rc", "6.3-b", "thevenin", X),
+    ("fast_rc", "6.3-b", "both", R),
+    ("rc_near_drivetrain", "6.3-b", "both", R),
     ("underdamped", "6.4.1-a", "both", X),
     ("fast_rc", "6.4.1-b", "both", R),
     ("underdamped", "6.4.2-a", "both", X),
@@ -91,13 +101,14 @@ FLIPS = [
     ("fast_rc", "6.4.2-b", "both", X),
     ("lc_ringing", "6.4.2-c", "both", R),
     ("underdamped", "6.4.2-c", "both", PARTLY),
-    ("fast_rc", "6.4.3-b", "both", R),
-    ("fast_rc", "6.4.3-c", "both", R),
-    ("fast_rc", "6.4.3-d", "both", R),
+    ("rc_near_drivetrain", "6.4.3-b", "both", R),
+    ("rc_near_drivetrain", "6.4.3-c", "both", R),
+    ("lc_ringing", "6.4.3-c", "both", R),
+    ("friction_dominated", "6.4.3-d", "both", R),
     ("lc_ringing", "6.4.3-d", "both", PARTLY),
     ("overshoot_rth", "6.4.3-e", "both", PARTLY),
     ("friction", "6.4.4-a", "paper", PARTLY),
-    ("friction", "6.4.4-a", "thevenin", X),
+    ("friction", "6.4.4-a", "thevenin", PARTLY),
     ("lossy", "6.4.4-c", "both", R),
     ("underdamped", "6.4.4-c", "both", X),
     ("lc_ringing", "6.4.5-a", "both", R),
@@ -132,6 +143,15 @@ def _paper_A(p: model.Parameters) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- contract
+def _check_numbers(df: pd.DataFrame) -> None:
+    """No inf anywhere; measured/threshold blank exactly for "not testable"."""
+    num = df[["measured", "threshold"]].to_numpy(float)
+    assert not np.isinf(num).any()
+    testable = (df["verdict"] != NT).to_numpy()
+    assert np.isfinite(num[testable]).all(), "measured/threshold blank only for 'not testable'"
+    assert np.isnan(num[~testable]).all()
+
+
 def test_table_contract():
     df = _table("paper")
     assert list(df.columns) == claims.COLUMNS
@@ -140,7 +160,8 @@ def test_table_contract():
     assert set(df["formulation"]) <= {"paper", "thevenin", "both"}
     assert not df.duplicated(["id", "formulation"]).any()
     for cid in PER_FORMULATION:
-        assert set(df.loc[df["id"] == cid, "formulation"]) == {"paper", "thevenin"}, cid
+        expected = {"paper", "thevenin", "both"} if cid == "6.3-b" else {"paper", "thevenin"}
+        assert set(df.loc[df["id"] == cid, "formulation"]) == expected, cid
     num = df[["measured", "threshold"]].to_numpy(float)
     assert not np.isinf(num).any()
     testable = (df["verdict"] != NT).to_numpy()
@@ -149,6 +170,11 @@ def test_table_contract():
     for col in ("claim", "test", "evidence"):
         assert df[col].map(lambda s: isinstance(s, str) and len(s) > 10).all(), col
     assert df.loc[~testable, "test"].str.startswith("not testable").all()
+
+
+@pytest.mark.parametrize("name", sorted(SETS))
+def test_numbers_finite_on_every_set(name):
+    _check_numbers(_table(name))
 
 
 def test_paper_verdicts():
@@ -193,19 +219,47 @@ def test_stability_numbers():
     assert dynamic.real.max() == pytest.approx(-1 / (P.battery.Rth * P.battery.Cth), rel=1e-3)
 
 
-def test_bandwidth_numbers_and_formulations_differ():
+def _paper_B(p: model.Parameters) -> np.ndarray:
+    """The paper's Fig. 3 input matrix (inputs Voc, T_load), written out here."""
+    b, d = p.battery, p.drivetrain
+    return np.array([[1 / (b.Rth * b.Cth), 0], [0, 0], [0, -1 / d.Jeq], [0, 0]])
+
+
+def _t63_wm_after_voc_step(A: np.ndarray, B: np.ndarray) -> float:
+    """63 % rise time of wm after a Voc step, by bisection on expm (independent of studies.claims)."""
+    import scipy.linalg
+    keep = [0, 1, 2]                                    # SOC feeds nothing back
+    Ak, bk = A[np.ix_(keep, keep)], B[keep, 0]
+    x_inf = -np.linalg.solve(Ak, bk)                     # response to a unit Voc step from 0
+    wm = lambda t: (x_inf - scipy.linalg.expm(Ak * t) @ x_inf)[2] / x_inf[2]
+    lo, hi = 0.0, 1.0
+    while wm(hi) < 1 - np.exp(-1):
+        lo, hi = hi, 2 * hi
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if wm(mid) < 1 - np.exp(-1) else (lo, mid)
+    return hi
+
+
+def test_bandwidth_numbers_and_formulation_artefact():
     df = _table("paper")
     b = P.battery
     lam = np.sort(np.abs(np.linalg.eigvals(_paper_A(P))))
     w_em = lam[2]                                                           # 8.1532 rad/s
-    paper, thev = _row(df, "6.3-b", "paper"), _row(df, "6.3-b", "thevenin")
-    # the paper's Voc enters through the Rth Cth low-pass: its bandwidth is 1/(Rth Cth), an artefact
-    assert paper["measured"] * w_em == pytest.approx(1 / (b.Rth * b.Cth), rel=0.01)
-    assert thev["measured"] == pytest.approx(1.0, abs=0.05)
-    assert paper["verdict"] != thev["verdict"]
-    # and the two formulations' bandwidths differ by >1000x while their poles are identical
-    assert thev["measured"] / paper["measured"] > 1000
-    for f in ("paper", "thevenin"):
+    paper, thev, both = (_row(df, "6.3-b", f) for f in ("paper", "thevenin", "both"))
+    # each formulation's bandwidth is the speed at which wm follows Voc in that model
+    t63 = _t63_wm_after_voc_step(_paper_A(P), _paper_B(P))
+    assert t63 == pytest.approx(b.Rth * b.Cth, rel=0.01)                    # the RC lag: ~200 s
+    bw_paper = model.bandwidth(model.unified(P, "paper"), "Voc", "wm")
+    assert paper["measured"] == pytest.approx(bw_paper * t63, rel=1e-6)
+    assert paper["verdict"] == thev["verdict"] == R
+    # but the paper's bandwidth is 1/(Rth Cth), the Thevenin one the electromechanical mode: the "both" row
+    assert bw_paper == pytest.approx(1 / (b.Rth * b.Cth), rel=0.01)
+    bw_thev = model.bandwidth(model.unified(P, "thevenin"), "Voc", "wm")
+    assert bw_thev / w_em == pytest.approx(1.0, abs=0.05)
+    assert both["measured"] == pytest.approx(bw_paper / bw_thev, rel=1e-9) and both["measured"] < 1e-3
+    assert both["verdict"] == PARTLY and "artefact" in both["evidence"]
+    for f in ("paper", "thevenin"):     # the formulations' poles are identical
         np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(model.unified_matrices(P, f)[0])),
                                    np.sort_complex(np.linalg.eigvals(_paper_A(P))), atol=1e-9)
 
@@ -285,13 +339,92 @@ def test_capacitor_voltage_lags_the_current():
     assert share < 0.01
 
 
-def test_ia_metrics_agree_with_step_metrics():
+def test_drivetrain_only_step_uses_step_metrics():
+    # the drivetrain-only load step is measured by model.transient.step_metrics (no Vc/SOC/Vterm there)
     s = common.step_settings(CONFIG)
-    sim = common.step_simulation(P.replace(Rs=0.0, Ra=0.005, Beq=0.0), "paper", s)
-    ref = model.transient.step_metrics(sim, s["t_step_s"])
-    got = claims._ia_metrics(sim.t, sim["ia"], s["t_step_s"])
-    for key, val in got.items():
-        assert val == pytest.approx(ref[key], rel=1e-12, abs=1e-12), key
+    sim = claims._drivetrain_step(P, s)
+    m = model.transient.step_metrics(sim, s["t_step_s"])
+    assert "vc_change_V" not in m and "vterm_sag_V" not in m
+    d = P.drivetrain
+    A = np.array([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
+    x_end = np.linalg.solve(A, -np.array([P.battery.Voc / d.La, -s["T_load_step_Nm"] / d.Jeq]))
+    assert m["final_current_A"] == pytest.approx(x_end[0], rel=1e-6)
+    m_uni = model.transient.step_metrics(common.step_simulation(P, "paper", s), s["t_step_s"])
+    ratio = abs(m_uni["peak_current_A"]) / abs(m["peak_current_A"])
+    assert _row(_table("paper"), "6.4.5-b")["measured"] == pytest.approx(ratio, rel=1e-12)
+    assert not hasattr(claims, "_ia_metrics")
+
+
+def _pair_zeta(p: model.Parameters) -> float:
+    """Damping ratio of the two fastest poles of the paper's A (the drivetrain pair at these parameters)."""
+    lam = np.linalg.eigvals(_paper_A(p))
+    l1, l2 = lam[np.argsort(-np.abs(lam))[:2]]
+    return float(-(l1 + l2).real / (2 * np.sqrt((l1 * l2).real)))
+
+
+def test_pair_damping_numbers():
+    sweep = CONFIG["studies"]["pole_migration"]
+    z_rs = [_pair_zeta(P.replace(Rs=v)) for v in sorted(sweep["Rs_Ohm"])]
+    z_rth = [_pair_zeta(P.replace(Rth=v)) for v in sorted(sweep["Rth_Ohm"])]
+    np.testing.assert_allclose([z_rs[0], z_rs[2], z_rs[-1]], [0.968, 1.742, 7.15], atol=5e-3)
+    assert np.all(np.diff(z_rs) > 0)                     # more Rs, more damping
+    assert abs(z_rth[-1] - z_rth[0]) / z_rth[0] < 1e-5   # Rth: flat (the RC pair is a short at 8 rad/s)
+    df = _table("paper")
+    assert _row(df, "6.4.3-d")["measured"] == pytest.approx(-(z_rs[-1] - z_rs[0]) / z_rs[0], rel=1e-6)
+    assert _row(df, "6.4.3-c")["measured"] == pytest.approx(-(z_rth[-1] - z_rth[0]) / z_rth[0], rel=1e-3, abs=1e-9)
+    assert _row(df, "6.4.3-c")["verdict"] == _row(df, "6.4.3-d")["verdict"] == X
+    # the pair damping is what model.modes.drivetrain_damping_ratio gives
+    assert drivetrain_damping_ratio(model.unified(P)) == pytest.approx(z_rs[2], rel=1e-9)
+
+
+def test_sag_numbers_do_not_depend_on_the_horizon():
+    s = common.step_settings(CONFIG)
+    dT = s["T_load_step_Nm"] - s["T_load_before_Nm"]
+    sags = []
+    for rth in sorted(CONFIG["studies"]["pole_migration"]["Rth_Ohm"]):
+        q = P.replace(Rth=rth)
+        A, B = _paper_A(q), _paper_B(q)
+        eq = lambda T: np.linalg.solve(A[:3, :3], -(B[:3] @ [q.battery.Voc, T]))
+        x0, x1 = eq(s["T_load_before_Nm"]), eq(s["T_load_step_Nm"])
+        vt = lambda x: x[0] - q.battery.Rs * x[1]
+        sags.append(vt(x0) - vt(x1))
+        assert sags[-1] == pytest.approx((q.battery.Rs + rth) * (x1[1] - x0[1]), rel=1e-9)
+    np.testing.assert_allclose([sags[0], sags[-1]], [2.25, 10.0], rtol=0.01)
+    long = {**CONFIG, "studies": {**CONFIG["studies"], "step_load": {**s, "horizon_s": 3.0}}}
+    for cfg in (CONFIG, long):
+        row = _row(claims.compute(P, cfg), "6.4.3-b")
+        assert row["measured"] == pytest.approx((sags[-1] - sags[0]) / sags[0], rel=1e-9)
+        assert row["verdict"] == PARTLY           # sag amplified, damping not reduced
+
+
+def test_speed_settles_to_the_equilibrium_in_two_stages():
+    s = common.step_settings(CONFIG)
+    A, B = _paper_A(P), _paper_B(P)
+    x1 = np.linalg.solve(A[:3, :3], -(B[:3] @ [P.battery.Voc, s["T_load_step_Nm"]]))
+    sim = common.step_simulation(P, "paper", s)
+    k0 = np.searchsorted(sim.t, s["t_step_s"])
+    assert x1[2] == pytest.approx(394.1, abs=0.05)
+    row = _row(_table("paper"), "6.2-e")
+    assert row["measured"] == pytest.approx(sim["wm"][k0] - x1[2], rel=1e-9)
+    assert row["verdict"] == R
+    # the modal split: after the drivetrain modes have died out, wm - wm_eq is the slow mode alone
+    lam_rc = -1 / (P.battery.Rth * P.battery.Cth)
+    total, slow = claims._modal_split(model.unified(P), sim.x[k0], np.array([P.battery.Voc, s["T_load_step_Nm"]]),
+                                      np.array([0, 0, 1.0, 0]), complex(lam_rc))
+    assert total == pytest.approx(x1[2] - sim["wm"][k0], rel=1e-9)
+    t_end = sim.t[-1] - s["t_step_s"]
+    slow_pole = np.max(np.linalg.eigvals(A)[np.abs(np.linalg.eigvals(A)) > 1e-12].real)
+    assert sim["wm"][-1] - x1[2] == pytest.approx(-slow * np.exp(slow_pole * t_end), rel=1e-6)
+    assert 0.15 < slow / total < 0.2                     # ~18 % of the drop comes on the 200 s time scale
+
+
+def test_mirror_metric_is_the_regen_study_one():
+    s, r = common.step_settings(CONFIG, "step_load"), common.step_settings(CONFIG, "regen")
+    base = common.step_simulation(P, "paper", {**s, "T_load_step_Nm": s["T_load_before_Nm"]})
+    mot, reg = common.step_simulation(P, "paper", s), common.step_simulation(P, "paper", r)
+    dev = regen.mirror_deviation(mot, reg, s["t_step_s"], baseline=base)
+    assert _row(_table("paper"), "6.4.4-b")["measured"] >= dev
+    assert _row(_table("paper"), "6.4.4-b")["measured"] < 1e-8
 
 
 # ---------------------------------------------------------------------------- flips
@@ -307,6 +440,7 @@ def test_verdict_flips(name, cid, formulation, expected):
 def test_every_parameter_dependent_claim_has_a_flip():
     flipped = {(c, f) for _, c, f, _ in FLIPS}
     fixed = {("6.3-a", "both"),      # flipped below with an (unphysical) negative friction
+             ("6.2-e", "both"),      # likewise: a passive drivetrain always settles to a lower speed
              ("6.4.3-a", "both"),    # holds for every parameter set: d lambda/d Cth = -lambda p_Vc / Cth
              ("6.4.4-b", "both")}    # superposition: no parameter of a linear model can flip it
     testable = {k for k, v in PAPER_VERDICTS.items() if v != NT}
@@ -321,7 +455,9 @@ def test_stability_flips_with_negative_friction():
     df = claims.compute(q, CONFIG)
     row = _row(df, "6.3-a")
     assert row["verdict"] == X and row["measured"] > 0
-    assert not np.isinf(df[["measured", "threshold"]].to_numpy(float)).any()
+    # the speed still drops at once, but never settles: 6.2-e is only partly true
+    assert _row(df, "6.2-e")["verdict"] == PARTLY
+    _check_numbers(df)
 
 
 @pytest.mark.parametrize("name", ["underdamped", "fast_rc", "lossy"])
@@ -330,12 +466,19 @@ def test_mirror_symmetry_holds_for_any_parameters(name):
     assert row["verdict"] == X and row["measured"] < 1e-8
 
 
-def test_formulation_rows_differ_where_expected():
+def test_formulation_rows():
     df = _table("paper")
-    for cid in ("6.3-b", "6.2-d", "6.4.4-a"):
-        assert _row(df, cid, "paper")["verdict"] != _row(df, cid, "thevenin")["verdict"], cid
-    # with a fast RC pair the paper's bandwidth artefact disappears: both formulations agree
+    # compared like with like (the internal node voltage), the capacitor-voltage rows agree
+    for cid in ("6.2-c", "6.2-d", "6.4.4-a"):
+        a, b = _row(df, cid, "paper"), _row(df, cid, "thevenin")
+        assert a["verdict"] == b["verdict"], cid
+        assert a["measured"] == pytest.approx(b["measured"], rel=1e-6, abs=1e-12), cid
+        assert "node voltage" in a["test"] and "node voltage" in b["test"]
+    # while the state Vc moves the other way in the Thevenin formulation (reported, not judged)
+    assert "other way" in _row(df, "6.2-c", "thevenin")["evidence"]
+    # the bandwidth: each formulation consistent with itself, the two far apart (the artefact)
+    assert _row(df, "6.3-b", "both")["verdict"] == PARTLY
+    # with a fast RC pair the paper's bandwidth artefact disappears: the formulations agree
     fast = _table("fast_rc")
-    assert _row(fast, "6.3-b", "paper")["verdict"] == _row(fast, "6.3-b", "thevenin")["verdict"] == R
-    # Vc's sign convention: the paper's node voltage falls, the Thevenin RC-pair voltage rises
-    assert _row(fast, "6.2-c", "paper")["verdict"] == R and _row(fast, "6.2-c", "thevenin")["verdict"] == PARTLY
+    assert _row(fast, "6.3-b", "both")["verdict"] == R
+    assert _row(fast, "6.2-c", "paper")["verdict"] == _row(fast, "6.2-c", "thevenin")["verdict"] == R
