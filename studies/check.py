@@ -115,10 +115,12 @@ def check_balances(c: Checker, tables: dict) -> None:
     worst = float(e["relative_residual"].abs().max())
     c.check(worst <= ENERGY_TOL, f"energy balance, every time-domain run (relative residual <= {ENERGY_TOL:g})",
             f"<= {ENERGY_TOL:g}", f"{worst:.3g} over {len(e)} runs")
-    # 1e-12 relative, but never finer than float64 can represent: SOC is stored near 1, so a change
-    # smaller than ~1e-4 carries 4*eps*|SOC| of representation error (Qnom_Ah = 1e5 gives 1e-7).
+    # 1e-12 relative, but never finer than float64 can resolve: SOC is stored near 1 at every sample,
+    # so each step may round by one ulp of SOC; the allowance adds (steps + 4) ulp of |SOC| <= 1.
+    # (At the paper's parameters the relative residual is ~1e-13; with Qnom_Ah = 1e5 the SOC change
+    # is ~1e-7 and the float64 floor, ~1e-15 absolute, is ~1e-8 relative.)
     err = (e["soc_change"] - e["soc_change_from_charge"]).abs()
-    allowed = CHARGE_TOL * e["soc_change_from_charge"].abs() + 4 * EPS * (e["soc_change"].abs() + 1.0)
+    allowed = CHARGE_TOL * e["soc_change_from_charge"].abs() + (e["steps"] + 4) * EPS
     worst = float(e["charge_relative_residual"].abs().max())
     c.check(bool((err <= allowed).all()), f"charge balance SOC change = -int(ia)/Qnom (<= {CHARGE_TOL:g} relative, "
             "+ float64 representation of SOC)", f"<= {CHARGE_TOL:g}", f"{worst:.3g} relative")

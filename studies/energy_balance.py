@@ -50,6 +50,7 @@ def compute(p: model.Parameters, config: dict) -> pd.DataFrame:
         dsoc = float(sim["SOC"][-1] - sim["SOC"][0])
         expected = -q / p.battery.Qnom
         rows.append({"study": study, "case": case, "formulation": f, "horizon_s": float(sim.t[-1]),
+                     "steps": int(sim.t.size - 1),
                      **{f"{k}_J": v for k, v in b.items() if k not in ("relative_residual",)},
                      "relative_residual": b["relative_residual"],
                      "charge_C": q, "soc_change": dsoc, "soc_change_from_charge": expected,

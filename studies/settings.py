@@ -18,6 +18,10 @@ import model
 SCHEMA = Path(__file__).resolve().parent.parent / "config" / "schema.yaml"
 #: Upper bound on samples per simulation: keeps a typo in dt from filling the disk.
 MAX_SAMPLES = 2_000_000
+#: Log time stamps are integer nanoseconds (MCAP, Rerun): a step must be at least 1 ns and the
+#: horizon must fit in a signed 64-bit count of them.
+MIN_DT_S = 1e-9
+MAX_HORIZON_S = 9.0e9
 
 
 class ConfigError(ValueError):
@@ -93,6 +97,10 @@ def check_config(config: dict) -> model.Parameters:
         h, dt = s[name][h_key], s[name][dt_key]
         if dt > h:
             raise ConfigError(f"studies.{name}.{dt_key}", dt, f"must not exceed studies.{name}.{h_key} = {h} s")
+        if dt < MIN_DT_S:
+            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"must be >= {MIN_DT_S:g} s (the logs time-stamp in integer ns)")
+        if h > MAX_HORIZON_S:
+            raise ConfigError(f"studies.{name}.{h_key}", h, f"must be <= {MAX_HORIZON_S:g} s (int64 nanosecond time stamps)")
         if h / dt > MAX_SAMPLES:
             raise ConfigError(f"studies.{name}.{dt_key}", dt, f"gives {h / dt:.3g} samples; at most {MAX_SAMPLES} allowed")
     if not step["dt_s"] < step["t_step_s"]:
