@@ -77,12 +77,9 @@ def _numbers(node, path: str):
 
 def check_config(config: dict) -> model.Parameters:
     """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule."""
-    # physical rules first: their messages are the most specific
-    for section in model.Parameters.SECTIONS:
-        if section in config:
-            getattr(model, {"battery": "Battery", "drivetrain": "Drivetrain", "initial_state": "InitialState"}[section]).from_mapping(config[section])
-    validate_schema(config)
+    # physical rules first: their messages are the most specific ("did you mean", units)
     p = model.Parameters.from_config(config)
+    validate_schema(config)
     for key, value in _numbers(config.get("studies", {}), "studies"):
         if not math.isfinite(value):
             raise ConfigError(key, value, "must be finite (not NaN or inf)")
