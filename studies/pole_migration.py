@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import NullFormatter
 
 import model
 from model.modes import drivetrain_damping_ratio
@@ -40,7 +41,7 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
 
 def figure(df: pd.DataFrame, p: model.Parameters):
     params = list(dict.fromkeys(df["parameter"]))
-    fig, axes = new_figure(2, len(params), size=(4.2 * len(params), 7.5))
+    fig, axes = new_figure(3, len(params), size=(4.4 * len(params), 10.5))
     markers = {"electrical": "o", "electromechanical": "s", "electrochemical": "D", "energy (SOC)": "x"}
     for col, name in enumerate(params):
         g = df[df["parameter"] == name]
@@ -72,12 +73,25 @@ def figure(df: pd.DataFrame, p: model.Parameters):
         ax.axvline(nominal, color="k", ls=":", lw=0.8, label="paper value")
         ax.set_xscale("symlog" if (g["value"] <= 0).any() else "log", **({"linthresh": 1e-2} if (g["value"] <= 0).any() else {}))
         ax.set_yscale("log")
-        from matplotlib.ticker import NullFormatter
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(f"{name} [{g['unit'].iloc[0]}]")
         ax.set_ylabel("decay rate -Re(lambda) [1/s]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
+        # third row: the drivetrain pair's damping ratio (the per-pole ratio is 1 for any real pole
+        # and cannot show how far two real poles split); y from 0 so a flat line looks flat
+        ax3 = axes[2, col]
+        zeta = g.drop_duplicates("value")
+        ax3.plot(zeta["value"], zeta["drivetrain_damping_ratio"], "k.-")
+        ax3.axhline(1.0, color="0.5", lw=0.8, ls="--", label="1: complex pair below, two real poles above")
+        ax3.axvline(nominal, color="k", ls=":", lw=0.8)
+        ax3.set_xscale(ax.get_xscale(), **({"linthresh": 1e-2} if ax.get_xscale() == "symlog" else {}))
+        ax3.xaxis.set_minor_formatter(NullFormatter())
+        ax3.set_ylim(0, 1.15 * max(float(zeta["drivetrain_damping_ratio"].max()), 1.0))
+        ax3.set_xlabel(f"{name} [{g['unit'].iloc[0]}]")
+        ax3.set_ylabel("drivetrain pair damping ratio [-]")
+        ax3.grid(True, which="both", alpha=0.3)
+        ax3.legend(fontsize=7, loc="lower right")
     return fig
 
 
