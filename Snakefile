@@ -16,7 +16,8 @@ from snakemake.utils import validate
 
 configfile: "config/paper.yaml"
 
-# --- validate before any job: schema (fills defaults), then the model's and the studies' rules
+# --- validate before any job (studies/settings.py): the model's parameter rules, the JSON schema,
+# the cross-field rules; then Snakemake's own validate() to fill the schema's defaults
 from studies.settings import check_config, ConfigError
 import model as _model
 
@@ -153,7 +154,7 @@ rule energy_balance:
 
 
 rule claims:
-    input: study("claims")
+    input: study("claims") + study("regen")
     params: p=PARAMETERS, s=config["studies"]
     output:
         table=report(f"{R}/tables/claims.csv", caption=cap("claims"), category="8. Claims audit"),
