@@ -36,7 +36,7 @@ from .parameters import Parameters
 __all__ = [
     "STATES", "INPUTS", "EXTRA_OUTPUTS", "FORMULATIONS", "SIGNAL_UNITS",
     "unified_matrices", "unified", "drivetrain_only", "battery_only",
-    "initial_state_vector", "terminal_voltage_row",
+    "initial_state_vector", "terminal_voltage_row", "node_voltage",
 ]
 
 STATES = ("Vc", "ia", "wm", "SOC")
@@ -166,3 +166,14 @@ def initial_state_vector(p: Parameters, formulation: str = "paper") -> np.ndarra
     s = p.initial_state
     vc = s.Vc if formulation == "paper" else p.battery.Voc - s.Vc
     return np.array([vc, s.ia, s.wm, s.SOC])
+
+
+def node_voltage(Vc, Voc, formulation: str = "paper"):
+    """The battery's internal node voltage [V] (the physically comparable "capacitor voltage").
+
+    In the paper's formulation the state ``Vc`` *is* the node voltage; in the Thevenin one ``Vc`` is
+    the RC-pair voltage and the node sits at ``Voc - Vc``.  Works on scalars and arrays (e.g.
+    ``node_voltage(sim["Vc"], sim["Voc"], f)``).
+    """
+    _check_formulation(formulation)
+    return Vc if formulation == "paper" else Voc - Vc
