@@ -1,4 +1,4 @@
-"""The paper's state-space models: the one place that owns every matrix.
+"""The paper's state-space models, each the composition of the subsystems of :mod:`model.subsystems`.
 
 State ``x = [Vc, ia, wm, SOC]`` (V, A, rad/s, 1), input ``u = [Voc, T_load]`` (V, N m).
 
@@ -28,9 +28,13 @@ For constant ``Voc`` the two are the same circuit seen through the change of var
 
 from __future__ import annotations
 
+import functools
+
 import control as ct
 import numpy as np
 
+from . import subsystems
+from .compose import compose
 from .parameters import Parameters
 
 __all__ = [
@@ -45,7 +49,7 @@ INPUTS = ("Voc", "T_load")
 EXTRA_OUTPUTS = ("Vterm", "Te")
 FORMULATIONS = ("paper", "thevenin")
 SIGNAL_UNITS = {"Vc": "V", "ia": "A", "wm": "rad/s", "SOC": "1", "Voc": "V", "T_load": "N m",
-                "Vterm": "V", "Te": "N m", "iL": "A", "Va": "V"}
+                "Vterm": "V", "Te": "N m", "iL": "A", "Va": "V", "OCV": "V"}
 
 
 def _check_formulation(formulation: str) -> None:
@@ -53,71 +57,70 @@ def _check_formulation(formulation: str) -> None:
         raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
 
 
+#: the unified model's wiring: the motor is fed by the battery terminals, the battery carries ia
+UNIFIED_CONNECTIONS = (("drivetrain.Va", "battery.Vterm"), ("battery.iL", "drivetrain.ia"))
+UNIFIED_INPUTS = {"Voc": "battery.Voc", "T_load": "drivetrain.T_load"}
+UNIFIED_OUTPUTS = {"Vc": "battery.Vc", "ia": "drivetrain.ia", "wm": "drivetrain.wm", "SOC": "battery.SOC"}
+EXTRA_OUTPUT_SIGNALS = {"Vterm": "battery.Vterm", "Te": "drivetrain.Te"}
+
+
+@functools.lru_cache(maxsize=256)
+def _unified(p: Parameters, formulation: str, extended: bool) -> ct.StateSpace:
+    _check_formulation(formulation)
+    outputs = dict(UNIFIED_OUTPUTS, **(EXTRA_OUTPUT_SIGNALS if extended else {}))
+    return compose([subsystems.battery(p, formulation), subsystems.drivetrain(p)], UNIFIED_CONNECTIONS,
+                   UNIFIED_INPUTS, outputs, states=STATES, name=f"unified_{formulation}")
+
+
+def _copy(sys: ct.StateSpace, name: str | None = None) -> ct.StateSpace:
+    """A fresh ``StateSpace`` (callers may keep or alter it) with the composition's bookkeeping."""
+    out = ct.ss(sys.A, sys.B, sys.C, sys.D, states=list(sys.state_labels), inputs=list(sys.input_labels),
+                outputs=list(sys.output_labels), name=name or sys.name)
+    for attr in ("physics", "signals", "signal_rows", "parts", "output_signals", "input_signals", "formulation"):
+        if hasattr(sys, attr):
+            setattr(out, attr, getattr(sys, attr))
+    return out
+
+
+def unified(p: Parameters, formulation: str = "paper", extended: bool = False) -> ct.StateSpace:
+    """The unified 4th-order model: :func:`model.subsystems.battery` and :func:`model.subsystems.drivetrain`
+    joined by ``Va = Vterm`` and ``iL = ia`` (:func:`model.compose.compose`).
+
+    States ``STATES``, inputs ``INPUTS``.  Outputs are the four states (``C = I``, ``D = 0``, as in
+    the paper); with ``extended=True`` also ``Vterm`` [V] and the electromagnetic torque
+    ``Te = Kt ia`` [N m].  Battery and mechanical *power* are products of signals, not linear
+    outputs: see :mod:`model.energy`, which reads the subsystems' declarations (``sys.physics``).
+    """
+    sys = _copy(_unified(p, formulation, bool(extended)))
+    sys.formulation = formulation
+    return sys
+
+
 def unified_matrices(p: Parameters, formulation: str = "paper") -> tuple[np.ndarray, np.ndarray]:
     """A (4x4) and B (4x2) of the unified model, states ``STATES``, inputs ``INPUTS``."""
-    _check_formulation(formulation)
-    b, d = p.battery, p.drivetrain
-    tau_th = b.Rth * b.Cth
-    if formulation == "paper":
-        A = np.array([
-            [-1.0 / tau_th, -1.0 / b.Cth, 0.0, 0.0],
-            [1.0 / d.La, -(d.Ra + b.Rs) / d.La, -d.Kv / d.La, 0.0],
-            [0.0, d.Kt / d.Jeq, -d.Beq / d.Jeq, 0.0],
-            [0.0, -1.0 / b.Qnom, 0.0, 0.0],
-        ])
-        B = np.array([
-            [1.0 / tau_th, 0.0],
-            [0.0, 0.0],
-            [0.0, -1.0 / d.Jeq],
-            [0.0, 0.0],
-        ])
-    else:
-        A = np.array([
-            [-1.0 / tau_th, 1.0 / b.Cth, 0.0, 0.0],
-            [-1.0 / d.La, -(d.Ra + b.Rs) / d.La, -d.Kv / d.La, 0.0],
-            [0.0, d.Kt / d.Jeq, -d.Beq / d.Jeq, 0.0],
-            [0.0, -1.0 / b.Qnom, 0.0, 0.0],
-        ])
-        B = np.array([
-            [0.0, 0.0],
-            [1.0 / d.La, 0.0],
-            [0.0, -1.0 / d.Jeq],
-            [0.0, 0.0],
-        ])
-    return A, B
+    sys = _unified(p, formulation, False)
+    return np.array(sys.A, float), np.array(sys.B, float)
 
 
 def terminal_voltage_row(p: Parameters, formulation: str = "paper") -> tuple[np.ndarray, np.ndarray]:
     """``Vterm = c @ x + d @ u``: the battery terminal voltage (= motor voltage ``Va``)."""
-    _check_formulation(formulation)
-    Rs = p.battery.Rs
-    if formulation == "paper":
-        return np.array([1.0, -Rs, 0.0, 0.0]), np.array([0.0, 0.0])
-    return np.array([-1.0, -Rs, 0.0, 0.0]), np.array([1.0, 0.0])
+    sys = _unified(p, formulation, True)
+    i = list(sys.output_labels).index("Vterm")
+    return np.array(sys.C[i], float).ravel(), np.array(sys.D[i], float).ravel()
 
 
-def unified(p: Parameters, formulation: str = "paper", extended: bool = False) -> ct.StateSpace:
-    """The unified 4th-order model as a named ``StateSpace``.
-
-    Outputs are the four states (``C = I``, ``D = 0``, as in the paper); with ``extended=True``
-    also ``Vterm`` [V] and the electromagnetic torque ``Te = Kt ia`` [N m].  Battery and
-    mechanical *power* are products of signals, not linear outputs: see :mod:`model.energy`.
-    """
-    A, B = unified_matrices(p, formulation)
-    C, D = np.eye(4), np.zeros((4, 2))
-    outputs = list(STATES)
-    if extended:
-        c_vt, d_vt = terminal_voltage_row(p, formulation)
-        c_te = np.array([0.0, p.drivetrain.Kt, 0.0, 0.0])
-        C = np.vstack([C, c_vt, c_te])
-        D = np.vstack([D, d_vt, np.zeros(2)])
-        outputs += list(EXTRA_OUTPUTS)
-    return ct.ss(A, B, C, D, states=list(STATES), inputs=list(INPUTS), outputs=outputs,
-                 name=f"unified_{formulation}")
+@functools.lru_cache(maxsize=256)
+def _drivetrain_only(p: Parameters, include_Rs: bool) -> ct.StateSpace:
+    return compose([subsystems.source(p, include_Rs), subsystems.drivetrain(p)],
+                   [("drivetrain.Va", "source.Vterm"), ("source.iL", "drivetrain.ia")],
+                   {"Voc": "source.Voc", "T_load": "drivetrain.T_load"},
+                   {"ia": "drivetrain.ia", "wm": "drivetrain.wm"}, states=["ia", "wm"],
+                   name="drivetrain_with_Rs" if include_Rs else "drivetrain_only")
 
 
 def drivetrain_only(p: Parameters, include_Rs: bool = False) -> ct.StateSpace:
-    """The two-state drivetrain of Section 4.3.1 fed by an ideal voltage source.
+    """The two-state drivetrain of Section 4.3.1 fed by an ideal voltage source: the same
+    :func:`model.subsystems.drivetrain` as in :func:`unified`, joined to :func:`model.subsystems.source`.
 
     States ``[ia, wm]``; inputs ``[Voc, T_load]``: with an ideal source the motor voltage ``Va``
     equals ``Voc``, so the input carries the unified model's name and channels compare directly.
@@ -125,34 +128,16 @@ def drivetrain_only(p: Parameters, include_Rs: bool = False) -> ct.StateSpace:
     battery" with no RC dynamics): the middle step between the drivetrain-only and the unified
     model, used to attribute each pole shift to a battery element.
     """
-    b, d = p.battery, p.drivetrain
-    R = d.Ra + (b.Rs if include_Rs else 0.0)
-    A = np.array([[-R / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
-    B = np.array([[1.0 / d.La, 0.0], [0.0, -1.0 / d.Jeq]])
-    return ct.ss(A, B, np.eye(2), np.zeros((2, 2)), states=["ia", "wm"], inputs=list(INPUTS),
-                 outputs=["ia", "wm"], name="drivetrain_with_Rs" if include_Rs else "drivetrain_only")
+    return _copy(_drivetrain_only(p, bool(include_Rs)))
 
 
 def battery_only(p: Parameters, formulation: str = "paper") -> ct.StateSpace:
-    """Thevenin battery with SOC (Section 4.3.2) driven by a load current ``iL`` [A].
+    """Thevenin battery with SOC (Section 4.3.2) driven by a load current ``iL`` [A]:
+    :func:`model.subsystems.battery` on its own (named ``battery_<formulation>``).
 
     States ``[Vc, SOC]``, inputs ``[Voc, iL]``, outputs ``[Vc, SOC, Vterm]``.
     """
-    _check_formulation(formulation)
-    b = p.battery
-    tau_th = b.Rth * b.Cth
-    if formulation == "paper":
-        A = np.array([[-1.0 / tau_th, 0.0], [0.0, 0.0]])
-        B = np.array([[1.0 / tau_th, -1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
-        c_vt, d_vt = [1.0, 0.0], [0.0, -b.Rs]
-    else:
-        A = np.array([[-1.0 / tau_th, 0.0], [0.0, 0.0]])
-        B = np.array([[0.0, 1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
-        c_vt, d_vt = [-1.0, 0.0], [1.0, -b.Rs]
-    C = np.array([[1.0, 0.0], [0.0, 1.0], c_vt])
-    D = np.array([[0.0, 0.0], [0.0, 0.0], d_vt])
-    return ct.ss(A, B, C, D, states=["Vc", "SOC"], inputs=["Voc", "iL"],
-                 outputs=["Vc", "SOC", "Vterm"], name=f"battery_{formulation}")
+    return _copy(subsystems.battery(p, formulation), name=f"battery_{formulation}")
 
 
 def initial_state_vector(p: Parameters, formulation: str = "paper") -> np.ndarray:

@@ -9,8 +9,57 @@ import yaml
 
 import model
 
+import numpy as np
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / "config" / "paper.yaml"
+
+
+def fig3_matrices(p: model.Parameters, formulation: str = "paper") -> tuple[np.ndarray, np.ndarray]:
+    """THE test oracle: the unified model's A and B written by hand, term by term, not from model code.
+
+    ``"paper"`` is the paper's Figure 3 (Section 5.3); ``"thevenin"`` the series Thevenin circuit
+    (docs/model.md): ``Cth dVc/dt = ia - Vc/Rth``, ``La dia/dt = Voc - Vc - (Ra + Rs) ia - Kv wm``.
+    The model builds these matrices by composing its subsystems; every test that needs the
+    hand-written matrices takes them from here.
+    """
+    b, d = p.battery, p.drivetrain
+    Rth, Cth, Rs, Qnom = b.Rth, b.Cth, b.Rs, b.Qnom
+    Ra, La, Kt, Kv, Jeq, Beq = d.Ra, d.La, d.Kt, d.Kv, d.Jeq, d.Beq
+    if formulation == "paper":
+        A = np.array([
+            [-1 / (Rth * Cth), -1 / Cth, 0, 0],
+            [1 / La, -(Ra + Rs) / La, -Kv / La, 0],
+            [0, Kt / Jeq, -Beq / Jeq, 0],
+            [0, -1 / Qnom, 0, 0],
+        ])
+        B = np.array([[1 / (Rth * Cth), 0], [0, 0], [0, -1 / Jeq], [0, 0]])
+    elif formulation == "thevenin":
+        A = np.array([
+            [-1 / (Rth * Cth), 1 / Cth, 0, 0],
+            [-1 / La, -(Ra + Rs) / La, -Kv / La, 0],
+            [0, Kt / Jeq, -Beq / Jeq, 0],
+            [0, -1 / Qnom, 0, 0],
+        ])
+        B = np.array([[0, 0], [1 / La, 0], [0, -1 / Jeq], [0, 0]])
+    else:
+        raise AssertionError(formulation)
+    return A, B
+
+
+#: "equal to rounding": a few units in the last place, and exact zeros stay exact (structure)
+ROUNDING_RTOL = 4 * float(np.finfo(float).eps)
+
+
+def assert_equal_to_rounding(actual, desired, err_msg: str = "") -> None:
+    np.testing.assert_allclose(np.asarray(actual, float), np.asarray(desired, float), rtol=ROUNDING_RTOL, atol=0,
+                               err_msg=err_msg)
+
+
+@pytest.fixture(scope="session")
+def oracle():
+    """:func:`fig3_matrices` as a fixture: ``oracle(p, formulation) -> (A, B)``."""
+    return fig3_matrices
 
 
 @pytest.fixture(scope="session")

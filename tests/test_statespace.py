@@ -8,31 +8,30 @@ import numpy as np
 import pytest
 
 import model
+from conftest import assert_equal_to_rounding, fig3_matrices
 
 # The paper's Section 5.3 parameters (Figure 2), written out here, not read from the code.
 Voc, Rs, Rth, Cth, Qnom_Ah = 400.0, 0.04, 0.02, 10000.0, 100
 Qnom = Qnom_Ah * 3600
 Ra, La, Kt, Kv, Jeq, Beq = 0.05, 0.001, 1.0, 1.0, 1.5, 0.01
 
-# Figure 3 of the paper, transcribed term by term.
-A_FIG3 = np.array([
-    [-1 / (Rth * Cth), -1 / Cth, 0, 0],
-    [1 / La, -(Ra + Rs) / La, -Kv / La, 0],
-    [0, Kt / Jeq, -Beq / Jeq, 0],
-    [0, -1 / Qnom, 0, 0],
-])
-B_FIG3 = np.array([
-    [1 / (Rth * Cth), 0],
-    [0, 0],
-    [0, -1 / Jeq],
-    [0, 0],
-])
+@pytest.mark.parametrize("formulation", ["paper", "thevenin"])
+@pytest.mark.parametrize("changes", [{}, {"Cth": 2000.0, "Rth": 0.08, "Rs": 0.0}, {"Kt": 1.3, "Kv": 0.7, "Beq": 0.0}])
+def test_interconnection_equals_the_hand_written_matrices(paper_params, formulation, changes):
+    """The unified model is the battery and drivetrain subsystems joined by Va = Vterm, iL = ia;
+    it equals the hand-written oracle (Fig. 3 for the paper) to rounding, zeros exactly."""
+    p = paper_params.replace(**changes)
+    A, B = model.unified_matrices(p, formulation)
+    A0, B0 = fig3_matrices(p, formulation)
+    assert_equal_to_rounding(A, A0)
+    assert_equal_to_rounding(B, B0)
+    sys = model.unified(p, formulation)
+    assert_equal_to_rounding(sys.A, A0)
+    assert tuple(sys.state_labels) == ("Vc", "ia", "wm", "SOC")
 
 
 def test_figure_3_A_and_B_exactly(paper_params):
     A, B = model.unified_matrices(paper_params, "paper")
-    np.testing.assert_array_equal(A, A_FIG3)
-    np.testing.assert_array_equal(B, B_FIG3)
     # the same matrices as decimal numbers, so a transcription slip above cannot hide
     np.testing.assert_allclose(A, [[-0.005, -1e-4, 0, 0], [1000, -90, -1000, 0],
                                    [0, 1 / 1.5, -0.01 / 1.5, 0], [0, -1 / 360000, 0, 0]], rtol=1e-15)
@@ -68,8 +67,7 @@ def test_figure_12_drivetrain_only_poles(paper_params):
     np.testing.assert_array_equal(np.round(poles.real, 4), [-25.0033, -25.0033])
     np.testing.assert_array_equal(np.round(poles.imag, 4), [6.4679, -6.4679])
     # Figure 5's A_dt
-    np.testing.assert_array_equal(model.drivetrain_only(paper_params).A,
-                                  [[-Ra / La, -Kv / La], [Kt / Jeq, -Beq / Jeq]])
+    assert_equal_to_rounding(model.drivetrain_only(paper_params).A, [[-Ra / La, -Kv / La], [Kt / Jeq, -Beq / Jeq]])
 
 
 def _charpoly_by_hand(p) -> np.ndarray:
@@ -136,16 +134,15 @@ def test_thevenin_is_the_paper_under_vc_sign_change(paper_params):
     np.testing.assert_array_equal(At, T @ Ap @ T)
     np.testing.assert_array_equal(Bt[:, 1], Bp[:, 1])  # T_load enters the same way
     # Voc: the paper feeds the capacitor node (1/(Rth Cth)), Thevenin the armature loop (1/La)
-    np.testing.assert_array_equal(Bp[:, 0], [1 / (Rth * Cth), 0, 0, 0])
-    np.testing.assert_array_equal(Bt[:, 0], [0, 1 / La, 0, 0])
+    assert_equal_to_rounding(Bp[:, 0], [1 / (Rth * Cth), 0, 0, 0])
+    assert_equal_to_rounding(Bt[:, 0], [0, 1 / La, 0, 0])
 
 
 def test_thevenin_equations_written_from_the_circuit(paper_params):
     A, B = model.unified_matrices(paper_params, "thevenin")
-    # Cth dVc/dt = ia - Vc/Rth ; La dia/dt = Voc - Vc - (Ra+Rs) ia - Kv wm
-    np.testing.assert_array_equal(A[0], [-1 / (Rth * Cth), 1 / Cth, 0, 0])
-    np.testing.assert_array_equal(A[1], [-1 / La, -(Ra + Rs) / La, -Kv / La, 0])
-    np.testing.assert_array_equal(A[2], [0, Kt / Jeq, -Beq / Jeq, 0])
+    A0, B0 = fig3_matrices(paper_params, "thevenin")   # Cth dVc/dt = ia - Vc/Rth ; La dia/dt = Voc - Vc - ...
+    assert_equal_to_rounding(A, A0)
+    assert_equal_to_rounding(B, B0)
 
 
 @pytest.mark.parametrize("formulation", ["paper", "thevenin"])

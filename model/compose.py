@@ -1,0 +1,156 @@
+"""Composition of subsystems by signal name: python-control's ``interconnect``, with the project's bookkeeping.
+
+::
+
+    sys = compose([battery(p), drivetrain(p)],
+                  connections=[("drivetrain.Va", "battery.Vterm"), ("battery.iL", "drivetrain.ia")],
+                  inputs={"Voc": "battery.Voc", "T_load": "drivetrain.T_load"},
+                  outputs={"Vc": "battery.Vc", "ia": "drivetrain.ia", ...},
+                  states=["Vc", "ia", "wm", "SOC"], name="unified_paper")
+
+``connections`` are ``(input, output)`` pairs of qualified signal names (``subsystem.signal``);
+``inputs`` and ``outputs`` name the composed system's signals and say which subsystem signal each
+one is (an output may also be a subsystem *input*, e.g. the battery current ``battery.iL``).
+``states`` fixes the state order (short names when unique, else ``subsystem.state``); default:
+subsystem order.
+
+The result is a ``StateSpace`` when every part is linear, else a ``NonlinearIOSystem`` (one
+``rhs`` and ``output`` over the ordered state), and carries
+
+- ``physics``: the parts' :class:`model.physics.Physics`, names qualified, connected inputs noted;
+- ``signals``: every qualified signal of every part (its inputs, outputs and states), and
+  ``signal_rows`` (linear systems: ``signal = row @ [x; u]``, exact) or ``probe(t, x, u)``
+  (nonlinear: all signals at once), which the energy balance, logs and metrics read.
+
+A state permutation is an exact similarity, and the interconnection's products are by the parts'
+own matrices: the unified model equals the paper's hand-written Fig. 3 matrices to rounding.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+import control as ct
+import numpy as np
+
+from .physics import Physics
+
+__all__ = ["compose", "signal_names", "is_linear"]
+
+
+def is_linear(sys) -> bool:
+    return isinstance(sys, ct.StateSpace)
+
+
+def _qualified_states(parts) -> list[tuple[str, str]]:
+    return [(s.name, x) for s in parts for x in s.state_labels]
+
+
+def signal_names(parts) -> list[str]:
+    """Every qualified signal of the parts: inputs, outputs, then states that are not outputs."""
+    out = []
+    for s in parts:
+        for name in list(s.input_labels) + list(s.output_labels):
+            q = f"{s.name}.{name}"
+            if q not in out:
+                out.append(q)
+        out += [f"{s.name}.{x}" for x in s.state_labels if f"{s.name}.{x}" not in out]
+    return out
+
+
+def _merge_physics(parts, connected: set[str]) -> Physics:
+    terms, stores, cond, charge = {}, {}, [], None
+    short_t = [k for s in parts for k in getattr(s, "physics", Physics()).terms]
+    short_s = [k for s in parts for k in getattr(s, "physics", Physics()).stores]
+    for s in parts:
+        ph = getattr(s, "physics", None)
+        if ph is None:
+            continue
+        q = ph.qualified(s.name)
+        for k, t in q.terms.items():
+            terms[k if short_t.count(k) == 1 else f"{s.name}.{k}"] = t
+        for k, f in q.stores.items():
+            stores[k if short_s.count(k) == 1 else f"{s.name}.{k}"] = f
+        cond += list(q.conditioning)
+        charge = charge or q.charge
+    return Physics(terms=terms, stores=stores, conditioning=tuple(cond), charge=charge, connected=frozenset(connected))
+
+
+def compose(parts: Sequence, connections: Sequence[tuple[str, str]], inputs: Mapping[str, str],
+            outputs: Mapping[str, str], states: Sequence[str] | None = None, name: str | None = None):
+    """Interconnect ``parts`` by name; see the module docstring."""
+    parts = list(parts)
+    names = [s.name for s in parts]
+    if len(set(names)) != len(names):
+        raise ValueError(f"subsystem names must be distinct, got {names}")
+    signals = signal_names(parts)
+    for q in list(inputs.values()) + list(outputs.values()) + [c for pair in connections for c in pair]:
+        if q not in signals:
+            raise ValueError(f"{q!r}: not a signal of the subsystems; have {signals}")
+    qstates = _qualified_states(parts)
+    # probe: every qualified input/output of every part, so that all signals are known
+    io_signals = [f"{p.name}.{x}" for p in parts for x in list(p.input_labels) + list(p.output_labels)]
+    io_signals = list(dict.fromkeys(io_signals))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*[Uu]nused.*")
+        probe = ct.interconnect(parts, connections=[list(c) for c in connections], inplist=list(inputs.values()),
+                                inputs=list(inputs), outlist=io_signals, name=(name or "composed") + "_probe")
+    # state order
+    short = [x for _, x in qstates]
+    labels = [x if short.count(x) == 1 else f"{s}.{x}" for s, x in qstates]
+    order = list(states) if states is not None else labels
+    if sorted(order) != sorted(labels):
+        raise ValueError(f"states = {order}: must be a permutation of {labels}")
+    perm = [labels.index(x) for x in order]                  # new state i is old state perm[i]
+    n, m = len(perm), len(inputs)
+    # signal rows / probe over the ordered state
+    io_index = {q: i for i, q in enumerate(io_signals)}
+    state_index = {f"{s}.{x}": perm.index(j) for j, (s, x) in enumerate(qstates)}
+    connected = {c[0] for c in connections}
+    physics = _merge_physics(parts, connected)
+    out_names, out_q = list(outputs), list(outputs.values())
+    if all(is_linear(s) for s in parts):
+        A, B = np.asarray(probe.A, float), np.asarray(probe.B, float)
+        C, D = np.asarray(probe.C, float), np.asarray(probe.D, float)
+        A, B, C = A[np.ix_(perm, perm)], B[perm], C[:, perm]
+        rows = {}
+        for q in signals:
+            if q in io_index:
+                rows[q] = np.concatenate([C[io_index[q]], D[io_index[q]]])
+            else:
+                r = np.zeros(n + m)
+                r[state_index[q]] = 1.0
+                rows[q] = r
+        Cy = np.array([rows[q][:n] for q in out_q]).reshape(len(out_q), n)
+        Dy = np.array([rows[q][n:] for q in out_q]).reshape(len(out_q), m)
+        sys = ct.ss(A, B, Cy, Dy, states=order, inputs=list(inputs), outputs=out_names, name=name)
+        sys.signal_rows = rows
+    else:
+        inv = np.argsort(perm)
+
+        def rhs(t, x, u, params=None):
+            return np.asarray(probe.dynamics(t, np.asarray(x)[inv], u))[perm]
+
+        def probe_all(t, x, u):
+            x = np.asarray(x)
+            y = np.asarray(probe.output(t, x[inv], u))
+            vals = {}
+            for q in signals:
+                vals[q] = y[io_index[q]] if q in io_index else x[state_index[q]]
+            return vals
+
+        pick = [io_index[q] if q in io_index else None for q in out_q]
+
+        def out(t, x, u, params=None):
+            x = np.asarray(x)
+            y = np.asarray(probe.output(t, x[inv], u))
+            return np.array([y[i] if i is not None else x[state_index[q]] for i, q in zip(pick, out_q)])
+
+        sys = ct.nlsys(rhs, out, states=order, inputs=list(inputs), outputs=out_names, name=name)
+        sys.probe = probe_all
+    sys.physics = physics
+    sys.signals = signals
+    sys.parts = tuple(names)
+    sys.output_signals = dict(outputs)
+    sys.input_signals = dict(inputs)
+    return sys

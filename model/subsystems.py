@@ -1,0 +1,165 @@
+"""The physical subsystems, each owning its equations once, as python-control systems with named signals.
+
+Every factory returns a python-control system (``StateSpace`` for the linear parts,
+``NonlinearIOSystem`` for :func:`nonlinear_battery`) whose ``physics`` attribute
+(:class:`model.physics.Physics`) declares its power flows and stored energies in its own signal
+names.  :func:`model.compose.compose` joins them by signal name; :func:`model.statespace.unified`
+is ``battery`` + ``drivetrain`` with ``Va = Vterm`` and ``iL = ia``.
+
+Signals and units (SI, defined once here and in :data:`model.statespace.SIGNAL_UNITS`):
+
+battery (Thevenin: ``Voc`` behind ``Rs`` and one ``Rth || Cth`` pair, SOC over ``Qnom``)
+    inputs   ``Voc`` [V] open-circuit voltage, ``iL`` [A] load current (positive discharging)
+    states   ``Vc`` [V], ``SOC`` [1]
+    outputs  ``Vc``, ``SOC``, ``Vterm`` [V] terminal voltage
+    ``"paper"`` (Fig. 3): ``Cth dVc/dt = (Voc - Vc)/Rth - iL``, ``Vterm = Vc - Rs iL``
+    (``Vc`` is the node voltage of a capacitor to ground, fed from ``Voc`` through ``Rth``);
+    ``"thevenin"`` (series circuit): ``Cth dVc/dt = iL - Vc/Rth``, ``Vterm = Voc - Vc - Rs iL``
+    (``Vc`` is the RC-pair voltage).  Both: ``dSOC/dt = -iL/Qnom``.
+
+drivetrain (DC-equivalent PMSM referred to the motor shaft)
+    inputs   ``Va`` [V] armature voltage, ``T_load`` [N m] load torque
+    states   ``ia`` [A], ``wm`` [rad/s]
+    outputs  ``ia``, ``wm``, ``Te`` [N m] electromagnetic torque
+    ``La dia/dt = Va - Ra ia - Kv wm``, ``Jeq dwm/dt = Kt ia - Beq wm - T_load``, ``Te = Kt ia``.
+
+source (a battery without dynamics: ideal, or "stiff" with its series resistance)
+    inputs ``Voc`` [V], ``iL`` [A]; output ``Vterm = Voc - R iL`` [V]; no states.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import control as ct
+import numpy as np
+
+from .parameters import Parameters
+from .physics import Physics, Term
+
+__all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "FORMULATIONS"]
+
+FORMULATIONS = ("paper", "thevenin")
+
+
+def _check_formulation(formulation: str) -> None:
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
+
+
+def _battery_physics(p: Parameters, formulation: str, voc: str = "Voc", conditioned: bool = True) -> Physics:
+    """Powers and stores of the Thevenin battery; ``voc`` names the open-circuit voltage signal."""
+    b = p.battery
+    if formulation == "paper":
+        # the source feeds the node through Rth: source current (Voc - Vc)/Rth
+        src = Term("source", {(voc, voc): 1 / b.Rth, (voc, "Vc"): -1 / b.Rth}, "out of the ideal source, Voc (Voc - Vc)/Rth")
+        rth = Term("sink", {(voc, voc): 1 / b.Rth, (voc, "Vc"): -2 / b.Rth, ("Vc", "Vc"): 1 / b.Rth},
+                   "Joule loss in Rth, (Voc - Vc)^2/Rth")
+        cond = (("Vc", voc),) if conditioned else ()
+    else:
+        src = Term("source", {(voc, "iL"): 1.0}, "out of the ideal source, Voc iL")
+        rth = Term("sink", {("Vc", "Vc"): 1 / b.Rth}, "Joule loss in Rth, Vc^2/Rth")
+        cond = ()
+    return Physics(
+        terms={"source": src, "Rth": rth,
+               "Rs": Term("sink", {("iL", "iL"): b.Rs}, "Joule loss in Rs, Rs iL^2"),
+               "battery": Term("port", {("Vterm", "iL"): 1.0}, "at the battery terminals, Vterm iL (positive discharging)",
+                               port_input="iL", direction=+1)},
+        stores={"Cth": {("Vc", "Vc"): b.Cth / 2}},
+        conditioning=cond,
+        charge=("iL", b.Qnom, "SOC"),
+    )
+
+
+def battery(p: Parameters, formulation: str = "paper") -> ct.StateSpace:
+    """The Thevenin battery with SOC (paper Section 4.3.2), linear, driven by its load current ``iL``."""
+    _check_formulation(formulation)
+    b = p.battery
+    tau_th = b.Rth * b.Cth
+    A = np.array([[-1.0 / tau_th, 0.0], [0.0, 0.0]])
+    if formulation == "paper":
+        B = np.array([[1.0 / tau_th, -1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
+        c_vt, d_vt = [1.0, 0.0], [0.0, -b.Rs]
+    else:
+        B = np.array([[0.0, 1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
+        c_vt, d_vt = [-1.0, 0.0], [1.0, -b.Rs]
+    C = np.array([[1.0, 0.0], [0.0, 1.0], c_vt])
+    D = np.array([[0.0, 0.0], [0.0, 0.0], d_vt])
+    sys = ct.ss(A, B, C, D, states=["Vc", "SOC"], inputs=["Voc", "iL"], outputs=["Vc", "SOC", "Vterm"],
+                name="battery")
+    sys.physics = _battery_physics(p, formulation)
+    sys.formulation = formulation
+    return sys
+
+
+def drivetrain(p: Parameters) -> ct.StateSpace:
+    """The DC-equivalent PMSM drivetrain (paper Section 4.3.1) fed by its armature voltage ``Va``."""
+    d = p.drivetrain
+    A = np.array([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
+    B = np.array([[1.0 / d.La, 0.0], [0.0, -1.0 / d.Jeq]])
+    C = np.array([[1.0, 0.0], [0.0, 1.0], [d.Kt, 0.0]])
+    sys = ct.ss(A, B, C, np.zeros((3, 2)), states=["ia", "wm"], inputs=["Va", "T_load"], outputs=["ia", "wm", "Te"],
+                name="drivetrain")
+    sys.physics = Physics(
+        terms={"electrical": Term("port", {("Va", "ia"): 1.0}, "into the armature, Va ia", port_input="Va",
+                                  direction=-1),
+               "Ra": Term("sink", {("ia", "ia"): d.Ra}, "copper loss, Ra ia^2"),
+               "friction": Term("sink", {("wm", "wm"): d.Beq}, "viscous friction, Beq wm^2"),
+               "load": Term("sink", {("T_load", "wm"): 1.0}, "work against the load torque, T_load wm"),
+               "coupling": Term("sink", {("ia", "wm"): d.Kv - d.Kt},
+                                "(Kv - Kt) ia wm: back-EMF power minus shaft power; 0 for Kt = Kv (SI, lossless)"),
+               "mechanical": Term("info", {("ia", "wm"): d.Kt}, "electromagnetic power to the shaft, Kt ia wm")},
+        stores={"La": {("ia", "ia"): d.La / 2}, "Jeq": {("wm", "wm"): d.Jeq / 2}},
+    )
+    return sys
+
+
+def source(p: Parameters, include_Rs: bool = False) -> ct.StateSpace:
+    """A battery without dynamics: ``Vterm = Voc`` (ideal) or ``Voc - Rs iL`` (stiff, ``include_Rs``)."""
+    R = p.battery.Rs if include_Rs else 0.0
+    sys = ct.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.array([[1.0, -R]]), inputs=["Voc", "iL"],
+                outputs=["Vterm"], name="source")
+    sys.physics = Physics(terms={
+        "source": Term("source", {("Voc", "iL"): 1.0}, "out of the ideal source, Voc iL"),
+        "Rs": Term("sink", {("iL", "iL"): R}, "Joule loss in the series resistance"),
+        "battery": Term("port", {("Vterm", "iL"): 1.0}, "at the terminals, Vterm iL", port_input="iL", direction=+1)})
+    return sys
+
+
+def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
+                      ocv: Callable[[float], float] | None = None) -> ct.NonlinearIOSystem:
+    """The Thevenin battery as a ``NonlinearIOSystem``, optionally with an open-circuit-voltage curve.
+
+    ``ocv=None``: the open-circuit voltage is the input ``Voc`` and the equations are exactly
+    those of :func:`battery` (the linear model written as a nonlinear one: it linearises to it).
+    ``ocv`` a function of SOC returning volts: the open-circuit voltage is ``ocv(SOC)``; the system
+    then has the single input ``iL`` and the extra output ``OCV`` [V].  ``ocv`` should accept
+    complex arguments (plain arithmetic or numpy ufuncs do) for the exact complex-step
+    linearisation of :func:`model.simulate.linearize`; otherwise central differences are used.
+    """
+    _check_formulation(formulation)
+    b = p.battery
+    tau_th, Cth, Rs, Qnom = b.Rth * b.Cth, b.Cth, b.Rs, b.Qnom
+    paper = formulation == "paper"
+
+    def split(x, u):
+        if ocv is None:
+            return x[0], x[1], u[0], u[1]
+        return x[0], x[1], ocv(x[1]), u[0]
+
+    def rhs(t, x, u, params=None):
+        Vc, SOC, E, iL = split(x, u)
+        dVc = (E - Vc) / tau_th - iL / Cth if paper else iL / Cth - Vc / tau_th
+        return np.array([dVc, -iL / Qnom])
+
+    def out(t, x, u, params=None):
+        Vc, SOC, E, iL = split(x, u)
+        Vterm = Vc - Rs * iL if paper else E - Vc - Rs * iL
+        return np.array([Vc, SOC, Vterm] + ([] if ocv is None else [E]))
+
+    inputs = ["Voc", "iL"] if ocv is None else ["iL"]
+    outputs = ["Vc", "SOC", "Vterm"] + ([] if ocv is None else ["OCV"])
+    sys = ct.nlsys(rhs, out, states=["Vc", "SOC"], inputs=inputs, outputs=outputs, name="battery")
+    sys.physics = _battery_physics(p, formulation, voc="Voc" if ocv is None else "OCV", conditioned=False)
+    sys.formulation = formulation
+    return sys
