@@ -2,20 +2,26 @@
 
 Start here:
 - :mod:`model.parameters`  the parameters, their units and validation (``Parameters.from_mapping``)
-- :mod:`model.statespace`  every matrix: ``unified``, ``drivetrain_only``, ``battery_only``
+- :mod:`model.subsystems`  each subsystem's equations and energy declarations, once: ``battery``,
+                           ``drivetrain``, ``source``, ``nonlinear_battery``
+- :mod:`model.compose`     joining subsystems by signal name (python-control ``interconnect``)
+- :mod:`model.statespace`  the paper's models as compositions: ``unified``, ``drivetrain_only``, ``battery_only``
 - :mod:`model.modes`       poles, damping, time constants, physical labels
 - :mod:`model.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
-- :mod:`model.simulate`    exact simulation, equilibria, input scenarios
+- :mod:`model.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
+                           linearisation, input scenarios
 - :mod:`model.energy`      power, energy and the energy balance
 """
 
 from .parameters import Battery, Drivetrain, InitialState, ParameterError, Parameters, UNITS
 from .statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
-                         initial_state_vector, unified, unified_matrices)
+                         initial_state_vector, node_voltage, unified, unified_matrices)
 from .modes import modes
 from .frequency import bandwidth, dc_gain, frequency_response, minimal_channel
-from .simulate import Simulation, equilibrium, simulate, step_inputs, time_grid
-from . import energy
+from .simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
+from .compose import compose
+from . import energy, subsystems
+from .subsystems import battery, drivetrain, nonlinear_battery, source
 
 __version__ = "0.1.0"
 
@@ -24,7 +30,8 @@ __all__ = [
     "EXTRA_OUTPUTS", "FORMULATIONS", "INPUTS", "STATES", "battery_only", "drivetrain_only",
     "initial_state_vector", "unified", "unified_matrices", "modes", "bandwidth", "dc_gain",
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",
-    "time_grid", "energy", "load_parameters", "__version__",
+    "time_grid", "energy", "load_parameters", "__version__", "linearize", "compose", "subsystems", "battery",
+    "drivetrain", "nonlinear_battery", "source", "node_voltage",
 ]
 
 

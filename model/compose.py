@@ -126,31 +126,104 @@ def compose(parts: Sequence, connections: Sequence[tuple[str, str]], inputs: Map
         sys = ct.ss(A, B, Cy, Dy, states=order, inputs=list(inputs), outputs=out_names, name=name)
         sys.signal_rows = rows
     else:
-        inv = np.argsort(perm)
+        ev = _Evaluator(parts, connections, inputs, qstates, perm)
+        pick = list(out_q)
 
         def rhs(t, x, u, params=None):
-            return np.asarray(probe.dynamics(t, np.asarray(x)[inv], u))[perm]
-
-        def probe_all(t, x, u):
-            x = np.asarray(x)
-            y = np.asarray(probe.output(t, x[inv], u))
-            vals = {}
-            for q in signals:
-                vals[q] = y[io_index[q]] if q in io_index else x[state_index[q]]
-            return vals
-
-        pick = [io_index[q] if q in io_index else None for q in out_q]
+            return ev.rhs(t, x, u)
 
         def out(t, x, u, params=None):
-            x = np.asarray(x)
-            y = np.asarray(probe.output(t, x[inv], u))
-            return np.array([y[i] if i is not None else x[state_index[q]] for i, q in zip(pick, out_q)])
+            vals = ev.signals(t, x, u)
+            return np.array([vals[q] for q in pick])
 
         sys = ct.nlsys(rhs, out, states=order, inputs=list(inputs), outputs=out_names, name=name)
-        sys.probe = probe_all
+        sys.probe = ev.signals
     sys.physics = physics
     sys.signals = signals
     sys.parts = tuple(names)
     sys.output_signals = dict(outputs)
     sys.input_signals = dict(inputs)
     return sys
+
+
+class _Evaluator:
+    """The interconnection evaluated in plain numpy (complex numbers pass through, so the
+    complex-step linearisation of :func:`model.simulate.linearize` is exact).
+
+    python-control's ``InterconnectedSystem`` casts its internal signals to float; this does not.
+    The parts' outputs are swept in order until the connected inputs stop changing: exact after
+    at most one sweep per part when there is no algebraic loop (a loop raises ``ValueError``).
+    """
+
+    def __init__(self, parts, connections, inputs, qstates, perm):
+        self.parts = parts
+        self.src = {dst: src for dst, src in connections}               # input <- output
+        self.ext = {q: i for i, q in enumerate(inputs.values())}         # input <- external input index
+        self.slices, k = [], 0
+        for p in parts:
+            self.slices.append(slice(k, k + p.nstates))
+            k += p.nstates
+        self.inv = np.argsort(perm)                                      # old order from the new one
+        self.perm = list(perm)
+        self.linear = [isinstance(p, ct.StateSpace) for p in parts]
+        self.mats = [tuple(np.asarray(m, float) for m in (p.A, p.B, p.C, p.D)) if lin else None
+                     for p, lin in zip(parts, self.linear)]
+
+    def _out(self, i, t, x, u):
+        if self.linear[i]:
+            A, B, C, D = self.mats[i]
+            return C @ x + D @ u
+        return np.asarray(self.parts[i].output(t, x, u))
+
+    def _dyn(self, i, t, x, u):
+        if self.linear[i]:
+            A, B, C, D = self.mats[i]
+            return A @ x + B @ u
+        return np.asarray(self.parts[i].dynamics(t, x, u))
+
+    def _solve(self, t, x_new, u):
+        x = np.asarray(x_new)[self.inv]
+        dtype = np.result_type(x, np.asarray(u), float)
+        xs = [x[s] for s in self.slices]
+        ins = [np.zeros(p.ninputs, dtype) for p in self.parts]
+        outs = [np.zeros(p.noutputs, dtype) for p in self.parts]
+        for i, p in enumerate(self.parts):
+            for j, name in enumerate(p.input_labels):
+                q = f"{p.name}.{name}"
+                if q in self.ext:
+                    ins[i][j] = u[self.ext[q]]
+        index = {p.name: i for i, p in enumerate(self.parts)}
+        for sweep in range(len(self.parts) + 2):
+            changed = False
+            for i, p in enumerate(self.parts):
+                for j, name in enumerate(p.input_labels):
+                    src = self.src.get(f"{p.name}.{name}")
+                    if src is not None:
+                        sp, sn = src.split(".", 1)
+                        k = index[sp]
+                        v = outs[k][list(self.parts[k].output_labels).index(sn)]
+                        if v != ins[i][j]:
+                            ins[i][j], changed = v, True
+                y = self._out(i, t, xs[i], ins[i])
+                if np.any(y != outs[i]):
+                    outs[i], changed = y, True
+            if not changed:
+                return xs, ins, outs
+        raise ValueError("the interconnection has an algebraic loop that did not settle; break it with a state")
+
+    def rhs(self, t, x, u):
+        xs, ins, _ = self._solve(t, x, u)
+        dx = np.concatenate([self._dyn(i, t, xs[i], ins[i]) for i in range(len(self.parts))])
+        return dx[self.perm]
+
+    def signals(self, t, x, u) -> dict:
+        xs, ins, outs = self._solve(t, x, u)
+        vals = {}
+        for i, p in enumerate(self.parts):
+            for j, name in enumerate(p.input_labels):
+                vals[f"{p.name}.{name}"] = ins[i][j]
+            for j, name in enumerate(p.output_labels):
+                vals[f"{p.name}.{name}"] = outs[i][j]
+            for j, name in enumerate(p.state_labels):
+                vals.setdefault(f"{p.name}.{name}", xs[i][j])
+        return vals

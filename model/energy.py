@@ -1,17 +1,9 @@
-"""Power and energy of the unified model, and their balance, computed exactly.
+"""Power, energy and the energy balance of any system whose subsystems declare their energy, exactly for LTI.
 
-Every power is a quadratic form of ``z = [x; u] = [Vc, ia, wm, SOC, Voc, T_load]``,
-``P(t) = z^T Q z``, written here from the *circuit elements* (not from A and B).  Between two
-samples ``u`` is constant and ``z`` obeys ``dz/dt = F z`` with ``F = [[A, B], [0, 0]]``, so the
-energy over a step, ``z_k^T (int_0^h e^{F^T s} Q e^{F s} ds) z_k``, is exact (Van Loan, 1978).
-Stored energies are evaluated at the end points.  The balance
+Each subsystem declares its power flows and stored energies where its equations are
+(:mod:`model.subsystems`, format in :mod:`model.physics`); this module only evaluates them.
+Terms of the unified model (power W, energy J; names as in the tables):
 
-    E_source = E_Rth + E_Rs + E_Ra + E_friction + E_load + E_coupling + dE_Cth + dE_La + dE_Jeq
-
-then holds to rounding *if and only if* A and B are the circuit they claim to be: a physics
-check of the matrices, not of a quadrature.
-
-Terms (power, W):
 - ``source``: out of the ideal ``Voc`` source.  Paper formulation: ``Voc (Voc - Vc)/Rth`` (the
   source feeds the node through ``Rth``); Thevenin: ``Voc ia``.
 - ``Rth``, ``Rs``, ``Ra``: Joule losses; ``friction``: ``Beq wm^2``.
@@ -19,105 +11,197 @@ Terms (power, W):
 - ``coupling``: ``(Kv - Kt) ia wm``, the back-EMF power minus the electromagnetic torque's
   power.  It is zero for a lossless machine in SI units (``Kt = Kv``); with ``Kt != Kv`` the model
   creates or destroys energy at that rate, so a non-zero term is a modelling error made visible.
-- ``battery``: electrical power at the battery terminals, ``Vterm ia`` (positive discharging).
-- ``mechanical``: electromagnetic power ``Kt ia wm`` delivered to the shaft.
+- ``battery``: electrical power at the battery terminals, ``Vterm ia`` (positive discharging);
+  the drivetrain's side of the same port (``Va ia``) is not repeated.
+- ``mechanical``: electromagnetic power ``Kt ia wm`` delivered to the shaft (reported only).
 Stored (J): ``Cth``: ``Cth Vc^2 / 2``; ``La``: ``La ia^2 / 2``; ``Jeq``: ``Jeq wm^2 / 2``.
+The balance
+
+    E_source = E_Rth + E_Rs + E_Ra + E_friction + E_load + E_coupling + dE_Cth + dE_La + dE_Jeq
+
+is ``sum(sources) = sum(sinks) + sum(stored changes)`` over the declarations.
+
+Linear systems: every signal is a linear function of ``z = [x; u]`` (the composition's
+``signal_rows``), so every power is a quadratic form ``P = z^T Q z``.  Between two samples ``u`` is
+constant and ``dz/dt = F z`` with ``F = [[A, B], [0, 0]]``, so the energy over a step,
+``z_k^T (int_0^h e^{F^T s} Q e^{F s} ds) z_k``, is exact (Van Loan, 1978), computed in coordinates
+where no form cancels (the declared ``conditioning``: the paper's ``Voc - Vc`` instead of ``Vc``).
+The balance then holds to rounding *if and only if* A and B are the circuit the subsystems
+declare: a physics check of the matrices, not of a quadrature (residual ~1e-12 relative).
+
+Nonlinear systems: the same declarations on the sampled signals, integrated by the trapezoidal
+rule on each sample interval with that interval's held input (both end values use ``u[k]``, so an
+input jump is not smeared).  Accuracy: the rule's error, ``-h^3/12 P''`` per interval, i.e.
+second order in the sample step (halving ``dt`` divides it by ~4), plus the integrator's error
+(``rtol``); the balance residual measures both.
+
+Functions take a :class:`model.Simulation` (its ``system`` carries the declarations); the older
+form ``f(sim, p, formulation)`` evaluates the unified model's declarations at ``p``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-import scipy.linalg
 
 from .parameters import Parameters
-from .simulate import Simulation, expm_balanced
-from .statespace import FORMULATIONS, unified_matrices
+from .physics import Physics
+from .simulate import Simulation, expm_balanced, is_linear
+from .statespace import FORMULATIONS, INPUTS, STATES, unified, unified_matrices
 
 __all__ = ["power_forms", "storage_forms", "powers", "energies", "energy_balance", "charge_drawn", "BALANCE_SOURCES",
-           "BALANCE_SINKS", "STORES"]
+           "BALANCE_SINKS", "STORES", "terms"]
 
-# z index
-VC, IA, WM, SOC, VOC, TL = range(6)
+# the unified model's terms (for code that names them)
 BALANCE_SOURCES = ("source",)
 BALANCE_SINKS = ("Rth", "Rs", "Ra", "friction", "load", "coupling")
 STORES = ("Cth", "La", "Jeq")
 
 
-def _sym(pairs: dict[tuple[int, int], float]) -> np.ndarray:
-    """Symmetric 6x6 Q with ``z^T Q z = sum c * z_i * z_j`` over the given pairs."""
-    Q = np.zeros((6, 6))
-    for (i, j), c in pairs.items():
-        Q[i, j] += c / 2
-        Q[j, i] += c / 2
+# ---------------------------------------------------------------------------- declarations
+def _resolve(sim_or_sys, p: Parameters | None, formulation: str | None):
+    """``(system with declarations, (A, B) or None)``: the simulation's own system, or the unified
+    model at ``p`` (old form; its dynamics from :func:`model.statespace.unified_matrices`)."""
+    if p is not None or formulation is not None:
+        formulation = formulation or "paper"
+        if formulation not in FORMULATIONS:
+            raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
+        if isinstance(sim_or_sys, Simulation) and (sim_or_sys.states != STATES or sim_or_sys.inputs != INPUTS):
+            raise ValueError("energy terms at (p, formulation) need a simulation of the unified model "
+                             f"(states {STATES}, inputs {INPUTS}); got states {sim_or_sys.states}")
+        return unified(p, formulation, extended=True), unified_matrices(p, formulation)
+    sys = sim_or_sys.system if isinstance(sim_or_sys, Simulation) else sim_or_sys
+    if getattr(sys, "physics", None) is None:
+        raise ValueError(f"{getattr(sys, 'name', sys)!r}: declares no energy terms (build it from model.subsystems "
+                         "with model.compose, or pass (p, formulation) for the unified model)")
+    return sys, None
+
+
+def _rows(sys) -> dict[str, np.ndarray]:
+    """``signal -> row`` with ``signal = row @ [x; u]`` for a linear system (composed, or a single subsystem)."""
+    rows = getattr(sys, "signal_rows", None)
+    if rows is not None:
+        return rows
+    n, m = sys.nstates, sys.ninputs
+    A, B, C, D = (np.asarray(M, float) for M in (sys.A, sys.B, sys.C, sys.D))
+    out = {}
+    for j, name in enumerate(sys.state_labels):
+        out[name] = np.eye(n + m)[j]
+    for j, name in enumerate(sys.input_labels):
+        out[name] = np.eye(n + m)[n + j]
+    for i, name in enumerate(sys.output_labels):
+        out[name] = np.concatenate([C[i], D[i]])
+    return out
+
+
+def terms(sys) -> tuple[list[str], list[str], dict[str, int]]:
+    """``(table terms, stores, balance sign per term)``: sources, then sinks, then reported terms; the
+    inward side of an internal port (it equals the outward side it is connected to) is left out."""
+    ph: Physics = sys.physics
+    roles = ph.balance_roles()
+    shown = [k for k in ph.terms if roles[k] == +1] + [k for k in ph.terms if roles[k] == -1]
+    shown += [k for k in ph.terms if roles[k] == 0
+              and not (ph.terms[k].role == "port" and ph.terms[k].direction < 0)]
+    return shown, list(ph.stores), roles
+
+
+def _quadratic(form, rows, size) -> np.ndarray:
+    Q = np.zeros((size, size))
+    for (a, b), c in form.items():
+        for name in (a, b):
+            if name not in rows:
+                raise ValueError(f"energy term uses signal {name!r}, which the system does not have")
+        M = c * np.outer(rows[a], rows[b])
+        Q += 0.5 * (M + M.T)
     return Q
 
 
-def power_forms(p: Parameters, formulation: str = "paper") -> dict[str, np.ndarray]:
-    """Q matrices of every power term (W) for ``formulation``."""
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
-    b, d = p.battery, p.drivetrain
-    if formulation == "paper":
-        # source current (Voc - Vc)/Rth; terminal voltage Vc - Rs ia
-        source = _sym({(VOC, VOC): 1 / b.Rth, (VOC, VC): -1 / b.Rth})
-        rth = _sym({(VOC, VOC): 1 / b.Rth, (VOC, VC): -2 / b.Rth, (VC, VC): 1 / b.Rth})
-        battery = _sym({(VC, IA): 1.0, (IA, IA): -b.Rs})
-    else:
-        # series circuit: source current ia, RC-pair current through Rth is Vc/Rth
-        source = _sym({(VOC, IA): 1.0})
-        rth = _sym({(VC, VC): 1 / b.Rth})
-        battery = _sym({(VOC, IA): 1.0, (VC, IA): -1.0, (IA, IA): -b.Rs})
-    return {
-        "source": source,
-        "Rth": rth,
-        "Rs": _sym({(IA, IA): b.Rs}),
-        "Ra": _sym({(IA, IA): d.Ra}),
-        "friction": _sym({(WM, WM): d.Beq}),
-        "load": _sym({(TL, WM): 1.0}),
-        "coupling": _sym({(IA, WM): d.Kv - d.Kt}),
-        "battery": battery,
-        "mechanical": _sym({(IA, WM): d.Kt}),
-    }
+def power_forms(sys_or_p, formulation: str | None = None) -> dict[str, np.ndarray]:
+    """``{term: Q}`` with ``P = z^T Q z`` [W], ``z = [x; u]``, for a linear system with declarations
+    (or, given ``(p, formulation)``, the unified model)."""
+    sys = _resolve(sys_or_p, sys_or_p, formulation)[0] if isinstance(sys_or_p, Parameters) else _resolve(sys_or_p, None, None)[0]
+    rows, size = _rows(sys), sys.nstates + sys.ninputs
+    shown, _, _ = terms(sys)
+    return {k: _quadratic(sys.physics.terms[k].form, rows, size) for k in shown}
 
 
-def storage_forms(p: Parameters) -> dict[str, np.ndarray]:
-    """Q matrices of the stored energies (J)."""
-    return {
-        "Cth": _sym({(VC, VC): p.battery.Cth / 2}),
-        "La": _sym({(IA, IA): p.drivetrain.La / 2}),
-        "Jeq": _sym({(WM, WM): p.drivetrain.Jeq / 2}),
-    }
+def storage_forms(sys_or_p, formulation: str | None = None) -> dict[str, np.ndarray]:
+    """``{store: Q}`` with ``E = z^T Q z`` [J] (stored energies)."""
+    sys = _resolve(sys_or_p, sys_or_p, formulation)[0] if isinstance(sys_or_p, Parameters) else _resolve(sys_or_p, None, None)[0]
+    rows, size = _rows(sys), sys.nstates + sys.ninputs
+    return {k: _quadratic(f, rows, size) for k, f in sys.physics.stores.items()}
 
 
-def _conditioning(formulation: str) -> np.ndarray:
-    """``T`` with ``z' = T z`` well scaled for the quadratic forms.
-
-    In the paper's formulation ``Vc`` sits near ``Voc`` (400 V) and the powers of ``Rth`` and the
-    source are differences of ~1e7 W terms; in ``z'`` the first entry is ``Voc - Vc`` instead, so
-    no form cancels.  The Thevenin formulation's ``Vc`` is already the small RC-pair voltage.
-    """
-    T = np.eye(6)
-    if formulation == "paper":
-        T[VC, VC], T[VC, VOC] = -1.0, 1.0
+def _conditioning(sys) -> np.ndarray:
+    """``T`` with ``z' = T z`` well scaled for the quadratic forms: for each declared ``(state, input)``
+    pair the state is replaced by ``input - state``.  In the paper's formulation ``Vc`` sits near
+    ``Voc`` (400 V) and the powers of ``Rth`` and the source are differences of ~1e7 W terms; in
+    ``z'`` the entry is ``Voc - Vc`` instead, so no form cancels."""
+    n, m = sys.nstates, sys.ninputs
+    rows = _rows(sys)
+    T = np.eye(n + m)
+    for state, inp in sys.physics.conditioning:
+        rs, ri = rows.get(state), rows.get(inp)
+        if rs is None or ri is None:
+            continue
+        i, j = int(np.argmax(np.abs(rs))), int(np.argmax(np.abs(ri)))
+        unit = lambda r, k: r[k] == 1.0 and np.count_nonzero(r) == 1
+        if i < n <= j and unit(rs, i) and unit(ri, j):
+            T[i, i], T[i, j] = -1.0, 1.0
     return T
 
 
-def _z(sim: Simulation) -> np.ndarray:
-    if sim.states[:4] != ("Vc", "ia", "wm", "SOC") or sim.inputs != ("Voc", "T_load"):
-        raise ValueError("energy terms need a simulation of the unified model (states Vc, ia, wm, SOC)")
-    return np.hstack([sim.x, sim.u])
+# ---------------------------------------------------------------------------- evaluation
+def _signal_values(sim: Simulation, sys, names, held: bool = False) -> dict[str, np.ndarray]:
+    """Signals at the samples (nonlinear systems); ``held``: at ``t[k+1]`` with the input ``u[k]``."""
+    if not held:
+        return {q: sim.signal(q) for q in names}
+    vals = [sys.probe(tk, xk, uk) for tk, xk, uk in zip(sim.t[1:], sim.x[1:], sim.u[:-1])]
+    return {q: np.array([v[q] for v in vals], dtype=float) for q in names}
 
 
-def powers(sim: Simulation, p: Parameters, formulation: str) -> pd.DataFrame:
-    """Instantaneous power of every term (W) and stored energy (J) at each sample."""
-    z = _z(sim)
+def _form_values(form, vals) -> np.ndarray:
+    return sum(c * vals[a] * vals[b] for (a, b), c in form.items())
+
+
+def _form_names(sys) -> list[str]:
+    ph = sys.physics
+    return sorted({s for t in ph.terms.values() for pair in t.form for s in pair}
+                  | {s for f in ph.stores.values() for pair in f for s in pair})
+
+
+def powers(sim: Simulation, p: Parameters | None = None, formulation: str | None = None) -> pd.DataFrame:
+    """Instantaneous power of every term ``P_<term>_W`` and stored energy ``E_<store>_J`` at each sample."""
+    sys, _ = _resolve(sim, p, formulation)
     out = {"t_s": sim.t}
-    for name, Q in power_forms(p, formulation).items():
-        out[f"P_{name}_W"] = np.einsum("ki,ij,kj->k", z, Q, z)
-    for name, Q in storage_forms(p).items():
-        out[f"E_{name}_J"] = np.einsum("ki,ij,kj->k", z, Q, z)
+    if is_linear(sys):
+        z = np.hstack([sim.x, sim.u])
+        for name, Q in power_forms(sys).items():
+            out[f"P_{name}_W"] = np.einsum("ki,ij,kj->k", z, Q, z)
+        for name, Q in storage_forms(sys).items():
+            out[f"E_{name}_J"] = np.einsum("ki,ij,kj->k", z, Q, z)
+        return pd.DataFrame(out)
+    vals = _signal_values(sim, sys, _form_names(sys))
+    shown, _, _ = terms(sys)
+    for name in shown:
+        out[f"P_{name}_W"] = _form_values(sys.physics.terms[name].form, vals)
+    for name, f in sys.physics.stores.items():
+        out[f"E_{name}_J"] = _form_values(f, vals)
     return pd.DataFrame(out)
+
+
+def _steps(h: np.ndarray):
+    keys = np.round(h / h.max(), 12)
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    return [(j, h[np.argmax(keys == k)], inverse == j) for j, k in enumerate(uniq)]
+
+
+def _F(sys, AB) -> np.ndarray:
+    n, m = sys.nstates, sys.ninputs
+    A, B = AB if AB is not None else (np.asarray(sys.A, float), np.asarray(sys.B, float))
+    F = np.zeros((n + m, n + m))
+    F[:n, :n], F[:n, n:] = A, B
+    return F
 
 
 def _interval_grams(F: np.ndarray, Q: np.ndarray, h: float) -> np.ndarray:
@@ -143,75 +227,104 @@ def _interval_grams(F: np.ndarray, Q: np.ndarray, h: float) -> np.ndarray:
     return 0.5 * (G + G.T)
 
 
-def energies(sim: Simulation, p: Parameters, formulation: str) -> pd.DataFrame:
-    """Cumulative energy of every power term (J) from ``t[0]``, exact for piecewise-constant inputs."""
-    A, B = unified_matrices(p, formulation)
-    F = np.zeros((6, 6))
-    F[:4, :4], F[:4, 4:] = A, B
-    T = _conditioning(formulation)
+def energies(sim: Simulation, p: Parameters | None = None, formulation: str | None = None) -> pd.DataFrame:
+    """Cumulative energy of every power term ``E_<term>_J`` from ``t[0]``: exact for LTI with
+    piecewise-constant inputs, trapezoidal with held inputs for nonlinear systems (module docstring)."""
+    sys, AB = _resolve(sim, p, formulation)
+    out = {"t_s": sim.t}
+    h = np.diff(sim.t)
+    if not is_linear(sys):
+        names = _form_names(sys)
+        left, right = _signal_values(sim, sys, names), _signal_values(sim, sys, names, held=True)
+        for name in terms(sys)[0]:
+            form = sys.physics.terms[name].form
+            lv = _form_values(form, {q: v[:-1] for q, v in left.items()})
+            out[f"E_{name}_J"] = _cumsum(0.5 * h * (lv + _form_values(form, right)))
+        return pd.DataFrame(out)
+    F = _F(sys, AB)
+    T = _conditioning(sys)
     Ti = np.linalg.inv(T)                    # exact: T is its own inverse
     F = T @ F @ Ti
-    z = _z(sim) @ T.T
-    h = np.diff(sim.t)
-    keys = np.round(h / h.max(), 12)
-    uniq, inverse = np.unique(keys, return_inverse=True)
-    forms = power_forms(p, formulation)
-    out = {"t_s": sim.t}
-    for name, Q in forms.items():
+    z = np.hstack([sim.x, sim.u]) @ T.T
+    steps_by_h = _steps(h)
+    for name, Q in power_forms(sys).items():
         Q = Ti.T @ Q @ Ti
         steps = np.empty(h.size)
-        for j, k in enumerate(uniq):
-            G = _interval_grams(F, Q, h[np.argmax(keys == k)])
-            sel = inverse == j
+        for _, hj, sel in steps_by_h:
+            G = _interval_grams(F, Q, hj)
             steps[sel] = np.einsum("ki,ij,kj->k", z[:-1][sel], G, z[:-1][sel])
         out[f"E_{name}_J"] = _cumsum(steps)
     return pd.DataFrame(out)
 
 
-def energy_balance(sim: Simulation, p: Parameters, formulation: str) -> dict[str, float]:
+def energy_balance(sim: Simulation, p: Parameters | None = None, formulation: str | None = None) -> dict[str, float]:
     """Every term of the balance over the whole simulation (J), the residual and its relative size.
 
-    ``residual = E_source - sum(sinks) - sum(stored changes)``; ``relative_residual`` divides by
-    the largest magnitude among the terms (so a balance of two large equal flows is not judged
-    against their small difference).
+    Keys: the balanced terms (sources, sinks), ``delta_<store>``, the reported terms (ports,
+    ``mechanical``), ``residual = sum(sources) - sum(sinks) - sum(stored changes)`` and
+    ``relative_residual`` (divided by the largest magnitude among the balanced terms, so a balance
+    of two large equal flows is not judged against their small difference).
     """
+    sys, _ = _resolve(sim, p, formulation)
     e = energies(sim, p, formulation).iloc[-1]
-    z = _z(sim)
-    terms: dict[str, float] = {name: float(e[f"E_{name}_J"]) for name in BALANCE_SOURCES + BALANCE_SINKS}
-    for name, Q in storage_forms(p).items():
-        # z1'Qz1 - z0'Qz0 = (z1 - z0)' Q (z1 + z0): no cancellation of two large stored energies
-        terms[f"delta_{name}"] = float((z[-1] - z[0]) @ Q @ (z[-1] + z[0]))
-    terms["battery"] = float(e["E_battery_J"])
-    terms["mechanical"] = float(e["E_mechanical_J"])
-    residual = terms["source"] - sum(terms[k] for k in BALANCE_SINKS) - sum(terms[f"delta_{s}"] for s in STORES)
-    scale = max(abs(v) for k, v in terms.items() if k not in ("battery", "mechanical"))
-    terms["residual"] = residual
-    terms["relative_residual"] = residual / scale if scale else 0.0
-    return terms
+    shown, stores, roles = terms(sys)
+    out: dict[str, float] = {k: float(e[f"E_{k}_J"]) for k in shown if roles[k] != 0}
+    if is_linear(sys):
+        z = np.hstack([sim.x, sim.u])
+        for name, Q in storage_forms(sys).items():
+            # z1'Qz1 - z0'Qz0 = (z1 - z0)' Q (z1 + z0): no cancellation of two large stored energies
+            out[f"delta_{name}"] = float((z[-1] - z[0]) @ Q @ (z[-1] + z[0]))
+    else:
+        vals = {q: sim.signal(q)[[0, -1]] for q in _form_names(sys)}
+        for name, f in sys.physics.stores.items():
+            v = _form_values(f, vals)
+            out[f"delta_{name}"] = float(v[1] - v[0])
+    for k in shown:
+        if roles[k] == 0:
+            out[k] = float(e[f"E_{k}_J"])
+    balanced = [k for k in shown if roles[k] != 0] + [f"delta_{s}" for s in stores]
+    residual = sum(roles[k] * out[k] for k in shown if roles[k] != 0) - sum(out[f"delta_{s}"] for s in stores)
+    scale = max(abs(out[k]) for k in balanced) if balanced else 0.0
+    out["residual"] = residual
+    out["relative_residual"] = residual / scale if scale else 0.0
+    return out
 
 
-def charge_drawn(sim: Simulation, p: Parameters, formulation: str) -> np.ndarray:
-    """Cumulative charge through the battery terminals ``int ia dt`` [C] from ``t[0]``, exact.
+def charge_drawn(sim: Simulation, p: Parameters | None = None, formulation: str | None = None) -> np.ndarray:
+    """Cumulative charge through the battery terminals ``int iL dt`` [C] from ``t[0]`` (the declared
+    ``charge`` current), exact for LTI.
 
     Computed independently of the SOC state: ``int_0^h e^{F s} ds`` from the block exponential
     ``expm([[F, I], [0, 0]] h)``, applied to ``z_k``.  The charge balance
-    ``SOC(t) - SOC(0) = -charge(t) / Qnom`` then checks the SOC row of A.
+    ``SOC(t) - SOC(0) = -charge(t) / Qnom`` then checks the SOC row of A.  Nonlinear systems:
+    trapezoidal rule with held inputs, as :func:`energies`.
     """
-    A, B = unified_matrices(p, formulation)
-    F = np.zeros((6, 6))
-    F[:4, :4], F[:4, 4:] = A, B
-    z = _z(sim)
+    sys, AB = _resolve(sim, p, formulation)
+    if sys.physics.charge is None:
+        raise ValueError(f"{sys.name}: declares no battery current (no charge balance)")
+    current = sys.physics.charge[0]
     h = np.diff(sim.t)
-    keys = np.round(h / h.max(), 12)
-    uniq, inverse = np.unique(keys, return_inverse=True)
+    if not is_linear(sys):
+        left = _signal_values(sim, sys, [current])[current][:-1]
+        right = _signal_values(sim, sys, [current], held=True)[current]
+        return _cumsum(0.5 * h * (left + right))
+    F = _F(sys, AB)
+    k = F.shape[0]
+    r = _rows(sys)[current]
+    z = np.hstack([sim.x, sim.u])
     steps = np.empty(h.size)
-    for j, k in enumerate(uniq):
-        M = np.zeros((12, 12))
-        M[:6, :6], M[:6, 6:] = F, np.eye(6)
-        phi1 = expm_balanced(M * h[np.argmax(keys == k)])[:6, 6:]
-        sel = inverse == j
-        steps[sel] = z[:-1][sel] @ phi1[IA]
+    for _, hj, sel in _steps(h):
+        M = np.zeros((2 * k, 2 * k))
+        M[:k, :k], M[:k, k:] = F, np.eye(k)
+        phi1 = expm_balanced(M * hj)[:k, k:]
+        steps[sel] = z[:-1][sel] @ (r @ phi1)
     return _cumsum(steps)
+
+
+def capacity(sim_or_sys) -> float:
+    """The declared battery capacity ``Qnom`` [C] of a system (or a simulation's system)."""
+    sys, _ = _resolve(sim_or_sys, None, None)
+    return float(sys.physics.charge[1])
 
 
 def _cumsum(steps: np.ndarray) -> np.ndarray:

@@ -1,4 +1,19 @@
-"""Exact simulation of the LTI models, equilibria and the studies' input scenarios.
+"""One simulation API for linear and nonlinear systems, equilibria, linearisation and the studies' input scenarios.
+
+:func:`simulate` takes a python-control ``StateSpace`` (exact zero-order hold, below) or any
+``NonlinearIOSystem`` (the project's :func:`model.subsystems.nonlinear_battery`, a composition
+with one, or a system a user builds with ``ct.nlsys``), and returns the same :class:`Simulation`
+with named signals.  :func:`linearize` turns a nonlinear system into the ``StateSpace`` that the
+analysis functions (:func:`model.modes`, :func:`model.frequency_response`, :func:`model.bandwidth`,
+:func:`equilibrium`) take.
+
+Nonlinear systems are integrated by ``scipy.integrate.solve_ivp`` (stiff ``Radau`` by default;
+``BDF`` and ``LSODA`` also fit these stiff models), one call per stretch of constant input, so no
+step straddles an input jump; the deviation ``x - x0`` is integrated, so a state that moves little
+relative to its size (SOC near 1) keeps its precision.  Tolerances: ``rtol = 1e-9`` and
+``atol = 1e-9`` in each state's unit, on the deviation (both settable: ``simulate(..., rtol=,
+atol=)``, ``atol`` also per state); the error at the samples is then about ``rtol`` times the
+size of the excursion.
 
 Inputs are piecewise constant: ``u[k]`` is held on ``[t[k], t[k+1])`` (zero-order hold).  For
 such inputs the zero-order-hold discretisation ``x[k+1] = Ad x[k] + Bd u[k]``, with
@@ -10,18 +25,29 @@ breakpoint on the grid.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
 import pandas as pd
+import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 
 from .parameters import Parameters
 from .statespace import SIGNAL_UNITS
 
 __all__ = ["Simulation", "simulate", "time_grid", "step_inputs", "equilibrium", "integrator_states",
-           "discretise"]
+           "discretise", "linearize", "is_linear", "RTOL", "ATOL", "METHOD"]
+
+#: Default tolerances and method of the nonlinear integrator (see the module docstring).
+RTOL, ATOL, METHOD = 1e-9, 1e-9, "Radau"
+
+
+def is_linear(sys) -> bool:
+    """A python-control ``StateSpace`` (simulated exactly); anything else is integrated."""
+    return isinstance(sys, ct.StateSpace)
 
 
 @dataclass(frozen=True)
@@ -36,6 +62,25 @@ class Simulation:
     states: tuple[str, ...]
     outputs: tuple[str, ...]
     meta: dict = field(default_factory=dict)
+    #: the system simulated (for its declarations: energy terms, internal signals); not compared
+    system: object = field(default=None, repr=False, compare=False)
+
+    def signal(self, name: str) -> np.ndarray:
+        """Any signal: a name of :meth:`__getitem__`, or a qualified subsystem signal such as
+        ``battery.iL`` of a composed system (computed from the states and inputs)."""
+        try:
+            return self[name]
+        except KeyError:
+            pass
+        sys = self.system
+        rows = getattr(sys, "signal_rows", None)
+        if rows is not None and name in rows:
+            return np.hstack([self.x, self.u]) @ rows[name]
+        probe = getattr(sys, "probe", None)
+        if probe is not None and name in getattr(sys, "signals", ()):
+            return np.array([probe(tk, xk, uk)[name] for tk, xk, uk in zip(self.t, self.x, self.u)], dtype=float)
+        raise KeyError(f"{name!r}: not a signal of this simulation; have "
+                       f"{self.outputs + self.states + self.inputs + tuple(getattr(sys, 'signals', ()))}")
 
     def __getitem__(self, name: str) -> np.ndarray:
         """A signal by name: an output, else a state, else an input."""
@@ -119,22 +164,40 @@ def step_inputs(t: np.ndarray, Voc: float, T_before: float, T_after: float, t_st
     return u
 
 
-def simulate(sys: ct.StateSpace, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | None = None) -> Simulation:
-    """Exact response of ``sys`` to piecewise-constant ``u`` (shape ``(len(t), n_inputs)``) from ``x0``."""
+def _check_args(sys, t, u, x0):
     t = np.asarray(t, float)
     u = np.asarray(u, float)
+    x0 = np.asarray(x0, float)
+    n, m = sys.nstates, sys.ninputs
+    if u.ndim == 1 and m == 1 and u.shape == t.shape:
+        u = u[:, None]
+    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+        raise ValueError("t: must be a finite, strictly increasing 1-D array of at least 2 samples")
+    if u.shape != (t.size, m):
+        raise ValueError(f"u: shape {u.shape}, expected {(t.size, m)} (one column per input {list(sys.input_labels)})")
+    if x0.shape != (n,):
+        raise ValueError(f"x0: shape {x0.shape}, expected {(n,)} (states {list(sys.state_labels)})")
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x0))):
+        raise ValueError("u and x0: must be finite")
+    return t, u, x0
+
+
+def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | None = None, *,
+             method: str = METHOD, rtol: float = RTOL, atol=ATOL) -> Simulation:
+    """Response of ``sys`` to piecewise-constant ``u`` (shape ``(len(t), n_inputs)``, ``u[k]`` held on
+    ``[t[k], t[k+1])``) from ``x0``.
+
+    A ``StateSpace`` is simulated exactly (zero-order hold; ``method``, ``rtol`` and ``atol`` do not
+    apply); any other python-control I/O system is integrated by ``solve_ivp(method=method)`` with
+    those tolerances (module docstring).  Both return a :class:`Simulation` with the system's signal
+    names, ``meta`` (plus, for nonlinear systems, the solver, its tolerances and its step counts).
+    """
+    t, u, x0 = _check_args(sys, t, u, x0)
+    if not is_linear(sys):
+        return _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol)
     A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)
     C, D = np.asarray(sys.C, float), np.asarray(sys.D, float)
     n = A.shape[0]
-    x0 = np.asarray(x0, float)
-    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
-        raise ValueError("t: must be a finite, strictly increasing 1-D array of at least 2 samples")
-    if u.shape != (t.size, B.shape[1]):
-        raise ValueError(f"u: shape {u.shape}, expected {(t.size, B.shape[1])}")
-    if x0.shape != (n,):
-        raise ValueError(f"x0: shape {x0.shape}, expected {(n,)}")
-    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(x0))):
-        raise ValueError("u and x0: must be finite")
     h = np.diff(t)
     # distinct steps, to rounding: one exact discretisation each
     keys = np.round(h / h.max(), 12)
@@ -162,11 +225,102 @@ def simulate(sys: ct.StateSpace, t: np.ndarray, u: np.ndarray, x0: np.ndarray, m
     x = (x0 + dx).astype(float)
     y = x @ C.T + u @ D.T
     return Simulation(t=t, u=u, x=x, y=y, inputs=tuple(sys.input_labels), states=tuple(sys.state_labels),
-                      outputs=tuple(sys.output_labels), meta=dict(meta or {}))
+                      outputs=tuple(sys.output_labels), meta=dict(meta or {}), system=sys)
 
 
-def integrator_states(sys: ct.StateSpace) -> list[int]:
-    """Indices of states that feed nothing (zero column of ``A``): pure integrators such as SOC."""
+def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
+    if not (np.isfinite(rtol) and rtol > 0):
+        raise ValueError(f"rtol = {rtol!r}: must be finite and > 0")
+    atol = np.broadcast_to(np.asarray(atol, float), x0.shape).copy()
+    if not (np.all(np.isfinite(atol)) and np.all(atol > 0)):
+        raise ValueError(f"atol = {atol!r}: must be finite and > 0 (one value, or one per state)")
+    n = x0.size
+    x = np.empty((t.size, n))
+    x[0] = x0
+    # stretches of constant input: u[k] is held on [t[k], t[k+1])
+    change = np.nonzero(np.any(np.diff(u, axis=0) != 0, axis=1))[0] + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [t.size - 1]])
+    nfev = steps = 0
+    dx0 = np.zeros(n)
+    for a, b in zip(starts, ends):
+        if b <= a:
+            continue
+        uk = u[a]
+
+        def f(tt, dx, uk=uk):
+            return np.asarray(sys.dynamics(tt, x0 + dx, uk), float)
+
+        sol = scipy.integrate.solve_ivp(f, (t[a], t[b]), dx0, method=method, t_eval=t[a:b + 1], rtol=rtol,
+                                        atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"{sys.name}: {method} failed on [{t[a]}, {t[b]}] s: {sol.message}")
+        x[a + 1:b + 1] = x0 + sol.y.T[1:]
+        dx0 = sol.y[:, -1]
+        nfev += sol.nfev
+        steps += sol.t.size
+    y = np.array([np.asarray(sys.output(tk, xk, uk), float) for tk, xk, uk in zip(t, x, u)]).reshape(t.size, -1)
+    info = {"solver": method, "rtol": rtol, "atol": atol.tolist(), "nfev": int(nfev)}
+    return Simulation(t=t, u=u, x=x, y=y, inputs=tuple(sys.input_labels), states=tuple(sys.state_labels),
+                      outputs=tuple(sys.output_labels), meta={**info, **dict(meta or {})}, system=sys)
+
+
+def _jacobians(fun, x: np.ndarray, u: np.ndarray, nout: int) -> tuple[np.ndarray, np.ndarray]:
+    """d fun / dx and d fun / du at (x, u): complex step (exact to rounding for analytic functions,
+    in particular for linear ones), else central differences."""
+    n, m = x.size, u.size
+    z = np.concatenate([x, u]).astype(complex)
+    J = np.empty((nout, n + m))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", np.exceptions.ComplexWarning)
+            h = 1e-30
+            for j in range(n + m):
+                zj = z.copy()
+                zj[j] += 1j * h
+                col = np.asarray(fun(zj[:n], zj[n:]))
+                if not np.iscomplexobj(col):
+                    raise TypeError("no complex result")
+                J[:, j] = col.imag / h
+    except (TypeError, ValueError, np.exceptions.ComplexWarning):
+        zr = z.real
+        for j in range(n + m):
+            h = 1e-6 * max(1.0, abs(zr[j]))
+            zp, zm = zr.copy(), zr.copy()
+            zp[j] += h
+            zm[j] -= h
+            J[:, j] = (np.asarray(fun(zp[:n], zp[n:]), float) - np.asarray(fun(zm[:n], zm[n:]), float)) / (2 * h)
+    return J[:, :n], J[:, n:]
+
+
+def linearize(sys, x_eq, u_eq, name: str | None = None) -> ct.StateSpace:
+    """The LTI system ``d(dx)/dt = A dx + B du``, ``dy = C dx + D du`` of ``sys`` at ``(x_eq, u_eq)``,
+    with the same state, input and output names (deviation variables).
+
+    A ``StateSpace`` is returned as it is (a linear system is its own linearisation).  Otherwise
+    the Jacobians are taken by complex step (``f(x + i h e_j).imag / h``, ``h = 1e-30``), exact to
+    rounding for functions that accept complex numbers (so a nonlinear system with linear
+    equations linearises *exactly* to its LTI twin), with central differences as the fallback.
+    ``(x_eq, u_eq)`` need not be an equilibrium (then ``A dx + B du`` omits the drift ``f(x_eq, u_eq)``).
+    """
+    if is_linear(sys):
+        return sys
+    x_eq, u_eq = np.asarray(x_eq, float), np.asarray(u_eq, float)
+    if x_eq.shape != (sys.nstates,) or u_eq.shape != (sys.ninputs,):
+        raise ValueError(f"x_eq, u_eq: shapes {x_eq.shape}, {u_eq.shape}, expected {(sys.nstates,)}, {(sys.ninputs,)}")
+    A, B = _jacobians(lambda x, u: sys.dynamics(0.0, x, u), x_eq, u_eq, sys.nstates)
+    C, D = _jacobians(lambda x, u: sys.output(0.0, x, u), x_eq, u_eq, sys.noutputs)
+    return ct.ss(A, B, C, D, states=list(sys.state_labels), inputs=list(sys.input_labels),
+                 outputs=list(sys.output_labels), name=name or f"{sys.name}_linearized")
+
+
+def integrator_states(sys, x=None, u=None) -> list[int]:
+    """Indices of states that feed nothing (zero column of ``A``): pure integrators such as SOC.
+
+    For a nonlinear system, of its linearisation at ``(x, u)`` (default: zeros).
+    """
+    if not is_linear(sys):
+        sys = linearize(sys, np.zeros(sys.nstates) if x is None else x, np.zeros(sys.ninputs) if u is None else u)
     A = np.asarray(sys.A, float)
     return [j for j in range(A.shape[1]) if not np.any(A[:, j])]
 
@@ -178,6 +332,8 @@ def equilibrium(sys: ct.StateSpace, u: np.ndarray, integrators: dict[str, float]
     ``integrators`` (default 0) and their constant drift rate ``d/dt`` is returned.
     Returns ``(x_eq, drift)`` with ``drift = {state: rate per second}``.
     """
+    if not is_linear(sys):
+        return _equilibrium_nonlinear(sys, u, integrators)
     A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)
     u = np.asarray(u, float)
     names = list(sys.state_labels)
@@ -191,4 +347,31 @@ def equilibrium(sys: ct.StateSpace, u: np.ndarray, integrators: dict[str, float]
         raise ValueError(f"{sys.name}: no unique equilibrium (singular A without the integrator states)")
     x[keep] = np.linalg.solve(Akk, -(B[keep] @ u))
     rate = A @ x + B @ u
+    return x, {names[j]: float(rate[j]) for j in free}
+
+
+def _equilibrium_nonlinear(sys, u, integrators, x_guess=None):
+    """Newton on the states that are not pure integrators (found on the linearisation), the
+    integrators held at ``integrators`` (default 0); returns ``(x_eq, drift)`` like :func:`equilibrium`."""
+    u = np.asarray(u, float)
+    names = list(sys.state_labels)
+    x = np.zeros(sys.nstates) if x_guess is None else np.asarray(x_guess, float).copy()
+    for j, name in enumerate(names):
+        if integrators and name in integrators:
+            x[j] = integrators[name]
+    free = integrator_states(sys, x, u)
+    keep = [j for j in range(sys.nstates) if j not in free]
+    for j in free:
+        x[j] = (integrators or {}).get(names[j], 0.0)
+
+    def f(xk):
+        xx = x.copy()
+        xx[keep] = xk
+        return np.asarray(sys.dynamics(0.0, xx, u), float)[keep]
+
+    sol = scipy.optimize.root(f, x[keep], method="hybr", options={"xtol": 1e-13})
+    if not sol.success:
+        raise ValueError(f"{sys.name}: no equilibrium found for u = {u.tolist()}: {sol.message}")
+    x[keep] = sol.x
+    rate = np.asarray(sys.dynamics(0.0, x, u), float)
     return x, {names[j]: float(rate[j]) for j in free}
