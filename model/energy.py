@@ -153,10 +153,13 @@ def _conditioning(sys) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- evaluation
 def _signal_values(sim: Simulation, sys, names, held: bool = False) -> dict[str, np.ndarray]:
-    """Signals at the samples (nonlinear systems); ``held``: at ``t[k+1]`` with the input ``u[k]``."""
-    if not held:
-        return {q: sim.signal(q) for q in names}
-    vals = [sys.probe(tk, xk, uk) for tk, xk, uk in zip(sim.t[1:], sim.x[1:], sim.u[:-1])]
+    """Signals at the samples (nonlinear systems, one probe call per sample); ``held``: at ``t[k+1]``
+    with the input ``u[k]`` (the left limit under the zero-order hold)."""
+    if held:
+        samples = zip(sim.t[1:], sim.x[1:], sim.u[:-1])
+    else:
+        samples = zip(sim.t, sim.x, sim.u)
+    vals = [sys.probe(tk, xk, uk) for tk, xk, uk in samples]
     return {q: np.array([v[q] for v in vals], dtype=float) for q in names}
 
 
@@ -275,7 +278,8 @@ def energy_balance(sim: Simulation, p: Parameters | None = None, formulation: st
             # z1'Qz1 - z0'Qz0 = (z1 - z0)' Q (z1 + z0): no cancellation of two large stored energies
             out[f"delta_{name}"] = float((z[-1] - z[0]) @ Q @ (z[-1] + z[0]))
     else:
-        vals = {q: sim.signal(q)[[0, -1]] for q in _form_names(sys)}
+        ends = [sys.probe(sim.t[k], sim.x[k], sim.u[k]) for k in (0, -1)]
+        vals = {q: np.array([e[q] for e in ends], dtype=float) for q in _form_names(sys)}
         for name, f in sys.physics.stores.items():
             v = _form_values(f, vals)
             out[f"delta_{name}"] = float(v[1] - v[0])
