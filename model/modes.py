@@ -17,17 +17,24 @@ a pole at the origin has no time constant and no damping ratio.
 
 from __future__ import annotations
 
+import itertools
+
 import control as ct
 import numpy as np
 import pandas as pd
 import scipy.linalg
 
-__all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_damping_ratio", "LABELS", "COUPLED_SHARE"]
+from .simulate import equilibrium, integrator_states
+
+__all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",
+           "modal_split", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL", "REAL_TOL"]
 
 LABELS = {"Vc": "electrochemical", "ia": "electrical", "wm": "electromechanical", "SOC": "energy (SOC)"}
 COUPLED_SHARE = 0.25
 #: |lambda| below this [1/s] counts as a pole at the origin (an integrator).
 ORIGIN_TOL = 1e-12
+#: a pole with ``|imag| <= REAL_TOL * |lambda|`` counts as real (one of two real poles, not half a pair).
+REAL_TOL = 1e-9
 
 
 def participation_factors(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -90,11 +97,74 @@ def pair_damping_ratio(lam1: complex, lam2: complex) -> float:
     return float(-(lam1 + lam2).real / (2.0 * np.sqrt(prod)))
 
 
+def drivetrain_pair(sys: ct.StateSpace, table: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The drivetrain pair: the two rows of :func:`modes` that are the drivetrain's two modes.
+
+    The one rule (used by :func:`drivetrain_damping_ratio`, hence by the pole-migration and
+    drivetrain-comparison studies and by the claims audit): among the dynamic poles
+    (``|lambda| > ORIGIN_TOL``), every candidate pair is either two real poles or a complex pole
+    with its conjugate (never half a conjugate pair); the pair chosen is the one in which ``ia``
+    and ``wm`` take the largest total participation (sum over its two modes of
+    ``participation_ia + participation_wm``).  So it is the drivetrain's complex pair, or the two
+    real poles it splits into, even where the battery's RC mode mixes into it and the labels of
+    :func:`modes` do not single out two drivetrain modes.  Never chosen by pole position.
+
+    ``table`` is ``modes(sys)`` if already computed (its index is kept in the result).  Raises
+    ``ValueError`` if ``sys`` has fewer than two dynamic poles or neither ``ia`` nor ``wm``.
+    """
+    df = modes(sys) if table is None else table
+    d = df[df["natural_freq_rad_s"] > ORIGIN_TOL]
+    if "participation_ia" not in d and "participation_wm" not in d:
+        raise ValueError(f"{sys.name}: no ia or wm state, so no drivetrain pair")
+    share = d.get("participation_ia", 0) + d.get("participation_wm", 0)
+    real = [i for i in d.index if abs(d.at[i, "imag"]) <= REAL_TOL * d.at[i, "natural_freq_rad_s"]]
+    upper = [i for i in d.index if d.at[i, "imag"] > REAL_TOL * d.at[i, "natural_freq_rad_s"]]
+    options = [list(c) for c in itertools.combinations(real, 2)]
+    for i in upper:  # a complex pair: the member with positive imaginary part and its conjugate
+        conj = min((j for j in d.index if j != i),
+                   key=lambda j: abs(complex(d.at[j, "real"], d.at[j, "imag"])
+                                     - complex(d.at[i, "real"], -d.at[i, "imag"])))
+        options.append([i, conj])
+    if not options:
+        raise ValueError(f"{sys.name}: expected at least two dynamic poles, found {len(d)}")
+    return d.loc[max(options, key=lambda o: float(share[o].sum()))]
+
+
 def drivetrain_damping_ratio(sys: ct.StateSpace) -> float:
-    """:func:`pair_damping_ratio` of the drivetrain pair: the two modes labelled electrical or
-    electromechanical (the drivetrain's complex pair, or the two real poles it splits into)."""
-    m = modes(sys)
-    lam = (m["real"] + 1j * m["imag"])[m["mode"].isin([LABELS["ia"], LABELS["wm"]])].to_numpy()
-    if lam.size != 2:
-        raise ValueError(f"{sys.name}: expected two drivetrain modes, found {lam.size}")
+    """:func:`pair_damping_ratio` of the drivetrain pair (:func:`drivetrain_pair`): < 1 for the
+    drivetrain's complex pair, > 1 for the two real poles it splits into (dimensionless); ``nan``
+    when ``lambda1 lambda2 <= 0`` (a pole at or right of the origin)."""
+    lam = _poles(drivetrain_pair(sys))
     return pair_damping_ratio(lam[0], lam[1])
+
+
+def modal_split(sys: ct.StateSpace, x0: np.ndarray, u: np.ndarray, row: np.ndarray,
+                mode: complex) -> tuple[float, float]:
+    """``(total, slow)``: the change of the output ``row @ x`` from the state ``x0`` to the
+    equilibrium of ``sys`` under the constant input ``u`` (in the output's unit, e.g. V or rad/s),
+    and the part of it carried by the mode ``mode`` (the eigenvalue nearest to it [1/s], with its
+    conjugate if complex).  ``total - slow`` is the part done by the other modes.
+
+    Exact: ``x(t) - x_eq = sum_i v_i exp(lambda_i t) z_i`` on the states that are not pure
+    integrators (:func:`model.simulate.integrator_states`, e.g. SOC: they feed nothing back), so
+    ``row`` must not read an integrator state (``ValueError``).
+    """
+    A = np.asarray(sys.A, float)
+    row = np.asarray(row, float)
+    free = integrator_states(sys)
+    if np.any(row[free]):
+        raise ValueError(f"{sys.name}: the output row reads a pure integrator state; it has no equilibrium")
+    keep = [j for j in range(A.shape[0]) if j not in free]
+    x_eq, _ = equilibrium(sys, u)
+    lam, V = np.linalg.eig(A[np.ix_(keep, keep)])
+    z = np.linalg.solve(V, (np.asarray(x0, float) - x_eq)[keep])
+    r = (row[keep] @ V) * z          # output contribution of each mode at t = 0
+    i = int(np.argmin(np.abs(lam - mode)))
+    slow = {i}
+    if abs(lam[i].imag) > REAL_TOL * abs(lam[i]):
+        slow.add(int(np.argmin(np.abs(lam - np.conj(lam[i])))))
+    return float(-r.sum().real), float(-r[sorted(slow)].sum().real)
+
+
+def _poles(df: pd.DataFrame) -> np.ndarray:
+    return (df["real"] + 1j * df["imag"]).to_numpy()

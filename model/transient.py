@@ -20,17 +20,33 @@ step at ``t_step``, "final" is the last sample of the horizon):
 drivetrain-only model is measured with the same function.)
 - ``ia_oscillation_count`` sign changes of ``ia - final`` after the step beyond the 2 % band: 0 for
   a response without oscillation.
+
+Also here: :func:`rise_time` (the time an output takes to do a share, default 63 %, of its change
+between two equilibria after an input step, from the exact solution rather than the samples) and
+:func:`load_step_response` (the load-torque step on any model with inputs ``[Voc, T_load]``, e.g.
+the drivetrain-only one).
 """
 
 from __future__ import annotations
 
+import math
+
+import control as ct
 import numpy as np
+import scipy.optimize
 
-from .simulate import Simulation
+from .modes import ORIGIN_TOL
+from .simulate import Simulation, discretise, equilibrium, simulate, step_inputs, time_grid
+from .statespace import INPUTS
 
-__all__ = ["step_metrics", "SETTLING_BAND"]
+__all__ = ["step_metrics", "rise_time", "load_step_response", "SETTLING_BAND", "RISE_SHARE",
+           "RISE_POINTS_PER_DECADE"]
 
 SETTLING_BAND = 0.02
+#: the share of the change that defines the rise time: 1 - 1/e (63 %), the time constant of a first-order lag
+RISE_SHARE = 1.0 - math.exp(-1.0)
+#: samples per decade of the geometric grid on which :func:`rise_time` looks for the first crossing
+RISE_POINTS_PER_DECADE = 12
 
 
 def step_metrics(sim: Simulation, t_step: float) -> dict[str, float]:
@@ -80,3 +96,81 @@ def step_metrics(sim: Simulation, t_step: float) -> dict[str, float]:
         out["vterm_sag_V"] = before - extreme
         out["vterm_final_V"] = float(vt[-1])
     return out
+
+
+def _output_row(sys: ct.StateSpace, output: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(c, d)`` with ``output = c @ x + d @ u``: an output of ``sys``, else one of its states."""
+    if output in sys.output_labels:
+        k = list(sys.output_labels).index(output)
+        return np.asarray(sys.C, float)[k], np.asarray(sys.D, float)[k]
+    if output in sys.state_labels:
+        n, m = np.asarray(sys.B).shape
+        return np.eye(n)[list(sys.state_labels).index(output)], np.zeros(m)
+    raise KeyError(f"{output!r}: not an output or state of {sys.name}")
+
+
+def rise_time(sys: ct.StateSpace, u_before: np.ndarray, u_after: np.ndarray, output: str,
+              share: float = RISE_SHARE, integrators: dict[str, float] | None = None,
+              points_per_decade: int = RISE_POINTS_PER_DECADE) -> float:
+    """Rise time [s] of ``output`` after the inputs step from ``u_before`` to ``u_after`` at t = 0.
+
+    The system starts at the equilibrium under ``u_before`` (:func:`model.equilibrium`, pure
+    integrators such as SOC held at ``integrators``); the rise time is the first time at which
+    ``output`` has done ``share`` (default 1 - 1/e, 63 %) of its change to the equilibrium under
+    ``u_after``.  Found on a geometric grid from 1 % of the fastest to 50 of the slowest time
+    constants (``points_per_decade`` evenly spaced samples per decade, one matrix exponential per
+    decade in :func:`model.simulate`, exact at the samples), then refined with ``brentq`` on the
+    exact solution ``x(t) = Ad(t) x0 + Bd(t) u_after`` (relative tolerance 1e-9).
+
+    ``nan`` if the output has no change between the two equilibria, ``sys`` has no dynamic pole, or
+    the share is not reached within the grid; ``0.0`` if a feedthrough (``D``) takes it there at once.
+    """
+    u0, u1 = np.asarray(u_before, float), np.asarray(u_after, float)
+    c, d = _output_row(sys, output)
+    x0, _ = equilibrium(sys, u0, integrators)
+    x1, _ = equilibrium(sys, u1, integrators)
+    y0 = c @ x0 + d @ u0
+    change = (c @ x1 + d @ u1) - y0
+    lam = np.linalg.eigvals(np.asarray(sys.A, float))
+    lam = lam[np.abs(lam) > ORIGIN_TOL]
+    if change == 0 or not lam.size:
+        return math.nan
+    # decade by decade, uniform within each decade
+    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
+    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
+    frac = 1.0 + 9.0 * np.arange(points_per_decade) / points_per_decade
+    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
+    sim = simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
+    done = (sim[output] - y0) / change
+    k = np.nonzero(done >= share)[0]
+    if not k.size:
+        return math.nan
+    if k[0] == 0:
+        return 0.0
+    A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)
+
+    def f(tt):
+        Ad, Bd = discretise(A, B, tt)
+        return (c @ (Ad @ x0 + Bd @ u1) + d @ u1 - y0) / change - share
+
+    return float(scipy.optimize.brentq(f, t[k[0] - 1], t[k[0]], xtol=1e-9 * t[k[0]], rtol=1e-9))
+
+
+def load_step_response(sys: ct.StateSpace, *, Voc: float, T_before: float, T_after: float, t_step: float,
+                       horizon: float, dt: float, x0: np.ndarray | None = None,
+                       integrators: dict[str, float] | None = None, meta: dict | None = None) -> Simulation:
+    """The load-torque step ``T_before -> T_after`` [N m] at ``t_step`` [s] at constant ``Voc`` [V],
+    on any model with inputs ``[Voc, T_load]`` (the unified or the drivetrain-only one).
+
+    The grid is :func:`model.time_grid` (``dt`` [s] up to ``horizon`` [s], the step on the grid),
+    the inputs :func:`model.step_inputs`; the start is ``x0`` or, if ``None``, the equilibrium under
+    the pre-step inputs (:func:`model.equilibrium`, integrators held at ``integrators``).  Simulated
+    exactly by :func:`model.simulate`.
+    """
+    if tuple(sys.input_labels) != INPUTS:
+        raise ValueError(f"{sys.name}: inputs {list(sys.input_labels)}, expected {list(INPUTS)}")
+    t = time_grid(horizon, dt, [t_step])
+    u = step_inputs(t, Voc, T_before, T_after, t_step)
+    if x0 is None:
+        x0, _ = equilibrium(sys, np.array([Voc, T_before]), integrators)
+    return simulate(sys, t, u, x0, meta=meta)
