@@ -154,7 +154,7 @@ rule energy_balance:
 
 
 rule claims:
-    input: study("claims") + study("regen")
+    input: sorted(str(f) for f in Path("studies/claims").glob("*.py")) + CODE + study("regen")
     params: p=PARAMETERS, s=config["studies"]
     output:
         table=report(f"{R}/tables/claims.csv", caption=cap("claims"), category="8. Claims audit"),

@@ -1,7 +1,8 @@
-"""Tests of studies.claims: the table's contract, the verdicts at the paper's parameters with the
-numbers behind them recomputed independently (numpy on the paper's Fig. 3 matrices, scipy), the
-flip of every parameter-dependent verdict on a parameter set that makes the opposite true, and
-the paper-vs-Thevenin rows that must differ.
+"""Tests of studies.claims (the package: one module per paper section, studies/claims/shared.py for
+the thresholds, the Claim record and the context): the table's contract, the verdicts at the
+paper's parameters with the numbers behind them recomputed independently (numpy on the paper's
+Fig. 3 matrices, scipy), the flip of every parameter-dependent verdict on a parameter set that
+makes the opposite true, and the paper-vs-Thevenin rows that must differ.
 """
 
 from __future__ import annotations
@@ -12,16 +13,20 @@ import math
 import time
 from pathlib import Path
 
+import control as ct
 import numpy as np
 import pandas as pd
 import pytest
 
 import model
-from model.modes import drivetrain_damping_ratio
+from model.modes import ORIGIN_TOL, drivetrain_damping_ratio, modal_split
 from studies import claims, common, regen
+from studies.claims import section_6_2, section_6_3
+from studies.claims.shared import Claim, Context, b_entry
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = common.load_config(ROOT / "config" / "paper.yaml")
+SETTINGS = CONFIG["studies"]
 P = common.parameters(CONFIG)
 
 REQUIRED_IDS = {
@@ -122,7 +127,7 @@ FLIPS = [
 @functools.lru_cache(maxsize=None)
 def _table(name: str) -> pd.DataFrame:
     p = P if name == "paper" else P.replace(**SETS[name])
-    return claims.compute(p, CONFIG)
+    return claims.compute(p, SETTINGS)
 
 
 def _row(df: pd.DataFrame, id: str, formulation: str = "both") -> pd.Series:
@@ -185,7 +190,7 @@ def test_paper_verdicts():
 
 def test_compute_is_fast_and_pure():
     t0 = time.perf_counter()
-    a = claims.compute(P, CONFIG)
+    a = claims.compute(P, SETTINGS)
     assert time.perf_counter() - t0 < 3.0
     pd.testing.assert_frame_equal(a, _table("paper"))
 
@@ -301,9 +306,9 @@ def test_cth_sweep_numbers():
     assert np.all(np.diff(re) > 0)
     assert _row(_table("paper"), "6.4.3-a")["measured"] == 1.0
     # the sweep is sorted before judging "increasing Cth": a reversed config gives the same row
-    cfg = {**CONFIG, "studies": {**CONFIG["studies"], "pole_migration": {
-        **CONFIG["studies"]["pole_migration"], "Cth_F": CONFIG["studies"]["pole_migration"]["Cth_F"][::-1]}}}
-    assert _row(claims.compute(P, cfg), "6.4.3-a")["verdict"] == R
+    settings = {**SETTINGS, "pole_migration": {**SETTINGS["pole_migration"],
+                                               "Cth_F": SETTINGS["pole_migration"]["Cth_F"][::-1]}}
+    assert _row(claims.compute(P, settings), "6.4.3-a")["verdict"] == R
 
 
 def test_regen_mirror_and_energy_numbers():
@@ -342,7 +347,7 @@ def test_capacitor_voltage_lags_the_current():
 def test_drivetrain_only_step_uses_step_metrics():
     # the drivetrain-only load step is measured by model.transient.step_metrics (no Vc/SOC/Vterm there)
     s = common.step_settings(CONFIG)
-    sim = claims._drivetrain_step(P, s)
+    sim = Context(P, SETTINGS).drivetrain_step()
     m = model.transient.step_metrics(sim, s["t_step_s"])
     assert "vc_change_V" not in m and "vterm_sag_V" not in m
     d = P.drivetrain
@@ -390,8 +395,8 @@ def test_sag_numbers_do_not_depend_on_the_horizon():
         sags.append(vt(x0) - vt(x1))
         assert sags[-1] == pytest.approx((q.battery.Rs + rth) * (x1[1] - x0[1]), rel=1e-9)
     np.testing.assert_allclose([sags[0], sags[-1]], [2.25, 10.0], rtol=0.01)
-    long = {**CONFIG, "studies": {**CONFIG["studies"], "step_load": {**s, "horizon_s": 3.0}}}
-    for cfg in (CONFIG, long):
+    long = {**CONFIG, "studies": {**SETTINGS, "step_load": {**s, "horizon_s": 3.0}}}
+    for cfg in (CONFIG, long):                   # the full config is accepted too (backward compatible)
         row = _row(claims.compute(P, cfg), "6.4.3-b")
         assert row["measured"] == pytest.approx((sags[-1] - sags[0]) / sags[0], rel=1e-9)
         assert row["verdict"] == PARTLY           # sag amplified, damping not reduced
@@ -409,8 +414,8 @@ def test_speed_settles_to_the_equilibrium_in_two_stages():
     assert row["verdict"] == R
     # the modal split: after the drivetrain modes have died out, wm - wm_eq is the slow mode alone
     lam_rc = -1 / (P.battery.Rth * P.battery.Cth)
-    total, slow = claims._modal_split(model.unified(P), sim.x[k0], np.array([P.battery.Voc, s["T_load_step_Nm"]]),
-                                      np.array([0, 0, 1.0, 0]), complex(lam_rc))
+    total, slow = modal_split(model.unified(P), sim.x[k0], np.array([P.battery.Voc, s["T_load_step_Nm"]]),
+                                np.array([0, 0, 1.0, 0]), complex(lam_rc))
     assert total == pytest.approx(x1[2] - sim["wm"][k0], rel=1e-9)
     t_end = sim.t[-1] - s["t_step_s"]
     slow_pole = np.max(np.linalg.eigvals(A)[np.abs(np.linalg.eigvals(A)) > 1e-12].real)
@@ -439,7 +444,7 @@ def test_verdict_flips(name, cid, formulation, expected):
 
 def test_every_parameter_dependent_claim_has_a_flip():
     flipped = {(c, f) for _, c, f, _ in FLIPS}
-    fixed = {("6.3-a", "both"),      # flipped below with an (unphysical) negative friction
+    fixed = {("6.3-a", "both"),      # no valid set is unstable (passive circuit): verdict logic tested below
              ("6.2-e", "both"),      # likewise: a passive drivetrain always settles to a lower speed
              ("6.4.3-a", "both"),    # holds for every parameter set: d lambda/d Cth = -lambda p_Vc / Cth
              ("6.4.4-b", "both")}    # superposition: no parameter of a linear model can flip it
@@ -447,17 +452,66 @@ def test_every_parameter_dependent_claim_has_a_flip():
     assert testable - flipped - fixed == set()
 
 
-def test_stability_flips_with_negative_friction():
-    # Parameters validation forbids Beq < 0; dataclasses.replace builds the set anyway.  With
-    # Ra B + Kt Kv < 0 a real pole crosses into the right half-plane.
+def _unstable_plant() -> ct.StateSpace:
+    """The paper's Fig. 3 model written out with a negative friction Beq = -12 N m s/rad, so that
+    Ra B + Kt Kv < 0 and a real pole sits in the right half-plane.  No valid parameter set does this
+    (``Parameters`` requires Beq >= 0: the circuit is passive), so the system is built here, not
+    through ``Parameters``."""
+    b, d, Beq = P.battery, P.drivetrain, -12.0
+    A = np.array([
+        [-1 / (b.Rth * b.Cth), -1 / b.Cth, 0, 0],
+        [1 / d.La, -(d.Ra + b.Rs) / d.La, -d.Kv / d.La, 0],
+        [0, d.Kt / d.Jeq, -Beq / d.Jeq, 0],
+        [0, -1 / b.Qnom, 0, 0],
+    ])
+    B = np.array([[1 / (b.Rth * b.Cth), 0], [0, 0], [0, -1 / d.Jeq], [0, 0]])
+    return ct.ss(A, B, np.eye(4), np.zeros((4, 2)), states=list(model.STATES), inputs=list(model.INPUTS),
+                 outputs=list(model.STATES), name="unstable")
+
+
+def test_stability_and_settling_verdicts_on_an_unstable_plant():
+    # 6.3-a and 6.2-e cannot flip on a valid parameter set; their verdict logic is tested directly on the
+    # numbers of an unstable plant (and of the paper's), measured the way the section modules measure them
+    s = common.step_settings(CONFIG)
+    dT = s["T_load_step_Nm"] - s["T_load_before_Nm"]
+    for sys, stable in ((_unstable_plant(), False), (model.unified(P), True)):
+        m = model.modes(sys)
+        dyn, origin = m[m["natural_freq_rad_s"] > ORIGIN_TOL], m[m["natural_freq_rad_s"] <= ORIGIN_TOL]
+        max_re = float(dyn["real"].max())
+        assert (max_re < 0) == stable
+        assert len(origin) == 1 and origin["mode"].iloc[0] == "energy (SOC)"
+        verdict = section_6_3.stability_verdict(max_re, len(origin), origin["mode"].iloc[0])
+        assert verdict == (R if stable else X)
+        # 6.2-e: the load step makes dwm/dt fall at once (-dT/Jeq, read from B); the stable plant settles
+        # to a lower speed, the unstable one never settles (its equilibrium is even above): only partly
+        slope = b_entry(sys, "wm", "T_load") * dT
+        assert slope == pytest.approx(-dT / P.drivetrain.Jeq, rel=1e-15) and slope < 0
+        x0, _ = model.equilibrium(sys, np.array([P.battery.Voc, s["T_load_before_Nm"]]), {"SOC": 0.8})
+        x1, _ = model.equilibrium(sys, np.array([P.battery.Voc, s["T_load_step_Nm"]]), {"SOC": 0.8})
+        drop = x0[2] - x1[2]
+        assert (drop > 0) == stable
+        assert section_6_2.settling_verdict(slope, max_re, drop) == (R if stable else PARTLY)
+    # the rest of the two verdict tables
+    assert section_6_3.stability_verdict(-0.005, 2, None) == X                 # two integrators
+    assert section_6_3.stability_verdict(-0.005, 1, "electrochemical") == X    # the origin pole is not SOC
+    assert section_6_3.stability_verdict(0.0, 1, "energy (SOC)") == X          # a marginal dynamic mode
+    assert section_6_2.settling_verdict(0.0, -1.0, 1.0) == X                   # no drop
+    assert section_6_2.settling_verdict(-1.0, -1.0, -1.0) == PARTLY            # settles, but higher
+
+
+def test_sections_on_an_unstable_plant_keep_the_table_contract():
+    # Sections 6.2 and 6.3 sweep nothing, so they can run on the (unvalidated) negative-friction set of
+    # the previous test: the rows that need a decaying response turn "not testable" instead of reporting
+    # an undefined number, and the rows keep the contract (no inf, blanks only for "not testable")
     q = dataclasses.replace(P, drivetrain=dataclasses.replace(P.drivetrain, Beq=-12.0))
-    assert np.linalg.eigvals(_paper_A(q)).real.max() > 0
-    df = claims.compute(q, CONFIG)
-    row = _row(df, "6.3-a")
-    assert row["verdict"] == X and row["measured"] > 0
-    # the speed still drops at once, but never settles: 6.2-e is only partly true
-    assert _row(df, "6.2-e")["verdict"] == PARTLY
+    np.testing.assert_array_equal(model.unified_matrices(q)[0], _unstable_plant().A)
+    c = Context(q, SETTINGS)
+    rows = section_6_2.claims(c) + section_6_3.claims(c)
+    df = pd.DataFrame([r.row() for r in rows], columns=claims.COLUMNS)
     _check_numbers(df)
+    assert _row(df, "6.3-a")["verdict"] == X and _row(df, "6.3-a")["measured"] > 0
+    assert _row(df, "6.2-e")["verdict"] == PARTLY and "does not settle" in _row(df, "6.2-e")["evidence"]
+    assert set(df.loc[df["id"] == "6.3-b", "verdict"]) == {NT}
 
 
 @pytest.mark.parametrize("name", ["underdamped", "fast_rc", "lossy"])
@@ -482,3 +536,39 @@ def test_formulation_rows():
     fast = _table("fast_rc")
     assert _row(fast, "6.3-b", "both")["verdict"] == R
     assert _row(fast, "6.2-c", "paper")["verdict"] == _row(fast, "6.2-c", "thevenin")["verdict"] == R
+
+
+# ---------------------------------------------------------------------------- layout and records
+def test_settings_or_full_config_give_the_same_table():
+    pd.testing.assert_frame_equal(claims.compute(P, CONFIG), _table("paper"))
+
+
+def test_package_layout():
+    # one module per paper section, each under ~400 lines, each row in its module's section
+    pkg = ROOT / "studies" / "claims"
+    assert not (ROOT / "studies" / "claims.py").exists()
+    for f in pkg.glob("*.py"):
+        assert len(f.read_text().splitlines()) <= 400, f.name
+    c = Context(P, SETTINGS)
+    ids = []
+    for section in claims.SECTIONS:
+        rows = section.claims(c)
+        assert rows and all(isinstance(r, Claim) and r.section == section.SECTION for r in rows), section.__name__
+        ids += [r.id for r in rows]
+    assert ids == list(_table("paper")["id"])                   # the sections, in the table's order
+
+
+def test_claim_record_enforces_the_contract():
+    ok = dict(id="6.2-a", section="6.2", claim="words", test="a test", measured=1.0, threshold=0.9,
+              verdict=R, formulation="both", evidence="numbers")
+    row = Claim(**ok).row()
+    assert list(row) == claims.COLUMNS and row["measured"] == 1.0
+    assert math.copysign(1.0, Claim(**{**ok, "measured": -0.0}).row()["measured"]) == 1.0   # no "-0.0" in the CSV
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Claim(**ok).verdict = X
+    nt = Claim(**{**ok, "measured": None, "threshold": None, "verdict": NT}).row()
+    assert math.isnan(nt["measured"]) and math.isnan(nt["threshold"])
+    for bad in ({"measured": math.inf}, {"threshold": math.nan}, {"measured": None}, {"verdict": "maybe"},
+                {"formulation": "other"}, {"section": "6.3"}, {"verdict": NT}):
+        with pytest.raises(ValueError):
+            Claim(**{**ok, **bad})

@@ -1,0 +1,95 @@
+"""Claims audit: every qualitative claim of the paper's Sections 6.2-6.4 and 8.1, turned into a
+computed test with a threshold and a verdict.
+
+``compute(p, settings)`` is pure: it evaluates the model at the parameters ``p`` with the study
+settings ``settings`` (the pipeline config's ``studies`` section; the full config is accepted too)
+and returns one row per (claim, formulation).  Nothing is hard-coded: each verdict is the outcome
+of comparing a number measured on the model with a threshold, so it flips when the parameters make
+the opposite true (``tests/test_claims.py`` shows the flips).  ``docs/claims.md`` gives, for each
+claim, the paper's words, the test, why the test is a fair reading and what flips it.
+
+Layout: one module per paper section (:mod:`.section_6_2`, :mod:`.section_6_3`,
+:mod:`.section_6_4_1` ... :mod:`.section_6_4_5`, :mod:`.section_8_1`), each a function
+``claims(context) -> list[Claim]``; :mod:`.shared` holds the thresholds, the row record
+:class:`~.shared.Claim` and the shared :class:`~.shared.Context` (simulations computed once).
+
+Columns: ``id, section, claim, test, measured, threshold, verdict, formulation, evidence``.
+``verdict`` is one of :data:`VERDICTS`; ``measured``/``threshold`` are floats (blank only for
+"not testable"; never inf); ``formulation`` is ``paper``, ``thevenin`` or ``both`` (``both``: the
+quantity is identical in the two formulations, e.g. poles, ``ia``, ``wm``, ``SOC``, ``Vterm`` at
+constant ``Voc``).  Rows whose claim involves ``Voc`` as an input or the meaning of ``Vc`` come
+twice; the capacitor-voltage rows are evaluated on the internal node voltage in both
+(:func:`model.statespace.node_voltage`), so they compare like with like; 6.3-b adds a ``both`` row
+comparing the two formulations' bandwidths.
+
+Model functions behind the rows: :func:`model.modes`, :func:`model.modes.drivetrain_pair` and
+:func:`model.modes.drivetrain_damping_ratio` (the drivetrain pair, one rule for every study),
+:func:`model.modes.modal_split`, :func:`model.bandwidth` / :func:`model.frequency.evaluate` (Bode),
+:func:`model.transient.rise_time`, :func:`model.simulate` via :func:`studies.common.step_simulation`
+and :func:`model.transient.load_step_response` (load steps), :func:`model.equilibrium` (post-step
+steady states, horizon-independent), :func:`model.transient.step_metrics`,
+:func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.energy.energies`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import pandas as pd
+
+import model
+from studies import common
+
+from . import (section_6_2, section_6_3, section_6_4_1, section_6_4_2, section_6_4_3, section_6_4_4, section_6_4_5,
+               section_8_1)
+from .shared import (ALTERED_SHIFT, BANDWIDTH_FACTOR, COLUMNS, CONTRADICTED, ENERGY_ASYMMETRY, ENERGY_ASYMMETRY_MIN,
+                     IMMEDIATE_SHARE, IMMEDIATE_WINDOW_S, INTERACTION_SHIFT, LONGER_TIME_CONSTANT, MARGIN_REL,
+                     MIRROR_ASYMMETRY, MONO_TOL, NOT_TESTABLE, OVERSHOOT_TREND_PP, PARTLY, REPRODUCED, SAG_AMPLIFIED,
+                     SCALE_SEPARATION, SLOW_SHARE, SOC_QUASI_CONSTANT, STRESS_REL, TREND_REL, VERDICTS,
+                     VISIBLE_OVERSHOOT_PCT, VOC_STEP_REL, WEAK_INTERACTION_SHIFT, Claim, Context)
+
+__all__ = ["COLUMNS", "VERDICTS", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE", "Claim", "Context",
+           "SECTIONS", "compute", "main"]
+
+#: the section modules, in the table's row order
+SECTIONS = (section_6_2, section_6_3, section_6_4_1, section_6_4_2, section_6_4_3, section_6_4_4, section_6_4_5,
+            section_8_1)
+
+# ---------------------------------------------------------------------------- study registry
+# The study registry's record goes here: STUDY = ...  (this study's outputs: tables/claims.csv;
+# its inputs: every studies/claims/*.py, the model code and studies/regen.py).  Added at merge.
+
+
+def _studies_settings(settings: Mapping[str, Any]) -> Mapping[str, Any]:
+    """The ``studies`` section: ``settings`` itself, or ``settings["studies"]`` if given the full config."""
+    return settings["studies"] if "studies" in settings else settings
+
+
+def claims(p: model.Parameters, settings: Mapping[str, Any]) -> list[Claim]:
+    """Every tested claim at parameters ``p`` (settings as for :func:`compute`), as records."""
+    c = Context(p, _studies_settings(settings))
+    return [claim for section in SECTIONS for claim in section.claims(c)]
+
+
+def compute(p: model.Parameters, settings: Mapping[str, Any]) -> pd.DataFrame:
+    """The claims table at parameters ``p`` with the study settings ``settings`` (pure).
+
+    ``settings`` is the pipeline config's ``studies`` section (``config["studies"]``); for backward
+    compatibility the full config is accepted too (a mapping with a ``studies`` key).
+    """
+    df = pd.DataFrame([c.row() for c in claims(p, settings)], columns=COLUMNS)
+    df["measured"] = df["measured"].astype(float)
+    df["threshold"] = df["threshold"].astype(float)
+    return df
+
+
+def main(config: dict[str, Any], out_csv: str) -> None:
+    """Compute the claims table at the configured parameters and write it to ``out_csv``."""
+    common.write_csv(compute(common.parameters(config), config["studies"]), out_csv)
+
+
+if __name__ == "__main__":  # pragma: no cover - Snakemake calls main()
+    import sys
+
+    main(common.load_config(sys.argv[1]), sys.argv[2])
