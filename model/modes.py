@@ -11,6 +11,10 @@ depend on the states' units.  Labels by the state that dominates a mode:
 and a mode in which both ``ia`` and ``wm`` take at least ``COUPLED_SHARE`` is
 "electromechanical" (the drivetrain's complex pair).  Labels are never assigned by position.
 
+The drivetrain pair (:func:`drivetrain_pair`, behind :func:`drivetrain_damping_ratio`) is chosen
+by participation too, not by the labels: one rule for every study.  :func:`modal_split` splits an
+output's change to the equilibrium exactly into the part of one mode and the rest.
+
 Undefined quantities are left empty (NaN in memory, a blank CSV cell), never set to inf:
 a pole at the origin has no time constant and no damping ratio.
 """
