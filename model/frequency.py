@@ -7,7 +7,8 @@ channel except the SOC output has a finite DC gain.  :func:`minimal_channel` rem
 states that a channel structurally cannot see (SOC, from every output but SOC itself), exactly and
 without a rank tolerance; the DC gain and bandwidth are computed on that realisation.
 
-Bandwidth = the lowest frequency at which ``|G(j w)|`` falls to ``|G(0)|/sqrt(2)`` (-3 dB),
+Bandwidth = the lowest frequency at which ``|G(j w)|`` falls to ``|G(0)|/sqrt(2)`` exactly
+(:data:`BANDWIDTH_LEVEL`; "-3 dB" is this level rounded, -3.0103 dB; the project uses it everywhere),
 found by bracketing on a log grid and refining with Brent's method.  A negative DC gain (e.g.
 ``T_load -> wm``) uses ``|G(0)|``.  A channel whose minimal realisation keeps a pole at the
 origin has no DC gain and no bandwidth: :class:`ValueError` says so.
@@ -20,7 +21,12 @@ import numpy as np
 import pandas as pd
 import scipy.optimize
 
-__all__ = ["channel", "minimal_channel", "dc_gain", "bandwidth", "frequency_response", "evaluate"]
+__all__ = ["channel", "minimal_channel", "dc_gain", "bandwidth", "frequency_response", "evaluate",
+           "BANDWIDTH_LEVEL", "BANDWIDTH_DB"]
+
+#: The bandwidth's level relative to the DC gain, |G|/|G(0)| = 1/sqrt(2), and the same in dB (-3.0103).
+BANDWIDTH_LEVEL = 1.0 / np.sqrt(2.0)
+BANDWIDTH_DB = 20.0 * np.log10(BANDWIDTH_LEVEL)
 
 
 def channel(sys: ct.StateSpace, input: str, output: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -85,9 +91,10 @@ def dc_gain(sys: ct.StateSpace, input: str, output: str) -> float:
     return float((d - c @ np.linalg.solve(A, b))[0, 0])
 
 
-def bandwidth(sys: ct.StateSpace, input: str, output: str, drop_db: float = -3.0103,
+def bandwidth(sys: ct.StateSpace, input: str, output: str, drop_db: float = BANDWIDTH_DB,
               omega_max: float = 1e8) -> float:
-    """Lowest ``w`` [rad/s] with ``|G(jw)| = |G(0)| * 10**(drop_db/20)``; ``nan`` if it never drops."""
+    """Lowest ``w`` [rad/s] with ``|G(jw)| = |G(0)| * 10**(drop_db/20)`` (default: ``|G(0)|/sqrt(2)``);
+    ``nan`` if it never drops."""
     real = minimal_channel(sys, input, output)
     g0 = abs(dc_gain(sys, input, output))
     if g0 == 0:

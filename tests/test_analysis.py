@@ -17,20 +17,15 @@ import pytest
 import scipy.linalg
 
 import model
+from conftest import fig3_matrices
 from model.modes import drivetrain_damping_ratio, drivetrain_pair, modal_split, pair_damping_ratio
 from model.transient import RISE_SHARE, load_step_response, rise_time
 from studies import common, pole_migration
 
 
 def _paper_A(p: model.Parameters) -> np.ndarray:
-    """The paper's Fig. 3 state matrix (states Vc, ia, wm, SOC), written out from the equations."""
-    b, d = p.battery, p.drivetrain
-    return np.array([
-        [-1 / (b.Rth * b.Cth), -1 / b.Cth, 0, 0],
-        [1 / d.La, -(d.Ra + b.Rs) / d.La, -d.Kv / d.La, 0],
-        [0, d.Kt / d.Jeq, -d.Beq / d.Jeq, 0],
-        [0, -1 / b.Qnom, 0, 0],
-    ])
+    """The paper's Fig. 3 state matrix (states Vc, ia, wm, SOC): the oracle of tests/conftest.py."""
+    return fig3_matrices(p, "paper")[0]
 
 
 def _pair_by_brute_force(A: np.ndarray, states=("Vc", "ia", "wm", "SOC")) -> np.ndarray:

@@ -19,6 +19,7 @@ import pandas as pd
 import pytest
 
 import model
+from conftest import assert_equal_to_rounding, fig3_matrices
 from model.modes import ORIGIN_TOL, drivetrain_damping_ratio, modal_split
 from studies import claims, common, regen
 from studies.claims import section_6_2, section_6_3
@@ -137,14 +138,8 @@ def _row(df: pd.DataFrame, id: str, formulation: str = "both") -> pd.Series:
 
 
 def _paper_A(p: model.Parameters) -> np.ndarray:
-    """The paper's Fig. 3 state matrix, written out here (not taken from model.statespace)."""
-    b, d = p.battery, p.drivetrain
-    return np.array([
-        [-1 / (b.Rth * b.Cth), -1 / b.Cth, 0, 0],
-        [1 / d.La, -(d.Ra + b.Rs) / d.La, -d.Kv / d.La, 0],
-        [0, d.Kt / d.Jeq, -d.Beq / d.Jeq, 0],
-        [0, -1 / b.Qnom, 0, 0],
-    ])
+    """The paper's Fig. 3 state matrix: the hand-written oracle of tests/conftest.py."""
+    return fig3_matrices(p, "paper")[0]
 
 
 # ---------------------------------------------------------------------------- contract
@@ -225,9 +220,8 @@ def test_stability_numbers():
 
 
 def _paper_B(p: model.Parameters) -> np.ndarray:
-    """The paper's Fig. 3 input matrix (inputs Voc, T_load), written out here."""
-    b, d = p.battery, p.drivetrain
-    return np.array([[1 / (b.Rth * b.Cth), 0], [0, 0], [0, -1 / d.Jeq], [0, 0]])
+    """The paper's Fig. 3 input matrix (inputs Voc, T_load): the oracle of tests/conftest.py."""
+    return fig3_matrices(p, "paper")[1]
 
 
 def _t63_wm_after_voc_step(A: np.ndarray, B: np.ndarray) -> float:
@@ -457,14 +451,7 @@ def _unstable_plant() -> ct.StateSpace:
     Ra B + Kt Kv < 0 and a real pole sits in the right half-plane.  No valid parameter set does this
     (``Parameters`` requires Beq >= 0: the circuit is passive), so the system is built here, not
     through ``Parameters``."""
-    b, d, Beq = P.battery, P.drivetrain, -12.0
-    A = np.array([
-        [-1 / (b.Rth * b.Cth), -1 / b.Cth, 0, 0],
-        [1 / d.La, -(d.Ra + b.Rs) / d.La, -d.Kv / d.La, 0],
-        [0, d.Kt / d.Jeq, -Beq / d.Jeq, 0],
-        [0, -1 / b.Qnom, 0, 0],
-    ])
-    B = np.array([[1 / (b.Rth * b.Cth), 0], [0, 0], [0, -1 / d.Jeq], [0, 0]])
+    A, B = fig3_matrices(dataclasses.replace(P, drivetrain=dataclasses.replace(P.drivetrain, Beq=-12.0)), "paper")
     return ct.ss(A, B, np.eye(4), np.zeros((4, 2)), states=list(model.STATES), inputs=list(model.INPUTS),
                  outputs=list(model.STATES), name="unstable")
 
@@ -504,7 +491,7 @@ def test_sections_on_an_unstable_plant_keep_the_table_contract():
     # the previous test: the rows that need a decaying response turn "not testable" instead of reporting
     # an undefined number, and the rows keep the contract (no inf, blanks only for "not testable")
     q = dataclasses.replace(P, drivetrain=dataclasses.replace(P.drivetrain, Beq=-12.0))
-    np.testing.assert_array_equal(model.unified_matrices(q)[0], _unstable_plant().A)
+    assert_equal_to_rounding(model.unified_matrices(q)[0], _unstable_plant().A)
     c = Context(q, SETTINGS)
     rows = section_6_2.claims(c) + section_6_3.claims(c)
     df = pd.DataFrame([r.row() for r in rows], columns=claims.COLUMNS)

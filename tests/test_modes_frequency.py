@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import model
+from conftest import fig3_matrices
 from model import frequency
 
 # ------------------------------------------------------------------------------ helpers
@@ -22,17 +23,9 @@ def _hand(p):
 
 
 def _three_state(p, formulation):
-    """[Vc, ia, wm] model without SOC, written from the circuit equations (not from model code)."""
-    h = _hand(p)
-    a, R = 1 / (h["Rth"] * h["Cth"]), h["Ra"] + h["Rs"]
-    s = 1.0 if formulation == "thevenin" else -1.0
-    # paper: Cth dVc = (Voc - Vc)/Rth - ia, La dia = Vc - R ia - Kv wm
-    # thevenin: Cth dVc = ia - Vc/Rth,      La dia = Voc - Vc - R ia - Kv wm
-    A = np.array([[-a, s / h["Cth"], 0], [-s / h["La"], -R / h["La"], -h["Kv"] / h["La"]],
-                  [0, h["Kt"] / h["Jeq"], -h["Beq"] / h["Jeq"]]])
-    b_voc = np.array([0, 1 / h["La"], 0]) if formulation == "thevenin" else np.array([a, 0, 0])
-    b_tl = np.array([0, 0, -1 / h["Jeq"]])
-    return A, b_voc, b_tl
+    """[Vc, ia, wm] model without SOC: the hand-written oracle (tests/conftest.py) without its SOC row and column."""
+    A, B = fig3_matrices(p, formulation)
+    return A[:3, :3], B[:3, 0], B[:3, 1]
 
 
 def _mag(A, b, c, omega):
@@ -223,8 +216,9 @@ def test_drivetrain_bandwidth_closed_form(paper_params):
         sys = model.drivetrain_only(p)
         exact_3db = -10 * np.log10(2.0)  # |G(0)|/sqrt(2) exactly
         assert model.bandwidth(sys, "Voc", "wm", drop_db=exact_3db) == pytest.approx(np.sqrt(x), rel=1e-10)
-        # the default drop_db = -3.0103 is -10 log10(2) rounded: ~1e-8 relative away
-        assert model.bandwidth(sys, "Voc", "wm") == pytest.approx(np.sqrt(x), rel=1e-7)
+        # the default level is |G(0)|/sqrt(2) exactly (model.frequency.BANDWIDTH_LEVEL)
+        assert model.bandwidth(sys, "Voc", "wm") == pytest.approx(np.sqrt(x), rel=1e-10)
+        assert model.frequency.BANDWIDTH_DB == pytest.approx(exact_3db, rel=1e-15)
     assert model.bandwidth(model.drivetrain_only(paper_params), "Voc", "wm") == pytest.approx(17.4001, abs=1e-4)
 
 
