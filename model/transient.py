@@ -1,15 +1,20 @@
 """Transient metrics of a load step, measured on a simulated trajectory.
 
 Definitions (all measured on the sampled, exact trajectory; ``k0`` is the last sample before the
-step at ``t_step``, "final" is the last sample of the horizon):
+step at ``t_step``; "final" is the last sample of the *horizon*, not the new steady state: with the
+electrochemical mode (``Rth Cth`` = 200 s at the paper's parameters) still moving, the end-of-horizon
+values differ from the equilibrium ones, which are given separately):
 
 - ``initial_current_A``  ia just before the step;  ``final_current_A``  ia at the horizon end;
 - ``peak_current_A``     the extreme of ia after the step in the direction of the change
   (max for an increase, min for a decrease);
 - ``overshoot_pct``      ``100 * (peak - final) / (final - initial)``, >= 0 (0: no overshoot);
-- ``settling_time_2pct_s`` time after the step from which ia stays within 2 % of
-  ``|final - initial|`` of the final value (0 if it never leaves the band);
-- ``speed_drop_rad_s``   ``wm(before) - wm(final)`` (negative: the speed rose, as in regen);
+- ``settling_time_2pct_s`` measured on the armature current ``ia``: the time after the step from
+  which ia stays within 2 % of ``|final - initial|`` of its end-of-horizon value (0 if it never
+  leaves the band);
+- ``final_speed_rad_s``  wm at the end of the horizon;
+- ``speed_drop_rad_s``   ``wm(before) - wm(final)``, the drop at the end of the horizon (negative:
+  the speed rose, as in regen);
 - ``min_speed_rad_s``, ``max_speed_rad_s`` after the step;
 - ``vterm_sag_V``        ``Vterm(before) - extreme Vterm`` after the step, the extreme taken in the
   direction of the change (min when Vterm falls, max when it rises: negative in regen);
@@ -20,6 +25,11 @@ step at ``t_step``, "final" is the last sample of the horizon):
 drivetrain-only model is measured with the same function.)
 - ``ia_oscillation_count`` sign changes of ``ia - final`` after the step beyond the 2 % band: 0 for
   a response without oscillation.
+- ``equilibrium_current_A``, ``equilibrium_speed_rad_s``: ia and wm at the equilibrium under the
+  post-step inputs (SOC held at its value at the step; horizon-independent);
+  ``equilibrium_speed_drop_rad_s`` ``wm(before) - wm_eq``; ``equilibrium_vterm_sag_V``
+  ``Vterm(before) - Vterm_eq`` (the quasi-static sag, through ``Rs + Rth``).  Present when the
+  simulation carries its system (``model.simulate`` sets it).
 
 Also here: :func:`rise_time` (the time an output takes to do a share, default 63 %, of its change
 between two equilibria after an input step, from the exact solution rather than the samples) and
@@ -95,6 +105,35 @@ def step_metrics(sim: Simulation, t_step: float) -> dict[str, float]:
         out["vterm_before_V"] = before
         out["vterm_sag_V"] = before - extreme
         out["vterm_final_V"] = float(vt[-1])
+    out.update(_equilibrium_metrics(sim, k0))
+    return out
+
+
+def _equilibrium_metrics(sim: Simulation, k0: int) -> dict[str, float]:
+    """Where the step leads, independent of the horizon: the equilibrium under the post-step inputs
+    (``u[-1]``) with the integrator states (SOC) held at their value at the step.  Empty when the
+    simulation does not carry its system."""
+    sys = sim.system
+    if sys is None:
+        return {}
+    held = {name: float(sim.x[k0, j]) for j, name in enumerate(sim.states)}
+    x_eq, _ = equilibrium(sys, sim.u[-1], held)
+    if isinstance(sys, ct.StateSpace):
+        y_eq = np.asarray(sys.C, float) @ x_eq + np.asarray(sys.D, float) @ sim.u[-1]
+    else:
+        y_eq = np.asarray(sys.output(float(sim.t[-1]), x_eq, sim.u[-1]), float)
+
+    def at_eq(name):
+        if name in sim.outputs:
+            return float(y_eq[sim.outputs.index(name)])
+        return float(x_eq[sim.states.index(name)])
+
+    out = {"equilibrium_current_A": at_eq("ia"), "equilibrium_speed_rad_s": at_eq("wm")}
+    out["equilibrium_speed_drop_rad_s"] = float(sim["wm"][k0]) - out["equilibrium_speed_rad_s"]
+    if "Vterm" in sim.outputs:
+        vt = sim["Vterm"]
+        before = float(vt[k0 - 1]) if k0 > 0 else float(vt[k0])
+        out["equilibrium_vterm_sag_V"] = before - at_eq("Vterm")
     return out
 
 

@@ -421,3 +421,33 @@ def test_step_metrics_on_the_drivetrain_only_model(paper_params):
     sim = model.simulate(sys, t, model.step_inputs(t, VOC, 0.0, 50.0, 1.0), x0)
     m = transient.step_metrics(sim, 1.0)
     assert m["overshoot_pct"] < 1e-2
+
+
+@pytest.mark.parametrize("formulation", ["paper", "thevenin"])
+def test_step_metrics_equilibrium_values_by_hand(paper_params, formulation):
+    """The post-step equilibrium, horizon-independent: Voc = (Rs + Rth + Ra) ia + Kv wm and
+    Kt ia = Beq wm + T_load, solved by hand; the end-of-horizon drop falls short of it while the
+    electrochemical mode (Rth Cth = 200 s) is still moving."""
+    b, d = paper_params.battery, paper_params.drivetrain
+    T0, T1 = 10.0, 60.0
+    sys = model.unified(paper_params, formulation, extended=True)
+    t = model.time_grid(6.0, 1e-3, [1.0])
+    x0, _ = model.equilibrium(sys, np.array([VOC, T0]), {"SOC": 1.0})
+    sim = model.simulate(sys, t, model.step_inputs(t, VOC, T0, T1, 1.0), x0)
+    m = transient.step_metrics(sim, 1.0)
+    R = b.Rs + b.Rth + d.Ra
+
+    def dc(T):
+        ia, wm = np.linalg.solve([[R, d.Kv], [d.Kt, -d.Beq]], [VOC, T])
+        return ia, wm
+
+    (ia0, wm0), (ia1, wm1) = dc(T0), dc(T1)
+    assert m["equilibrium_current_A"] == pytest.approx(ia1, rel=1e-12)
+    assert m["equilibrium_speed_rad_s"] == pytest.approx(wm1, rel=1e-12)
+    assert m["equilibrium_speed_drop_rad_s"] == pytest.approx(wm0 - wm1, rel=1e-9)
+    assert m["equilibrium_vterm_sag_V"] == pytest.approx((b.Rs + b.Rth) * (ia1 - ia0), rel=1e-9)
+    assert 0 < m["speed_drop_rad_s"] < 0.9 * m["equilibrium_speed_drop_rad_s"]      # end of horizon: short of it
+    # a simulation without its system (built by hand) gives the horizon metrics only
+    bare = model.Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
+                            outputs=sim.outputs)
+    assert "equilibrium_current_A" not in transient.step_metrics(bare, 1.0)
