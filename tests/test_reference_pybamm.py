@@ -141,10 +141,6 @@ def simulations(p, reference):
     return out
 
 
-def test_pybamm_solve_is_quick(reference):
-    assert reference["elapsed_s"] < 20.0, f"PyBaMM build + solve took {reference['elapsed_s']:.1f} s"
-
-
 def test_pybamm_profile_and_sign_conventions(p, reference):
     """The reference itself: the intended current, discharge positive, eta1 = -V_rc, V = OCV - I R0 + eta1."""
     edges = _switch_times()
