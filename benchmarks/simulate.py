@@ -1,13 +1,16 @@
 """Benchmark: model.simulate and model.energy against python-control, in one process.
 
-    python benchmarks/simulate.py [n_steps]
+    python benchmarks/simulate.py [--steps N] [--nonlinear-steps M]
 
 Prints wall times and the ratio to python-control's ``forced_response`` on the same system,
-grid and inputs, and the largest difference between the two trajectories.
+grid and inputs, and the largest difference between the two trajectories; then the nonlinear
+path (the nonlinear battery with constant parameters composed with the drivetrain, integrated by
+``solve_ivp``) against the exact LTI simulation of the same step, with its error.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -46,5 +49,32 @@ def main(n: int = 100_000) -> None:
     print(f"max relative difference   {diff:.2e}")
 
 
+def nonlinear(n: int = 6_000) -> None:
+    """The same load step through the nonlinear path, against the exact LTI one."""
+    from model import subsystems
+    from model.statespace import EXTRA_OUTPUT_SIGNALS, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
+
+    p = model.load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
+    lti = model.unified(p, "paper", extended=True)
+    nl = model.compose([subsystems.nonlinear_battery(p, "paper"), subsystems.drivetrain(p)], UNIFIED_CONNECTIONS,
+                       UNIFIED_INPUTS, dict(UNIFIED_OUTPUTS, **EXTRA_OUTPUT_SIGNALS), states=model.STATES)
+    t = np.linspace(0.0, n * 1e-3, n + 1)
+    u = model.step_inputs(t, 400.0, 10.0, 60.0, t[n // 6])
+    x0, _ = model.equilibrium(lti, u[0], {"SOC": 1.0})
+    t_lti, exact = best(lambda: model.simulate(lti, t, u, x0))
+    t_nl, sim = best(lambda: model.simulate(nl, t, u, x0), repeat=1)
+    err = max(np.max(np.abs(sim[k] - exact[k])) / np.ptp(exact[k]) for k in ("ia", "wm", "Vterm"))
+    print(f"nonlinear steps: {n}")
+    print(f"model.simulate, LTI (exact ZOH)       {t_lti:8.3f} s")
+    print(f"model.simulate, nonlinear (Radau)     {t_nl:8.3f} s   (ratio {t_nl / t_lti:6.1f}x the exact LTI run, "
+          f"{sim.meta['nfev']} rhs evaluations)")
+    print(f"max error relative to the excursion   {err:.2e}   (rtol {sim.meta['rtol']:g})")
+
+
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 100_000)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=100_000, help="steps of the LTI run (default 100000)")
+    ap.add_argument("--nonlinear-steps", type=int, default=6_000, help="samples of the nonlinear run (default 6000)")
+    args = ap.parse_args()
+    main(args.steps)
+    nonlinear(args.nonlinear_steps)
