@@ -199,33 +199,109 @@ def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | Non
     C, D = np.asarray(sys.C, float), np.asarray(sys.D, float)
     n = A.shape[0]
     h = np.diff(t)
-    # distinct steps, to rounding: one exact discretisation each
-    keys = np.round(h / h.max(), 12)
-    uniq, inverse = np.unique(keys, return_inverse=True)
-    mats = [_phi(A, h[np.argmax(keys == k)]) for k in uniq]
+    # Runs of equal steps.  A uniform grid in floating point has steps that differ by its time
+    # stamps' rounding (~1e-10 relative at t ~ 100 s): steps within STEP_RTOL of their neighbours
+    # are one run, discretised once with the run's mean step (t_b - t_a)/(b - a), which puts every
+    # sample on its time stamp to within that rounding.  Breakpoints and a shorter last step start
+    # new runs; runs with the same step share one matrix exponential.
+    brk = np.nonzero(np.abs(np.diff(h)) > STEP_RTOL * np.maximum(h[1:], h[:-1]))[0] + 1
+    starts = np.concatenate([[0], brk]).astype(int)
+    ends = np.concatenate([brk, [h.size]]).astype(int)
+    mats: dict = {}
     # Propagate the deviation dx = x - x0: dx[k+1] = Ad dx[k] + Phi1 (A x0 + B u[k]), since
     # Ad - I = Phi1 A and Bd = Phi1 B.  A state that moves little relative to its size (SOC near 1,
     # Vc near Voc) keeps its full precision, and an equilibrium start (A x0 + B u = 0 up to
-    # rounding) injects no drift.
-    drive = np.empty((t.size - 1, n))
-    f0 = u[:-1] @ B.T + A @ x0
-    for j, (Ad, phi1) in enumerate(mats):
-        sel = inverse == j
-        drive[sel] = f0[sel] @ phi1.T
-    # The recursion accumulates in extended precision (np.longdouble): over 1e5 steps float64
-    # round-off in a running sum such as SOC grows to ~1e-11 relative; this keeps it near 1e-15.
-    Ads = [m[0].astype(np.longdouble) for m in mats]
-    drive = drive.astype(np.longdouble)
-    dx = np.empty((t.size, n), dtype=np.longdouble)
+    # rounding) injects no drift.  The recursion runs by blocks (:func:`_recurrence`): vectorised,
+    # and accurate to ~1e-15 relative over 1e6 steps (a plain float64 loop lets a running sum
+    # such as SOC drift by ~1e-11).
+    dx = np.empty((t.size, n))
     dx[0] = 0.0
-    di = dx[0]
-    for k in range(t.size - 1):
-        di = Ads[inverse[k]] @ di + drive[k]
-        dx[k + 1] = di
-    x = (x0 + dx).astype(float)
-    y = x @ C.T + u @ D.T
+    for a, b in zip(starts, ends):
+        step = (t[b] - t[a]) / (b - a)
+        key = round(step / h.max(), 12)
+        if key not in mats:
+            mats[key] = _phi(A, step)
+        Ad, phi1 = mats[key]
+        # Phi1 (A x0 + B u) = Bd u + (Ad - I) x0
+        drive = _rows_times(u[a:b], phi1 @ B) + (phi1 @ (A @ x0))
+        dx[a + 1:b + 1] = _recurrence(Ad, drive, dx[a])
+    x = dx
+    x += x0
+    y = _outputs(x, u, C, D)
     return Simulation(t=t, u=u, x=x, y=y, inputs=tuple(sys.input_labels), states=tuple(sys.state_labels),
                       outputs=tuple(sys.output_labels), meta=dict(meta or {}), system=sys)
+
+
+#: Block length of :func:`_recurrence` and the size below which it runs a plain loop.
+BLOCK, BASE = 64, 512
+#: Relative difference below which consecutive steps count as one uniform step (grid rounding).
+STEP_RTOL = 1e-9
+
+
+def _recurrence(Ad: np.ndarray, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """``x[k+1] = Ad x[k] + d[k]`` for ``k < N`` from ``x[0] = x0``; returns ``x[1:]``, shape ``(N, n)``.
+
+    Block scheme over the exact discrete matrix (no eigen-decomposition, so defective or nearly
+    defective eigenvalues are no special case): cut the ``N`` steps into blocks of :data:`BLOCK`;
+    the zero-start response within every block is one vectorised recursion of ``BLOCK`` steps
+    across all blocks at once; the states at the block starts obey the same recurrence with
+    ``Ad^BLOCK`` and the blocks' end responses as the drive, solved recursively in extended
+    precision (``np.longdouble``); each block is then filled in with ``Ad^j x_start`` (the powers
+    in extended precision).  Rounding: at most ``BLOCK`` float64 additions accumulate in one
+    value, the long sums run in extended precision: ~1e-15 relative over 1e6 steps, where a plain
+    float64 loop drifts by ~1e-11 in a running sum such as SOC.  Cost ~ N n^2 flops in numpy.
+    """
+    N, n = d.shape
+    if N == 0:
+        return np.empty((0, n), d.dtype)
+    if N <= BASE:
+        A = np.asarray(Ad, np.longdouble)
+        dl = np.asarray(d, np.longdouble)
+        out = np.empty((N, n), np.longdouble)
+        xi = np.asarray(x0, np.longdouble)
+        for k in range(N):
+            xi = A @ xi + dl[k]
+            out[k] = xi
+        return out.astype(d.dtype)
+    L = BLOCK
+    B = -(-N // L)
+    P = np.zeros((B * L, n), d.dtype)
+    P[:N] = d
+    P = P.reshape(B, L, n)
+    Ad = np.asarray(Ad)
+    for j in range(1, L):
+        P[:, j] += _rows_times(P[:, j - 1], Ad)        # zero-start response within each block
+    pw = np.empty((L, n, n), np.longdouble)
+    pw[0] = Ad
+    for j in range(1, L):
+        pw[j] = pw[j - 1] @ np.asarray(Ad, np.longdouble)   # Ad^(j+1)
+    S = np.empty((B, n), np.longdouble)
+    S[0] = x0
+    if B > 1:
+        S[1:] = _recurrence(pw[-1], P[:-1, -1].astype(np.longdouble), np.asarray(x0, np.longdouble))
+    P += np.einsum("jik,bk->bji", pw.astype(d.dtype), S.astype(d.dtype))   # + Ad^(j+1) S[b]
+    return P.reshape(B * L, n)[:N]
+
+
+def _outputs(x: np.ndarray, u: np.ndarray, C: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """``y = x C^T + u D^T``; an output that is a state (a unit row of ``C``, no feedthrough) is copied."""
+    y = np.empty((x.shape[0], C.shape[0]))
+    other = []
+    for i in range(C.shape[0]):
+        nz = np.flatnonzero(C[i])
+        if nz.size == 1 and C[i, nz[0]] == 1.0 and not np.any(D[i]):
+            y[:, i] = x[:, nz[0]]
+        else:
+            other.append(i)
+    if other:
+        y[:, other] = _rows_times(x, C[other]) + _rows_times(u, D[other])
+    return y
+
+
+def _rows_times(X: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``X @ M.T`` for a tall ``X`` and a small ``M`` by ``einsum`` (one C loop, no BLAS: BLAS threads
+    contend on a busy machine and make tall-skinny products up to 10x slower, at random)."""
+    return np.einsum("...k,ik->...i", X, M)
 
 
 def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:

@@ -451,3 +451,47 @@ def test_step_metrics_equilibrium_values_by_hand(paper_params, formulation):
     bare = model.Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
                             outputs=sim.outputs)
     assert "equilibrium_current_A" not in transient.step_metrics(bare, 1.0)
+
+
+def _sequential(Ad, d, x0):
+    """The recurrence x[k+1] = Ad x[k] + d[k] as a plain loop in extended precision (reference)."""
+    A, out, xi = Ad.astype(np.longdouble), np.empty(d.shape, np.longdouble), x0.astype(np.longdouble)
+    for k, dk in enumerate(d.astype(np.longdouble)):
+        xi = A @ xi + dk
+        out[k] = xi
+    return out
+
+
+@pytest.mark.parametrize("case", ["unified", "jordan", "unstable"])
+def test_block_recurrence_equals_the_sequential_loop(paper_params, case):
+    """The vectorised block scheme against the step-by-step loop, including a defective matrix (a
+    double pole, Jordan block: no eigenvector basis) and a growing mode."""
+    from model.simulate import _phi, _recurrence
+
+    if case == "unified":
+        A = np.asarray(model.unified(paper_params).A)
+    elif case == "jordan":
+        A = np.array([[-2.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, 0.0]])
+    else:
+        A = np.array([[0.3, 1.0], [0.0, -5.0]])
+    Ad, phi1 = _phi(A, 1e-3 if case != "unified" else 1e-4)
+    rng = np.random.default_rng(1)
+    n_steps = 150_000 if case == "unified" else 20_000
+    d = rng.normal(size=(n_steps, A.shape[0])) * 1e-3 + 1e-3      # a random drive with a bias (drift)
+    x0 = rng.normal(size=A.shape[0])
+    got, ref = _recurrence(Ad, d, x0), _sequential(Ad, d, x0)
+    scale = np.abs(ref).max(axis=0).astype(float)
+    assert np.max(np.abs(got - ref.astype(float)) / scale) < 1e-13
+
+
+def test_long_run_keeps_the_soc_integral_precise(paper_params):
+    """3e5 exact ZOH steps: the SOC deviation equals the exactly integrated charge to ~1e-14 relative
+    (the block scheme's long sums run in extended precision)."""
+    sys = model.unified(paper_params, "paper", extended=True)
+    t = model.time_grid(30.0, 1e-4, [1.0])
+    x0, _ = model.equilibrium(sys, np.array([VOC, 10.0]), {"SOC": 1.0})
+    sim = model.simulate(sys, t, model.step_inputs(t, VOC, 10.0, 60.0, 1.0), x0)
+    q = model.energy.charge_drawn(sim)
+    dsoc = sim["SOC"] - sim["SOC"][0]
+    expected = -q / paper_params.battery.Qnom
+    assert np.max(np.abs(dsoc - expected)) <= 1e-13 * abs(expected[-1]) + 4 * np.finfo(float).eps
