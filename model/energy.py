@@ -180,9 +180,9 @@ def powers(sim: Simulation, p: Parameters | None = None, formulation: str | None
     if is_linear(sys):
         z = np.hstack([sim.x, sim.u])
         for name, Q in power_forms(sys).items():
-            out[f"P_{name}_W"] = np.einsum("ki,ij,kj->k", z, Q, z)
+            out[f"P_{name}_W"] = _quad(z, Q)
         for name, Q in storage_forms(sys).items():
-            out[f"E_{name}_J"] = np.einsum("ki,ij,kj->k", z, Q, z)
+            out[f"E_{name}_J"] = _quad(z, Q)
         return pd.DataFrame(out)
     vals = _signal_values(sim, sys, _form_names(sys))
     shown, _, _ = terms(sys)
@@ -194,9 +194,17 @@ def powers(sim: Simulation, p: Parameters | None = None, formulation: str | None
 
 
 def _steps(h: np.ndarray):
+    """``[(j, step, selection)]`` per distinct step (to 1e-12 relative); selection None: all steps."""
     keys = np.round(h / h.max(), 12)
     uniq, inverse = np.unique(keys, return_inverse=True)
+    if uniq.size == 1:
+        return [(0, h[0], None)]
     return [(j, h[np.argmax(keys == k)], inverse == j) for j, k in enumerate(uniq)]
+
+
+def _quad(z: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """``z_k^T Q z_k`` for every row (two BLAS-free passes)."""
+    return np.einsum("ki,ki->k", np.einsum("kj,ij->ki", z, Q), z)
 
 
 def _F(sys, AB) -> np.ndarray:
@@ -250,12 +258,16 @@ def energies(sim: Simulation, p: Parameters | None = None, formulation: str | No
     F = T @ F @ Ti
     z = np.hstack([sim.x, sim.u]) @ T.T
     steps_by_h = _steps(h)
+    zs = [(z[:-1][sel] if sel is not None else z[:-1], sel) for _, _, sel in steps_by_h]
     for name, Q in power_forms(sys).items():
         Q = Ti.T @ Q @ Ti
         steps = np.empty(h.size)
-        for _, hj, sel in steps_by_h:
+        for (_, hj, _), (zk, sel) in zip(steps_by_h, zs):
             G = _interval_grams(F, Q, hj)
-            steps[sel] = np.einsum("ki,ij,kj->k", z[:-1][sel], G, z[:-1][sel])
+            if sel is None:
+                steps[:] = _quad(zk, G)
+            else:
+                steps[sel] = _quad(zk, G)
         out[f"E_{name}_J"] = _cumsum(steps)
     return pd.DataFrame(out)
 
@@ -321,7 +333,12 @@ def charge_drawn(sim: Simulation, p: Parameters | None = None, formulation: str 
         M = np.zeros((2 * k, 2 * k))
         M[:k, :k], M[:k, k:] = F, np.eye(k)
         phi1 = expm_balanced(M * hj)[:k, k:]
-        steps[sel] = z[:-1][sel] @ (r @ phi1)
+        zk = z[:-1] if sel is None else z[:-1][sel]
+        vals = np.einsum("ki,i->k", zk, r @ phi1)
+        if sel is None:
+            steps[:] = vals
+        else:
+            steps[sel] = vals
     return _cumsum(steps)
 
 
