@@ -13,7 +13,7 @@ Start here:
 - :mod:`model.energy`      power, energy and the energy balance
 """
 
-from .parameters import Battery, Drivetrain, InitialState, ParameterError, Parameters, UNITS
+from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS
 from .statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
                          initial_state_vector, node_voltage, unified, unified_matrices)
 from .modes import modes
@@ -26,7 +26,7 @@ from .subsystems import battery, drivetrain, nonlinear_battery, source
 __version__ = "0.1.0"
 
 __all__ = [
-    "Battery", "Drivetrain", "InitialState", "ParameterError", "Parameters", "UNITS",
+    "Battery", "Drivetrain", "InitialState", "ParameterError", "ParameterWarning", "Parameters", "UNITS",
     "EXTRA_OUTPUTS", "FORMULATIONS", "INPUTS", "STATES", "battery_only", "drivetrain_only",
     "initial_state_vector", "unified", "unified_matrices", "modes", "bandwidth", "dc_gain",
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",

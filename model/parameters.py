@@ -44,7 +44,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-__all__ = ["ParameterError", "Battery", "Drivetrain", "InitialState", "Parameters", "UNITS"]
+__all__ = ["ParameterError", "ParameterWarning", "Battery", "Drivetrain", "InitialState", "Parameters", "UNITS"]
 
 #: SI unit of every parameter and state, by symbol.
 UNITS: dict[str, str] = {
@@ -60,6 +60,10 @@ class ParameterError(ValueError):
     def __init__(self, key: str, value: Any, rule: str):
         self.key, self.value, self.rule = key, value, rule
         super().__init__(f"{key} = {value!r}: {rule}")
+
+
+class ParameterWarning(UserWarning):
+    """A valid parameter set that makes the model unphysical in a named way (e.g. ``Kt != Kv``)."""
 
 
 POSITIVE = "must be > 0"
@@ -222,6 +226,21 @@ class Parameters:
 
     def to_mapping(self) -> dict[str, dict[str, float]]:
         return {k: getattr(self, k).to_mapping() for k in _SECTIONS}
+
+    def physical_warnings(self) -> list[str]:
+        """Valid but unphysical choices, one sentence each (empty for the paper's set).
+
+        ``Kt != Kv``: in SI units a lossless machine has ``Kt [N m/A] = Kv [V s/rad]``; otherwise the
+        model creates (``Kv < Kt``) or destroys (``Kv > Kt``) energy at the rate ``(Kv - Kt) ia wm``,
+        booked as ``coupling`` in the energy balance.
+        """
+        d = self.drivetrain
+        out = []
+        if d.Kt != d.Kv:
+            out.append(f"drivetrain.Kt = {d.Kt!r} differs from drivetrain.Kv = {d.Kv!r}: the model "
+                       f"{'creates' if d.Kv < d.Kt else 'destroys'} energy at the rate (Kv - Kt) ia wm "
+                       "(a lossless machine has Kt = Kv in SI units); the energy balance books it as coupling_J")
+        return out
 
     def replace(self, **changes: float) -> "Parameters":
         """A copy with some values changed, by symbol: ``p.replace(Cth=5000.0, Rs=0.0)``.

@@ -29,12 +29,13 @@ source (a battery without dynamics: ideal, or "stiff" with its series resistance
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import control as ct
 import numpy as np
 
-from .parameters import Parameters
+from .parameters import ParameterWarning, Parameters
 from .physics import Physics, Term
 
 __all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "FORMULATIONS"]
@@ -93,8 +94,15 @@ def battery(p: Parameters, formulation: str = "paper") -> ct.StateSpace:
 
 
 def drivetrain(p: Parameters) -> ct.StateSpace:
-    """The DC-equivalent PMSM drivetrain (paper Section 4.3.1) fed by its armature voltage ``Va``."""
+    """The DC-equivalent PMSM drivetrain (paper Section 4.3.1) fed by its armature voltage ``Va``.
+
+    Warns (:class:`model.parameters.ParameterWarning`) when ``Kt != Kv``: the model then creates or
+    destroys energy (:meth:`model.Parameters.physical_warnings`).
+    """
     d = p.drivetrain
+    if d.Kt != d.Kv:
+        warnings.warn(f"drivetrain.Kt = {d.Kt!r} != drivetrain.Kv = {d.Kv!r}: the model creates or destroys energy at "
+                      "(Kv - Kt) ia wm (booked as coupling in the energy balance)", ParameterWarning, stacklevel=2)
     A = np.array([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
     B = np.array([[1.0 / d.La, 0.0], [0.0, -1.0 / d.Jeq]])
     C = np.array([[1.0, 0.0], [0.0, 1.0], [d.Kt, 0.0]])

@@ -277,3 +277,14 @@ def test_replace_unknown_name_suggests(paper_params, wrong, right):
         paper_params.replace(**{wrong: 1.0})
     assert exc.value.key == wrong
     assert f"did you mean '{right}'" in str(exc.value)
+
+
+def test_kt_not_kv_warns_and_is_named(paper_params):
+    """Kt != Kv is valid but unphysical: building the model warns, and the sentence names both values."""
+    assert paper_params.physical_warnings() == []
+    q = paper_params.replace(Kt=1.2)
+    (msg,) = q.physical_warnings()
+    assert "Kt = 1.2" in msg and "Kv = 1.0" in msg and "creates" in msg
+    with pytest.warns(model.ParameterWarning, match="Kt = 1.2"):
+        model.drivetrain(q)
+    assert "destroys" in paper_params.replace(Kv=1.3).physical_warnings()[0]
