@@ -7,10 +7,10 @@ makes the opposite true, and the paper-vs-Thevenin rows that must differ.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import math
-import time
 from pathlib import Path
 
 import control as ct
@@ -22,7 +22,7 @@ import model
 from conftest import assert_equal_to_rounding, fig3_matrices
 from model.modes import ORIGIN_TOL, drivetrain_damping_ratio, modal_split
 from studies import claims, common, regen
-from studies.claims import section_6_2, section_6_3
+from studies.claims import section_6_2, section_6_3, section_6_4_3
 from studies.claims.shared import Claim, Context, b_entry
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,8 +32,8 @@ P = common.parameters(CONFIG)
 
 REQUIRED_IDS = {
     "6.2-a", "6.2-b", "6.2-c", "6.2-d", "6.2-e", "6.2-f", "6.3-a", "6.3-b", "6.4.1-a", "6.4.1-b",
-    "6.4.2-a", "6.4.2-b", "6.4.2-c", "6.4.3-a", "6.4.3-b", "6.4.3-c", "6.4.3-d", "6.4.3-e",
-    "6.4.4-a", "6.4.4-b", "6.4.4-c", "6.4.5-a", "6.4.5-b", "8.1-a",
+    "6.4.2-a", "6.4.2-b", "6.4.2-c", "6.4.3-a", "6.4.3-b", "6.4.3-b2", "6.4.3-c", "6.4.3-d", "6.4.3-e",
+    "6.4.4-a", "6.4.4-b", "6.4.4-c", "6.4.5-a", "6.4.5-a2", "6.4.5-b", "8.1-a",
 }
 #: claims whose reading depends on Vc's meaning or on Voc as an input: one row per formulation
 #: (6.3-b also has a "both" row: do the two formulations agree on the bandwidth?)
@@ -50,11 +50,11 @@ PAPER_VERDICTS = {
     ("6.3-a", "both"): R, ("6.3-b", "paper"): R, ("6.3-b", "thevenin"): R, ("6.3-b", "both"): PARTLY,
     ("6.4.1-a", "both"): R, ("6.4.1-b", "both"): X, ("6.4.1-c", "both"): NT,
     ("6.4.2-a", "both"): R, ("6.4.2-b", "both"): R, ("6.4.2-c", "both"): X,
-    ("6.4.3-a", "both"): R, ("6.4.3-b", "both"): PARTLY, ("6.4.3-c", "both"): X,
+    ("6.4.3-a", "both"): R, ("6.4.3-b", "both"): PARTLY, ("6.4.3-b2", "both"): X, ("6.4.3-c", "both"): X,
     ("6.4.3-d", "both"): X, ("6.4.3-e", "both"): X,
     ("6.4.4-a", "paper"): R, ("6.4.4-a", "thevenin"): R, ("6.4.4-b", "both"): X,
     ("6.4.4-c", "both"): PARTLY,
-    ("6.4.5-a", "both"): PARTLY, ("6.4.5-b", "both"): X, ("6.4.5-c", "both"): NT,
+    ("6.4.5-a", "both"): X, ("6.4.5-a2", "both"): PARTLY, ("6.4.5-b", "both"): X, ("6.4.5-c", "both"): NT,
     ("8.1-a", "both"): X,
 }
 
@@ -84,6 +84,10 @@ SETS = {
     "slow_small": dict(Jeq=1000.0, Qnom_Ah=0.01),
     # a lossy battery: the quadratic Joule term makes the energy asymmetry large
     "lossy": dict(Rs=0.5),
+    # ten times the armature inductance: the unified model's drivetrain pair is complex (zeta 0.55), so the
+    # Thevenin Voc -> wm channel resonates (0.73 dB) and wm overshoots 12.6 % after a Voc step, while the old
+    # "bandwidth x t63 within [0.5, 2]" test still passed (1.92)
+    "la_resonant": dict(La=0.01),
 }
 
 FLIPS = [
@@ -98,6 +102,7 @@ FLIPS = [
     ("slow_small", "6.2-f", "both", X),
     ("lc_ringing", "6.3-b", "paper", X),
     ("split_rc", "6.3-b", "thevenin", X),
+    ("la_resonant", "6.3-b", "thevenin", X),
     ("fast_rc", "6.3-b", "both", R),
     ("rc_near_drivetrain", "6.3-b", "both", R),
     ("underdamped", "6.4.1-a", "both", X),
@@ -108,6 +113,7 @@ FLIPS = [
     ("lc_ringing", "6.4.2-c", "both", R),
     ("underdamped", "6.4.2-c", "both", PARTLY),
     ("rc_near_drivetrain", "6.4.3-b", "both", R),
+    ("rc_near_drivetrain", "6.4.3-b2", "both", R),
     ("rc_near_drivetrain", "6.4.3-c", "both", R),
     ("lc_ringing", "6.4.3-c", "both", R),
     ("friction_dominated", "6.4.3-d", "both", R),
@@ -118,17 +124,40 @@ FLIPS = [
     ("lossy", "6.4.4-c", "both", R),
     ("underdamped", "6.4.4-c", "both", X),
     ("lc_ringing", "6.4.5-a", "both", R),
-    ("underdamped", "6.4.5-a", "both", X),
+    ("fast_rc", "6.4.5-a", "both", PARTLY),
+    ("underdamped", "6.4.5-a2", "both", X),
     ("lc_ringing", "6.4.5-b", "both", PARTLY),
     ("underdamped", "8.1-a", "both", R),
+    ("la_resonant", "8.1-a", "both", R),
     ("rc_near_drivetrain", "8.1-a", "both", PARTLY),
 ]
 
 
+def _params(name: str) -> model.Parameters:
+    return P if name == "paper" else P.replace(**SETS[name])
+
+
 @functools.lru_cache(maxsize=None)
 def _table(name: str) -> pd.DataFrame:
-    p = P if name == "paper" else P.replace(**SETS[name])
-    return claims.compute(p, SETTINGS)
+    """The claims table of one parameter set, computed once for the whole file (``claims.compute`` is
+    pure, checked by test_compute_is_pure): every test reads its rows from here."""
+    return claims.compute(_params(name), SETTINGS)
+
+
+@functools.lru_cache(maxsize=None)
+def _section_6_4_3(variant: str) -> pd.DataFrame:
+    """Only the Section 6.4.3 rows (the sweeps) at the paper's parameters under changed study settings,
+    computed once per variant: "reversed" (the Cth sweep in descending order), "short" (a 3 s horizon)
+    and "long" (a 2000 s horizon, past the RC time constants)."""
+    s = common.step_settings(CONFIG)
+    settings = {
+        "reversed": {**SETTINGS, "pole_migration": {**SETTINGS["pole_migration"],
+                                                    "Cth_F": SETTINGS["pole_migration"]["Cth_F"][::-1]}},
+        "short": {**SETTINGS, "step_load": {**s, "horizon_s": 3.0}},
+        "long": {**SETTINGS, "step_load": {**s, "horizon_s": 2000.0, "dt_s": 0.5}},
+    }[variant]
+    rows = section_6_4_3.claims(Context(P, settings))
+    return pd.DataFrame([r.row() for r in rows], columns=claims.COLUMNS)
 
 
 def _row(df: pd.DataFrame, id: str, formulation: str = "both") -> pd.Series:
@@ -183,21 +212,59 @@ def test_paper_verdicts():
     assert got == PAPER_VERDICTS
 
 
-def test_compute_is_fast_and_pure():
-    t0 = time.perf_counter()
-    a = claims.compute(P, SETTINGS)
-    assert time.perf_counter() - t0 < 3.0
-    pd.testing.assert_frame_equal(a, _table("paper"))
+@functools.lru_cache(maxsize=None)
+def _recomputed_paper_table() -> tuple[pd.DataFrame, dict[str, list[Claim]]]:
+    """A second ``claims.compute`` at the paper's parameters, from the full config (accepted too, backward
+    compatible), with each section module's ``claims`` wrapped to record what it returned: the one extra
+    computation that the purity and layout tests share."""
+    per_section, originals = {}, {m: m.claims for m in claims.SECTIONS}
+
+    def recorder(module):
+        def wrapped(c):
+            per_section[module.__name__] = rows = originals[module](c)
+            return rows
+        return wrapped
+
+    try:
+        for m in claims.SECTIONS:
+            m.claims = recorder(m)
+        df = claims.compute(P, CONFIG)
+    finally:
+        for m, f in originals.items():
+            m.claims = f
+    return df, per_section
 
 
-def test_main_writes_csv(tmp_path):
+def test_compute_is_pure():
+    # a second computation gives the cached table exactly and leaves its inputs untouched (no timing here:
+    # benchmarks/claims.py times it)
+    config_before = copy.deepcopy(CONFIG)
+    df, _ = _recomputed_paper_table()
+    pd.testing.assert_frame_equal(df, _table("paper"))
+    assert CONFIG == config_before
+    assert P == common.parameters(CONFIG)
+
+
+def test_main_writes_csv(tmp_path, monkeypatch):
+    # main() builds the parameters from the config, hands compute() the studies section and writes what it
+    # returns; compute() itself is tested above, so the cached table stands in for it here
+    seen = []
+
+    def fake_compute(p, settings):
+        seen.append((p, settings))
+        return _table("paper")
+
+    monkeypatch.setattr(claims, "compute", fake_compute)
     out = tmp_path / "tables" / "claims.csv"
     claims.main(CONFIG, str(out))
+    assert seen == [(P, SETTINGS)]
     back = pd.read_csv(out)
     assert list(back.columns) == claims.COLUMNS
     assert len(back) == len(_table("paper"))
     blank = back["measured"].isna()
     assert (back.loc[blank, "verdict"] == NT).all()
+    assert list(back["id"]) == list(_table("paper")["id"])
+    np.testing.assert_allclose(back["measured"], _table("paper")["measured"], rtol=1e-12)
 
 
 # ---------------------------------------------------------------------------- numbers behind the verdicts
@@ -250,7 +317,8 @@ def test_bandwidth_numbers_and_formulation_artefact():
     t63 = _t63_wm_after_voc_step(_paper_A(P), _paper_B(P))
     assert t63 == pytest.approx(b.Rth * b.Cth, rel=0.01)                    # the RC lag: ~200 s
     bw_paper = model.bandwidth(model.unified(P, "paper"), "Voc", "wm")
-    assert paper["measured"] == pytest.approx(bw_paper * t63, rel=1e-6)
+    assert paper["measured"] == pytest.approx(abs(bw_paper * t63 - 1), rel=1e-3)      # the prediction error
+    assert paper["measured"] < 1e-3 and thev["measured"] < claims.RESPONSE_TIME_TOL
     assert paper["verdict"] == thev["verdict"] == R
     # but the paper's bandwidth is 1/(Rth Cth), the Thevenin one the electromechanical mode: the "both" row
     assert bw_paper == pytest.approx(1 / (b.Rth * b.Cth), rel=0.01)
@@ -261,6 +329,89 @@ def test_bandwidth_numbers_and_formulation_artefact():
     for f in ("paper", "thevenin"):     # the formulations' poles are identical
         np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(model.unified_matrices(P, f)[0])),
                                    np.sort_complex(np.linalg.eigvals(_paper_A(P))), atol=1e-9)
+
+
+def test_bandwidth_test_fails_on_a_resonant_channel():
+    # La = 0.01 H: the unified model's drivetrain pair is complex (zeta 0.55).  In the Thevenin formulation the
+    # Voc -> wm channel then has a resonant peak and wm overshoots after a Voc step: one number (the
+    # bandwidth) does not describe that response.  The old test, bandwidth x t63 within [0.5, 2], passed here.
+    import scipy.linalg
+    q = _params("la_resonant")
+    A, B = fig3_matrices(q, "thevenin")
+    Ak, bk = A[:3, :3], B[:3, 0]                                   # SOC feeds nothing back
+    lam = np.linalg.eigvals(Ak)
+    assert np.sum(np.abs(lam.imag) > 1e-9) == 2                    # a complex pair
+    G = lambda w: (np.linalg.solve(1j * w * np.eye(3) - Ak, bk))[2]
+    g0 = abs(G(0.0))
+    w = np.logspace(-2, 3, 20001)
+    mag = np.abs([G(x) for x in w])
+    peak_db = 20 * np.log10(mag.max() / g0)
+    assert peak_db > claims.FIRST_ORDER_PEAK_DB                    # 0.73 dB
+    bw = w[np.argmax(mag < g0 / np.sqrt(2))]
+    x_inf = -np.linalg.solve(Ak, bk)
+    t = np.linspace(0.0, 5.0, 5001)
+    wm = np.array([(x_inf - scipy.linalg.expm(Ak * tt) @ x_inf)[2] for tt in t]) / x_inf[2]
+    overshoot = 100 * (wm.max() - 1)
+    assert overshoot > claims.FIRST_ORDER_OVERSHOOT_PCT             # 12.6 %
+    t63 = t[np.argmax(wm >= 1 - np.exp(-1))]
+    assert 0.5 <= bw * t63 <= 2.0                                   # the old band: "reproduced"
+    row = _row(_table("la_resonant"), "6.3-b", "thevenin")
+    assert row["verdict"] == X
+    assert row["measured"] == pytest.approx(abs(bw * t63 - 1), abs=0.01)
+    assert "resonant peak" in row["evidence"] and "overshoots" in row["evidence"]
+    assert "complex pair" in row["evidence"]
+    # the paper's formulation at La = 0.01: its Voc -> wm channel is the RC low-pass, still first-order-like
+    assert _row(_table("la_resonant"), "6.3-b", "paper")["verdict"] == R
+
+
+def test_bandwidth_verdict_needs_every_part():
+    tol, peak, over = claims.RESPONSE_TIME_TOL, claims.FIRST_ORDER_PEAK_DB, claims.FIRST_ORDER_OVERSHOOT_PCT
+    assert section_6_3.bandwidth_verdict(0.0, 0.0, 0.0) == R
+    assert section_6_3.bandwidth_verdict(tol, peak, over) == R
+    assert section_6_3.bandwidth_verdict(0.0, 0.0, 2 * over) == X          # time predicted, but an overshoot
+    assert section_6_3.bandwidth_verdict(0.0, 2 * peak, 0.0) == X          # a resonant peak
+    assert section_6_3.bandwidth_verdict(1.5 * tol, 0.0, 0.0) == X         # first-order-like, mispredicted
+    # the analysis behind it, on a first-order lag a/(s + a) and on a second-order pair of damping 0.3
+    from studies.claims.shared import resonant_peak_db, step_overshoot_pct
+    lag = ct.ss([[-2.0]], [[2.0]], [[1.0]], [[0.0]], states=["x"], inputs=["u"], outputs=["y"])
+    assert resonant_peak_db(lag, "u", "y")[0] <= 1e-12
+    assert step_overshoot_pct(lag, [0.0], [1.0], "y") == 0.0
+    z, wn = 0.3, 5.0
+    pair = ct.ss([[0.0, 1.0], [-wn ** 2, -2 * z * wn]], [[0.0], [wn ** 2]], [[1.0, 0.0]], [[0.0]],
+                 states=["x", "v"], inputs=["u"], outputs=["y"])
+    assert resonant_peak_db(pair, "u", "y")[0] == pytest.approx(-20 * np.log10(2 * z * np.sqrt(1 - z ** 2)), rel=1e-6)
+    assert step_overshoot_pct(pair, [0.0], [1.0], "y") == pytest.approx(
+        100 * np.exp(-np.pi * z / np.sqrt(1 - z ** 2)), rel=1e-4)
+
+
+def test_evidence_follows_the_computed_poles():
+    # 8.1-a and 6.4.3-c state which pairs are complex from the computed poles: at the paper's parameters the
+    # only complex pair is the drivetrain-only one and the unified pair is real; at La = 0.01 the unified
+    # model has its own complex pair, and the text says so
+    paper, res = _table("paper"), _table("la_resonant")
+    e = _row(paper, "8.1-a")["evidence"]
+    assert "the only complex pair" in e and "the drivetrain-only model has the complex pair" in e
+    assert "the unified model has" not in e
+    e = _row(res, "8.1-a")["evidence"]
+    assert "the only complex pair" not in e and "the unified model has the complex pair" in e
+    lam = np.linalg.eigvals(_paper_A(_params("la_resonant")))
+    assert np.sum(np.abs(lam.imag) > 1e-9) == 2
+    assert "the pair is real at every Rth" in _row(paper, "6.4.3-c")["evidence"]
+    e = _row(res, "6.4.3-c")["evidence"]
+    assert "the pair is complex at every Rth" in e and "once the pair is real" not in e
+    assert "real at every" not in e
+
+
+def test_impedance_and_damping_rows_say_what_the_numbers_show():
+    # "more battery impedance, more damping" holds for Rs only; over Rth the pair's damping is flat
+    # (the rows say so from the computed trends) -- and where Rth does lower the damping, they say that
+    d = _row(_table("paper"), "6.4.3-d")["evidence"]
+    assert "more damping through Rs and no change in damping through Rth" in d
+    for cid in ("6.4.3-b", "6.4.3-b2", "6.4.3-c"):
+        assert "no change in damping through Rth" in _row(_table("paper"), cid)["evidence"], cid
+    d = _row(_table("lc_ringing"), "6.4.3-d")["evidence"]
+    assert "more damping through Rs and less damping through Rth" in d
+    assert "less damping through Rth" in _row(_table("lc_ringing"), "6.4.3-c")["evidence"]
 
 
 def test_eigenstructure_attribution_numbers():
@@ -283,11 +434,44 @@ def test_time_scale_numbers():
     assert _row(df, "6.4.2-b")["measured"] == pytest.approx(wn[1] / wn[2], rel=1e-9)
 
 
+def _drivetrain_A(p: model.Parameters, include_Rs: bool) -> np.ndarray:
+    d = p.drivetrain
+    R = d.Ra + (p.battery.Rs if include_Rs else 0.0)
+    return np.array([[-R / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
+
+
 def test_margin_numbers():
-    d = P.drivetrain
-    dt = np.linalg.eigvals([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
-    slow = np.sort(np.abs(np.linalg.eigvals(_paper_A(P)).real))[2]        # 8.1532
-    assert _row(_table("paper"), "6.4.5-a")["measured"] == pytest.approx(-dt.real.max() / slow, rel=1e-9)
+    # 6.4.5-a isolates the RC pair (drivetrain with Rs vs unified): no effect at the paper's parameters;
+    # 6.4.5-a2 gives Rs's own effect (ideal source vs drivetrain with Rs): the old ~3x decay ratio
+    dt, dt_rs = (np.linalg.eigvals(_drivetrain_A(P, rs)) for rs in (False, True))
+    uni = np.sort(np.linalg.eigvals(_paper_A(P)).real)[:2]               # -81.85, -8.1532
+    zeta = lambda l1, l2: float(-(l1 + l2).real / (2 * np.sqrt((l1 * l2).real)))
+    df = _table("paper")
+    rc, rs = _row(df, "6.4.5-a"), _row(df, "6.4.5-a2")
+    assert rc["measured"] == pytest.approx(dt_rs.real.max() / uni.max(), rel=1e-9)
+    assert rc["measured"] == pytest.approx(0.9998, abs=1e-4)
+    assert zeta(*dt_rs) / zeta(*uni) == pytest.approx(1.0001, abs=1e-4)
+    assert rc["verdict"] == X and "the same" in rc["evidence"]
+    assert rs["measured"] == pytest.approx(dt.real.max() / dt_rs.real.max(), rel=1e-9)
+    assert rs["measured"] == pytest.approx(3.067, abs=1e-3)
+    assert zeta(*dt) / zeta(*dt_rs) == pytest.approx(0.5557, abs=1e-4)
+    assert rs["verdict"] == PARTLY
+    assert "optimistic" in rs["evidence"] and "pessimistic" in rs["evidence"]
+
+
+def test_rs_alone_never_makes_both_margins_optimistic():
+    # why 6.4.5-a2 has no "reproduced" flip: in the two-state drivetrain R enters only a = R/La.  With
+    # a > b (= Beq/Jeq) a larger R slows the slow real pole but raises zeta; with b > a it speeds the
+    # slowest decay.  A random search over drivetrains confirms that ignoring Rs is never optimistic on both
+    rng = np.random.default_rng(0)
+    zeta = lambda l1, l2: float(-(l1 + l2).real / (2 * np.sqrt((l1 * l2).real)))
+    for _ in range(2000):
+        q = P.replace(Ra=10 ** rng.uniform(-3, 0), La=10 ** rng.uniform(-4, -1), Beq=10 ** rng.uniform(-3, 2),
+                      Jeq=10 ** rng.uniform(-1, 2), Rs=10 ** rng.uniform(-3, 0))
+        dt, dt_rs = (np.linalg.eigvals(_drivetrain_A(q, rs)) for rs in (False, True))
+        decay_opt = -dt.real.max() / -dt_rs.real.max() >= 1 + claims.MARGIN_REL
+        zeta_opt = zeta(*dt) >= zeta(*dt_rs) * (1 + claims.MARGIN_REL)
+        assert not (decay_opt and zeta_opt), q
 
 
 def test_cth_sweep_numbers():
@@ -300,9 +484,7 @@ def test_cth_sweep_numbers():
     assert np.all(np.diff(re) > 0)
     assert _row(_table("paper"), "6.4.3-a")["measured"] == 1.0
     # the sweep is sorted before judging "increasing Cth": a reversed config gives the same row
-    settings = {**SETTINGS, "pole_migration": {**SETTINGS["pole_migration"],
-                                               "Cth_F": SETTINGS["pole_migration"]["Cth_F"][::-1]}}
-    assert _row(claims.compute(P, settings), "6.4.3-a")["verdict"] == R
+    assert _row(_section_6_4_3("reversed"), "6.4.3-a")["verdict"] == R
 
 
 def test_regen_mirror_and_energy_numbers():
@@ -389,11 +571,46 @@ def test_sag_numbers_do_not_depend_on_the_horizon():
         sags.append(vt(x0) - vt(x1))
         assert sags[-1] == pytest.approx((q.battery.Rs + rth) * (x1[1] - x0[1]), rel=1e-9)
     np.testing.assert_allclose([sags[0], sags[-1]], [2.25, 10.0], rtol=0.01)
-    long = {**CONFIG, "studies": {**SETTINGS, "step_load": {**s, "horizon_s": 3.0}}}
-    for cfg in (CONFIG, long):                   # the full config is accepted too (backward compatible)
-        row = _row(claims.compute(P, cfg), "6.4.3-b")
+    for df in (_table("paper"), _section_6_4_3("short"), _section_6_4_3("long")):
+        row = _row(df, "6.4.3-b")
         assert row["measured"] == pytest.approx((sags[-1] - sags[0]) / sags[0], rel=1e-9)
         assert row["verdict"] == PARTLY           # sag amplified, damping not reduced
+        assert "quasi-static horizon" in row["test"]
+
+
+def _sag_on_the_horizon(q: model.Parameters, after: float) -> float:
+    """Terminal-voltage sag ``after`` seconds after the configured load step, from the equilibrium, by expm
+    on the Fig. 3 matrices (independent of model.simulate): Vterm = Vc - Rs ia."""
+    import scipy.linalg
+    s = common.step_settings(CONFIG)
+    A, B = _paper_A(q), _paper_B(q)
+    Ak, Bk = A[:3, :3], B[:3]
+    x0 = np.linalg.solve(Ak, -(Bk @ [q.battery.Voc, s["T_load_before_Nm"]]))
+    x1 = np.linalg.solve(Ak, -(Bk @ [q.battery.Voc, s["T_load_step_Nm"]]))
+    x = x1 + scipy.linalg.expm(Ak * after) @ (x0 - x1)
+    vt = lambda x: x[0] - q.battery.Rs * x[1]
+    return float(vt(x0) - vt(x))
+
+
+def test_sag_on_the_transient_horizon_does_not_grow_with_rth():
+    # 6.4.3-b2 judges the configured horizon: 4 s after the step the sag is 2.0165-2.0172 V across a 32x
+    # range of Rth (the capacitor has barely charged: Rth Cth = 50-1600 s), so the sag part fails there
+    s = common.step_settings(CONFIG)
+    after = s["horizon_s"] - s["t_step_s"]
+    rths = sorted(CONFIG["studies"]["pole_migration"]["Rth_Ohm"])
+    sags = [_sag_on_the_horizon(P.replace(Rth=r), after) for r in rths]
+    assert 2.016 < min(sags) and max(sags) < 2.0175
+    row = _row(_table("paper"), "6.4.3-b2")
+    assert row["measured"] == pytest.approx((sags[-1] - sags[0]) / sags[0], rel=1e-3)
+    assert row["measured"] < claims.SAG_AMPLIFIED and row["verdict"] == X
+    assert f"{after:g} s after the step" in row["test"] and "transient horizon" in row["test"]
+    assert "all exceed the horizon" in row["evidence"]
+    # on a horizon past the RC time constants the same row sees the growth (the sag part holds: partly)
+    long = _row(_section_6_4_3("long"), "6.4.3-b2")
+    long_sags = [_sag_on_the_horizon(P.replace(Rth=r), 2000.0 - s["t_step_s"]) for r in rths]
+    assert long["measured"] == pytest.approx((long_sags[-1] - long_sags[0]) / long_sags[0], rel=1e-3)
+    assert long["measured"] > claims.SAG_AMPLIFIED and long["verdict"] == PARTLY
+    assert "all exceed the horizon" not in long["evidence"]
 
 
 def test_speed_settles_to_the_equilibrium_in_two_stages():
@@ -526,20 +743,16 @@ def test_formulation_rows():
 
 
 # ---------------------------------------------------------------------------- layout and records
-def test_settings_or_full_config_give_the_same_table():
-    pd.testing.assert_frame_equal(claims.compute(P, CONFIG), _table("paper"))
-
-
 def test_package_layout():
     # one module per paper section, each under ~400 lines, each row in its module's section
     pkg = ROOT / "studies" / "claims"
     assert not (ROOT / "studies" / "claims.py").exists()
     for f in pkg.glob("*.py"):
         assert len(f.read_text().splitlines()) <= 400, f.name
-    c = Context(P, SETTINGS)
+    _, per_section = _recomputed_paper_table()                 # what each section module returned
     ids = []
     for section in claims.SECTIONS:
-        rows = section.claims(c)
+        rows = per_section[section.__name__]
         assert rows and all(isinstance(r, Claim) and r.section == section.SECTION for r in rows), section.__name__
         ids += [r.id for r in rows]
     assert ids == list(_table("paper")["id"])                   # the sections, in the table's order

@@ -1,9 +1,11 @@
 """Claims audit, Section 6.3 (stability and bandwidth): 6.3-a, 6.3-b.
 
-6.3-a: every dynamic mode decays, one pole at the origin (the SOC integrator).  6.3-b: the
-``Voc -> wm`` bandwidth (:func:`model.bandwidth`) against the speed at which ``wm`` follows a
-``Voc`` step in the same model (:func:`model.transient.rise_time`), per formulation, and whether
-the two formulations agree on it.
+6.3-a: every dynamic mode decays, one pole at the origin (the SOC integrator).  6.3-b: per
+formulation, does the ``Voc -> wm`` bandwidth (:func:`model.bandwidth`) describe how fast ``wm``
+follows a ``Voc`` step in the same model?  1/bandwidth must predict the 63 % rise time
+(:func:`model.transient.rise_time`) tightly, and the response must be first-order-like (no resonant
+peak, :func:`.shared.resonant_peak_db`; no overshoot, :func:`.shared.step_overshoot_pct`); and
+whether the two formulations agree on the bandwidth.
 """
 
 from __future__ import annotations
@@ -13,12 +15,12 @@ import math
 import numpy as np
 
 import model
-from model.frequency import evaluate, minimal_channel
 from model.modes import LABELS, ORIGIN_TOL
 from model.transient import rise_time
 
-from .shared import (BANDWIDTH_FACTOR, CONTRADICTED, NOT_TESTABLE, PARTLY, REPRODUCED, VOC_STEP_REL, Claim, Context,
-                     g, poles_str)
+from .shared import (BANDWIDTH_FACTOR, CONTRADICTED, FIRST_ORDER_OVERSHOOT_PCT, FIRST_ORDER_PEAK_DB, NOT_TESTABLE,
+                     PARTLY, REPRODUCED, RESPONSE_TIME_TOL, VOC_STEP_REL, Claim, Context, g, poles_str,
+                     resonant_peak_db, step_overshoot_pct)
 
 SECTION = "6.3"
 
@@ -29,6 +31,15 @@ def stability_verdict(max_dynamic_real: float, n_origin: int, origin_label: str 
     decays and exactly one pole, labelled energy (SOC), sits at the origin; else contradicted."""
     stable = max_dynamic_real < 0 and n_origin == 1
     return REPRODUCED if stable and origin_label == LABELS["SOC"] else CONTRADICTED
+
+
+def bandwidth_verdict(error: float, peak_db: float, overshoot_pct: float) -> str:
+    """Verdict of a per-formulation 6.3-b row: reproduced when 1/bandwidth predicts t63 within
+    :data:`RESPONSE_TIME_TOL` (``error = |bandwidth x t63 - 1|``) and the response is first-order-like
+    (resonant peak <= :data:`FIRST_ORDER_PEAK_DB` dB, overshoot <= :data:`FIRST_ORDER_OVERSHOOT_PCT` %);
+    otherwise contradicted."""
+    first_order = peak_db <= FIRST_ORDER_PEAK_DB and overshoot_pct <= FIRST_ORDER_OVERSHOOT_PCT
+    return REPRODUCED if error <= RESPONSE_TIME_TOL and first_order else CONTRADICTED
 
 
 def claims(c: Context) -> list[Claim]:
@@ -51,8 +62,6 @@ def claims(c: Context) -> list[Claim]:
     # formulations (one circuit at constant Voc) agree on it
     claim = ("Bode plots from Voc to wm determine the system bandwidth, which defines how quickly the system can "
              "respond to changes in control inputs.")
-    b = c.bode
-    omega = np.logspace(np.log10(b["omega_min_rad_s"]), np.log10(b["omega_max_rad_s"]), int(b["points"]))
     w_em = float(c.modes.electromechanical["natural_freq_rad_s"])
     tau_th = c.p.battery.Rth * c.p.battery.Cth
     T0 = c.s["T_load_before_Nm"]
@@ -78,21 +87,38 @@ def claims(c: Context) -> list[Claim]:
                              reason + "."))
             continue
         bws[f] = bw
-        g0 = abs(model.dc_gain(sys, "Voc", "wm"))
-        mag = np.abs(evaluate(minimal_channel(sys, "Voc", "wm"), 1j * omega))
-        peak_db = 20 * np.log10(mag.max() / g0)
+        peak_db, w_peak = resonant_peak_db(sys, "Voc", "wm")
+        over = step_overshoot_pct(sys, [Voc, T0], [Voc * (1 + VOC_STEP_REL), T0], "wm",
+                                  integrators={"SOC": c.p.initial_state.SOC})
         prod = bw * t63
-        ok = 1 / BANDWIDTH_FACTOR <= prod <= BANDWIDTH_FACTOR
+        err = abs(prod - 1.0)
+        verdict = bandwidth_verdict(err, peak_db, over)
+        fails = []
+        if err > RESPONSE_TIME_TOL:
+            fails.append(f"1/bandwidth misses t63 by {g(100 * err)} %")
+        if peak_db > FIRST_ORDER_PEAK_DB:
+            fails.append(f"|G| has a resonant peak {g(peak_db)} dB above |G(0)| at {g(w_peak)} rad/s")
+        if over > FIRST_ORDER_OVERSHOOT_PCT:
+            fails.append(f"wm overshoots by {g(over)} %")
+        cx = c.modes.complex_dynamic
+        cause = (f" (the complex pair {poles_str(c.modes.poles(cx))})" if len(cx) and (
+            peak_db > FIRST_ORDER_PEAK_DB or over > FIRST_ORDER_OVERSHOOT_PCT) else "")
+        diagnosis = (("; fails: " + ", ".join(fails) + cause) if fails else
+                     "; first-order-like, and 1/bandwidth predicts t63")
+        peak_text = (f"|G| never exceeds |G(0)| (max {g(peak_db)} dB)" if peak_db <= 0 else
+                     f"peak |G|/|G(0)| {g(peak_db)} dB at {g(w_peak)} rad/s")
         rows.append(Claim(
             "6.3-b", "6.3", claim,
-            f"bandwidth x t63 within [1/{BANDWIDTH_FACTOR:g}, {BANDWIDTH_FACTOR:g}] (1 for a first-order lag), with the "
-            f"Voc -> wm -3 dB bandwidth and t63 the 63 % rise time of wm after a {100 * VOC_STEP_REL:g} % Voc step from "
-            "the equilibrium, simulated in the same model: the bandwidth is the speed at which wm follows Voc "
-            "(reproduced); otherwise contradicted",
-            prod, 1 / BANDWIDTH_FACTOR, REPRODUCED if ok else CONTRADICTED, f,
-            f"bandwidth {g(bw)} rad/s (1/bandwidth {g(1 / bw)} s) vs t63 {g(t63)} s (product {g(prod)}); "
-            f"electromechanical mode {g(w_em)} rad/s, 1/(Rth Cth) = {g(1 / tau_th)} rad/s; peak |G|/|G(0)| on "
-            f"the Bode grid {g(peak_db)} dB"
+            f"does one number, the Voc -> wm -3 dB bandwidth, give wm's response speed after a "
+            f"{100 * VOC_STEP_REL:g} % Voc step from the equilibrium (simulated in the same model)? reproduced when "
+            f"1/bandwidth predicts the 63 % rise time t63 within {100 * RESPONSE_TIME_TOL:g} % (|bandwidth x t63 - 1| "
+            f"<= {RESPONSE_TIME_TOL:g}; 0 for a first-order lag) and the response is first-order-like: no resonant "
+            f"peak of |G(jw)| above |G(0)| by more than {FIRST_ORDER_PEAK_DB:g} dB at any frequency and no wm "
+            f"overshoot above {FIRST_ORDER_OVERSHOOT_PCT:g} %; otherwise contradicted; measured: |bandwidth x t63 - 1|",
+            err, RESPONSE_TIME_TOL, verdict, f,
+            f"bandwidth {g(bw)} rad/s (1/bandwidth {g(1 / bw)} s) vs t63 {g(t63)} s (product {g(prod)}, prediction "
+            f"error {g(100 * err)} %); {peak_text}; wm overshoot "
+            f"{g(over)} %{diagnosis}; electromechanical mode {g(w_em)} rad/s, 1/(Rth Cth) = {g(1 / tau_th)} rad/s"
             + ("; Voc reaches the motor terminals directly." if f == "thevenin" else
                "; Voc enters only through dVc/dt, i.e. the Rth Cth low-pass, which sets both the bandwidth and the "
                "speed of wm's response here (see the 'both' row)." if abs(math.log(bw * tau_th)) <= math.log(BANDWIDTH_FACTOR)

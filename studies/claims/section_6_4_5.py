@@ -1,8 +1,11 @@
 """Claims audit, Section 6.4.5 (what ignoring the battery costs): 6.4.5-a to 6.4.5-c.
 
-The drivetrain-only model against the unified one: decay rates and pair damping ratios of the
-drivetrain modes, and the current stress of the same load step (:func:`model.transient.step_metrics`
-on both, the drivetrain-only step from :meth:`Context.drivetrain_step`).
+Decay rates and pair damping ratios of the drivetrain modes, with each battery element isolated:
+6.4.5-a the electrochemical dynamics (``drivetrain_only(include_Rs=True)`` against the unified
+model), 6.4.5-a2 the series resistance ``Rs`` (``drivetrain_only`` against
+``drivetrain_only(include_Rs=True)``); 6.4.5-b the current stress of the same load step
+(:func:`model.transient.step_metrics` on both, the drivetrain-only step from
+:meth:`Context.drivetrain_step`).
 """
 
 from __future__ import annotations
@@ -11,36 +14,71 @@ import numpy as np
 
 from model.transient import step_metrics
 
-from .shared import (CONTRADICTED, MARGIN_REL, NOT_TESTABLE, PARTLY, REPRODUCED, STRESS_REL, Claim, Context, g)
+from .shared import (CONTRADICTED, MARGIN_REL, NOT_TESTABLE, PARTLY, REPRODUCED, STRESS_REL, Claim, Context, Modes, g)
 
 SECTION = "6.4.5"
 
 
+def _margin_row(cid: str, claim: str, ignored: Modes, kept: Modes, ignored_name: str, kept_name: str,
+                what: str, note: str) -> Claim:
+    """Does the model without an element (``ignored``) give optimistic margins against the model with it
+    (``kept``)?  Slowest drivetrain decay rate ratio ignored/kept >= 1 + MARGIN_REL, and drivetrain-pair
+    damping ratio ignored >= kept x (1 + MARGIN_REL): both reproduced, one partly, neither contradicted."""
+    dec_i, dec_k = ignored.drivetrain_min_decay, kept.drivetrain_min_decay
+    z_i, z_k = ignored.drivetrain_zeta, kept.drivetrain_zeta
+    if dec_k <= 0 or dec_i <= 0 or not (np.isfinite(z_i) and np.isfinite(z_k)):
+        return Claim(cid, SECTION, claim, f"not testable ({what}): a model has a drivetrain pole at or right of "
+                     "the origin, so no margin or damping ratio to compare", None, None, NOT_TESTABLE, "both",
+                     f"slowest drivetrain decay {g(dec_i)} ({ignored_name}) vs {g(dec_k)} 1/s ({kept_name}); pair "
+                     f"damping {g(z_i)} vs {g(z_k)}.")
+    ratio, z_ratio = dec_i / dec_k, z_i / z_k
+    opt_decay = ratio >= 1 + MARGIN_REL
+    opt_zeta = z_i >= z_k + MARGIN_REL * z_k
+    n = int(opt_decay) + int(opt_zeta)
+
+    def _word(r):
+        return "optimistic" if r >= 1 + MARGIN_REL else "pessimistic" if r <= 1 / (1 + MARGIN_REL) else "the same"
+
+    return Claim(
+        cid, SECTION, claim,
+        f"{what}: {ignored_name} vs {kept_name} drivetrain modes: slowest decay rate ratio {ignored_name}/{kept_name} "
+        f">= {1 + MARGIN_REL:g} and drivetrain-pair damping ratio (model.modes.drivetrain_damping_ratio) "
+        f"{ignored_name} >= {kept_name} x {1 + MARGIN_REL:g} (both optimistic: reproduced; one: partly; neither: "
+        "contradicted); measured: the decay-rate ratio",
+        ratio, 1 + MARGIN_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
+        f"slowest drivetrain decay {g(dec_i)} 1/s ({ignored_name}) vs {g(dec_k)} 1/s ({kept_name}), ratio {g(ratio)}: "
+        f"{_word(ratio)}; pair damping {g(z_i)} vs {g(z_k)}, ratio {g(z_ratio)}: {_word(z_ratio)}{note}.")
+
+
+def _rc_note(c: Context) -> str:
+    """Where the electrochemical (largest Vc participation) mode sits: apart from the drivetrain pair (then it
+    is a battery mode and not counted as a drivetrain margin) or inside it."""
+    ec = complex(c.modes.electrochemical["real"], c.modes.electrochemical["imag"])
+    dt = c.modes.drivetrain_poles
+    if np.min(np.abs(dt - ec)) <= 1e-9 * max(abs(ec), 1.0):
+        return (f"; the electrochemical mode (largest Vc participation, {g(ec.real)} 1/s real part) is one of the "
+                "drivetrain pair here, mixed into it")
+    return (f"; the unified model also has the RC pole {g(ec.real)} 1/s, apart from the drivetrain pair (a battery "
+            "mode, not counted as a drivetrain margin)")
+
+
 def claims(c: Context) -> list[Claim]:
     rows = []
-    dec_dt, dec_uni = c.modes_dt.drivetrain_min_decay, c.modes.drivetrain_min_decay
-    z_dt, z_uni = c.modes_dt.drivetrain_zeta, c.modes.drivetrain_zeta
     claim = "Ignoring electrochemical (battery) dynamics can lead to overly optimistic stability margins."
-    if dec_uni <= 0 or not (np.isfinite(z_dt) and np.isfinite(z_uni)):
-        rows.append(Claim("6.4.5-a", "6.4.5", claim, "not testable: a model has a drivetrain pole at or right of the "
-                         "origin, so no margin or damping ratio to compare", None, None, NOT_TESTABLE, "both",
-                         f"slowest drivetrain decay {g(dec_dt)} vs {g(dec_uni)} 1/s; pair damping {g(z_dt)} vs "
-                         f"{g(z_uni)}."))
-    else:
-        ratio = dec_dt / dec_uni
-        opt_decay = ratio >= 1 + MARGIN_REL
-        opt_zeta = z_dt >= z_uni + MARGIN_REL * z_uni
-        n = int(opt_decay) + int(opt_zeta)
-        rows.append(Claim(
-            "6.4.5-a", "6.4.5", claim,
-            f"drivetrain_only vs unified drivetrain modes: slowest decay rate ratio dt/unified >= {1 + MARGIN_REL:g} "
-            f"and drivetrain-pair damping ratio (model.modes.drivetrain_damping_ratio) dt >= unified x "
-            f"{1 + MARGIN_REL:g} (both optimistic: reproduced; one: partly; neither: contradicted); measured: the "
-            "decay-rate ratio",
-            ratio, 1 + MARGIN_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
-            f"slowest drivetrain decay {g(dec_dt)} 1/s (drivetrain only) vs {g(dec_uni)} 1/s (unified); pair "
-            f"damping {g(z_dt)} vs {g(z_uni)}; the unified model also has the slow RC pole "
-            f"{g(float(c.modes.electrochemical['real']))} 1/s."))
+    # 6.4.5-a: the electrochemical dynamics (the Rth || Cth pair) alone: the drivetrain with Rs (a static
+    # resistance, no state) against the unified model.  6.4.5-a2: the series resistance Rs alone: the
+    # ideal-source drivetrain against the drivetrain with Rs.
+    rows.append(_margin_row(
+        "6.4.5-a", claim, c.modes_dt_rs, c.modes, "drivetrain_only(include_Rs=True)", "unified",
+        "the electrochemical dynamics, the Rth||Cth pair alone: the drivetrain with Rs (its static series resistance) "
+        "vs the unified model",
+        _rc_note(c)))
+    rows.append(_margin_row(
+        "6.4.5-a2", claim,
+        c.modes_dt, c.modes_dt_rs, "drivetrain_only", "drivetrain_only(include_Rs=True)",
+        "the battery's series resistance Rs alone (a static element, not electrochemical dynamics): the ideal-source "
+        "drivetrain vs the drivetrain with Rs",
+        f" (Rs = {g(c.p.battery.Rs)} Ohm)"))
 
     m_uni = c.metrics("paper")
     m_dt = step_metrics(c.drivetrain_step(), c.t_step)

@@ -3,7 +3,7 @@ the complex conjugate pair of system poles"."""
 
 from __future__ import annotations
 
-from .shared import CONTRADICTED, PARTLY, REPRODUCED, Claim, Context, poles_str
+from .shared import CONTRADICTED, PARTLY, REPRODUCED, Claim, Context, Modes, poles_str
 
 SECTION = "8.1"
 
@@ -26,6 +26,19 @@ def claims(c: Context) -> list[Claim]:
         "(contradicted); measured: min damping ratio",
         zeta, 1.0, v, "both",
         f"unified dynamic poles {poles_str(c.modes.poles(c.modes.dynamic))}: {len(cx)} complex; {osc} current "
-        f"oscillation(s); the only complex pair in the paper's Fig. 12 is the drivetrain-only one "
-        f"{poles_str(c.modes_dt.drivetrain_poles)}.")]
+        f"oscillation(s); {_complex_pairs_text(c)}.")]
+
+
+def _complex_pairs_text(c: Context) -> str:
+    """Which of the models compared in the paper's Fig. 12 (unified, drivetrain-only; and the drivetrain
+    with Rs) have a complex pair at these parameters: computed, never assumed."""
+    models = (("the unified model", c.modes), ("the drivetrain-only model", c.modes_dt),
+              ("the drivetrain with Rs", c.modes_dt_rs))
+    have = [(name, m) for name, m in models if len(m.complex_dynamic)]
+    if not have:
+        return "none of the unified, drivetrain-only and drivetrain-with-Rs models has a complex pair"
+    text = "; ".join(f"{name} has the complex pair {poles_str(Modes.poles(m.complex_dynamic))}" for name, m in have)
+    if len(have) == 1:
+        text = f"the only complex pair among the unified, drivetrain-only and drivetrain-with-Rs models: {text}"
+    return text
 

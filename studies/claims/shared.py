@@ -12,14 +12,17 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.optimize
 
 import model
+from model.frequency import evaluate, minimal_channel
 from model.modes import ORIGIN_TOL, REAL_TOL, drivetrain_pair, pair_damping_ratio
 from model.transient import load_step_response, step_metrics
 from studies import common
 
 __all__ = ["COLUMNS", "VERDICTS", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE", "FORMULATIONS",
-           "Claim", "Modes", "Context", "g", "poles_str", "at", "b_entry", "NODE_TEXT"]
+           "Claim", "Modes", "Context", "g", "poles_str", "at", "b_entry", "NODE_TEXT", "resonant_peak_db",
+           "step_overshoot_pct", "trend_word"]
 
 COLUMNS = ["id", "section", "claim", "test", "measured", "threshold", "verdict", "formulation", "evidence"]
 REPRODUCED, PARTLY, CONTRADICTED, NOT_TESTABLE = "reproduced", "partly", "contradicted", "not testable"
@@ -44,6 +47,13 @@ SLOW_SHARE = 0.5
 BANDWIDTH_FACTOR = 2.0
 #: the size of the Voc step of that rise time (relative; the model is linear)
 VOC_STEP_REL = 0.01
+#: 6.3-b, per formulation: the bandwidth "defines how quickly the system responds" when 1/bandwidth
+#: predicts t63 to within this relative error (|bandwidth x t63 - 1|; 0 for a first-order lag) ...
+RESPONSE_TIME_TOL = 0.25
+#: ... and the channel is first-order-like: no resonant peak of |G(jw)| above |G(0)| by more than this [dB]
+FIRST_ORDER_PEAK_DB = 0.1
+#: ... and no visible overshoot [%] of wm after the Voc step (a first-order lag has none)
+FIRST_ORDER_OVERSHOOT_PCT = 1.0
 #: eigenstructure "fundamentally altered": drivetrain poles move by at least this fraction
 ALTERED_SHIFT = 0.10
 #: the battery's RC "interacts" with the drivetrain modes: they move by at least this fraction
@@ -71,7 +81,8 @@ STRESS_REL = 0.01
 MONO_TOL = 1e-9
 
 THRESHOLDS = ("IMMEDIATE_SHARE", "IMMEDIATE_WINDOW_S", "VISIBLE_OVERSHOOT_PCT", "SOC_QUASI_CONSTANT", "SLOW_SHARE",
-              "BANDWIDTH_FACTOR", "VOC_STEP_REL", "ALTERED_SHIFT", "INTERACTION_SHIFT", "WEAK_INTERACTION_SHIFT",
+              "BANDWIDTH_FACTOR", "VOC_STEP_REL", "RESPONSE_TIME_TOL", "FIRST_ORDER_PEAK_DB",
+              "FIRST_ORDER_OVERSHOOT_PCT", "ALTERED_SHIFT", "INTERACTION_SHIFT", "WEAK_INTERACTION_SHIFT",
               "SCALE_SEPARATION", "LONGER_TIME_CONSTANT", "TREND_REL", "OVERSHOOT_TREND_PP", "SAG_AMPLIFIED",
               "MIRROR_ASYMMETRY", "ENERGY_ASYMMETRY", "ENERGY_ASYMMETRY_MIN", "MARGIN_REL", "STRESS_REL", "MONO_TOL")
 
@@ -147,6 +158,85 @@ def b_entry(sys, state: str, input: str) -> float:
     """The entry of ``sys.B`` that feeds ``input`` into ``d(state)/dt``, by signal name: e.g.
     ``b_entry(sys, "wm", "T_load")`` = -1/Jeq [1/(kg m^2)]."""
     return float(np.asarray(sys.B, float)[list(sys.state_labels).index(state), list(sys.input_labels).index(input)])
+
+
+def trend_word(change: float, rel: float) -> str:
+    """``rises`` / ``falls`` / ``flat`` for a signed relative change ``change`` (positive: rises),
+    ``flat`` when ``|change| < rel``; ``undefined`` for nan."""
+    if not np.isfinite(change):
+        return "undefined"
+    return "flat" if abs(change) < rel else "rises" if change > 0 else "falls"
+
+
+# ---------------------------------------------------------------------------- analysis
+# The two functions below are model analysis, not claims logic; they could move to model/
+# (model.frequency, model.transient).
+
+#: samples per decade of the frequency grid of resonant_peak_db (refined at the maximum) and of the time
+#: grid of step_overshoot_pct
+PEAK_POINTS_PER_DECADE = 50
+OVERSHOOT_POINTS_PER_DECADE = 200
+
+
+def _output_row(sys, output: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(c, d)`` with ``output = c @ x + d @ u`` (an output of ``sys``, else one of its states)."""
+    n, m = np.asarray(sys.B).shape
+    if output in sys.output_labels:
+        k = list(sys.output_labels).index(output)
+        return np.asarray(sys.C, float)[k], np.asarray(sys.D, float)[k]
+    return np.eye(n)[list(sys.state_labels).index(output)], np.zeros(m)
+
+
+def resonant_peak_db(sys, input: str, output: str) -> tuple[float, float]:
+    """``(peak, w_peak)``: the largest ``20 log10(|G(jw)| / |G(0)|)`` [dB] of the channel ``input ->
+    output`` over all frequencies, and where [rad/s].  About 0 (or below) for a channel that rolls off
+    monotonically; > 0 for a resonance.  Searched on a geometric grid from 1e-2 x the slowest to 1e2 x
+    the fastest pole of the minimal channel (:data:`PEAK_POINTS_PER_DECADE` per decade, plus the
+    damped frequencies of its complex poles, where a resonance sits), then refined on the exact
+    ``|G(jw)|`` between the neighbours of the grid maximum."""
+    real = minimal_channel(sys, input, output)
+    g0 = abs(model.dc_gain(sys, input, output))
+    lam = np.linalg.eigvals(real[0]) if real[0].size else np.array([1.0])
+    mags = np.abs(lam[np.abs(lam) > 0]) if np.any(np.abs(lam) > 0) else np.array([1.0])
+    lo, hi = np.log10(mags.min()) - 2, np.log10(mags.max()) + 2
+    grid = np.logspace(lo, hi, int(np.ceil((hi - lo) * PEAK_POINTS_PER_DECADE)) + 1)
+    grid = np.sort(np.concatenate([grid, np.abs(lam.imag[np.abs(lam.imag) > 0])]))
+    mag = np.abs(evaluate(real, 1j * grid))
+    k = int(np.argmax(mag))
+    if 0 < k < grid.size - 1:
+        f = lambda lw: -abs(evaluate(real, 1j * np.array([10 ** lw]))[0])
+        res = scipy.optimize.minimize_scalar(f, bounds=(np.log10(grid[k - 1]), np.log10(grid[k + 1])),
+                                             method="bounded", options={"xatol": 1e-10})
+        if -res.fun > mag[k]:
+            return float(20 * np.log10(-res.fun / g0)), float(10 ** res.x)
+    return float(20 * np.log10(mag[k] / g0)), float(grid[k])
+
+
+def step_overshoot_pct(sys, u_before, u_after, output: str, integrators: dict[str, float] | None = None) -> float:
+    """Overshoot [%] of ``output`` after the inputs step from ``u_before`` to ``u_after`` at t = 0, from
+    the equilibrium under ``u_before`` (:func:`model.equilibrium`, ``integrators`` held):
+    ``100 max(0, max_t (y(t) - y0) / (y1 - y0) - 1)`` with ``y1`` the equilibrium under ``u_after``.
+    Sampled exactly (:func:`model.simulate`) decade by decade from 1 % of the fastest to 50 of the
+    slowest time constants, :data:`OVERSHOOT_POINTS_PER_DECADE` evenly spaced samples per decade (spacing
+    <= 4.5 % of the time, fine enough for the first peak of any pair); 0 without a change."""
+    u0, u1 = np.asarray(u_before, float), np.asarray(u_after, float)
+    c, d = _output_row(sys, output)
+    x0, _ = model.equilibrium(sys, u0, integrators)
+    x1, _ = model.equilibrium(sys, u1, integrators)
+    y0 = c @ x0 + d @ u0
+    change = (c @ x1 + d @ u1) - y0
+    lam = np.linalg.eigvals(np.asarray(sys.A, float))
+    lam = lam[np.abs(lam) > ORIGIN_TOL]
+    if change == 0 or not lam.size:
+        return 0.0
+    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
+    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
+    n = OVERSHOOT_POINTS_PER_DECADE
+    frac = 1.0 + 9.0 * np.arange(n) / n      # uniform within a decade: one matrix exponential per decade
+    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
+    sim = model.simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
+    y = sim.x @ c + u1 @ d
+    return float(100.0 * max(0.0, float(np.max((y - y0) / change)) - 1.0))
 
 
 # ---------------------------------------------------------------------------- modes
@@ -271,9 +361,11 @@ class Context:
             out = []
             for v in self.sweeps[name]:
                 pv = self.p.replace(**{SWEEP_SYMBOLS[name]: v})
-                entry = {"value": v, "p": pv, "modes": Modes(model.unified(pv, "paper"))}
+                same = pv == self.p            # the configured value: reuse the model, modes and load step
+                entry = {"value": v, "p": pv, "modes": self.modes if same else Modes(model.unified(pv, "paper"))}
                 if name != "Cth_F":
-                    entry["metrics"] = step_metrics(common.step_simulation(pv, "paper", self.s), self.t_step)
+                    sim = self.step("paper") if same else common.step_simulation(pv, "paper", self.s)
+                    entry["metrics"] = step_metrics(sim, self.t_step)
                 out.append(entry)
             self._sims[key] = out
         return self._sims[key]
