@@ -160,6 +160,15 @@ def _section_6_4_3(variant: str) -> pd.DataFrame:
     return pd.DataFrame([r.row() for r in rows], columns=claims.COLUMNS)
 
 
+@functools.lru_cache(maxsize=None)
+def _sim(which: str) -> model.Simulation:
+    """The paper-formulation load step at the paper's parameters, simulated once for the file: "motoring"
+    (step_load), "regen" or "baseline" (no step), by studies.common.step_simulation."""
+    s, r = common.step_settings(CONFIG, "step_load"), common.step_settings(CONFIG, "regen")
+    settings = {"motoring": s, "regen": r, "baseline": {**s, "T_load_step_Nm": s["T_load_before_Nm"]}}[which]
+    return common.step_simulation(P, "paper", settings)
+
+
 def _row(df: pd.DataFrame, id: str, formulation: str = "both") -> pd.Series:
     sel = df[(df["id"] == id) & (df["formulation"] == formulation)]
     assert len(sel) == 1, (id, formulation, len(sel))
@@ -489,8 +498,7 @@ def test_cth_sweep_numbers():
 
 def test_regen_mirror_and_energy_numbers():
     s, r = common.step_settings(CONFIG, "step_load"), common.step_settings(CONFIG, "regen")
-    base = common.step_simulation(P, "paper", {**s, "T_load_step_Nm": s["T_load_before_Nm"]})
-    mot, reg = common.step_simulation(P, "paper", s), common.step_simulation(P, "paper", r)
+    base, mot, reg = _sim("baseline"), _sim("motoring"), _sim("regen")
     k = (r["T_load_step_Nm"] - r["T_load_before_Nm"]) / (s["T_load_step_Nm"] - s["T_load_before_Nm"])
     for name in ("ia", "wm", "Vc"):
         d_m, d_r = mot[name] - base[name], reg[name] - base[name]
@@ -509,7 +517,7 @@ def test_capacitor_voltage_lags_the_current():
     # Vc (paper) = Voc - Rth/(1 + s Rth Cth) ia exactly: a first-order lag of the current, so it cannot
     # drop "immediately" while Rth Cth (200 s) >> the current's rise (~0.3 s)
     s = common.step_settings(CONFIG)
-    sim = common.step_simulation(P, "paper", s)
+    sim = _sim("motoring")
     t, vc, ia = sim.t, sim["Vc"], sim["ia"]
     k0 = np.searchsorted(t, s["t_step_s"])
     rise = ia[-1] - ia[k0]
@@ -530,7 +538,7 @@ def test_drivetrain_only_step_uses_step_metrics():
     A = np.array([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
     x_end = np.linalg.solve(A, -np.array([P.battery.Voc / d.La, -s["T_load_step_Nm"] / d.Jeq]))
     assert m["final_current_A"] == pytest.approx(x_end[0], rel=1e-6)
-    m_uni = model.transient.step_metrics(common.step_simulation(P, "paper", s), s["t_step_s"])
+    m_uni = model.transient.step_metrics(_sim("motoring"), s["t_step_s"])
     ratio = abs(m_uni["peak_current_A"]) / abs(m["peak_current_A"])
     assert _row(_table("paper"), "6.4.5-b")["measured"] == pytest.approx(ratio, rel=1e-12)
     assert not hasattr(claims, "_ia_metrics")
@@ -617,7 +625,7 @@ def test_speed_settles_to_the_equilibrium_in_two_stages():
     s = common.step_settings(CONFIG)
     A, B = _paper_A(P), _paper_B(P)
     x1 = np.linalg.solve(A[:3, :3], -(B[:3] @ [P.battery.Voc, s["T_load_step_Nm"]]))
-    sim = common.step_simulation(P, "paper", s)
+    sim = _sim("motoring")
     k0 = np.searchsorted(sim.t, s["t_step_s"])
     assert x1[2] == pytest.approx(394.1, abs=0.05)
     row = _row(_table("paper"), "6.2-e")
@@ -636,8 +644,7 @@ def test_speed_settles_to_the_equilibrium_in_two_stages():
 
 def test_mirror_metric_is_the_regen_study_one():
     s, r = common.step_settings(CONFIG, "step_load"), common.step_settings(CONFIG, "regen")
-    base = common.step_simulation(P, "paper", {**s, "T_load_step_Nm": s["T_load_before_Nm"]})
-    mot, reg = common.step_simulation(P, "paper", s), common.step_simulation(P, "paper", r)
+    base, mot, reg = _sim("baseline"), _sim("motoring"), _sim("regen")
     dev = regen.mirror_deviation(mot, reg, s["t_step_s"], baseline=base)
     assert _row(_table("paper"), "6.4.4-b")["measured"] >= dev
     assert _row(_table("paper"), "6.4.4-b")["measured"] < 1e-8
