@@ -28,7 +28,9 @@ Model functions behind the rows: :func:`model.modes`, :func:`model.modes.drivetr
 :func:`model.transient.rise_time`, :func:`model.simulate` via :func:`studies.common.step_simulation`
 and :func:`model.transient.load_step_response` (load steps), :func:`model.equilibrium` (post-step
 steady states, horizon-independent), :func:`model.transient.step_metrics`,
-:func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.energy.energies`.
+:func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.energy.energies`; and, in
+:mod:`.shared` until they move to ``model/``, :func:`~.shared.resonant_peak_db` and
+:func:`~.shared.step_overshoot_pct` (6.3-b: is the Voc -> wm response first-order-like?).
 """
 
 from __future__ import annotations
@@ -44,10 +46,11 @@ from studies import common
 from . import (section_6_2, section_6_3, section_6_4_1, section_6_4_2, section_6_4_3, section_6_4_4, section_6_4_5,
                section_8_1)
 from .shared import (ALTERED_SHIFT, BANDWIDTH_FACTOR, COLUMNS, CONTRADICTED, ENERGY_ASYMMETRY, ENERGY_ASYMMETRY_MIN,
-                     IMMEDIATE_SHARE, IMMEDIATE_WINDOW_S, INTERACTION_SHIFT, LONGER_TIME_CONSTANT, MARGIN_REL,
-                     MIRROR_ASYMMETRY, MONO_TOL, NOT_TESTABLE, OVERSHOOT_TREND_PP, PARTLY, REPRODUCED, SAG_AMPLIFIED,
-                     SCALE_SEPARATION, SLOW_SHARE, SOC_QUASI_CONSTANT, STRESS_REL, TREND_REL, VERDICTS,
-                     VISIBLE_OVERSHOOT_PCT, VOC_STEP_REL, WEAK_INTERACTION_SHIFT, Claim, Context)
+                     FIRST_ORDER_OVERSHOOT_PCT, FIRST_ORDER_PEAK_DB, IMMEDIATE_SHARE, IMMEDIATE_WINDOW_S,
+                     INTERACTION_SHIFT, LONGER_TIME_CONSTANT, MARGIN_REL, MIRROR_ASYMMETRY, MONO_TOL, NOT_TESTABLE,
+                     OVERSHOOT_TREND_PP, PARTLY, REPRODUCED, RESPONSE_TIME_TOL, SAG_AMPLIFIED, SCALE_SEPARATION,
+                     SLOW_SHARE, SOC_QUASI_CONSTANT, STRESS_REL, TREND_REL, VERDICTS, VISIBLE_OVERSHOOT_PCT,
+                     VOC_STEP_REL, WEAK_INTERACTION_SHIFT, Claim, Context)
 
 __all__ = ["COLUMNS", "VERDICTS", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE", "Claim", "Context",
            "SECTIONS", "compute", "main"]
