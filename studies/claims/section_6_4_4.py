@@ -16,7 +16,7 @@ import model
 from model.statespace import node_voltage
 from studies.regen import mirror_deviation
 
-from .shared import (CONTRADICTED, ENERGY_ASYMMETRY, ENERGY_ASYMMETRY_MIN, MIRROR_ASYMMETRY, NODE_TEXT, NOT_TESTABLE,
+from .shared import (ROUNDING, CONTRADICTED, ENERGY_ASYMMETRY, ENERGY_ASYMMETRY_MIN, MIRROR_ASYMMETRY, NODE_TEXT, NOT_TESTABLE,
                      PARTLY, REPRODUCED, Claim, Context, g)
 
 SECTION = "6.4.4"
@@ -77,7 +77,9 @@ def claims(c: Context) -> list[Claim]:
         f"delta_T_motoring), max over both formulations; >= {MIRROR_ASYMMETRY} means the trajectories differ "
         "(reproduced), below: they are scaled mirror images (contradicted)",
         worst, MIRROR_ASYMMETRY, REPRODUCED if worst >= MIRROR_ASYMMETRY else CONTRADICTED, "both",
-        f"largest mirror deviation {g(worst)} of the excursion ({where} formulation, k = {g(k)}); a linear model "
+        (f"largest mirror deviation {g(worst)} of the excursion ({where} formulation, k = {g(k)})" if worst >= ROUNDING
+         else f"mirror deviation below {ROUNDING:g} of the excursion in both formulations (rounding level), k = {g(k)}")
+        + "; a linear model "
         "obeys superposition, so the regen excursion is k times the motoring one up to rounding, and so are the "
         "voltages (Vc, Vterm: linear in the state, driven by ia)."))
 
@@ -110,6 +112,7 @@ def claims(c: Context) -> list[Claim]:
         f"extra battery energy {g(dE_m)} J drawn in motoring vs {g(dE_r)} J in regen (asymmetry {g(asym)}); "
         "the linear parts cancel exactly; the rest is the even term delta_Vterm * delta_ia (the sag lowers the "
         "power drawn in motoring, the voltage rise raises the power returned in regen); the energy taken from the "
-        f"ideal source Voc is linear in the state and mirrors exactly (asymmetry {g(asym_src)})."))
+        f"ideal source Voc is linear in the state and mirrors exactly (asymmetry "
+        f"{g(asym_src) if asym_src >= ROUNDING else f'below {ROUNDING:g}, rounding level'})."))
     return rows
 

@@ -79,6 +79,8 @@ MARGIN_REL = 0.01
 STRESS_REL = 0.01
 #: tolerance of the monotonicity checks (relative to the range of the swept quantity)
 MONO_TOL = 1e-9
+#: a relative deviation below this is rounding (reported as such in evidence text, never as a noisy number)
+ROUNDING = 1e-12
 
 THRESHOLDS = ("IMMEDIATE_SHARE", "IMMEDIATE_WINDOW_S", "VISIBLE_OVERSHOOT_PCT", "SOC_QUASI_CONSTANT", "SLOW_SHARE",
               "BANDWIDTH_FACTOR", "VOC_STEP_REL", "RESPONSE_TIME_TOL", "FIRST_ORDER_PEAK_DB",
