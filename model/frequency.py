@@ -22,7 +22,10 @@ import pandas as pd
 import scipy.optimize
 
 __all__ = ["channel", "minimal_channel", "dc_gain", "bandwidth", "frequency_response", "evaluate",
-           "BANDWIDTH_LEVEL", "BANDWIDTH_DB"]
+           "BANDWIDTH_LEVEL", "BANDWIDTH_DB", "resonant_peak_db", "PEAK_POINTS_PER_DECADE"]
+
+#: samples per decade of the frequency grid of :func:`resonant_peak_db` (refined at the maximum)
+PEAK_POINTS_PER_DECADE = 50
 
 #: The bandwidth's level relative to the DC gain, |G|/|G(0)| = 1/sqrt(2), and the same in dB (-3.0103).
 BANDWIDTH_LEVEL = 1.0 / np.sqrt(2.0)
@@ -125,3 +128,28 @@ def frequency_response(sys: ct.StateSpace, input: str, output: str, omega: np.nd
         "magnitude_db": 20 * np.log10(mag),
         "phase_deg": np.degrees(np.unwrap(np.angle(g))),
     })
+
+
+def resonant_peak_db(sys, input: str, output: str) -> tuple[float, float]:
+    """``(peak, w_peak)``: the largest ``20 log10(|G(jw)| / |G(0)|)`` [dB] of the channel ``input ->
+    output`` over all frequencies, and where [rad/s].  About 0 (or below) for a channel that rolls off
+    monotonically; > 0 for a resonance.  Searched on a geometric grid from 1e-2 x the slowest to 1e2 x
+    the fastest pole of the minimal channel (:data:`PEAK_POINTS_PER_DECADE` per decade, plus the
+    damped frequencies of its complex poles, where a resonance sits), then refined on the exact
+    ``|G(jw)|`` between the neighbours of the grid maximum."""
+    real = minimal_channel(sys, input, output)
+    g0 = abs(dc_gain(sys, input, output))
+    lam = np.linalg.eigvals(real[0]) if real[0].size else np.array([1.0])
+    mags = np.abs(lam[np.abs(lam) > 0]) if np.any(np.abs(lam) > 0) else np.array([1.0])
+    lo, hi = np.log10(mags.min()) - 2, np.log10(mags.max()) + 2
+    grid = np.logspace(lo, hi, int(np.ceil((hi - lo) * PEAK_POINTS_PER_DECADE)) + 1)
+    grid = np.sort(np.concatenate([grid, np.abs(lam.imag[np.abs(lam.imag) > 0])]))
+    mag = np.abs(evaluate(real, 1j * grid))
+    k = int(np.argmax(mag))
+    if 0 < k < grid.size - 1:
+        f = lambda lw: -abs(evaluate(real, 1j * np.array([10 ** lw]))[0])
+        res = scipy.optimize.minimize_scalar(f, bounds=(np.log10(grid[k - 1]), np.log10(grid[k + 1])),
+                                             method="bounded", options={"xatol": 1e-10})
+        if -res.fun > mag[k]:
+            return float(20 * np.log10(-res.fun / g0)), float(10 ** res.x)
+    return float(20 * np.log10(mag[k] / g0)), float(grid[k])

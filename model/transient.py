@@ -49,8 +49,8 @@ from .modes import ORIGIN_TOL
 from .simulate import Simulation, discretise, equilibrium, simulate, step_inputs, time_grid
 from .statespace import INPUTS
 
-__all__ = ["step_metrics", "rise_time", "load_step_response", "SETTLING_BAND", "RISE_SHARE",
-           "RISE_POINTS_PER_DECADE"]
+__all__ = ["step_metrics", "rise_time", "load_step_response", "step_overshoot_pct", "SETTLING_BAND", "RISE_SHARE",
+           "RISE_POINTS_PER_DECADE", "OVERSHOOT_POINTS_PER_DECADE"]
 
 SETTLING_BAND = 0.02
 #: the share of the change that defines the rise time: 1 - 1/e (63 %), the time constant of a first-order lag
@@ -213,3 +213,34 @@ def load_step_response(sys: ct.StateSpace, *, Voc: float, T_before: float, T_aft
     if x0 is None:
         x0, _ = equilibrium(sys, np.array([Voc, T_before]), integrators)
     return simulate(sys, t, u, x0, meta=meta)
+
+
+#: samples per decade of the time grid of :func:`step_overshoot_pct`
+OVERSHOOT_POINTS_PER_DECADE = 200
+
+
+def step_overshoot_pct(sys, u_before, u_after, output: str, integrators: dict[str, float] | None = None) -> float:
+    """Overshoot [%] of ``output`` after the inputs step from ``u_before`` to ``u_after`` at t = 0, from
+    the equilibrium under ``u_before`` (:func:`model.equilibrium`, ``integrators`` held):
+    ``100 max(0, max_t (y(t) - y0) / (y1 - y0) - 1)`` with ``y1`` the equilibrium under ``u_after``.
+    Sampled exactly (:func:`model.simulate`) decade by decade from 1 % of the fastest to 50 of the
+    slowest time constants, :data:`OVERSHOOT_POINTS_PER_DECADE` evenly spaced samples per decade (spacing
+    <= 4.5 % of the time, fine enough for the first peak of any pair); 0 without a change."""
+    u0, u1 = np.asarray(u_before, float), np.asarray(u_after, float)
+    c, d = _output_row(sys, output)
+    x0, _ = equilibrium(sys, u0, integrators)
+    x1, _ = equilibrium(sys, u1, integrators)
+    y0 = c @ x0 + d @ u0
+    change = (c @ x1 + d @ u1) - y0
+    lam = np.linalg.eigvals(np.asarray(sys.A, float))
+    lam = lam[np.abs(lam) > ORIGIN_TOL]
+    if change == 0 or not lam.size:
+        return 0.0
+    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
+    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
+    n = OVERSHOOT_POINTS_PER_DECADE
+    frac = 1.0 + 9.0 * np.arange(n) / n      # uniform within a decade: one matrix exponential per decade
+    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
+    sim = simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
+    y = sim.x @ c + u1 @ d
+    return float(100.0 * max(0.0, float(np.max((y - y0) / change)) - 1.0))

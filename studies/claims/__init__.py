@@ -28,9 +28,9 @@ Model functions behind the rows: :func:`model.modes`, :func:`model.modes.drivetr
 :func:`model.transient.rise_time`, :func:`model.simulate` via :func:`studies.common.step_simulation`
 and :func:`model.transient.load_step_response` (load steps), :func:`model.equilibrium` (post-step
 steady states, horizon-independent), :func:`model.transient.step_metrics`,
-:func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.energy.energies`; and, in
-:mod:`.shared` until they move to ``model/``, :func:`~.shared.resonant_peak_db` and
-:func:`~.shared.step_overshoot_pct` (6.3-b: is the Voc -> wm response first-order-like?).
+:func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.energy.energies`,
+:func:`model.frequency.resonant_peak_db` and :func:`model.transient.step_overshoot_pct` (6.3-b: is the
+Voc -> wm response first-order-like?).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
 formulation, does the ``Voc -> wm`` bandwidth (:func:`model.bandwidth`) describe how fast ``wm``
 follows a ``Voc`` step in the same model?  1/bandwidth must predict the 63 % rise time
 (:func:`model.transient.rise_time`) tightly, and the response must be first-order-like (no resonant
-peak, :func:`.shared.resonant_peak_db`; no overshoot, :func:`.shared.step_overshoot_pct`); and
+peak, :func:`model.frequency.resonant_peak_db`; no overshoot, :func:`model.transient.step_overshoot_pct`); and
 whether the two formulations agree on the bandwidth.
 """
 

@@ -171,74 +171,9 @@ def trend_word(change: float, rel: float) -> str:
 
 
 # ---------------------------------------------------------------------------- analysis
-# The two functions below are model analysis, not claims logic; they could move to model/
-# (model.frequency, model.transient).
-
-#: samples per decade of the frequency grid of resonant_peak_db (refined at the maximum) and of the time
-#: grid of step_overshoot_pct
-PEAK_POINTS_PER_DECADE = 50
-OVERSHOOT_POINTS_PER_DECADE = 200
-
-
-def _output_row(sys, output: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(c, d)`` with ``output = c @ x + d @ u`` (an output of ``sys``, else one of its states)."""
-    n, m = np.asarray(sys.B).shape
-    if output in sys.output_labels:
-        k = list(sys.output_labels).index(output)
-        return np.asarray(sys.C, float)[k], np.asarray(sys.D, float)[k]
-    return np.eye(n)[list(sys.state_labels).index(output)], np.zeros(m)
-
-
-def resonant_peak_db(sys, input: str, output: str) -> tuple[float, float]:
-    """``(peak, w_peak)``: the largest ``20 log10(|G(jw)| / |G(0)|)`` [dB] of the channel ``input ->
-    output`` over all frequencies, and where [rad/s].  About 0 (or below) for a channel that rolls off
-    monotonically; > 0 for a resonance.  Searched on a geometric grid from 1e-2 x the slowest to 1e2 x
-    the fastest pole of the minimal channel (:data:`PEAK_POINTS_PER_DECADE` per decade, plus the
-    damped frequencies of its complex poles, where a resonance sits), then refined on the exact
-    ``|G(jw)|`` between the neighbours of the grid maximum."""
-    real = minimal_channel(sys, input, output)
-    g0 = abs(model.dc_gain(sys, input, output))
-    lam = np.linalg.eigvals(real[0]) if real[0].size else np.array([1.0])
-    mags = np.abs(lam[np.abs(lam) > 0]) if np.any(np.abs(lam) > 0) else np.array([1.0])
-    lo, hi = np.log10(mags.min()) - 2, np.log10(mags.max()) + 2
-    grid = np.logspace(lo, hi, int(np.ceil((hi - lo) * PEAK_POINTS_PER_DECADE)) + 1)
-    grid = np.sort(np.concatenate([grid, np.abs(lam.imag[np.abs(lam.imag) > 0])]))
-    mag = np.abs(evaluate(real, 1j * grid))
-    k = int(np.argmax(mag))
-    if 0 < k < grid.size - 1:
-        f = lambda lw: -abs(evaluate(real, 1j * np.array([10 ** lw]))[0])
-        res = scipy.optimize.minimize_scalar(f, bounds=(np.log10(grid[k - 1]), np.log10(grid[k + 1])),
-                                             method="bounded", options={"xatol": 1e-10})
-        if -res.fun > mag[k]:
-            return float(20 * np.log10(-res.fun / g0)), float(10 ** res.x)
-    return float(20 * np.log10(mag[k] / g0)), float(grid[k])
-
-
-def step_overshoot_pct(sys, u_before, u_after, output: str, integrators: dict[str, float] | None = None) -> float:
-    """Overshoot [%] of ``output`` after the inputs step from ``u_before`` to ``u_after`` at t = 0, from
-    the equilibrium under ``u_before`` (:func:`model.equilibrium`, ``integrators`` held):
-    ``100 max(0, max_t (y(t) - y0) / (y1 - y0) - 1)`` with ``y1`` the equilibrium under ``u_after``.
-    Sampled exactly (:func:`model.simulate`) decade by decade from 1 % of the fastest to 50 of the
-    slowest time constants, :data:`OVERSHOOT_POINTS_PER_DECADE` evenly spaced samples per decade (spacing
-    <= 4.5 % of the time, fine enough for the first peak of any pair); 0 without a change."""
-    u0, u1 = np.asarray(u_before, float), np.asarray(u_after, float)
-    c, d = _output_row(sys, output)
-    x0, _ = model.equilibrium(sys, u0, integrators)
-    x1, _ = model.equilibrium(sys, u1, integrators)
-    y0 = c @ x0 + d @ u0
-    change = (c @ x1 + d @ u1) - y0
-    lam = np.linalg.eigvals(np.asarray(sys.A, float))
-    lam = lam[np.abs(lam) > ORIGIN_TOL]
-    if change == 0 or not lam.size:
-        return 0.0
-    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
-    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
-    n = OVERSHOOT_POINTS_PER_DECADE
-    frac = 1.0 + 9.0 * np.arange(n) / n      # uniform within a decade: one matrix exponential per decade
-    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
-    sim = model.simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
-    y = sim.x @ c + u1 @ d
-    return float(100.0 * max(0.0, float(np.max((y - y0) / change)) - 1.0))
+# Model analysis used by 6.3-b, in model/ next to what it extends.
+from model.frequency import PEAK_POINTS_PER_DECADE, resonant_peak_db  # noqa: E402
+from model.transient import OVERSHOOT_POINTS_PER_DECADE, step_overshoot_pct  # noqa: E402
 
 
 # ---------------------------------------------------------------------------- modes
