@@ -2,53 +2,71 @@
 #
 #   snakemake --cores 2                                  # everything, paper parameters
 #   snakemake --cores 2 results/figures/bode.png         # one target
+#   snakemake --cores 2 poles                            # one study, by its rule name
 #   snakemake --cores 2 --configfile my_pack.yaml --config results=results/my_pack
 #   snakemake --report results/report.html               # Snakemake's self-contained report
+#   snakemake --list-target-rules                        # the studies
 #
-# Each rule calls the study's main() in studies/<name>.py, which calls model/.  The workflow
-# profile (profiles/default) runs jobs as threads of this process, so numpy/control/matplotlib
-# are imported once, not once per job.
+# Each study declares itself once, in its module studies/<name>.py (STUDY = Study(...), see
+# studies/registry.py): its outputs, the config sections it reads, captions and report category.
+# This file makes one rule per declaration, named after the study, calling the study's
+# main(config, outputs, config_text), which calls model/.  Rules, in the studies' declared order:
+#
+#   poles  drivetrain_comparison  pole_migration  step_load  startup  regen  bode  energy_balance  claims
+#   then report_md (report.md), manifest (manifest.json) and check (check.txt)
+#
+# Every rule writes its warnings and progress to {results}/.pipeline/logs/<rule>.log and its timing to
+# {results}/.pipeline/benchmarks/<rule>.tsv (run-dependent, so not outputs: not in manifest.json).
+# The workflow profile (profiles/default) runs jobs as threads of this process, so
+# numpy/control/matplotlib are imported once, not once per job.
 
 import yaml
 from pathlib import Path
 
-from snakemake.utils import validate
-
 configfile: "config/paper.yaml"
 
-# --- validate before any job (studies/settings.py): the model's parameter rules, the JSON schema,
-# the cross-field rules; then Snakemake's own validate() to fill the schema's defaults
+# --- validate before any job (studies/settings.py), once: the model's parameter rules, the JSON
+# schema (which also fills its defaults), the cross-field rules
 from studies.settings import check_config, ConfigError
 import model as _model
 
 try:
     check_config(config)
-    validate(config, "config/schema.yaml")
 except (ConfigError, _model.ParameterError) as _err:
     raise SystemExit(f"Invalid configuration: {_err}") from None
 
+from studies import registry
+from studies.output.joblog import job_log
+
 R = config["results"].rstrip("/")
+BASE = Path(workflow.basedir)
 # The effective config (file + --configfile + --config), attached to every log.  Without the
 # results path, so the logs' bytes do not depend on where they are written.
 CONFIG_TEXT = yaml.safe_dump({k: v for k, v in config.items() if k != "results"}, sort_keys=True)
 PARAMETERS = {k: config[k] for k in _model.Parameters.SECTIONS}
-CODE = sorted(str(p) for p in Path("model").glob("*.py")) + ["studies/common.py"]
+CODE = (sorted(str(p.relative_to(BASE)) for p in (BASE / "model").glob("*.py"))
+        + ["studies/common.py", "studies/registry.py"]
+        + sorted(str(p.relative_to(BASE)) for p in (BASE / "studies" / "output").glob("*.py")))
+STUDIES = registry.studies()
+STUDY_CODE = sorted({f for s in STUDIES for f in s.code(BASE)})
+PIPELINE = f"{R}/.pipeline"        # rule logs and benchmarks: beside the outputs, never among them
 
 
-def study(name):
-    return [f"studies/{name}.py"] + CODE
+def study_code(s):
+    return s.code(BASE) + [f for u in s.uses for f in registry.get(u).code(BASE)] + CODE
 
 
-def cap(name):
-    return f"studies/captions/{name}.rst"
+def study_outputs(s):
+    """The rule's named outputs: tables and figures captioned for Snakemake's HTML report."""
+    out = {}
+    for key, o in s.outputs.items():
+        path = f"{R}/{o.path}"
+        out[key] = (report(path, caption=f"studies/captions/{o.caption}.rst", category=s.category)
+                    if o.caption else path)
+    return out
 
 
-TABLES = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "regen", "startup", "bode",
-          "bandwidth", "energy_balance", "claims"]
-FIGURES = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "soc", "regen", "startup", "bode"]
-LOGS = ["step_load", "regen", "startup"]
-OUTPUTS = ([f"{R}/tables/{t}.csv" for t in TABLES] + [f"{R}/figures/{f}.png" for f in FIGURES]
-           + [f"{R}/logs/{s}.{ext}" for s in LOGS for ext in ("mcap", "rrd")] + [f"{R}/report.md"])
+OUTPUTS = [f"{R}/{path}" for path in registry.outputs()] + [f"{R}/{registry.REPORT}"]
 
 
 rule all:
@@ -58,132 +76,55 @@ rule all:
         f"{R}/check.txt",
 
 
-rule poles:
-    input: study("poles")
-    params: p=PARAMETERS
-    output:
-        table=report(f"{R}/tables/poles.csv", caption=cap("poles_table"), category="1. Baseline poles"),
-        fig=report(f"{R}/figures/poles.png", caption=cap("poles"), category="1. Baseline poles"),
-    run:
-        from studies import poles
-        poles.main(config, output.table, output.fig)
+for _study in STUDIES:
 
-
-rule drivetrain_comparison:
-    input: study("drivetrain_comparison")
-    params: p=PARAMETERS
-    output:
-        table=report(f"{R}/tables/drivetrain_comparison.csv", caption=cap("drivetrain_comparison"), category="2. Drivetrain-only comparison"),
-        fig=report(f"{R}/figures/drivetrain_comparison.png", caption=cap("drivetrain_comparison"), category="2. Drivetrain-only comparison"),
-    run:
-        from studies import drivetrain_comparison
-        drivetrain_comparison.main(config, output.table, output.fig)
-
-
-rule pole_migration:
-    input: study("pole_migration")
-    params: p=PARAMETERS, s=config["studies"]["pole_migration"]
-    output:
-        table=report(f"{R}/tables/pole_migration.csv", caption=cap("pole_migration"), category="3. Pole migration"),
-        fig=report(f"{R}/figures/pole_migration.png", caption=cap("pole_migration"), category="3. Pole migration"),
-    run:
-        from studies import pole_migration
-        pole_migration.main(config, output.table, output.fig)
-
-
-rule step_load:
-    input: study("step_load")
-    params: p=PARAMETERS, s=config["studies"]["step_load"]
-    output:
-        table=report(f"{R}/tables/step_load.csv", caption=cap("step_load_table"), category="4. Step load"),
-        fig=report(f"{R}/figures/step_load.png", caption=cap("step_load"), category="4. Step load"),
-        soc=report(f"{R}/figures/soc.png", caption=cap("soc"), category="4. Step load"),
-        mcap=f"{R}/logs/step_load.mcap",
-        rrd=f"{R}/logs/step_load.rrd",
-    run:
-        from studies import step_load
-        step_load.main(config, output.table, output.fig, output.soc, output.mcap, output.rrd, CONFIG_TEXT)
-
-
-rule regen:
-    input: study("regen")
-    params: p=PARAMETERS, s=config["studies"]["step_load"], r=config["studies"]["regen"]
-    output:
-        table=report(f"{R}/tables/regen.csv", caption=cap("regen"), category="5. Regenerative operation"),
-        fig=report(f"{R}/figures/regen.png", caption=cap("regen"), category="5. Regenerative operation"),
-        mcap=f"{R}/logs/regen.mcap",
-        rrd=f"{R}/logs/regen.rrd",
-    run:
-        from studies import regen
-        regen.main(config, output.table, output.fig, output.mcap, output.rrd, CONFIG_TEXT)
-
-
-rule startup:
-    input: study("startup")
-    params: p=PARAMETERS, s=config["studies"]["startup"]
-    output:
-        table=report(f"{R}/tables/startup.csv", caption=cap("startup"), category="4. Step load"),
-        fig=report(f"{R}/figures/startup.png", caption=cap("startup"), category="4. Step load"),
-        mcap=f"{R}/logs/startup.mcap",
-        rrd=f"{R}/logs/startup.rrd",
-    run:
-        from studies import startup
-        startup.main(config, output.table, output.fig, output.mcap, output.rrd, CONFIG_TEXT)
-
-
-rule bode:
-    input: study("bode")
-    params: p=PARAMETERS, s=config["studies"]["bode"]
-    output:
-        bode=report(f"{R}/tables/bode.csv", caption=cap("bode_table"), category="6. Bode and bandwidth"),
-        bandwidth=report(f"{R}/tables/bandwidth.csv", caption=cap("bandwidth"), category="6. Bode and bandwidth"),
-        fig=report(f"{R}/figures/bode.png", caption=cap("bode"), category="6. Bode and bandwidth"),
-    run:
-        from studies import bode
-        bode.main(config, output.bode, output.bandwidth, output.fig)
-
-
-rule energy_balance:
-    input: study("energy_balance") + study("step_load") + study("regen") + study("startup")
-    params: p=PARAMETERS, s=config["studies"]
-    output:
-        table=report(f"{R}/tables/energy_balance.csv", caption=cap("energy_balance"), category="7. Checks"),
-    run:
-        from studies import energy_balance
-        energy_balance.main(config, output.table)
-
-
-rule claims:
-    input: study("claims") + study("regen")
-    params: p=PARAMETERS, s=config["studies"]
-    output:
-        table=report(f"{R}/tables/claims.csv", caption=cap("claims"), category="8. Claims audit"),
-    run:
-        from studies import claims
-        claims.main(config, output.table)
+    rule:
+        name: _study.name
+        input: study_code(_study)
+        params: study=_study.name, p=PARAMETERS, s=_study.settings(config)
+        output: **study_outputs(_study)
+        log: f"{PIPELINE}/logs/{_study.name}.log"
+        benchmark: f"{PIPELINE}/benchmarks/{_study.name}.tsv"
+        run:
+            with job_log(log[0], params.study):
+                registry.get(params.study).main(config, dict(output.items()), config_text=CONFIG_TEXT)
 
 
 rule report_md:
     input:
-        [f"{R}/tables/{t}.csv" for t in TABLES] + [f"{R}/figures/{f}.png" for f in FIGURES],
-        "studies/report.py", "studies/paper_values.yaml",
-    output: f"{R}/report.md"
+        [f"{R}/{path}" for path in registry.outputs("table") + registry.outputs("figure")],
+        "studies/report.py", "studies/paper_values.yaml", STUDY_CODE,
+    output: f"{R}/{registry.REPORT}"
+    log: f"{PIPELINE}/logs/report_md.log"
+    benchmark: f"{PIPELINE}/benchmarks/report_md.tsv"
     run:
         from studies import report as report_md
-        report_md.main(config, R, output[0])
+        with job_log(log[0], "report_md"):
+            report_md.main(config, R, output[0])
 
 
 rule manifest:
-    input: OUTPUTS, "studies/manifest.py"
+    input: OUTPUTS, "studies/manifest.py", "studies/registry.py"
     output: f"{R}/manifest.json"
+    log: f"{PIPELINE}/logs/manifest.log"
+    benchmark: f"{PIPELINE}/benchmarks/manifest.tsv"
     run:
         from studies import manifest
-        manifest.main(config, R, OUTPUTS, output[0])
+        with job_log(log[0], "manifest"):
+            manifest.main(config, R, output[0], OUTPUTS)
 
 
 rule check:
     input: OUTPUTS, f"{R}/manifest.json", "studies/check.py", "studies/paper_values.yaml"
     output: f"{R}/check.txt"
+    log: f"{PIPELINE}/logs/check.log"
+    benchmark: f"{PIPELINE}/benchmarks/check.tsv"
     run:
         from studies import check
-        check.main(R, output[0])
+        with job_log(log[0], "check") as _log:
+            check.main(R, output[0], echo=_log.info)
+
+
+onsuccess:
+    _report = Path(R) / registry.REPORT
+    print(f"Report: {_report}" if _report.exists() else f"Results: {R}/ (report.md not built by this run)")

@@ -12,7 +12,29 @@ import numpy as np
 import pandas as pd
 
 import model
-from studies.common import new_figure, save_figure, write_csv
+from studies import registry
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    st = ctx["paper"]["statements"]
+    return ["## 6. Bode plot and bandwidth (Section 6.3)", "", f"Paper: \"{st['bandwidth']}\".", "",
+            md_table(t["bandwidth"]), "", "![bode](figures/bode.png)", ""]
+
+
+STUDY = registry.Study(
+    name="bode", order=60, category="6. Bode and bandwidth", reads=("bode",),
+    outputs={
+        "bode": registry.table("tables/bode.csv", "bode_table",
+                               columns=["model", "omega_rad_s", "magnitude_db", "phase_deg"]),
+        "bandwidth": registry.table("tables/bandwidth.csv", "bandwidth", golden=True,
+                                    columns=["model", "input", "output", "dc_gain", "bandwidth_rad_s",
+                                             "bandwidth_hz"]),
+        "fig": registry.figure("figures/bode.png", "bode"),
+    },
+    report=report_section,
+)
 
 CHANNELS = (("Voc", "wm"), ("T_load", "wm"))
 
@@ -67,9 +89,9 @@ def figure(bode: pd.DataFrame, bw: pd.DataFrame):
     return fig
 
 
-def main(config: dict, bode_table: str, bandwidth_table: str, fig_path: str) -> None:
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     p = model.Parameters.from_config(config)
-    bode, bw = compute(p, config["studies"]["bode"])
-    write_csv(bode, bode_table)
-    write_csv(bw, bandwidth_table)
-    save_figure(figure(bode, bw), fig_path)
+    bode, bw = compute(p, STUDY.settings(config))
+    write_csv(bode, outputs["bode"])
+    write_csv(bw, outputs["bandwidth"])
+    save_figure(figure(bode, bw), outputs["fig"])

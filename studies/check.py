@@ -53,14 +53,22 @@ def _state_absent(df: pd.DataFrame) -> pd.Series:
 
 
 class Checker:
-    def __init__(self) -> None:
+    """Collects the comparison lines; ``echo`` shows each as it is made (``print`` on the command
+    line, the job's log file inside Snakemake)."""
+
+    def __init__(self, echo=print) -> None:
         self.lines: list[str] = []
         self.failed = 0
+        self.echo = echo
 
     def check(self, ok: bool, what: str, expected, got) -> None:
         self.failed += not ok
         self.lines.append(f"{'PASS' if ok else 'FAIL'}  {what}: expected {expected}, got {got}")
-        print(self.lines[-1])
+        self.echo(self.lines[-1])
+
+    def note(self, line: str) -> None:
+        self.lines.append(line)
+        self.echo(line)
 
 
 def _close(a, b, tol) -> bool:
@@ -163,24 +171,24 @@ def check_manifest(c: Checker, root: Path) -> None:
             parameters_hash(p)[:12])
 
 
-def run(results: str | Path) -> Checker:
+def run(results: str | Path, echo=print) -> Checker:
+    """Every comparison on the results directory ``results``; the required files are the
+    studies' declared outputs (:mod:`studies.registry`) and the report."""
+    from studies import registry
+
     root = Path(results)
     paper = yaml.safe_load(PAPER_VALUES.read_text())
-    c = Checker()
-    tables = {}
-    for path in sorted((root / "tables").glob("*.csv")):
-        tables[path.stem] = pd.read_csv(path)
-    required = {"poles", "drivetrain_comparison", "pole_migration", "step_load", "regen", "bode", "bandwidth",
-                "energy_balance", "claims"}
-    missing = sorted(required - set(tables))
-    c.check(not missing, "all tables present", sorted(required), f"missing {missing}" if missing else "all present")
+    c = Checker(echo)
+    required = registry.outputs() + [registry.REPORT]
+    missing = [name for name in required if not (root / name).is_file()]
+    c.check(not missing, f"all {len(required)} declared outputs present", "all present",
+            f"missing {missing}" if missing else "all present")
     if missing:
         return c
+    tables = {stem: pd.read_csv(root / o.path) for stem, o in sorted(registry.tables().items())}
     differs = paper_parameter_differences(root, paper) if (root / "manifest.json").exists() else ["no manifest"]
     if differs:
-        line = f"SKIP  comparison with the paper's numbers: the parameters are not the paper's ({'; '.join(differs[:3])})"
-        c.lines.append(line)
-        print(line)
+        c.note(f"SKIP  comparison with the paper's numbers: the parameters are not the paper's ({'; '.join(differs[:3])})")
     else:
         check_poles(c, tables, paper)
     check_finite(c, tables)
@@ -190,17 +198,20 @@ def run(results: str | Path) -> Checker:
     return c
 
 
-def main(results: str, out: str | None = None) -> int:
-    c = run(results)
+def main(results: str, out: str | None = None, echo=print) -> int:
+    """Run the check; write ``out`` (the lines and the summary) if every comparison passed, else
+    raise :class:`CheckFailed` naming the failed comparisons."""
+    c = run(results, echo)
     passed = sum(line.startswith("PASS") for line in c.lines)
     summary = f"{passed} passed, {c.failed} failed"
-    print(summary)
+    echo(summary)
     if c.failed:
-        raise CheckFailed(f"results check failed: {summary}")
+        failed = [line for line in c.lines if line.startswith("FAIL")]
+        raise CheckFailed(f"results check failed: {summary}: " + " | ".join(failed))
     if out:
-        from studies.common import _atomic
+        from studies.output import write_text
 
-        _atomic(out, lambda tmp: Path(tmp).write_text("\n".join(c.lines + [summary]) + "\n"))
+        write_text(out, "\n".join(c.lines + [summary]) + "\n")
     return 0
 
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,36 @@ from model.transient import step_metrics
 from studies import common
 from studies.regen import mirror_deviation
 
-__all__ = ["COLUMNS", "VERDICTS", "compute", "main", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE"]
+__all__ = ["COLUMNS", "VERDICTS", "compute", "main", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE", "STUDY"]
+
+# ============================================================================ STUDY DECLARATION (begin)
+# The claims audit's entry in the study registry (studies/registry.py): its output, the config it
+# reads (the whole config["studies"]), its caption and report category, and its section of report.md.
+# Self-contained: it needs only studies.registry and studies.output.markdown.
+from studies import registry as _registry  # noqa: E402
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    """Section 8 of report.md: the claims table."""
+    from studies.output.markdown import md_table
+
+    cl = t["claims"]
+    return ["## 8. Claims audit", "",
+            "Each qualitative claim of the paper, the quantitative test applied at these parameters and the verdict "
+            "(full text: `tables/claims.csv`, method: `docs/claims.md`).", "",
+            md_table(cl[[c for c in ("id", "formulation", "claim", "measured", "threshold", "verdict", "evidence")
+                         if c in cl.columns]]), ""]
+
+
+STUDY = _registry.Study(
+    name="claims", order=80, category="8. Claims audit", reads=_registry.ALL, uses=("regen",),
+    outputs={
+        "table": _registry.table("tables/claims.csv", "claims", golden=True,
+                                 columns=["id", "section", "claim", "test", "measured", "threshold", "verdict"]),
+    },
+    report=report_section,
+)
+# ============================================================================ STUDY DECLARATION (end)
 
 COLUMNS = ["id", "section", "claim", "test", "measured", "threshold", "verdict", "formulation", "evidence"]
 REPRODUCED, PARTLY, CONTRADICTED, NOT_TESTABLE = "reproduced", "partly", "contradicted", "not testable"
@@ -1027,9 +1057,13 @@ def compute(p: model.Parameters, config: dict[str, Any]) -> pd.DataFrame:
     return df
 
 
-def main(config: dict[str, Any], out_csv: str) -> None:
-    """Compute the claims table at the configured parameters and write it to ``out_csv``."""
-    common.write_csv(compute(common.parameters(config), config), out_csv)
+def main(config: dict[str, Any], outputs, config_text: str | None = None) -> None:
+    """Compute the claims table at the configured parameters and write it to ``outputs["table"]``
+    (``outputs`` may also be the path itself, the former ``main(config, out_csv)``)."""
+    from studies.output import write_csv
+
+    out_csv = outputs["table"] if isinstance(outputs, Mapping) else outputs
+    write_csv(compute(common.parameters(config), config), out_csv)
 
 
 if __name__ == "__main__":  # pragma: no cover - Snakemake calls main()

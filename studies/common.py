@@ -1,14 +1,15 @@
-"""Plumbing shared by the studies: config, scenarios, atomic file output, figure style."""
+"""Plumbing shared by the studies: config, parameters, the load-step scenario, the logs call.
+
+File output (atomic writes, CSV, PNG, MCAP/Rerun) and figure style live in :mod:`studies.output`.
+"""
 
 from __future__ import annotations
 
 import os
-import tempfile
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 import model
 from model.simulate import Simulation
@@ -53,11 +54,17 @@ def load_step(p: model.Parameters, formulation: str, *, T_before: float, T_after
                                                "T_before_Nm": T_before, "T_after_Nm": T_after})
 
 
-def step_settings(config: dict[str, Any], study: str = "step_load") -> dict[str, Any]:
-    """Settings of a load-step study: ``regen`` inherits everything but the torque from ``step_load``."""
-    base = dict(config["studies"]["step_load"])
+def step_settings(studies: Mapping[str, Any], study: str = "step_load") -> dict[str, Any]:
+    """Settings of a load-step study: ``regen`` inherits everything but the torque from ``step_load``.
+
+    ``studies`` is ``config["studies"]`` (or any mapping with its ``step_load`` and ``study``
+    sections); the whole config is accepted too (its ``studies`` section is used).
+    """
+    if "studies" in studies:
+        studies = studies["studies"]
+    base = dict(studies["step_load"])
     if study != "step_load":
-        base.update(config["studies"].get(study, {}))
+        base.update(studies.get(study, {}))
     return base
 
 
@@ -69,63 +76,12 @@ def step_simulation(p: model.Parameters, formulation: str, s: dict[str, Any], st
                      dt=s["soc_dt_s"] if long else s["dt_s"], start=start or s["start"])
 
 
-# ---------------------------------------------------------------------------- output
+# ---------------------------------------------------------------------------- logs
 def write_study_logs(sim: Simulation, p: model.Parameters, formulation: str, study: str, mcap_path, rrd_path,
                      settings: dict, config_text: str | None = None) -> None:
-    """The study's MCAP and Rerun logs, through the one writer :func:`model.logs.write_logs`."""
-    from model.logs import write_logs
+    """The study's MCAP and Rerun logs, through the one writer :func:`studies.output.logs.write_logs`."""
+    from studies.output.logs import write_logs
 
     poles = model.modes(model.unified(p, formulation))
     write_logs(sim, p, formulation, study, mcap_path, rrd_path, settings=settings, poles=poles,
                config_text=config_text)
-
-
-def _current_umask() -> int:
-    """The process umask, read without changing it (os.umask would race with job threads)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except OSError:
-        pass
-    return 0o022
-
-
-_UMASK = _current_umask()
-
-
-def _atomic(path: str | os.PathLike, write) -> None:
-    """Write through ``write(tmp_path)`` then rename: never a half-written file under ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_UMASK)      # mkstemp makes 0600; outputs get the usual permissions
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def write_csv(df: pd.DataFrame, path: str | os.PathLike) -> None:
-    """Tidy CSV, full float precision (repr round-trips), blank for undefined values."""
-    if df.select_dtypes("number").apply(lambda c: np.isinf(c).any()).any():
-        raise ValueError(f"{path}: refusing to write inf into a table")
-    _atomic(path, lambda tmp: df.to_csv(tmp, index=False, float_format=None, lineterminator="\n"))
-
-
-def save_figure(fig, path: str | os.PathLike) -> None:
-    """PNG with fixed metadata (no timestamps, so reruns give the same bytes)."""
-    _atomic(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None}))
-
-
-def new_figure(nrows: int = 1, ncols: int = 1, size=(8, 5), **kw):
-    """A figure through the object API (no pyplot state: safe in Snakemake's job threads)."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
-    return fig, axes

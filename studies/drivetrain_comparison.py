@@ -20,7 +20,29 @@ import pandas as pd
 
 import model
 from model.modes import drivetrain_damping_ratio
-from studies.common import new_figure, save_figure, write_csv
+from studies import registry
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    dc = t["drivetrain_comparison"]
+    return ["## 2. Drivetrain-only comparison (Section 6.4.1)", "",
+            "The battery is added in two steps: first its series resistance `Rs` alone, then the `Rth` parallel `Cth` "
+            "pair and the SOC integrator. `shift_from_previous_rad_s` is how far each pole moved at that step.", "",
+            md_table(dc[["mode", "model", "real", "imag", "damping_ratio", "shift_from_previous_rad_s", "moved_by"]]), "",
+            "![drivetrain comparison](figures/drivetrain_comparison.png)", ""]
+
+
+STUDY = registry.Study(
+    name="drivetrain_comparison", order=20, category="2. Drivetrain-only comparison", reads=(),
+    outputs={
+        "table": registry.table("tables/drivetrain_comparison.csv", "drivetrain_comparison", golden=True,
+                                columns=["mode", "model", "real", "imag", "moved_by"]),
+        "fig": registry.figure("figures/drivetrain_comparison.png", "drivetrain_comparison"),
+    },
+    report=report_section,
+)
 
 STAGES = [
     ("drivetrain_only", "Ra (ideal source)", None),
@@ -42,7 +64,8 @@ def _match(prev: np.ndarray, new: np.ndarray) -> list[int | None]:
     return out
 
 
-def compute(p: model.Parameters) -> pd.DataFrame:
+def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
+    """The poles of each stage and how far each moved (``settings``: none are read)."""
     systems = {"drivetrain_only": model.drivetrain_only(p), "drivetrain_with_Rs": model.drivetrain_only(p, True),
                "unified": model.unified(p, "paper")}
     rows, prev = [], None
@@ -105,7 +128,7 @@ def figure(df: pd.DataFrame):
     return fig
 
 
-def main(config: dict, table: str, fig_path: str) -> None:
-    df = compute(model.Parameters.from_config(config))
-    write_csv(df, table)
-    save_figure(figure(df), fig_path)
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
+    df = compute(model.Parameters.from_config(config), STUDY.settings(config))
+    write_csv(df, outputs["table"])
+    save_figure(figure(df), outputs["fig"])

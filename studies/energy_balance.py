@@ -21,30 +21,53 @@ import pandas as pd
 
 import model
 from model import energy
-from studies import regen, startup, step_load
-from studies.common import step_settings, step_simulation, write_csv
+from studies import registry, regen, startup, step_load
+from studies.common import step_settings, step_simulation
+from studies.output import write_csv
+from studies.output.markdown import md_table
 
 
-def scenarios(p: model.Parameters, config: dict) -> dict:
-    """``{(study, case, formulation): Simulation}`` for every time-domain study."""
+def report_section(t: dict, ctx: dict) -> list[str]:
+    eb = t["energy_balance"]
+    return ["## 7. Energy and charge balance", "",
+            md_table(eb[["study", "case", "formulation", "source_J", "residual_J", "relative_residual",
+                         "charge_relative_residual"]], 3), ""]
+
+
+STUDY = registry.Study(
+    name="energy_balance", order=70, category="7. Checks", reads=("step_load", "regen", "startup"),
+    uses=("step_load", "regen", "startup"),
+    outputs={
+        "table": registry.table("tables/energy_balance.csv", "energy_balance",
+                                columns=["study", "source_J", "Rth_J", "Rs_J", "Ra_J", "friction_J", "load_J",
+                                         "delta_Cth_J", "delta_La_J", "delta_Jeq_J", "residual_J",
+                                         "relative_residual"]),
+    },
+    report=report_section,
+)
+
+
+def scenarios(p: model.Parameters, settings: dict) -> dict:
+    """``{(study, case, formulation): Simulation}`` for every time-domain study (``settings``: the
+    ``step_load``, ``regen`` and ``startup`` sections, or the whole ``config["studies"]``)."""
     out = {}
-    _, sims = step_load.compute(p, step_settings(config, "step_load"))
-    s = step_settings(config, "step_load")
+    _, sims = step_load.compute(p, step_settings(settings, "step_load"))
+    s = step_settings(settings, "step_load")
     for (f, start), sim in sims.items():
         out[("step_load", f"start={start}", f)] = sim
     for f in model.FORMULATIONS:                       # the Fig. 11 SOC horizon
         out[("step_load", f"soc_horizon,start={s['start']}", f)] = step_simulation(p, f, s, long=True)
-    for (case, f), sim in regen.simulations(p, config).items():
+    for (case, f), sim in regen.simulations(p, settings).items():
         out[("regen", case, f)] = sim
-    _, sims = startup.compute(p, config["studies"]["startup"])
+    _, sims = startup.compute(p, settings["startup"])
     for f, sim in sims.items():
         out[("startup", "start=paper", f)] = sim
     return out
 
 
-def compute(p: model.Parameters, config: dict) -> pd.DataFrame:
+def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     rows = []
-    for (study, case, f), sim in scenarios(p, config).items():
+    for (study, case, f), sim in scenarios(p, settings).items():
         b = energy.energy_balance(sim, p, f)
         q = energy.charge_drawn(sim, p, f)[-1]
         dsoc = float(sim["SOC"][-1] - sim["SOC"][0])
@@ -58,5 +81,5 @@ def compute(p: model.Parameters, config: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def main(config: dict, table: str) -> None:
-    write_csv(compute(model.Parameters.from_config(config), config), table)
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
+    write_csv(compute(model.Parameters.from_config(config), STUDY.settings(config)), outputs["table"])

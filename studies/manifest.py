@@ -1,5 +1,9 @@
 """``{results}/manifest.json``: SHA-256 of every output, the parameter set's hash and the versions.
 
+The outputs are the studies' declared outputs (:mod:`studies.registry`) and ``report.md``; the
+rules' own log and benchmark files (``{results}/.pipeline/``) differ from run to run and are not
+outputs.
+
 The manifest is the fingerprint of a run: two runs with equal manifests (``outputs`` and
 ``parameters_sha256``) produced the same bytes.  ``python -m studies.check`` verifies it.
 Recorded versions: the project, Python, numpy, scipy, control, pandas, matplotlib, mcap, rerun-sdk,
@@ -16,7 +20,7 @@ from importlib import metadata
 from pathlib import Path
 
 import model
-from studies.common import _atomic
+from studies.output import write_text
 
 PACKAGES = ("numpy", "scipy", "control", "pandas", "matplotlib", "mcap", "rerun-sdk", "snakemake")
 
@@ -56,6 +60,14 @@ def build(config: dict, results: str, outputs: list[str]) -> dict:
     }
 
 
-def main(config: dict, results: str, outputs: list[str], path: str) -> None:
-    text = json.dumps(build(config, results, outputs), indent=2, sort_keys=True) + "\n"
-    _atomic(path, lambda tmp: Path(tmp).write_text(text))
+def declared_outputs(results: str | os.PathLike) -> list[str]:
+    """Every path the manifest fingerprints: the declared outputs and the report."""
+    from studies import registry
+
+    root = Path(results)
+    return [str(root / o) for o in registry.outputs() + [registry.REPORT]]
+
+
+def main(config: dict, results: str, path: str, outputs: list[str] | None = None) -> None:
+    outputs = declared_outputs(results) if outputs is None else outputs
+    write_text(path, json.dumps(build(config, results, outputs), indent=2, sort_keys=True) + "\n")

@@ -17,7 +17,32 @@ from matplotlib.ticker import NullFormatter
 
 import model
 from model.modes import drivetrain_damping_ratio
-from studies.common import new_figure, save_figure, write_csv
+from studies import registry
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    st = ctx["paper"]["statements"]
+    pm = t["pole_migration"]
+    summary = (pm[pm["mode"] != "energy (SOC)"].groupby(["parameter", "mode"])
+               .agg(real_min=("real", "min"), real_max=("real", "max"), damping_min=("damping_ratio", "min"))
+               .reset_index())
+    return ["## 3. Pole migration (Section 6.4.3, Fig. 6)", "",
+            f"Paper: \"{st['cth_migration']}\"; \"{st['impedance_damping']}\".", "",
+            "Range of each mode's real part over each sweep (full table: `tables/pole_migration.csv`):", "",
+            md_table(summary), "", "![pole migration](figures/pole_migration.png)", ""]
+
+
+STUDY = registry.Study(
+    name="pole_migration", order=30, category="3. Pole migration", reads=("pole_migration",),
+    outputs={
+        "table": registry.table("tables/pole_migration.csv", "pole_migration",
+                                columns=["parameter", "value", "real", "imag", "damping_ratio", "mode"]),
+        "fig": registry.figure("figures/pole_migration.png", "pole_migration"),
+    },
+    report=report_section,
+)
 
 #: config key under studies.pole_migration -> (parameter symbol, unit)
 SWEEPS = {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}
@@ -95,8 +120,8 @@ def figure(df: pd.DataFrame, p: model.Parameters):
     return fig
 
 
-def main(config: dict, table: str, fig_path: str) -> None:
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     p = model.Parameters.from_config(config)
-    df = compute(p, config["studies"]["pole_migration"])
-    write_csv(df, table)
-    save_figure(figure(df, p), fig_path)
+    df = compute(p, STUDY.settings(config))
+    write_csv(df, outputs["table"])
+    save_figure(figure(df, p), outputs["fig"])

@@ -10,7 +10,39 @@ import numpy as np
 import pandas as pd
 
 import model
-from studies.common import new_figure, save_figure, write_csv
+from studies import registry
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table, poles as _poles
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    poles, paper = t["poles"], ctx["paper"]
+    st = paper["statements"]
+    u = poles[poles["model"] == "unified"]
+    d = poles[poles["model"] == "drivetrain_only"]
+    return ["## 1. Baseline poles (paper Fig. 12)", "",
+            "| quantity | paper | reproduced |", "|---|---|---|",
+            f"| unified poles | {', '.join(f'{v:g}' for v in paper['poles']['unified']['values'])} | "
+            f"{_poles(u)} |",
+            f"| drivetrain-only poles | {_poles(pd.DataFrame(paper['poles']['drivetrain_only']))} | {_poles(d)} |",
+            f"| stability | {st['stability']} | non-integrator poles max real part "
+            f"{u[u['natural_freq_rad_s'] > 0]['real'].max():.4g} 1/s; poles at the origin: "
+            f"{int((u['natural_freq_rad_s'] == 0).sum())} ({', '.join(u[u['natural_freq_rad_s'] == 0]['mode'])}) |",
+            "", md_table(u[["real", "imag", "natural_freq_rad_s", "damping_ratio", "time_constant_s", "mode"]]), "",
+            "Mode labels come from participation factors (`model/modes.py`), not from position.", "",
+            "![poles](figures/poles.png)", ""]
+
+
+STUDY = registry.Study(
+    name="poles", order=10, category="1. Baseline poles", reads=("poles",),
+    outputs={
+        "table": registry.table("tables/poles.csv", "poles_table", golden=True,
+                                columns=["model", "real", "imag", "natural_freq_rad_s", "damping_ratio",
+                                         "time_constant_s", "mode"]),
+        "fig": registry.figure("figures/poles.png", "poles"),
+    },
+    report=report_section,
+)
 
 MARKERS = {"unified": ("o", "C0"), "unified_thevenin": ("+", "C3"), "drivetrain_only": ("s", "C1"),
            "drivetrain_with_Rs": ("^", "C2"), "battery_only": ("x", "C4")}
@@ -27,7 +59,8 @@ def systems(p: model.Parameters) -> dict[str, object]:
     }
 
 
-def compute(p: model.Parameters) -> pd.DataFrame:
+def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
+    """The modes of every model of :func:`systems` (``settings``: ``studies.poles``, empty)."""
     frames = [model.modes(sys, name) for name, sys in systems(p).items()]
     cols = ["model", "real", "imag", "natural_freq_rad_s", "damping_ratio", "time_constant_s", "mode", "dominant_state"]
     df = pd.concat(frames, ignore_index=True)
@@ -55,8 +88,8 @@ def figure(df: pd.DataFrame):
     return fig
 
 
-def main(config: dict, table: str, fig_path: str) -> None:
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     p = model.Parameters.from_config(config)
-    df = compute(p)
-    write_csv(df, table)
-    save_figure(figure(df), fig_path)
+    df = compute(p, STUDY.settings(config))
+    write_csv(df, outputs["table"])
+    save_figure(figure(df), outputs["fig"])

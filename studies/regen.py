@@ -20,8 +20,36 @@ import pandas as pd
 import model
 from model import energy
 from model.transient import step_metrics
-from studies.common import (MODEL_NAMES, load_step, new_figure, save_figure, step_settings, step_simulation, write_csv,
-                            write_study_logs)
+from studies import registry
+from studies.common import MODEL_NAMES, load_step, step_settings, step_simulation, write_study_logs
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    st = ctx["paper"]["statements"]
+    regen = t["regen"]
+    return ["## 5. Regenerative operation (Section 6.4.4)", "", f"Paper: \"{st['regen']}\".", "",
+            md_table(regen[["case", "formulation", "T_load_after_Nm", "peak_current_A", "final_current_A",
+                            "speed_drop_rad_s", "vterm_sag_V", "battery_energy_J", "source_energy_J", "losses_J",
+                            "mechanical_energy_J", "load_work_J", "mirror_deviation_rel"]]), "",
+            "`mirror_deviation_rel` ~ 0: in a linear model the regen deviation from the operating point is the exact "
+            "mirror of the motoring one; only the energy terms (quadratic) differ.", "",
+            "![regen](figures/regen.png)", ""]
+
+
+STUDY = registry.Study(
+    name="regen", order=50, category="5. Regenerative operation", reads=("step_load", "regen"),
+    outputs={
+        "table": registry.table("tables/regen.csv", "regen", golden=True,
+                                columns=["case", "peak_current_A", "battery_energy_J", "losses_J",
+                                         "mechanical_energy_J"]),
+        "fig": registry.figure("figures/regen.png", "regen"),
+        "mcap": registry.log("logs/regen.mcap"),
+        "rrd": registry.log("logs/regen.rrd"),
+    },
+    report=report_section,
+)
 
 CASES = ("motoring", "regen")
 
@@ -41,17 +69,19 @@ def window_energies(sim, p, formulation: str, t_step: float) -> dict[str, float]
     }
 
 
-def simulations(p: model.Parameters, config: dict) -> dict:
-    """``{(case, formulation): Simulation}`` for motoring and regen."""
-    motoring, regen = step_settings(config, "step_load"), step_settings(config, "regen")
+def simulations(p: model.Parameters, settings: dict) -> dict:
+    """``{(case, formulation): Simulation}`` for motoring and regen (``settings``: the ``step_load``
+    and ``regen`` sections, or the whole ``config["studies"]``)."""
+    motoring, regen = step_settings(settings, "step_load"), step_settings(settings, "regen")
     return {(case, f): step_simulation(p, f, s) for case, s in (("motoring", motoring), ("regen", regen))
             for f in model.FORMULATIONS}
 
 
-def compute(p: model.Parameters, config: dict) -> tuple[pd.DataFrame, dict, dict]:
-    """Table, ``{(case, formulation): Simulation}`` and the no-step baselines by formulation."""
-    sims = simulations(p, config)
-    settings = {"motoring": step_settings(config, "step_load"), "regen": step_settings(config, "regen")}
+def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, dict, dict]:
+    """Table, ``{(case, formulation): Simulation}`` and the no-step baselines by formulation
+    (``settings``: ``{"step_load": ..., "regen": ...}``, :meth:`STUDY.settings`)."""
+    sims = simulations(p, settings)
+    settings = {"motoring": step_settings(settings, "step_load"), "regen": step_settings(settings, "regen")}
     base = settings["motoring"]
     baselines = {f: load_step(p, f, T_before=base["T_load_before_Nm"], T_after=base["T_load_before_Nm"],
                               t_step=base["t_step_s"], horizon=base["horizon_s"], dt=base["dt_s"], start=base["start"])
@@ -87,9 +117,9 @@ def mirror_deviation(a, b, t_step: float, baseline=None) -> float:
     return dev / scale if scale else 0.0
 
 
-def figure(sims: dict, p: model.Parameters, config: dict, baseline):
+def figure(sims: dict, p: model.Parameters, settings: dict, baseline):
     fig, axes = new_figure(4, 1, size=(8, 9), sharex=True)
-    t_step = step_settings(config)["t_step_s"]
+    t_step = step_settings(settings)["t_step_s"]
     for case, color in (("motoring", "C0"), ("regen", "C3")):
         sim = sims[(case, "paper")]
         pw = energy.powers(sim, p, "paper")
@@ -109,15 +139,16 @@ def figure(sims: dict, p: model.Parameters, config: dict, baseline):
         ax.plot(mot.t[k:], 2 * c - y, color="k", ls=(0, (2, 4)), lw=1.0,
                 label="motoring mirrored about the no-step response" if name == "ia" else None)
     axes[0, 0].legend(fontsize=8)
-    axes[0, 0].set_title(f"Motoring vs regenerative load step (paper formulation, {step_settings(config)['start']} start)")
+    axes[0, 0].set_title(f"Motoring vs regenerative load step (paper formulation, {step_settings(settings)['start']} start)")
     axes[-1, 0].set_xlabel("t [s]")
     return fig
 
 
-def main(config: dict, table: str, fig_path: str, mcap: str, rrd: str, config_text: str | None = None) -> None:
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     p = model.Parameters.from_config(config)
-    df, sims, baselines = compute(p, config)
-    write_csv(df, table)
-    save_figure(figure(sims, p, config, baselines["paper"]), fig_path)
-    write_study_logs(sims[("regen", "paper")], p, "paper", "regen", mcap, rrd, step_settings(config, "regen"),
-                     config_text)
+    s = STUDY.settings(config)
+    df, sims, baselines = compute(p, s)
+    write_csv(df, outputs["table"])
+    save_figure(figure(sims, p, s, baselines["paper"]), outputs["fig"])
+    write_study_logs(sims[("regen", "paper")], p, "paper", "regen", outputs["mcap"], outputs["rrd"],
+                     step_settings(s, "regen"), config_text)

@@ -1,8 +1,9 @@
 """Validation of a whole pipeline config, run by the Snakefile before any job starts.
 
 Three layers, each naming the key, the value and the rule:
-1. the JSON schema ``config/schema.yaml`` (types, required and unknown keys, signs);
-2. :class:`model.Parameters` (the physical rules of the parameters, with "did you mean");
+1. :class:`model.Parameters` (the physical rules of the parameters, with "did you mean");
+2. the JSON schema ``config/schema.yaml`` (types, required and unknown keys, signs), which also
+   fills the schema's defaults: the one schema validation of a run;
 3. the cross-field rules below (a step inside its horizon, a grid that increases, a sample
    budget), which a schema cannot express.
 """
@@ -52,7 +53,31 @@ def _schema_error(err) -> ConfigError:
     return ConfigError(key, err.instance, err.message + hint)
 
 
+def _fill_defaults(schema: dict, config: dict) -> None:
+    """Set every ``default`` of the schema that ``config`` leaves out (in place), as Snakemake's
+    ``validate(..., set_default=True)`` would; run on a config already known to be valid."""
+    import jsonschema
+
+    base = jsonschema.Draft202012Validator
+    properties = base.VALIDATORS["properties"]
+
+    def set_defaults(validator, props, instance, subschema):
+        if isinstance(instance, dict):
+            for key, sub in props.items():
+                if isinstance(sub, dict) and "default" in sub:
+                    instance.setdefault(key, sub["default"])
+        yield from properties(validator, props, instance, subschema)
+
+    filler = jsonschema.validators.extend(base, {"properties": set_defaults})
+    for _ in filler(schema).iter_errors(config):
+        pass
+
+
 def validate_schema(config: dict) -> None:
+    """Validate ``config`` against ``config/schema.yaml`` and fill the schema's defaults (in place).
+
+    The one schema validation of a run: the Snakefile does not call Snakemake's ``validate`` again.
+    """
     import jsonschema
     import yaml
 
@@ -61,6 +86,7 @@ def validate_schema(config: dict) -> None:
     errors = sorted(validator.iter_errors(config), key=lambda e: (len(list(e.absolute_path)), str(list(e.absolute_path))))
     if errors:
         raise _schema_error(errors[0])
+    _fill_defaults(schema, config)
 
 
 def _numbers(node, path: str):
@@ -76,7 +102,8 @@ def _numbers(node, path: str):
 
 
 def check_config(config: dict) -> model.Parameters:
-    """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule."""
+    """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule; on a
+    valid config, fill the schema's defaults (in place) and return the parameters."""
     # physical rules first: their messages are the most specific ("did you mean", units)
     p = model.Parameters.from_config(config)
     validate_schema(config)

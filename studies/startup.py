@@ -13,7 +13,28 @@ import numpy as np
 import pandas as pd
 
 import model
-from studies.common import FORMULATION_LABEL, MODEL_NAMES, new_figure, save_figure, write_csv, write_study_logs
+from studies import registry
+from studies.common import FORMULATION_LABEL, MODEL_NAMES, write_study_logs
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    """Part of the step-load section (no heading of its own)."""
+    return ["Start-up from the paper's initial state:", "", md_table(t["startup"]), "",
+            "![startup](figures/startup.png)", ""]
+
+
+STUDY = registry.Study(
+    name="startup", order=45, category="4. Step load", reads=("startup",),
+    outputs={
+        "table": registry.table("tables/startup.csv", "startup", golden=True, columns=["peak_current_A"]),
+        "fig": registry.figure("figures/startup.png", "startup"),
+        "mcap": registry.log("logs/startup.mcap"),
+        "rrd": registry.log("logs/startup.rrd"),
+    },
+    report=report_section,
+)
 
 
 def simulation(p: model.Parameters, formulation: str, s: dict) -> model.Simulation:
@@ -61,10 +82,10 @@ def figure(sims: dict):
     return fig
 
 
-def main(config: dict, table: str, fig_path: str, mcap: str, rrd: str, config_text: str | None = None) -> None:
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     p = model.Parameters.from_config(config)
-    s = config["studies"]["startup"]
+    s = STUDY.settings(config)
     df, sims = compute(p, s)
-    write_csv(df, table)
-    save_figure(figure(sims), fig_path)
-    write_study_logs(sims["paper"], p, "paper", "startup", mcap, rrd, s, config_text)
+    write_csv(df, outputs["table"])
+    save_figure(figure(sims), outputs["fig"])
+    write_study_logs(sims["paper"], p, "paper", "startup", outputs["mcap"], outputs["rrd"], s, config_text)

@@ -20,8 +20,38 @@ import pandas as pd
 
 import model
 from model.transient import step_metrics
-from studies.common import (FORMULATION_LABEL, MODEL_NAMES, new_figure, save_figure, step_settings,
-                            step_simulation, write_csv, write_study_logs)
+from studies import registry
+from studies.common import FORMULATION_LABEL, MODEL_NAMES, step_settings, step_simulation, write_study_logs
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    st = ctx["paper"]["statements"]
+    step = t["step_load"]
+    return ["## 4. Step load (Section 6.2, Figs. 10-11)", "",
+            f"Paper: \"{st['underdamped']}\"; \"{st['vc_drop']}\".", "",
+            md_table(step[["formulation", "start", "initial_current_A", "peak_current_A", "final_current_A",
+                           "overshoot_pct", "settling_time_2pct_s", "ia_oscillation_count", "speed_drop_rad_s",
+                           "vterm_sag_V", "vc_change_V", "vc_initial_rate_V_s", "soc_change"]]), "",
+            "The figures use the start marked `shown_in_figures` in `tables/step_load.csv`.", "",
+            "![step load](figures/step_load.png)", "", "![SOC](figures/soc.png)", ""]
+
+
+STUDY = registry.Study(
+    name="step_load", order=40, category="4. Step load", reads=("step_load",),
+    outputs={
+        "table": registry.table("tables/step_load.csv", "step_load_table", golden=True,
+                                columns=["initial_current_A", "peak_current_A", "final_current_A", "overshoot_pct",
+                                         "settling_time_2pct_s", "speed_drop_rad_s", "vterm_sag_V", "vc_change_V",
+                                         "soc_change"]),
+        "fig": registry.figure("figures/step_load.png", "step_load"),
+        "soc": registry.figure("figures/soc.png", "soc"),
+        "mcap": registry.log("logs/step_load.mcap"),
+        "rrd": registry.log("logs/step_load.rrd"),
+    },
+    report=report_section,
+)
 
 STARTS = ("equilibrium", "paper")
 
@@ -75,12 +105,13 @@ def figure_soc(sim, s: dict):
     return fig
 
 
-def main(config: dict, table: str, fig_states: str, fig_soc: str, mcap: str, rrd: str, config_text: str | None = None) -> None:
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     p = model.Parameters.from_config(config)
-    s = step_settings(config, "step_load")
+    s = dict(STUDY.settings(config))
     df, sims = compute(p, s)
-    write_csv(df, table)
+    write_csv(df, outputs["table"])
     save_figure(figure_states(sims, s, f"Step load {s['T_load_before_Nm']:g} -> {s['T_load_step_Nm']:g} N m "
-                                       f"at t = {s['t_step_s']:g} s ({s['start']} start)"), fig_states)
-    save_figure(figure_soc(step_simulation(p, "paper", s, long=True), s), fig_soc)
-    write_study_logs(sims[("paper", s["start"])], p, "paper", "step_load", mcap, rrd, s, config_text)
+                                       f"at t = {s['t_step_s']:g} s ({s['start']} start)"), outputs["fig"])
+    save_figure(figure_soc(step_simulation(p, "paper", s, long=True), s), outputs["soc"])
+    write_study_logs(sims[("paper", s["start"])], p, "paper", "step_load", outputs["mcap"], outputs["rrd"], s,
+                     config_text)

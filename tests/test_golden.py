@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from conftest import REPO
+from studies import registry
 
 REFERENCE = REPO / "tests" / "reference"
 #: Far above round-off on another CPU (some columns, e.g. dVc/dt right after the step, are
@@ -23,6 +24,11 @@ TABLES = sorted(p.stem for p in REFERENCE.glob("*.csv"))
 
 def test_reference_tables_exist():
     assert {"poles", "bandwidth", "step_load", "regen", "claims"} <= set(TABLES)
+
+
+def test_reference_tables_are_the_declared_golden_tables():
+    """The golden list is the studies' declarations (``golden=True``), as tests/update_reference.py copies."""
+    assert sorted(registry.golden_tables()) == TABLES
 
 
 @pytest.mark.parametrize("table", TABLES)

@@ -62,10 +62,16 @@ def _is_temp(p: Path) -> bool:
     return p.name.startswith(".") and p.name.endswith(".tmp")
 
 
+def _is_rule_log(p: Path, root: Path) -> bool:
+    """A rule's log or benchmark (``.pipeline/``): run-dependent, not an output."""
+    return p.relative_to(root).parts[0] == ".pipeline"
+
+
 def _finals(root: Path) -> dict[str, Path]:
     if not root.exists():
         return {}
-    return {str(p.relative_to(root)): p for p in sorted(root.rglob("*")) if p.is_file() and not _is_temp(p)}
+    return {str(p.relative_to(root)): p for p in sorted(root.rglob("*"))
+            if p.is_file() and not _is_temp(p) and not _is_rule_log(p, root)}
 
 
 def _temps(root: Path) -> set[str]:

@@ -1,4 +1,4 @@
-"""Contract tests of the one log writer, :func:`model.logs.write_logs` (MCAP + Rerun).
+"""Contract tests of the one log writer, :func:`studies.output.logs.write_logs` (MCAP + Rerun).
 
 A 1 s load step (dt = 1 ms, step 0 -> 50 N m at 1/3 s, from equilibrium) on the paper's parameters
 is written once per module and read back with each format's own reader: schemas, units, values
@@ -26,7 +26,7 @@ from mcap.reader import make_reader
 from rerun.chunk import RrdReader
 
 import model
-from model import logs
+from studies.output import logs
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / "config" / "paper.yaml"
@@ -430,10 +430,11 @@ def _umask() -> int:
 
 
 def test_no_other_module_writes_mcap_or_rerun():
-    """Issue 4: every study logs through model.logs.write_logs; no MCAP/Rerun code elsewhere."""
+    """Issue 4: every study logs through studies.output.logs.write_logs; no MCAP/Rerun code elsewhere."""
     pattern = re.compile(r"^\s*(import|from)\s+(mcap|rerun)\b", re.M)
+    writer = REPO / "studies" / "output" / "logs.py"
     offenders = [str(p.relative_to(REPO)) for d in ("model", "studies") for p in (REPO / d).rglob("*.py")
-                 if p.name != "logs.py" and pattern.search(p.read_text())]
+                 if p != writer and pattern.search(p.read_text())]
     assert offenders == []
 
 
@@ -460,3 +461,50 @@ def test_thevenin_formulation_documents_its_own_vc_and_source(xdg, params, tmp_p
     assert pair["imag"].iloc[0] > 0 and positions[0, 1] < 0  # +Im drawn up: Rerun's 2-D y axis points down
     assert np.array_equal(positions, np.column_stack([pair["real"], -pair["imag"]]).astype(np.float32))
     assert pts["Points2D:labels"][0][0].endswith("j") and " + " in pts["Points2D:labels"][0][0]
+
+
+# ------------------------------------------------------------------------------------ other systems
+def test_fields_come_from_the_simulations_named_signals(sim):
+    """The unified model logs every catalogue entry, in catalogue order; the catalogue drives both
+    the MCAP schemas and the Rerun entities."""
+    assert logs.fields_for(sim, FORMULATION) == logs.log_fields(FORMULATION) == logs.FIELDS
+    assert [k.name for k in logs.CATALOGUE] == [f.name for f in logs.FIELDS]
+    assert tuple(dict.fromkeys(f.topic for f in logs.FIELDS)) == logs.TOPICS
+
+
+def test_a_system_with_other_signals_still_logs(xdg, params, tmp_path):
+    """The drivetrain-only model (states ia, wm; inputs Voc, T_load) has no battery, SOC or energy
+    fields: its catalogued signals are logged on their topics, the rest on /signals."""
+    sys_ = model.drivetrain_only(params)
+    t = model.time_grid(0.05, 0.001, [0.01])
+    u = model.step_inputs(t, params.battery.Voc, 0.0, 50.0, 0.01)
+    sim = model.simulate(sys_, t, u, np.zeros(len(sys_.state_labels)))
+    fields = logs.fields_for(sim)
+    names = {f.name for f in fields}
+    assert {"ia", "wm", "T_load"} <= names and not names & {"Vc", "SOC", "Vterm", "E_battery", "P_battery"}
+    others = [f for f in fields if f.topic == logs.OTHER_TOPIC]
+    assert {f.name for f in others} == set(_all_names(sim)) - {k.name for k in logs.CATALOGUE} - {"iL"}
+    logs.write_logs(sim, params, None, "drivetrain_check", tmp_path / "d.mcap", tmp_path / "d.rrd", {})
+    with open(tmp_path / "d.mcap", "rb") as f:
+        reader = make_reader(f)
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+        motor = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=["/motor"])]
+    assert topics == {f.topic for f in fields}
+    assert _same_bits([m["wm"] for m in motor], sim["wm"])
+    chunks = _rrd_chunks(tmp_path / "d.rrd")[1]
+    assert _same_bits(_series(chunks, "motor/ia")[1], sim["ia"])
+    with pytest.raises(ValueError, match="extended=True"):   # a formulation means: the unified model
+        logs.write_logs(sim, params, "paper", "drivetrain_check", tmp_path / "e.mcap", tmp_path / "e.rrd", {})
+
+
+def _all_names(sim):
+    return tuple(dict.fromkeys(sim.inputs + sim.outputs + sim.states))
+
+
+def test_importing_the_output_layer_leaves_the_umask_alone():
+    """The writers compute permissions at write time; nothing changes process state at import."""
+    code = ("import os, sys; os.umask(0o027); import studies.output, studies.output.logs, studies.output.files; "
+            "m = os.umask(0); sys.exit(0 if m == 0o027 else 1)")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "os.umask(" not in (REPO / "studies" / "output" / "files.py").read_text()

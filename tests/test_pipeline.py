@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -17,27 +18,24 @@ import yaml
 
 import model
 from conftest import REPO, run_snakemake, snakemake_env
+from studies import registry
 
-TABLE_COLUMNS = {
-    "poles": ["model", "real", "imag", "natural_freq_rad_s", "damping_ratio", "time_constant_s", "mode"],
-    "pole_migration": ["parameter", "value", "real", "imag", "damping_ratio", "mode"],
-    "bode": ["model", "omega_rad_s", "magnitude_db", "phase_deg"],
-    "bandwidth": ["model", "input", "output", "dc_gain", "bandwidth_rad_s", "bandwidth_hz"],
-    "claims": ["id", "section", "claim", "test", "measured", "threshold", "verdict"],
-    "step_load": ["initial_current_A", "peak_current_A", "final_current_A", "overshoot_pct", "settling_time_2pct_s",
-                  "speed_drop_rad_s", "vterm_sag_V", "vc_change_V", "soc_change"],
-    "regen": ["case", "peak_current_A", "battery_energy_J", "losses_J", "mechanical_energy_J"],
-    "drivetrain_comparison": ["mode", "model", "real", "imag", "moved_by"],
-    "energy_balance": ["study", "source_J", "Rth_J", "Rs_J", "Ra_J", "friction_J", "load_J", "delta_Cth_J",
-                       "delta_La_J", "delta_Jeq_J", "residual_J", "relative_residual"],
-    "startup": ["peak_current_A"],
-}
-FIGURES = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "soc", "regen", "startup", "bode"]
+#: The contracts come from the studies' declarations (studies/registry.py): each table's declared
+#: columns, every declared figure and log.
+TABLE_COLUMNS = {stem: list(o.columns) for stem, o in registry.tables().items()}
+FIGURES = [Path(path).stem for path in registry.outputs("figure")]
+LOGS = registry.outputs("log")
 
 
 def _digest(root):
     return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _outputs(root):
+    """Files under ``root`` except the rules' logs and benchmarks (``.pipeline/``)."""
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*")
+                  if p.is_file() and p.relative_to(root).parts[0] != ".pipeline")
 
 
 @pytest.mark.parametrize("table,columns", sorted(TABLE_COLUMNS.items()))
@@ -47,14 +45,40 @@ def test_every_table_exists_with_its_contract_columns(pipeline_results, table, c
     assert [c for c in columns if c not in df.columns] == []
 
 
+def test_every_table_declares_its_contract_columns():
+    assert len(TABLE_COLUMNS) == 10 and all(TABLE_COLUMNS.values()), TABLE_COLUMNS
+
+
 def test_every_figure_and_log_exists(pipeline_results):
+    assert len(FIGURES) == 8 and len(LOGS) == 6
     for f in FIGURES:
         data = (pipeline_results / "figures" / f"{f}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, f
-    for study in ("step_load", "regen", "startup"):
-        assert (pipeline_results / "logs" / f"{study}.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
-        assert (pipeline_results / "logs" / f"{study}.rrd").stat().st_size > 1000
+    for path in LOGS:
+        data = (pipeline_results / path).read_bytes()
+        assert data[:8] == b"\x89MCAP0\r\n" if path.endswith(".mcap") else len(data) > 1000, path
     assert (pipeline_results / "report.md").exists() and (pipeline_results / "manifest.json").exists()
+
+
+def test_the_run_made_exactly_the_declared_outputs(pipeline_results):
+    declared = registry.outputs() + [registry.REPORT, "manifest.json", "check.txt"]
+    assert _outputs(pipeline_results) == sorted(declared)
+
+
+def test_every_rule_has_a_log_and_a_benchmark_outside_the_outputs(pipeline_results):
+    rules = [s.name for s in registry.studies()] + ["report_md", "manifest", "check"]
+    logs = pipeline_results / ".pipeline" / "logs"
+    benchmarks = pipeline_results / ".pipeline" / "benchmarks"
+    assert sorted(p.stem for p in logs.glob("*.log")) == sorted(rules)
+    assert sorted(p.stem for p in benchmarks.glob("*.tsv")) == sorted(rules)
+    for rule in rules:
+        text = (logs / f"{rule}.log").read_text()
+        assert " start" in text and " done in " in text, rule
+        assert (benchmarks / f"{rule}.tsv").read_text().startswith("s\th:m:s"), rule
+    assert "wrote " in (logs / "step_load.log").read_text()       # progress: every file written
+    assert "PASS  " in (logs / "check.log").read_text()            # the check's lines go to its log
+    manifest = (pipeline_results / "manifest.json").read_text()
+    assert ".pipeline" not in manifest
 
 
 def test_results_check_passes_as_a_plain_command(pipeline_results):
@@ -71,11 +95,12 @@ def test_pipeline_tables_equal_the_study_functions(pipeline_results, paper_confi
     from studies import bode, poles
 
     p = model.Parameters.from_config(paper_config)
-    direct = poles.compute(p)
+    direct = poles.compute(p, poles.STUDY.settings(paper_config))
     written = pd.read_csv(pipeline_results / "tables" / "poles.csv")
     assert list(written["model"]) == list(direct["model"])
     np.testing.assert_array_equal(written["real"].to_numpy(), direct["real"].to_numpy())
-    _, bw = bode.compute(p, paper_config["studies"]["bode"])
+    _, bw = bode.compute(p, bode.STUDY.settings(paper_config))
+    assert bode.STUDY.settings(paper_config) == paper_config["studies"]["bode"]
     np.testing.assert_array_equal(pd.read_csv(pipeline_results / "tables" / "bandwidth.csv")["bandwidth_rad_s"],
                                   bw["bandwidth_rad_s"])
 
@@ -91,9 +116,13 @@ def test_report_quotes_the_paper_next_to_reproduced_values(pipeline_results):
 
 def test_one_target_builds_only_what_it_needs(tmp_path):
     results = tmp_path / "results"
-    run_snakemake(results, str(results / "figures" / "bode.png"))
-    made = sorted(str(p.relative_to(results)) for p in results.rglob("*") if p.is_file())
-    assert made == ["figures/bode.png", "tables/bandwidth.csv", "tables/bode.csv"]
+    proc = run_snakemake(results, str(results / "figures" / "bode.png"))
+    assert _outputs(results) == ["figures/bode.png", "tables/bandwidth.csv", "tables/bode.csv"]
+    assert sorted(str(p.relative_to(results)) for p in (results / ".pipeline").rglob("*") if p.is_file()) == [
+        ".pipeline/benchmarks/bode.tsv", ".pipeline/logs/bode.log"]
+    # the console stays short: the job's progress is in its log; the run ends naming the results
+    assert "wrote " not in proc.stdout + proc.stderr
+    assert "report.md not built by this run" in proc.stdout + proc.stderr
 
 
 def test_a_users_parameter_file_writes_only_under_its_own_results(tmp_path, pipeline_results):
@@ -139,3 +168,35 @@ def test_ci_runs_the_readme_test_command():
     assert len(commands) == 2, commands
     assert "snakemake" in commands[0] and "pytest" in commands[1]
     assert commands[1] in [line.strip() for line in ci.splitlines()]
+
+
+def _snakemake_query(tmp_path, *args):
+    proc = subprocess.run([sys.executable, "-m", "snakemake", *args, "--config", f"results={tmp_path / 'results'}"],
+                          cwd=REPO, env=snakemake_env(tmp_path), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc.stdout
+
+
+def test_snakefile_targets_are_the_registrys_declared_outputs(tmp_path):
+    """One rule per declared study, named after it, whose outputs are exactly its declared ones;
+    the default target builds every declared output, the report, the manifest and the check."""
+    rules = _snakemake_query(tmp_path, "--list-target-rules").split()
+    studies = [s.name for s in registry.studies()]
+    assert sorted(rules) == sorted(studies + ["all", "report_md", "manifest", "check"])
+    summary = _snakemake_query(tmp_path, "--summary").splitlines()
+    assert summary[0].split("\t")[:3] == ["output_file", "date", "rule"]
+    root = str(tmp_path / "results") + "/"
+    got = sorted((line.split("\t")[0].removeprefix(root), line.split("\t")[2]) for line in summary[1:])
+    want = sorted([(o.path, s.name) for s in registry.studies() for o in s.outputs.values()]
+                  + [(registry.REPORT, "report_md"), ("manifest.json", "manifest"), ("check.txt", "check")])
+    assert got == want
+
+
+def test_readme_lists_every_declared_output():
+    readme = (REPO / "README.md").read_text()
+    outputs = readme.split("## Outputs", 1)[1].split("\n## ", 1)[0]
+    for s in registry.studies():
+        assert f"`studies/{s.name}.py`" in outputs, s.name
+        for o in s.outputs.values():
+            stem, suffix = o.path.rsplit(".", 1)
+            assert f"`{o.path}`" in outputs or (o.kind == "log" and f"`{stem}.{{mcap,rrd}}`" in outputs), o.path

@@ -36,7 +36,10 @@ ROW_ID = "rerun.controls.RowId"
 
 # ============================================================================ helpers
 def _files(root: Path) -> dict[str, Path]:
-    return {str(p.relative_to(root)): p for p in sorted(root.rglob("*")) if p.is_file()}
+    """Every output file under ``root``: not the rules' logs and benchmarks (``.pipeline/``), which
+    record wall-clock times and are not outputs."""
+    return {str(p.relative_to(root)): p for p in sorted(root.rglob("*"))
+            if p.is_file() and p.relative_to(root).parts[0] != ".pipeline"}
 
 
 def _byte_diffs(a: Path, b: Path, suffixes: tuple[str, ...]) -> list[str]:
@@ -228,7 +231,7 @@ def kt_ne_kv():
     config = yaml.safe_load((REPO / "config" / "paper.yaml").read_text())
     config["drivetrain"]["Kv"] = 0.9   # Kt = 1.0: the machine is no longer energy-conserving
     p = model.Parameters.from_config(config)
-    return p, config, energy_balance.compute(p, config)
+    return p, config, energy_balance.compute(p, energy_balance.STUDY.settings(config))
 
 
 def test_kt_ne_kv_books_a_nonzero_coupling_and_still_closes(kt_ne_kv):
@@ -248,7 +251,7 @@ def test_kt_ne_kv_books_a_nonzero_coupling_and_still_closes(kt_ne_kv):
 
 def test_kt_ne_kv_coupling_matches_an_independent_quadrature(kt_ne_kv):
     p, config, e = kt_ne_kv
-    sims = energy_balance.scenarios(p, config)
+    sims = energy_balance.scenarios(p, energy_balance.STUDY.settings(config))
     d = p.drivetrain
     checked = 0
     for (study, case, f), sim in sims.items():

@@ -3,19 +3,23 @@
     snakemake --cores 2 && python tests/update_reference.py results
 
 Only do this for an intended change of results, and say why in the commit message:
-tests/test_golden.py fails whenever the pipeline's numbers move from these files.
+tests/test_golden.py fails whenever the pipeline's numbers move from these files.  The tables
+copied are the ones the studies declare ``golden=True`` (studies/registry.py).
 """
 
 import shutil
 import sys
 from pathlib import Path
 
-TABLES = ("poles", "bandwidth", "step_load", "regen", "startup", "drivetrain_comparison", "claims")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from studies import registry  # noqa: E402
 
 if __name__ == "__main__":
-    src = Path(sys.argv[1]) / "tables"
+    root = Path(sys.argv[1])
     dst = Path(__file__).resolve().parent / "reference"
     dst.mkdir(exist_ok=True)
-    for name in TABLES:
-        shutil.copyfile(src / f"{name}.csv", dst / f"{name}.csv")
-        print(f"{src / name}.csv -> {dst / name}.csv")
+    for stem, output in registry.tables().items():
+        if output.golden:
+            shutil.copyfile(root / output.path, dst / f"{stem}.csv")
+            print(f"{root / output.path} -> {dst / stem}.csv")

@@ -5,10 +5,15 @@ Every time-domain study calls one function, and no study writes MCAP or Rerun co
     write_logs(sim, p, formulation, study, mcap_path, rrd_path, settings,
                poles=None, config_text=None, extra_metadata=None) -> None
 
-``sim``          a :class:`model.Simulation` of ``model.unified(p, formulation, extended=True)``
-                 (outputs ``Vc, ia, wm, SOC, Vterm, Te``, inputs ``Voc, T_load``);
-``p``            the :class:`model.Parameters` it was simulated with; ``formulation`` ``"paper"`` or
-                 ``"thevenin"``; ``study`` the study's name (``"step_load"``), used in ids and titles;
+``sim``          a :class:`model.Simulation` with named signals (``sim.inputs``, ``sim.outputs``,
+                 ``sim.states``);
+``p``            the :class:`model.Parameters` it was simulated with;
+``formulation``  ``"paper"`` or ``"thevenin"``: ``sim`` is then a simulation of
+                 ``model.unified(p, formulation, extended=True)`` and must carry every signal of
+                 :data:`CATALOGUE` (outputs ``Vc, ia, wm, SOC, Vterm, Te``, inputs ``Voc, T_load``), the
+                 energy fields included; ``None``: any other system, which logs whichever catalogued
+                 signals it has (no energy fields) plus its uncatalogued signals on ``/signals``;
+``study``        the study's name (``"step_load"``), used in ids and titles;
 ``mcap_path``,   where the two logs go, by convention ``{results}/logs/<study>.mcap`` and ``.rrd``
 ``rrd_path``     (parent directories are created);
 ``settings``     the study's settings (JSON-serialisable: str, numbers, bools, lists, dicts);
@@ -18,7 +23,10 @@ Every time-domain study calls one function, and no study writes MCAP or Rerun co
 ``extra_metadata`` optional ``{key: value}`` added to the MCAP metadata record (strings as they are,
                  other values as JSON) and to the Rerun parameters document.
 
-Signals (one table, :data:`FIELDS`, drives both files; units in every schema and series name):
+Fields: :func:`fields_for` derives them from the simulation's named signals through the catalogue
+of known signals, :data:`CATALOGUE` (topic, field, Rerun entity, unit, description, colour, where
+the value comes from), skipping the entries whose signals the simulation lacks.  For the unified
+model that is every entry, in this order (units in every schema and series name):
 
 ======== ============ ================== ====== =============================================
 topic    field        Rerun entity       unit   value
@@ -28,7 +36,7 @@ topic    field        Rerun entity       unit   value
 /battery Vc           battery/Vc         V      state ``Vc`` (its meaning depends on the formulation)
 /battery Vterm        battery/Vterm      V      output ``Vterm``
 /battery SOC          battery/SOC        1      state ``SOC``
-/battery iL           battery/current    A      battery current, ``= ia``
+/battery iL           battery/current    A      battery current, signal ``iL`` or else ``= ia``
 /battery P_battery    battery/power      W      ``energy.powers(...)["P_battery_W"]`` (``Vterm ia``)
 /motor   ia           motor/ia           A      state ``ia``
 /motor   wm           motor/wm           rad/s  state ``wm``
@@ -65,14 +73,15 @@ recording start time (``send_properties=False``).  Static context: ``parameters`
 (``rr.TextDocument``, markdown: parameters, settings, versions, exact poles), ``config`` (the
 config text) and ``poles/eigenvalues`` (``rr.Points2D`` at ``(Re, -Im)``: Rerun's 2-D y axis
 points down, so the imaginary axis points up on screen) with ``poles/axes``.  A blueprint
-(inputs, battery, motor rows, then energy, pole map and documents) is sent with the recording.
+(one row per signal topic, then energy, pole map and documents) is sent with the recording.
 The ``.rrd`` is *not* byte-deterministic: Rerun stamps row and chunk ids (TUIDs, which embed the
 wall-clock time of logging) and gives the blueprint store a random id; the content read back
 (entities, timelines, values) is identical from run to run (``rerun rrd compare a.rrd b.rrd``).
 
-Atomicity: each file is written to a temporary file in its target directory, flushed, fsync'ed,
-and renamed over the final name (``os.replace``) only after *both* files were written completely;
-on any error the temporaries are removed and files already under the final names are untouched.
+Atomicity: both files are written through :func:`studies.output.files.atomic_files`: temporaries
+in the target directory, flushed and fsync'ed, renamed over the final names only after *both*
+were written completely; on any error the temporaries are removed and files already under the
+final names are untouched.
 """
 
 from __future__ import annotations
@@ -81,26 +90,26 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 import uuid
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import mcap
 import numpy as np
 import pandas as pd
-from mcap.writer import CompressionType, IndexType, Writer
 
-from . import energy as _energy
-from .parameters import UNITS, Parameters
-from .simulate import Simulation
-from .statespace import FORMULATIONS
+import model
+from model import energy as _energy
+from model.parameters import UNITS, Parameters
+from model.simulate import Simulation
+from model.statespace import FORMULATIONS, SIGNAL_UNITS
 
-__all__ = ["write_logs", "Field", "FIELDS", "TOPICS", "log_fields", "log_signals", "time_ns",
-           "recording_id", "APP_ID", "TIMELINE", "METADATA_NAME", "POLES_METADATA_NAME",
-           "CONFIG_ATTACHMENT", "CHUNK_SIZE", "MCAP_PROFILE", "mcap_library"]
+from .files import atomic_files
+
+__all__ = ["write_logs", "Field", "Known", "CATALOGUE", "FIELDS", "TOPICS", "fields_for", "log_fields",
+           "log_signals", "time_ns", "recording_id", "APP_ID", "TIMELINE", "METADATA_NAME",
+           "POLES_METADATA_NAME", "CONFIG_ATTACHMENT", "CHUNK_SIZE", "MCAP_PROFILE", "mcap_library"]
 
 APP_ID = "ev_powertrain"
 #: Rerun timeline of the simulated time (a duration, integer nanoseconds).
@@ -113,10 +122,9 @@ CONFIG_MEDIA_TYPE = "application/yaml"
 CHUNK_SIZE = 256 * 1024
 #: No well-known MCAP profile applies (plain JSON messages).
 MCAP_PROFILE = ""
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
-TOPICS = ("/inputs", "/battery", "/motor", "/energy")
+#: Topic of the signals a simulation has and the catalogue does not know.
+OTHER_TOPIC = "/signals"
 #: Components of the ``E_losses`` field, summed left to right.
 LOSS_TERMS = ("Rth", "Rs", "Ra", "friction")
 
@@ -126,7 +134,9 @@ _TOPIC_DOC = {
     "/motor": "DC-equivalent PMSM drivetrain referred to the motor shaft.",
     "/energy": ("Cumulative energies from t[0], exact for piecewise-constant inputs "
                 "(model.energy.energies, Van Loan)."),
+    OTHER_TOPIC: "Signals of the simulated system without a catalogue entry (units from model.statespace).",
 }
+_TOPIC_ROW = {"/inputs": "inputs", "/battery": "battery", "/motor": "motor", OTHER_TOPIC: "signals"}
 
 
 @dataclass(frozen=True)
@@ -146,52 +156,143 @@ class Field:
         return f"{self.name} [{self.unit}]"
 
 
+@dataclass(frozen=True)
+class _Values:
+    """What a catalogue entry's value is computed from (``sim``, ``P`` powers, ``E`` energies)."""
+
+    sim: Simulation
+    P: pd.DataFrame | None
+    E: pd.DataFrame | None
+
+
+@dataclass(frozen=True)
+class Known:
+    """A catalogue entry: a signal the writer knows, when it applies and how to get its value.
+
+    ``needs``: the simulation's signals it requires (all of them); ``energy``: it comes from
+    :mod:`model.energy` and so needs a unified-model formulation; ``description``: text, or
+    ``{formulation: text}`` with key ``None`` for a system without a formulation.
+    """
+
+    topic: str
+    name: str
+    entity: str
+    unit: str
+    description: str | Mapping[str | None, str]
+    color: tuple[int, int, int]
+    needs: tuple[str, ...]
+    value: Callable[[_Values], np.ndarray]
+    energy: bool = False
+
+    def field(self, formulation: str | None) -> Field:
+        d = self.description if isinstance(self.description, str) else self.description[formulation]
+        return Field(self.topic, self.name, self.entity, self.unit, d, self.color)
+
+
+def _signal(name: str):
+    return lambda v: v.sim[name]
+
+
+def _losses(v: _Values) -> np.ndarray:
+    losses = v.E[f"E_{LOSS_TERMS[0]}_J"].to_numpy()
+    for name in LOSS_TERMS[1:]:
+        losses = losses + v.E[f"E_{name}_J"].to_numpy()
+    return losses
+
+
+def _battery_current(v: _Values) -> np.ndarray:
+    names = v.sim.inputs + v.sim.outputs + v.sim.states
+    return v.sim["iL"] if "iL" in names else v.sim["ia"]
+
+
 _VC_DOC = {
     "paper": ("Thevenin capacitor voltage, node to ground, fed from Voc through Rth "
               "(paper formulation: Vterm = Vc - Rs ia; ~Voc at rest)"),
     "thevenin": ("voltage across the Rth || Cth pair (Thevenin formulation, polarisation, positive while "
                  "discharging: Vterm = Voc - Vc - Rs ia; 0 at rest)"),
+    None: "Thevenin capacitor state (its meaning depends on the formulation)",
 }
 _SOURCE_DOC = {
     "paper": "energy out of the ideal Voc source, integral of Voc (Voc - Vc)/Rth dt",
     "thevenin": "energy out of the ideal Voc source, integral of Voc ia dt",
 }
 
+#: Every signal the writer knows, in file order.  A simulation logs the entries whose ``needs``
+#: it has (energy entries only with a unified-model formulation); the unified model has them all.
+CATALOGUE: tuple[Known, ...] = (
+    Known("/inputs", "Voc", "inputs/Voc", "V", "open-circuit voltage (input)", (31, 119, 180),
+          ("Voc",), _signal("Voc")),
+    Known("/inputs", "T_load", "inputs/T_load", "N m", "load torque at the motor shaft (input)", (255, 127, 14),
+          ("T_load",), _signal("T_load")),
+    Known("/battery", "Vc", "battery/Vc", "V", _VC_DOC, (44, 160, 44), ("Vc",), _signal("Vc")),
+    Known("/battery", "Vterm", "battery/Vterm", "V", "battery terminal voltage (= motor voltage Va)",
+          (214, 39, 40), ("Vterm",), _signal("Vterm")),
+    Known("/battery", "SOC", "battery/SOC", "1", "state of charge", (148, 103, 189), ("SOC",), _signal("SOC")),
+    Known("/battery", "iL", "battery/current", "A", "battery current iL = ia (positive discharging)",
+          (140, 86, 75), ("ia", "Vterm"), _battery_current),
+    Known("/battery", "P_battery", "battery/power", "W",
+          "electrical power at the battery terminals, Vterm ia (positive discharging)", (227, 119, 194),
+          ("Vterm", "ia"), lambda v: v.P["P_battery_W"].to_numpy(), energy=True),
+    Known("/motor", "ia", "motor/ia", "A", "armature current", (140, 86, 75), ("ia",), _signal("ia")),
+    Known("/motor", "wm", "motor/wm", "rad/s", "motor angular speed", (23, 190, 207), ("wm",), _signal("wm")),
+    Known("/motor", "Te", "motor/Te", "N m", "electromagnetic torque Te = Kt ia", (188, 189, 34),
+          ("Te",), _signal("Te")),
+    Known("/energy", "E_battery", "energy/battery", "J",
+          "cumulative electrical energy out of the battery terminals, integral of Vterm ia dt", (214, 39, 40),
+          ("Vterm", "ia"), lambda v: v.E["E_battery_J"].to_numpy(), energy=True),
+    Known("/energy", "E_losses", "energy/losses", "J",
+          "cumulative losses: Joule in Rth, Rs, Ra plus viscous friction Beq wm^2", (127, 127, 127),
+          ("ia", "wm"), _losses, energy=True),
+    Known("/energy", "E_mechanical", "energy/mechanical", "J",
+          "cumulative electromagnetic energy to the shaft, integral of Kt ia wm dt", (23, 190, 207),
+          ("ia", "wm"), lambda v: v.E["E_mechanical_J"].to_numpy(), energy=True),
+    Known("/energy", "E_load", "energy/load", "J",
+          "cumulative work against the load torque, integral of T_load wm dt (negative in regeneration)",
+          (255, 127, 14), ("T_load", "wm"), lambda v: v.E["E_load_J"].to_numpy(), energy=True),
+    Known("/energy", "E_source", "energy/source", "J", _SOURCE_DOC, (31, 119, 180), ("Voc",),
+          lambda v: v.E["E_source_J"].to_numpy(), energy=True),
+)
+#: The catalogue's topics, in file order.
+TOPICS = tuple(dict.fromkeys(k.topic for k in CATALOGUE))
+#: Signal names a catalogue entry logs under its own name (the rest go to :data:`OTHER_TOPIC`).
+_CATALOGUED = {k.name for k in CATALOGUE} | {"iL"}
+_OTHER_COLOR = (127, 127, 127)
+
+
+def _check_formulation(formulation: str | None) -> None:
+    if formulation is not None and formulation not in FORMULATIONS:
+        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)} "
+                         "(a unified-model simulation) or None (any other system)")
+
+
+def _names(sim: Simulation) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(sim.inputs + sim.outputs + sim.states))
+
+
+def _applicable(sim: Simulation, formulation: str | None) -> list[Known]:
+    have = set(_names(sim))
+    return [k for k in CATALOGUE if set(k.needs) <= have and (formulation is not None or not k.energy)]
+
+
+def fields_for(sim: Simulation, formulation: str | None = None) -> tuple[Field, ...]:
+    """The fields ``sim`` logs, in file order: the catalogue entries it has the signals for
+    (energies only with a formulation), then its uncatalogued signals on :data:`OTHER_TOPIC`."""
+    _check_formulation(formulation)
+    known = [k.field(formulation) for k in _applicable(sim, formulation)]
+    other = [Field(OTHER_TOPIC, name, f"signals/{name}", SIGNAL_UNITS.get(name, ""), f"signal {name} of the model",
+                   _OTHER_COLOR) for name in _names(sim) if name not in _CATALOGUED]
+    return tuple(known + other)
+
 
 def log_fields(formulation: str = "paper") -> tuple[Field, ...]:
-    """Every logged signal, in file order, with descriptions for ``formulation``."""
+    """Every field of a unified-model log, in file order, with descriptions for ``formulation``."""
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
-    return (
-        Field("/inputs", "Voc", "inputs/Voc", "V", "open-circuit voltage (input)", (31, 119, 180)),
-        Field("/inputs", "T_load", "inputs/T_load", "N m", "load torque at the motor shaft (input)",
-              (255, 127, 14)),
-        Field("/battery", "Vc", "battery/Vc", "V", _VC_DOC[formulation], (44, 160, 44)),
-        Field("/battery", "Vterm", "battery/Vterm", "V", "battery terminal voltage (= motor voltage Va)",
-              (214, 39, 40)),
-        Field("/battery", "SOC", "battery/SOC", "1", "state of charge", (148, 103, 189)),
-        Field("/battery", "iL", "battery/current", "A",
-              "battery current iL = ia (positive discharging)", (140, 86, 75)),
-        Field("/battery", "P_battery", "battery/power", "W",
-              "electrical power at the battery terminals, Vterm ia (positive discharging)", (227, 119, 194)),
-        Field("/motor", "ia", "motor/ia", "A", "armature current", (140, 86, 75)),
-        Field("/motor", "wm", "motor/wm", "rad/s", "motor angular speed", (23, 190, 207)),
-        Field("/motor", "Te", "motor/Te", "N m", "electromagnetic torque Te = Kt ia", (188, 189, 34)),
-        Field("/energy", "E_battery", "energy/battery", "J",
-              "cumulative electrical energy out of the battery terminals, integral of Vterm ia dt",
-              (214, 39, 40)),
-        Field("/energy", "E_losses", "energy/losses", "J",
-              "cumulative losses: Joule in Rth, Rs, Ra plus viscous friction Beq wm^2", (127, 127, 127)),
-        Field("/energy", "E_mechanical", "energy/mechanical", "J",
-              "cumulative electromagnetic energy to the shaft, integral of Kt ia wm dt", (23, 190, 207)),
-        Field("/energy", "E_load", "energy/load", "J",
-              "cumulative work against the load torque, integral of T_load wm dt (negative in regeneration)",
-              (255, 127, 14)),
-        Field("/energy", "E_source", "energy/source", "J", _SOURCE_DOC[formulation], (31, 119, 180)),
-    )
+    return tuple(k.field(formulation) for k in CATALOGUE)
 
 
-#: The signals with the paper formulation's descriptions (names, units, entities do not depend on it).
+#: The unified model's fields with the paper formulation's descriptions (names, units, entities do
+#: not depend on it).
 FIELDS = log_fields("paper")
 
 
@@ -201,36 +302,33 @@ def time_ns(t: np.ndarray) -> np.ndarray:
     return np.array([round(float(x) * 1e9) for x in np.asarray(t, float)], dtype=np.int64)
 
 
-def log_signals(sim: Simulation, p: Parameters, formulation: str) -> dict[tuple[str, str], np.ndarray]:
-    """``{(topic, field): float64 array}`` of every logged signal, exactly as written to both files."""
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
-    missing = [s for s in ("Vc", "ia", "wm", "SOC", "Vterm", "Te") if s not in sim.outputs]
-    if missing or sim.inputs != ("Voc", "T_load"):
-        raise ValueError(f"sim: needs a simulation of model.unified(p, formulation, extended=True) "
-                         f"(missing outputs {missing}, inputs {sim.inputs})")
-    P = _energy.powers(sim, p, formulation)
-    E = _energy.energies(sim, p, formulation)
-    losses = E[f"E_{LOSS_TERMS[0]}_J"].to_numpy()
-    for name in LOSS_TERMS[1:]:
-        losses = losses + E[f"E_{name}_J"].to_numpy()
-    values = {
-        ("/inputs", "Voc"): sim["Voc"], ("/inputs", "T_load"): sim["T_load"],
-        ("/battery", "Vc"): sim["Vc"], ("/battery", "Vterm"): sim["Vterm"], ("/battery", "SOC"): sim["SOC"],
-        ("/battery", "iL"): sim["ia"], ("/battery", "P_battery"): P["P_battery_W"].to_numpy(),
-        ("/motor", "ia"): sim["ia"], ("/motor", "wm"): sim["wm"], ("/motor", "Te"): sim["Te"],
-        ("/energy", "E_battery"): E["E_battery_J"].to_numpy(), ("/energy", "E_losses"): losses,
-        ("/energy", "E_mechanical"): E["E_mechanical_J"].to_numpy(), ("/energy", "E_load"): E["E_load_J"].to_numpy(),
-        ("/energy", "E_source"): E["E_source_J"].to_numpy(),
-    }
+def log_signals(sim: Simulation, p: Parameters, formulation: str | None) -> dict[tuple[str, str], np.ndarray]:
+    """``{(topic, field): float64 array}`` of every logged signal, exactly as written to both files.
+
+    With a ``formulation`` the simulation must be of ``model.unified(p, formulation, extended=True)``
+    (every catalogue entry applies); with ``None`` it logs what it has (:func:`fields_for`).
+    """
+    _check_formulation(formulation)
+    known = _applicable(sim, formulation)
+    if formulation is not None:
+        missing = sorted({n for k in CATALOGUE for n in k.needs} - set(_names(sim)))
+        if missing or tuple(sim.inputs) != model.INPUTS:
+            raise ValueError(f"sim: needs a simulation of model.unified(p, formulation, extended=True) "
+                             f"(missing signals {missing}, inputs {sim.inputs}); pass formulation=None to log "
+                             "another system")
+    need_energy = any(k.energy for k in known)
+    v = _Values(sim, _energy.powers(sim, p, formulation) if need_energy else None,
+                _energy.energies(sim, p, formulation) if need_energy else None)
+    raw = [(k.field(formulation), k.value(v)) for k in known]
+    raw += [(f, sim[f.name]) for f in fields_for(sim, formulation) if f.topic == OTHER_TOPIC]
     out = {}
-    for f in FIELDS:
-        v = np.ascontiguousarray(values[(f.topic, f.name)], dtype=np.float64)
-        if v.shape != sim.t.shape:
-            raise ValueError(f"{f.topic}/{f.name}: shape {v.shape}, expected {sim.t.shape}")
-        if not np.all(np.isfinite(v)):
+    for f, value in raw:
+        arr = np.ascontiguousarray(value, dtype=np.float64)
+        if arr.shape != sim.t.shape:
+            raise ValueError(f"{f.topic}/{f.name}: shape {arr.shape}, expected {sim.t.shape}")
+        if not np.all(np.isfinite(arr)):
             raise ValueError(f"{f.topic}/{f.name}: not finite (JSON and the logs need finite values)")
-        out[(f.topic, f.name)] = v
+        out[(f.topic, f.name)] = arr
     return out
 
 
@@ -264,11 +362,17 @@ def _json(obj: Any, **kw) -> str:
     return json.dumps(obj, default=_plain, allow_nan=False, ensure_ascii=False, **kw)
 
 
-def recording_id(study: str, formulation: str, p: Parameters, settings: Mapping[str, Any]) -> str:
+def _formulation_text(formulation: str | None) -> str:
+    """The formulation as written in the logs (``"none"`` for a system without one)."""
+    return "none" if formulation is None else formulation
+
+
+def recording_id(study: str, formulation: str | None, p: Parameters, settings: Mapping[str, Any]) -> str:
     """Rerun recording id: ``uuid5(URL, "ev-powertrain/<study>/<formulation>?<sha256 of inputs>")``.
 
     Same study, formulation, parameters and settings give the same id on every run.
     """
+    formulation = _formulation_text(formulation)
     digest = hashlib.sha256(_json({"parameters": p.to_mapping(), "settings": settings},
                                   sort_keys=True).encode()).hexdigest()[:16]
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"ev-powertrain/{study}/{formulation}?{digest}"))
@@ -278,9 +382,7 @@ def _versions() -> dict[str, str]:
     import control
     import scipy
 
-    from . import __version__
-
-    return {"project_version": __version__, "numpy_version": np.__version__,
+    return {"project_version": model.__version__, "numpy_version": np.__version__,
             "scipy_version": scipy.__version__, "control_version": control.__version__}
 
 
@@ -302,7 +404,7 @@ class _Log:
     """Everything both writers need, validated once before any file is opened."""
 
     study: str
-    formulation: str
+    formulation: str | None
     t: np.ndarray
     ns: np.ndarray
     fields: tuple[Field, ...]
@@ -326,7 +428,7 @@ def _prepare(sim, p, formulation, study, settings, poles, config_text, extra_met
     rows = _poles_rows(poles)
     if config_text is not None and not isinstance(config_text, str):
         raise ValueError("config_text: must be a str or None")
-    meta = {"study": study, "formulation": formulation, "parameters": _json(p.to_mapping()),
+    meta = {"study": study, "formulation": _formulation_text(formulation), "parameters": _json(p.to_mapping()),
             "settings": _json(settings), **_versions(), "samples": str(sim.t.size),
             "time_base": "log_time = publish_time = round(t * 1e9): simulated time in ns"}
     for key, value in (extra_metadata or {}).items():
@@ -334,7 +436,7 @@ def _prepare(sim, p, formulation, study, settings, poles, config_text, extra_met
             raise ValueError(f"extra_metadata: key {key!r} must be a str not among {sorted(meta)}")
         meta[key] = value if isinstance(value, str) else _json(value)
     return _Log(study=study, formulation=formulation, t=np.asarray(sim.t, float), ns=ns,
-                fields=log_fields(formulation), values=values, parameters=p.to_mapping(), settings=settings,
+                fields=fields_for(sim, formulation), values=values, parameters=p.to_mapping(), settings=settings,
                 metadata=meta, poles=rows, config_text=config_text,
                 recording_id=recording_id(study, formulation, p, settings))
 
@@ -342,9 +444,9 @@ def _prepare(sim, p, formulation, study, settings, poles, config_text, extra_met
 # ------------------------------------------------------------------------------------------ MCAP
 def mcap_library() -> str:
     """The MCAP header's library string: fixed for a given project and mcap version."""
-    from . import __version__
+    import mcap
 
-    return f"ev-powertrain-study {__version__} (model.logs); mcap-python {mcap.__version__}"
+    return f"ev-powertrain-study {model.__version__} (studies.output.logs); mcap-python {mcap.__version__}"
 
 
 def _schema(topic: str, fields: tuple[Field, ...]) -> dict:
@@ -364,14 +466,16 @@ def _schema(topic: str, fields: tuple[Field, ...]) -> dict:
 
 def _write_mcap(f, log: _Log) -> None:
     """Write the MCAP stream to the open binary file ``f``."""
+    from mcap.writer import CompressionType, IndexType, Writer
+
     writer = Writer(f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
     writer.start(profile=MCAP_PROFILE, library=mcap_library())
     channels = []
-    for topic in TOPICS:
+    for topic in dict.fromkeys(fl.topic for fl in log.fields):
         fields = tuple(fl for fl in log.fields if fl.topic == topic)
         schema_id = writer.register_schema(name=f"ev_powertrain{topic.replace('/', '.')}", encoding="jsonschema",
                                            data=_json(_schema(topic, fields), separators=(",", ":")).encode())
-        meta = {"formulation": log.formulation, "study": log.study, "unit.t": "s",
+        meta = {"formulation": _formulation_text(log.formulation), "study": log.study, "unit.t": "s",
                 **{f"unit.{fl.name}": fl.unit for fl in fields}}
         cid = writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id, metadata=meta)
         columns = [("t", log.t.tolist())] + [(fl.name, log.values[(topic, fl.name)].tolist()) for fl in fields]
@@ -395,7 +499,8 @@ def _write_mcap(f, log: _Log) -> None:
 def _markdown(log: _Log) -> str:
     m = log.metadata
     lines = [f"# {log.study}", "",
-             f"Unified EV powertrain model, **{log.formulation}** formulation; {m['samples']} samples, "
+             (f"Unified EV powertrain model, **{log.formulation}** formulation; " if log.formulation is not None
+              else "Simulated system (no unified-model formulation); ") + f"{m['samples']} samples, "
              f"t = {float(log.t[0])!r} ... {float(log.t[-1])!r} s (timeline `{TIMELINE}`).", "",
              f"Project {m['project_version']}; numpy {m['numpy_version']}, scipy {m['scipy_version']}, "
              f"control {m['control_version']}.", "",
@@ -434,7 +539,8 @@ def _blueprint(log: _Log):
         return rrb.Horizontal(*[rrb.TimeSeriesView(origin=f"/{f.entity}", name=f.label)
                                 for f in log.fields if f.topic == topic], name=name)
 
-    bottom = [rrb.TimeSeriesView(origin="/energy", name="energy [J] (cumulative)")]
+    topics = list(dict.fromkeys(f.topic for f in log.fields))
+    bottom = [rrb.TimeSeriesView(origin="/energy", name="energy [J] (cumulative)")] if "/energy" in topics else []
     if log.poles is not None:
         x_range, y_range = _pole_bounds(log.poles)
         bottom.append(rrb.Spatial2DView(origin="/poles", name="poles (s-plane, up = +Im)",
@@ -443,9 +549,9 @@ def _blueprint(log: _Log):
     if log.config_text is not None:
         docs.append(rrb.TextDocumentView(origin="/config", name="config"))
     bottom.append(rrb.Tabs(*docs, name="documents"))
+    rows = [row(t, _TOPIC_ROW.get(t, t.strip("/"))) for t in topics if t != "/energy"]
     return rrb.Blueprint(
-        rrb.Vertical(row("/inputs", "inputs"), row("/battery", "battery"), row("/motor", "motor"),
-                     rrb.Horizontal(*bottom, name="energy, poles, parameters")),
+        rrb.Vertical(*rows, rrb.Horizontal(*bottom, name="energy, poles, parameters")),
         rrb.TimePanel(timeline=TIMELINE),
         auto_layout=False, auto_views=False, collapse_panels=False,
     )
@@ -491,50 +597,21 @@ def _write_rrd(path: Path, log: _Log) -> None:
 
 
 # ------------------------------------------------------------------------------------------ files
-def _temp_beside(final: Path) -> Path:
-    """An empty temporary file next to ``final`` (same file system, so ``os.replace`` is atomic)."""
-    final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-    finally:
-        os.close(fd)
-    return Path(tmp)
-
-
-def _fsync(path: Path) -> None:
-    with open(path, "rb+") as f:
-        os.fsync(f.fileno())
-
-
-def write_logs(sim: Simulation, p: Parameters, formulation: str, study: str, mcap_path, rrd_path,
+def write_logs(sim: Simulation, p: Parameters, formulation: str | None, study: str, mcap_path, rrd_path,
                settings: Mapping[str, Any], poles: pd.DataFrame | None = None, config_text: str | None = None,
                extra_metadata: Mapping[str, Any] | None = None) -> None:
     """Write ``sim``'s MCAP log to ``mcap_path`` and Rerun recording to ``rrd_path`` (see the module doc).
 
     Inputs are validated before any file is opened; both files are written to temporaries and
-    renamed into place only when both are complete, so neither final name ever holds a partial
-    file, and on error any existing files there are left as they were.
+    renamed into place only when both are complete (:func:`studies.output.files.atomic_files`),
+    so neither final name ever holds a partial file, and on error any existing files there are
+    left as they were.
     """
     mcap_path, rrd_path = Path(mcap_path), Path(rrd_path)
     if mcap_path.resolve() == rrd_path.resolve():
         raise ValueError(f"mcap_path and rrd_path are the same file: {mcap_path}")
     log = _prepare(sim, p, formulation, study, settings, poles, config_text, extra_metadata)
-    temps: list[Path] = []
-    try:
-        tmp_mcap = _temp_beside(mcap_path)
-        temps.append(tmp_mcap)
+    with atomic_files(mcap_path, rrd_path) as (tmp_mcap, tmp_rrd):
         with open(tmp_mcap, "wb") as f:
             _write_mcap(f, log)
-            f.flush()
-            os.fsync(f.fileno())
-        tmp_rrd = _temp_beside(rrd_path)
-        temps.append(tmp_rrd)
         _write_rrd(tmp_rrd, log)
-        _fsync(tmp_rrd)
-        os.replace(tmp_mcap, mcap_path)
-        os.replace(tmp_rrd, rrd_path)
-    except BaseException:
-        for tmp in temps:
-            tmp.unlink(missing_ok=True)
-        raise

@@ -1,0 +1,235 @@
+"""The study registry: each study declares itself once, in its own module, as ``STUDY = Study(...)``.
+
+A declaration names the study's outputs (tables, figures, logs; paths relative to the results
+directory), the config sections it reads, the captions and report category of its outputs in
+Snakemake's HTML report, the contract columns of its tables, which tables are golden references
+and the function that renders its section of ``report.md``.  Everything that used to keep its own
+list reads the declarations instead: the Snakefile (one rule per study, outputs, params, captions),
+the results check (the required files), the report (its sections, in order), the manifest (the
+outputs it fingerprints), the pipeline tests (the column contracts) and the golden-file list.
+
+Discovery needs no list either: :func:`studies` imports every module and subpackage of the
+``studies`` package and keeps those with a ``STUDY`` attribute, ordered by ``Study.order``.  So a
+new study is one module (``compute(p, settings)``, ``main(config, outputs, config_text=None)``
+and ``STUDY``) plus its config section (``config/paper.yaml``) and schema entry
+(``config/schema.yaml``); see "Adding a study" in the README.
+
+The calling convention, the same for every study:
+
+``compute(p, settings)``
+    pure; ``settings = STUDY.settings(config)``: the one config section the study reads
+    (``config["studies"][name]``), a ``{section: mapping}`` of the sections when it reads
+    several, or the whole ``config["studies"]`` when it declares ``reads=ALL``.
+``main(config, outputs, config_text=None)``
+    ``outputs`` maps the declared output keys to paths (Snakemake's named outputs);
+    ``config_text`` is the effective config as text, stored in the logs.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+__all__ = ["ALL", "Output", "table", "figure", "log", "Study", "studies", "get", "outputs", "tables",
+           "golden_tables", "CAPTIONS", "REPORT"]
+
+#: ``reads=ALL``: the study reads the whole ``config["studies"]`` mapping.
+ALL = "*"
+#: Captions of Snakemake's HTML report (reStructuredText), one file per caption name.
+CAPTIONS = Path(__file__).resolve().parent / "captions"
+#: The report's own output, beside the studies' outputs.
+REPORT = "report.md"
+_KINDS = {"table": ".csv", "figure": ".png", "log": (".mcap", ".rrd")}
+
+
+@dataclass(frozen=True)
+class Output:
+    """One declared output file.
+
+    ``path`` relative to the results directory (``tables/poles.csv``); ``kind`` ``table``,
+    ``figure`` or ``log``; ``caption`` the name of ``studies/captions/<caption>.rst`` (tables and
+    figures, shown in Snakemake's HTML report); ``columns`` the contract columns of a table (the
+    ones downstream code relies on; the table may have more); ``golden`` a table compared with
+    ``tests/reference/<stem>.csv``.
+    """
+
+    path: str
+    kind: str
+    caption: str | None = None
+    columns: tuple[str, ...] = ()
+    golden: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind not in _KINDS:
+            raise ValueError(f"{self.path}: kind {self.kind!r} must be one of {sorted(_KINDS)}")
+        if not self.path.endswith(_KINDS[self.kind]) or self.path.startswith("/") or ".." in Path(self.path).parts:
+            raise ValueError(f"{self.path}: a {self.kind} is a relative path ending in {_KINDS[self.kind]}")
+        if (self.columns or self.golden) and self.kind != "table":
+            raise ValueError(f"{self.path}: only tables have columns or golden references")
+
+    @property
+    def stem(self) -> str:
+        return Path(self.path).stem
+
+    def caption_path(self) -> Path | None:
+        return CAPTIONS / f"{self.caption}.rst" if self.caption else None
+
+
+def table(path: str, caption: str, columns=(), golden: bool = False) -> Output:
+    return Output(path, "table", caption, tuple(columns), golden)
+
+
+def figure(path: str, caption: str) -> Output:
+    return Output(path, "figure", caption)
+
+
+def log(path: str) -> Output:
+    return Output(path, "log")
+
+
+@dataclass(frozen=True)
+class Study:
+    """A study's declaration (see the module docstring).
+
+    ``name``      the rule name and module name (``snakemake poles``); ``order`` its place in the
+                  Snakefile, the report and the manifest; ``category`` its section of Snakemake's
+                  HTML report;
+    ``outputs``   ``{key: Output}``; the keys are the rule's named outputs and the keys of
+                  ``main(config, outputs)``;
+    ``reads``     the sections of ``config["studies"]`` it reads (a tuple), or :data:`ALL`;
+    ``uses``      other studies whose code it calls (their modules become inputs of its rule);
+    ``report``    ``report(tables, config) -> list[str]``: its part of ``report.md`` (Markdown
+                  lines), from ``tables`` = ``{stem: DataFrame}`` of every table; ``None`` for none.
+    """
+
+    name: str
+    order: int
+    category: str
+    outputs: Mapping[str, Output]
+    reads: tuple[str, ...] | str = ()
+    uses: tuple[str, ...] = ()
+    report: Callable[[Mapping[str, Any], Mapping[str, Any]], list[str]] | None = None
+    module: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise ValueError(f"study name {self.name!r} must be an identifier (it is a rule name)")
+        if not self.outputs:
+            raise ValueError(f"study {self.name}: declares no outputs")
+        if self.reads != ALL and not isinstance(self.reads, tuple):
+            raise ValueError(f"study {self.name}: reads must be a tuple of config sections or ALL")
+
+    def settings(self, config: Mapping[str, Any]) -> Any:
+        """What ``compute`` gets from the config (see :data:`reads` and the module docstring)."""
+        studies_config = config["studies"]
+        if self.reads == ALL:
+            return studies_config
+        if len(self.reads) == 1:
+            return studies_config[self.reads[0]]
+        return {k: studies_config[k] for k in self.reads}
+
+    def load(self) -> ModuleType:
+        return importlib.import_module(self.module or f"studies.{self.name}")
+
+    def main(self, config: Mapping[str, Any], outputs: Mapping[str, str], config_text: str | None = None) -> None:
+        """Run the study's ``main`` with only its declared outputs."""
+        unknown = sorted(set(outputs) - set(self.outputs))
+        missing = sorted(set(self.outputs) - set(outputs))
+        if unknown or missing:
+            raise ValueError(f"study {self.name}: outputs {sorted(outputs)}, declared {sorted(self.outputs)}")
+        self.load().main(config, dict(outputs), config_text=config_text)
+
+    def paths(self, kind: str | None = None) -> dict[str, str]:
+        """``{key: relative path}`` of the declared outputs (of one ``kind``)."""
+        return {k: o.path for k, o in self.outputs.items() if kind is None or o.kind == kind}
+
+    def code(self, root: str | Path | None = None) -> list[str]:
+        """The source files of the study (a module file, or every ``.py`` of a subpackage)."""
+        mod = self.load()
+        path = Path(mod.__file__)
+        files = sorted(path.parent.glob("*.py")) if path.name == "__init__.py" else [path]
+        if root is None:
+            return [str(f) for f in files]
+        return [str(f.relative_to(Path(root).resolve())) for f in files]
+
+
+def _discover() -> tuple[Study, ...]:
+    import studies as package
+
+    found = []
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        name = f"{package.__name__}.{info.name}"
+        mod = importlib.import_module(name)
+        study = getattr(mod, "STUDY", None)
+        if study is None:
+            continue
+        if not isinstance(study, Study):
+            raise TypeError(f"{name}.STUDY is a {type(study).__name__}, not a studies.registry.Study")
+        if study.name != info.name:
+            raise ValueError(f"{name}.STUDY.name = {study.name!r}: must be the module's name {info.name!r}")
+        if not callable(getattr(mod, "main", None)) or not callable(getattr(mod, "compute", None)):
+            raise ValueError(f"{name}: a study module needs compute(p, settings) and main(config, outputs, ...)")
+        if study.module != name:
+            object.__setattr__(study, "module", name)
+        found.append(study)
+    found.sort(key=lambda s: s.order)
+    _check(found)
+    return tuple(found)
+
+
+def _check(found: list[Study]) -> None:
+    orders = [s.order for s in found]
+    if len(set(orders)) != len(orders):
+        raise ValueError(f"two studies share an order number: {[(s.name, s.order) for s in found]}")
+    seen: dict[str, str] = {}
+    names = {s.name for s in found}
+    for s in found:
+        for o in s.outputs.values():
+            if o.path in seen or o.path == REPORT:
+                raise ValueError(f"{o.path}: declared by {seen.get(o.path, 'the report')} and {s.name}")
+            seen[o.path] = s.name
+            if o.caption_path() is not None and not o.caption_path().exists():
+                raise ValueError(f"study {s.name}: caption file {o.caption_path()} missing")
+        unknown = sorted(set(s.uses) - names)
+        if unknown:
+            raise ValueError(f"study {s.name}: uses unknown studies {unknown}")
+
+
+_CACHE: tuple[Study, ...] | None = None
+
+
+def studies(refresh: bool = False) -> tuple[Study, ...]:
+    """Every declared study, in ``order`` (discovered once per process; ``refresh`` rescans)."""
+    global _CACHE
+    if _CACHE is None or refresh:
+        _CACHE = _discover()
+    return _CACHE
+
+
+def get(name: str) -> Study:
+    for s in studies():
+        if s.name == name:
+            return s
+    raise KeyError(f"no study named {name!r}; declared: {[s.name for s in studies()]}")
+
+
+def outputs(kind: str | None = None) -> list[str]:
+    """Every declared output path (relative to the results directory), in study order."""
+    return [p for s in studies() for p in s.paths(kind).values()]
+
+
+def tables() -> dict[str, Output]:
+    """``{stem: Output}`` of every declared table (``poles`` for ``tables/poles.csv``)."""
+    return {o.stem: o for s in studies() for o in s.outputs.values() if o.kind == "table"}
+
+
+def golden_tables() -> list[str]:
+    """Stems of the tables with a golden reference in ``tests/reference/``."""
+    return [stem for stem, o in tables().items() if o.golden]

@@ -1,0 +1,172 @@
+"""The study registry (studies/registry.py): discovery, the declarations and the calling convention.
+
+The contracts that read the declarations (table columns, figures, logs, the Snakefile's targets,
+the golden list) are tested in test_pipeline.py and test_golden.py; here: that discovery finds
+every study without a list, that each declaration is consistent, that every study has the one
+calling convention, and (pipeline) that a new study is one module plus its config and schema
+entries, picked up by the Snakefile, the check and the manifest with no other edit.
+"""
+
+from __future__ import annotations
+
+import inspect
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import REPO, snakemake_env
+from studies import registry
+
+EXPECTED = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "startup", "regen", "bode",
+            "energy_balance", "claims"]
+
+
+def test_discovery_finds_every_study_in_declared_order():
+    studies = registry.studies()
+    assert [s.name for s in studies] == EXPECTED
+    assert [s.order for s in studies] == sorted(s.order for s in studies)
+    assert all(s.module == f"studies.{s.name}" for s in studies)
+    # every module of the package with a STUDY is a study, and no other
+    import importlib
+    import pkgutil
+
+    import studies as package
+
+    with_study = [i.name for i in pkgutil.iter_modules(package.__path__)
+                  if hasattr(importlib.import_module(f"studies.{i.name}"), "STUDY")]
+    assert sorted(with_study) == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("name", EXPECTED)
+def test_every_study_has_the_one_calling_convention(name):
+    study = registry.get(name)
+    mod = study.load()
+    assert list(inspect.signature(mod.main).parameters) == ["config", "outputs", "config_text"]
+    assert inspect.signature(mod.main).parameters["config_text"].default is None
+    assert list(inspect.signature(mod.compute).parameters)[:1] == ["p"]
+    assert len(inspect.signature(mod.compute).parameters) == 2
+    assert mod.STUDY is study
+
+
+def test_settings_are_what_the_declaration_reads(paper_config):
+    s = paper_config["studies"]
+    assert registry.get("bode").settings(paper_config) == s["bode"]
+    assert registry.get("regen").settings(paper_config) == {"step_load": s["step_load"], "regen": s["regen"]}
+    assert registry.get("drivetrain_comparison").settings(paper_config) == {}
+    assert registry.get("claims").settings(paper_config) is s        # reads=ALL: the whole studies mapping
+    for study in registry.studies():
+        if study.reads != registry.ALL:
+            assert set(study.reads) <= set(s), study.name
+
+
+def test_declarations_are_consistent():
+    paths = registry.outputs()
+    assert len(paths) == len(set(paths)) == 10 + 8 + 6      # tables, figures, logs
+    for study in registry.studies():
+        for key, o in study.outputs.items():
+            assert key.isidentifier()
+            if o.kind in ("table", "figure"):
+                assert o.caption_path().is_file(), o.path
+            assert o.path.split("/")[0] == {"table": "tables", "figure": "figures", "log": "logs"}[o.kind]
+        assert callable(study.report)
+        assert all(Path(REPO / f).is_file() for f in study.code(REPO))
+
+
+def test_a_bad_declaration_is_refused():
+    with pytest.raises(ValueError, match="relative path ending in .csv"):
+        registry.table("tables/x.png", "poles")
+    with pytest.raises(ValueError, match="only tables"):
+        registry.Output("figures/x.png", "figure", "poles", columns=("a",))
+    with pytest.raises(ValueError, match="identifier"):
+        registry.Study(name="bad-name", order=1, category="x", outputs={"t": registry.table("tables/x.csv", "poles")})
+    with pytest.raises(ValueError, match="declares no outputs"):
+        registry.Study(name="empty", order=1, category="x", outputs={})
+
+
+def test_claims_declaration_is_one_delimited_block():
+    text = (REPO / "studies" / "claims.py").read_text()
+    begin, end = "# ====", "STUDY DECLARATION (end)"
+    assert text.count("STUDY DECLARATION (begin)") == 1 and text.count(end) == 1
+    block = text.split("STUDY DECLARATION (begin)")[1].split(end)[0]
+    assert "STUDY = _registry.Study(" in block and "def report_section" in block and begin in block
+
+
+# ============================================================================ a new study: one module
+TOY = '''
+"""A toy study, added by tests/test_registry.py: one module, its config and its schema entry."""
+
+import pandas as pd
+
+import model
+from studies import registry
+from studies.output import write_csv
+
+
+def compute(p, settings):
+    return pd.DataFrame({"k": list(range(settings["rows"])), "Voc_V": p.battery.Voc})
+
+
+def main(config, outputs, config_text=None):
+    write_csv(compute(model.Parameters.from_config(config), STUDY.settings(config)), outputs["table"])
+
+
+def report_section(t, ctx):
+    return ["## 9. Toy", "", f"{len(t['toy'])} rows", ""]
+
+
+STUDY = registry.Study(name="toy", order=90, category="9. Toy", reads=("toy",),
+                       outputs={"table": registry.table("tables/toy.csv", "toy", columns=["k", "Voc_V"])},
+                       report=report_section)
+'''
+
+
+@pytest.fixture(scope="module")
+def toy_workflow(tmp_path_factory) -> Path:
+    dest = tmp_path_factory.mktemp("toy") / "workflow"
+    dest.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copy2(REPO / "Snakefile", dest / "Snakefile")
+    for d in ("config", "model", "studies", "profiles"):
+        shutil.copytree(REPO / d, dest / d, ignore=ignore)
+    (dest / "studies" / "toy.py").write_text(textwrap.dedent(TOY))
+    (dest / "studies" / "captions" / "toy.rst").write_text("A toy table.\n")
+    config = yaml.safe_load((dest / "config" / "paper.yaml").read_text())
+    config["studies"]["toy"] = {"rows": 3}
+    (dest / "config" / "paper.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    schema = yaml.safe_load((dest / "config" / "schema.yaml").read_text())
+    schema["properties"]["studies"]["properties"]["toy"] = {
+        "type": "object", "additionalProperties": False, "required": ["rows"],
+        "properties": {"rows": {"type": "integer", "minimum": 1}}}
+    (dest / "config" / "schema.yaml").write_text(yaml.safe_dump(schema, sort_keys=False))
+    return dest
+
+
+def _in(workflow: Path, *cmd: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, *cmd], cwd=workflow, env=snakemake_env(workflow.parent),
+                          capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    return proc
+
+
+@pytest.mark.pipeline
+def test_a_new_study_module_is_picked_up_with_no_other_edit(toy_workflow):
+    results = toy_workflow.parent / "results"
+    rules = _in(toy_workflow, "-m", "snakemake", "--list-target-rules", "--config", f"results={results}").stdout
+    assert "toy" in rules.split()
+    summary = _in(toy_workflow, "-m", "snakemake", "--summary", "--config", f"results={results}").stdout
+    assert f"{results}/tables/toy.csv\t-\ttoy\t" in summary           # a target of the default run
+    _in(toy_workflow, "-m", "snakemake", "--cores", "1", "toy", "--config", f"results={results}")
+    assert (results / "tables" / "toy.csv").read_text().splitlines() == ["k,Voc_V", "0,400.0", "1,400.0", "2,400.0"]
+    assert (results / ".pipeline" / "logs" / "toy.log").is_file()
+    # the check, the manifest and the report read the same declarations
+    probe = ("from studies import registry, manifest; import sys; "
+             "assert 'tables/toy.csv' in registry.outputs(); "
+             "assert registry.studies()[-1].name == 'toy'; "
+             "assert any(p.endswith('tables/toy.csv') for p in manifest.declared_outputs(sys.argv[1])); "
+             "assert registry.tables()['toy'].columns == ('k', 'Voc_V')")
+    _in(toy_workflow, "-c", probe, str(results))
