@@ -103,8 +103,9 @@ class Study:
                   ``main(config, outputs)``;
     ``reads``     the sections of ``config["studies"]`` it reads (a tuple), or :data:`ALL`;
     ``uses``      other studies whose code it calls (their modules become inputs of its rule);
-    ``report``    ``report(tables, config) -> list[str]``: its part of ``report.md`` (Markdown
-                  lines), from ``tables`` = ``{stem: DataFrame}`` of every table; ``None`` for none.
+    ``report``    ``report(tables, ctx) -> list[str]``: its part of ``report.md`` (Markdown lines),
+                  from ``tables`` = ``{stem: DataFrame}`` of every declared table and ``ctx`` =
+                  ``{"config": config, "paper": paper_values.yaml}``; ``None`` for no section.
     """
 
     name: str
@@ -195,8 +196,6 @@ def _check(found: list[Study]) -> None:
             if o.path in seen or o.path == REPORT:
                 raise ValueError(f"{o.path}: declared by {seen.get(o.path, 'the report')} and {s.name}")
             seen[o.path] = s.name
-            if o.caption_path() is not None and not o.caption_path().exists():
-                raise ValueError(f"study {s.name}: caption file {o.caption_path()} missing")
         unknown = sorted(set(s.uses) - names)
         if unknown:
             raise ValueError(f"study {s.name}: uses unknown studies {unknown}")
