@@ -44,25 +44,28 @@ class _ThreadHandler(logging.Handler):
 def _install() -> None:
     global _installed
     with _install_lock:
-        if _installed:
+        if not _installed:
+            logger = logging.getLogger("studies")
+            handler = _ThreadHandler()
+            handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+            logger.addHandler(handler)
+            logger.setLevel(logging.INFO)
+            logger.propagate = False
+            _installed = True
+        # (re)wrap warnings.showwarning if someone (warnings.catch_warnings) restored another one
+        current = warnings.showwarning
+        if getattr(current, "_job_log", False):
             return
-        logger = logging.getLogger("studies")
-        handler = _ThreadHandler()
-        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-        logger.addHandler(handler)
-        logger.setLevel(logging.INFO)
-        logger.propagate = False
-        original = warnings.showwarning
 
         def showwarning(message, category, filename, lineno, file=None, line=None):
             stream = getattr(_local, "stream", None)
             if stream is None or file is not None:
-                return original(message, category, filename, lineno, file, line)
+                return current(message, category, filename, lineno, file, line)
             stream.write(warnings.formatwarning(message, category, filename, lineno, line))
             stream.flush()
 
+        showwarning._job_log = True
         warnings.showwarning = showwarning
-        _installed = True
 
 
 @contextlib.contextmanager
