@@ -4,8 +4,10 @@
 
 Prints one line per comparison (``PASS``/``FAIL``, what, expected, got) and exits 1 on any
 mismatch.  Expected values from the paper live in ``studies/paper_values.yaml`` only.
-Invariants: no inf or NaN in any table except the documented blanks (a pole at the origin has
-no time constant or damping ratio; a pole introduced at a stage has no previous position), the
+Required: every output the studies declare (:mod:`studies.registry`) and the report.
+Invariants: no inf or NaN in any table except the blanks its study declares (``blanks`` of the
+table: a pole at the origin has no time constant or damping ratio; a pole introduced at a stage
+has no previous position; a claim that is not testable has no measurement), the
 SOC pole at exactly 0, the energy balance (relative residual <= 1e-6) and charge balance
 (<= 1e-12), mirror symmetry of regen (<= 1e-9), valid claim verdicts, and the manifest (every
 output's SHA-256 and the parameter hash).
@@ -29,27 +31,16 @@ EPS = float(np.finfo(float).eps)
 
 class CheckFailed(RuntimeError):
     """The results check found a mismatch (a RuntimeError, so a Snakemake job fails cleanly)."""
+
+
 VERDICTS = {"reproduced", "partly", "contradicted", "not testable"}
 
-#: (table, column) -> rule saying where a blank is the documented, correct value
-ALLOWED_BLANKS = {
-    ("poles", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("poles", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("pole_migration", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("pole_migration", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("drivetrain_comparison", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("drivetrain_comparison", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("drivetrain_comparison", "shift_from_previous_rad_s"): lambda df: df["moved_by"].str.startswith("introduced"),
-    **{("poles", f"participation_{x}"): (lambda df: _state_absent(df)) for x in ("Vc", "ia", "wm", "SOC")},
-    ("claims", "measured"): lambda df: df["verdict"] == "not testable",
-    ("claims", "threshold"): lambda df: df["verdict"] == "not testable",
-}
+def allowed_blanks() -> dict:
+    """``{(table, column): rule}``: where a blank is the documented, correct value, as each study
+    declares it (``blanks`` of its tables, :mod:`studies.registry`)."""
+    from studies import registry
 
-
-def _state_absent(df: pd.DataFrame) -> pd.Series:
-    """A blank participation means the model has no such state: the others then sum to 1."""
-    cols = [c for c in df.columns if c.startswith("participation_")]
-    return (df[cols].sum(axis=1, skipna=True) - 1).abs() < 1e-9
+    return {(stem, col): rule for stem, o in registry.tables().items() for col, rule in o.blanks.items()}
 
 
 class Checker:
@@ -104,13 +95,14 @@ def check_poles(c: Checker, tables: dict, paper: dict) -> None:
 
 
 def check_finite(c: Checker, tables: dict) -> None:
+    blanks = allowed_blanks()
     for name, df in tables.items():
         num = df.select_dtypes("number")
         inf = int(np.isinf(num.to_numpy()).sum())
         bad = []
         for col in num.columns:
             blank = num[col].isna()
-            rule = ALLOWED_BLANKS.get((name, col))
+            rule = blanks.get((name, col))
             allowed = rule(df).fillna(False).to_numpy() if rule else np.zeros(len(df), bool)
             if (blank.to_numpy() & ~allowed).any():
                 bad.append(col)

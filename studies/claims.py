@@ -72,7 +72,9 @@ STUDY = _registry.Study(
     name="claims", order=80, category="8. Claims audit", reads=_registry.ALL, uses=("regen",),
     outputs={
         "table": _registry.table("tables/claims.csv", "claims", golden=True,
-                                 columns=["id", "section", "claim", "test", "measured", "threshold", "verdict"]),
+                                 columns=["id", "section", "claim", "test", "measured", "threshold", "verdict"],
+                                 blanks={"measured": lambda df: df["verdict"] == "not testable",
+                                         "threshold": lambda df: df["verdict"] == "not testable"}),
     },
     report=report_section,
 )

@@ -29,6 +29,17 @@ def parameters(config: dict[str, Any]) -> model.Parameters:
     return model.Parameters.from_config(config)
 
 
+# ---------------------------------------------------------------------------- documented blanks
+def at_origin(df):
+    """Rows of a modes table whose pole is at the origin: no time constant, no damping ratio
+    (a ``blanks`` rule of the declarations, :class:`studies.registry.Output`)."""
+    return df["natural_freq_rad_s"] == 0
+
+
+#: The blanks of every modes table: time constant and damping ratio of a pole at the origin.
+MODE_BLANKS = {"time_constant_s": at_origin, "damping_ratio": at_origin}
+
+
 # ---------------------------------------------------------------------------- scenarios
 def start_state(p: model.Parameters, formulation: str, start: str, Voc: float, T_load: float) -> np.ndarray:
     """Initial state: ``"paper"`` = the configured ``initial_state``; ``"equilibrium"`` = the

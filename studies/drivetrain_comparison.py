@@ -21,6 +21,7 @@ import pandas as pd
 import model
 from model.modes import drivetrain_damping_ratio
 from studies import registry
+from studies.common import MODE_BLANKS
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
 
@@ -38,7 +39,9 @@ STUDY = registry.Study(
     name="drivetrain_comparison", order=20, category="2. Drivetrain-only comparison", reads=(),
     outputs={
         "table": registry.table("tables/drivetrain_comparison.csv", "drivetrain_comparison", golden=True,
-                                columns=["mode", "model", "real", "imag", "moved_by"]),
+                                columns=["mode", "model", "real", "imag", "moved_by"],
+                                blanks={**MODE_BLANKS, "shift_from_previous_rad_s":
+                                        lambda df: df["moved_by"].str.startswith("introduced")}),
         "fig": registry.figure("figures/drivetrain_comparison.png", "drivetrain_comparison"),
     },
     report=report_section,

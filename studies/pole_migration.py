@@ -18,6 +18,7 @@ from matplotlib.ticker import NullFormatter
 import model
 from model.modes import drivetrain_damping_ratio
 from studies import registry
+from studies.common import MODE_BLANKS
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
 
@@ -38,7 +39,8 @@ STUDY = registry.Study(
     name="pole_migration", order=30, category="3. Pole migration", reads=("pole_migration",),
     outputs={
         "table": registry.table("tables/pole_migration.csv", "pole_migration",
-                                columns=["parameter", "value", "real", "imag", "damping_ratio", "mode"]),
+                                columns=["parameter", "value", "real", "imag", "damping_ratio", "mode"],
+                                blanks=MODE_BLANKS),
         "fig": registry.figure("figures/pole_migration.png", "pole_migration"),
     },
     report=report_section,

@@ -11,8 +11,15 @@ import pandas as pd
 
 import model
 from studies import registry
+from studies.common import MODE_BLANKS
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table, poles as _poles
+
+
+def state_absent(df: pd.DataFrame) -> pd.Series:
+    """A blank participation means the model has no such state: the others then sum to 1."""
+    cols = [c for c in df.columns if c.startswith("participation_")]
+    return (df[cols].sum(axis=1, skipna=True) - 1).abs() < 1e-9
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -38,7 +45,8 @@ STUDY = registry.Study(
     outputs={
         "table": registry.table("tables/poles.csv", "poles_table", golden=True,
                                 columns=["model", "real", "imag", "natural_freq_rad_s", "damping_ratio",
-                                         "time_constant_s", "mode"]),
+                                         "time_constant_s", "mode"],
+                                blanks={**MODE_BLANKS, **{f"participation_{x}": state_absent for x in model.STATES}}),
         "fig": registry.figure("figures/poles.png", "poles"),
     },
     report=report_section,

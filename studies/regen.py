@@ -81,14 +81,14 @@ def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, dict, di
     """Table, ``{(case, formulation): Simulation}`` and the no-step baselines by formulation
     (``settings``: ``{"step_load": ..., "regen": ...}``, :meth:`STUDY.settings`)."""
     sims = simulations(p, settings)
-    settings = {"motoring": step_settings(settings, "step_load"), "regen": step_settings(settings, "regen")}
-    base = settings["motoring"]
+    cases = {"motoring": step_settings(settings, "step_load"), "regen": step_settings(settings, "regen")}
+    base = cases["motoring"]
     baselines = {f: load_step(p, f, T_before=base["T_load_before_Nm"], T_after=base["T_load_before_Nm"],
                               t_step=base["t_step_s"], horizon=base["horizon_s"], dt=base["dt_s"], start=base["start"])
                  for f in model.FORMULATIONS}                    # same start, no step
     rows = []
     for (case, f), sim in sims.items():
-        s = settings[case]
+        s = cases[case]
         other = sims[("regen" if case == "motoring" else "motoring", f)]
         rows.append({"case": case, "model": MODEL_NAMES[f], "formulation": f,
                      "T_load_before_Nm": s["T_load_before_Nm"], "T_load_after_Nm": s["T_load_step_Nm"],

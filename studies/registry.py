@@ -55,7 +55,9 @@ class Output:
     ``figure`` or ``log``; ``caption`` the name of ``studies/captions/<caption>.rst`` (tables and
     figures, shown in Snakemake's HTML report); ``columns`` the contract columns of a table (the
     ones downstream code relies on; the table may have more); ``golden`` a table compared with
-    ``tests/reference/<stem>.csv``.
+    ``tests/reference/<stem>.csv``; ``blanks`` ``{column: rule}``, the columns where a blank
+    (NaN) is the documented value, ``rule(df)`` a boolean Series of the rows where it is allowed
+    (the results check refuses any other blank).
     """
 
     path: str
@@ -63,14 +65,15 @@ class Output:
     caption: str | None = None
     columns: tuple[str, ...] = ()
     golden: bool = False
+    blanks: Mapping[str, Callable[[Any], Any]] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
         if self.kind not in _KINDS:
             raise ValueError(f"{self.path}: kind {self.kind!r} must be one of {sorted(_KINDS)}")
         if not self.path.endswith(_KINDS[self.kind]) or self.path.startswith("/") or ".." in Path(self.path).parts:
             raise ValueError(f"{self.path}: a {self.kind} is a relative path ending in {_KINDS[self.kind]}")
-        if (self.columns or self.golden) and self.kind != "table":
-            raise ValueError(f"{self.path}: only tables have columns or golden references")
+        if (self.columns or self.golden or self.blanks) and self.kind != "table":
+            raise ValueError(f"{self.path}: only tables have columns, blanks or golden references")
 
     @property
     def stem(self) -> str:
@@ -80,8 +83,8 @@ class Output:
         return CAPTIONS / f"{self.caption}.rst" if self.caption else None
 
 
-def table(path: str, caption: str, columns=(), golden: bool = False) -> Output:
-    return Output(path, "table", caption, tuple(columns), golden)
+def table(path: str, caption: str, columns=(), golden: bool = False, blanks=None) -> Output:
+    return Output(path, "table", caption, tuple(columns), golden, dict(blanks or {}))
 
 
 def figure(path: str, caption: str) -> Output:

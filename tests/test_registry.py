@@ -170,3 +170,20 @@ def test_a_new_study_module_is_picked_up_with_no_other_edit(toy_workflow):
              "assert any(p.endswith('tables/toy.csv') for p in manifest.declared_outputs(sys.argv[1])); "
              "assert registry.tables()['toy'].columns == ('k', 'Voc_V')")
     _in(toy_workflow, "-c", probe, str(results))
+
+
+def test_blanks_are_declared_by_the_tables_and_enforced_by_the_check():
+    import math
+
+    import pandas as pd
+
+    from studies import check
+
+    allowed = check.allowed_blanks()
+    assert ("poles", "participation_SOC") in allowed and ("claims", "measured") in allowed
+    assert {table for table, _ in allowed} == {"poles", "pole_migration", "drivetrain_comparison", "claims"}
+    c = check.Checker(echo=lambda line: None)
+    df = pd.DataFrame({"natural_freq_rad_s": [0.0, 1.0], "damping_ratio": [math.nan, math.nan],
+                       "time_constant_s": [math.nan, 1.0]})
+    check.check_finite(c, {"pole_migration": df})     # the blank at 1 rad/s is not documented
+    assert c.failed == 1 and "damping_ratio" in c.lines[0] and "time_constant_s" not in c.lines[0]
