@@ -9,11 +9,10 @@
 #
 # Each study declares itself once, in its module studies/<name>.py (STUDY = Study(...), see
 # studies/registry.py): its outputs, the config sections it reads, captions and report category.
-# This file makes one rule per declaration, named after the study, calling the study's
-# main(config, outputs, config_text), which calls model/.  Rules, in the studies' declared order:
-#
-#   poles  drivetrain_comparison  pole_migration  step_load  startup  regen  bode  energy_balance  claims
-#   then report_md (report.md), manifest (manifest.json) and check (check.txt)
+# This file makes one rule per declaration, named after the study (`snakemake --list-target-rules`;
+# in the declared order: poles, drivetrain_comparison, pole_migration, step_load, startup, regen,
+# bode, energy_balance, claims), calling the study's main(config, outputs, config_text), which calls
+# model/; then report_md (report.md), manifest (manifest.json) and check (check.txt).
 #
 # Every rule writes its warnings and progress to {results}/.pipeline/logs/<rule>.log and its timing to
 # {results}/.pipeline/benchmarks/<rule>.tsv (run-dependent, so not outputs: not in manifest.json).

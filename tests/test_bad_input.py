@@ -86,7 +86,7 @@ def _rename(old: str, new: str):
 
 
 #: known defects, detailed in docs/reliability.md ("Bugs found")
-BUG_TIMESTAMPS = ("BUG: studies/settings.py does not enforce the log time-stamp limits of model/logs.py (step >= 1 ns, "
+BUG_TIMESTAMPS = ("BUG: studies/settings.py does not enforce the log time-stamp limits of studies/output/logs.py (step >= 1 ns, "
                   "horizon < 2**63 ns): accepted, then the time-domain jobs fail with a ValueError traceback")
 
 CASES = [
