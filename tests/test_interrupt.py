@@ -9,7 +9,7 @@ exists) and no job has just finished (see DEADLOCK):
 
 1. the first job writes,
 2. a log (``logs/*.mcap``/``.rrd``) is being written,
-3. a later job writes (after two new outputs of this run).
+3. a later study job writes (after two new outputs of this run).
 
 After each interruption every file under a final name must be complete: byte-identical to the
 clean run's (``pipeline_results``), ``.rrd`` files with identical content, every ``.mcap`` with
@@ -185,7 +185,12 @@ def _writing_a_log(results: Path, before: set[str]) -> bool:
 
 
 def _writing_late(results: Path, before: set[str]) -> bool:
-    return len(set(_finals(results)) - before) >= 2 and bool(_temps(results) - before)
+    """Two new outputs of this run, and a *study* job writing (a table, figure or log): the report,
+    manifest and check still follow it, so the signal cannot land after the last job finished
+    (seen once with "any job writing": the rerun exited 0, presumably because the SIGINT arrived
+    while the ~0.1 s check job, the last one, was finishing)."""
+    study_writing = any(t.split("/")[0] in ("tables", "figures", "logs") for t in _temps(results) - before)
+    return len(set(_finals(results)) - before) >= 2 and study_writing
 
 
 POINTS = [("the first job writes", _writing_first), ("a log is being written", _writing_a_log),
