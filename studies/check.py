@@ -4,8 +4,10 @@
 
 Prints one line per comparison (``PASS``/``FAIL``, what, expected, got) and exits 1 on any
 mismatch.  Expected values from the paper live in ``studies/paper_values.yaml`` only.
-Invariants: no inf or NaN in any table except the documented blanks (a pole at the origin has
-no time constant or damping ratio; a pole introduced at a stage has no previous position), the
+Required: every output the studies declare (:mod:`studies.registry`) and the report.
+Invariants: no inf or NaN in any table except the blanks its study declares (``blanks`` of the
+table: a pole at the origin has no time constant or damping ratio; a pole introduced at a stage
+has no previous position; a claim that is not testable has no measurement), the
 SOC pole at exactly 0, the energy balance (relative residual <= 1e-6) and charge balance
 (<= 1e-12), mirror symmetry of regen (<= 1e-9), valid claim verdicts, and the manifest (every
 output's SHA-256 and the parameter hash).
@@ -29,38 +31,35 @@ EPS = float(np.finfo(float).eps)
 
 class CheckFailed(RuntimeError):
     """The results check found a mismatch (a RuntimeError, so a Snakemake job fails cleanly)."""
+
+
 VERDICTS = {"reproduced", "partly", "contradicted", "not testable"}
 
-#: (table, column) -> rule saying where a blank is the documented, correct value
-ALLOWED_BLANKS = {
-    ("poles", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("poles", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("pole_migration", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("pole_migration", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("drivetrain_comparison", "time_constant_s"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("drivetrain_comparison", "damping_ratio"): lambda df: df["natural_freq_rad_s"] == 0,
-    ("drivetrain_comparison", "shift_from_previous_rad_s"): lambda df: df["moved_by"].str.startswith("introduced"),
-    **{("poles", f"participation_{x}"): (lambda df: _state_absent(df)) for x in ("Vc", "ia", "wm", "SOC")},
-    ("claims", "measured"): lambda df: df["verdict"] == "not testable",
-    ("claims", "threshold"): lambda df: df["verdict"] == "not testable",
-}
+def allowed_blanks() -> dict:
+    """``{(table, column): rule}``: where a blank is the documented, correct value, as each study
+    declares it (``blanks`` of its tables, :mod:`studies.registry`)."""
+    from studies import registry
 
-
-def _state_absent(df: pd.DataFrame) -> pd.Series:
-    """A blank participation means the model has no such state: the others then sum to 1."""
-    cols = [c for c in df.columns if c.startswith("participation_")]
-    return (df[cols].sum(axis=1, skipna=True) - 1).abs() < 1e-9
+    return {(stem, col): rule for stem, o in registry.tables().items() for col, rule in o.blanks.items()}
 
 
 class Checker:
-    def __init__(self) -> None:
+    """Collects the comparison lines; ``echo`` shows each as it is made (``print`` on the command
+    line, the job's log file inside Snakemake)."""
+
+    def __init__(self, echo=print) -> None:
         self.lines: list[str] = []
         self.failed = 0
+        self.echo = echo
 
     def check(self, ok: bool, what: str, expected, got) -> None:
         self.failed += not ok
         self.lines.append(f"{'PASS' if ok else 'FAIL'}  {what}: expected {expected}, got {got}")
-        print(self.lines[-1])
+        self.echo(self.lines[-1])
+
+    def note(self, line: str) -> None:
+        self.lines.append(line)
+        self.echo(line)
 
 
 def _close(a, b, tol) -> bool:
@@ -96,13 +95,14 @@ def check_poles(c: Checker, tables: dict, paper: dict) -> None:
 
 
 def check_finite(c: Checker, tables: dict) -> None:
+    blanks = allowed_blanks()
     for name, df in tables.items():
         num = df.select_dtypes("number")
         inf = int(np.isinf(num.to_numpy()).sum())
         bad = []
         for col in num.columns:
             blank = num[col].isna()
-            rule = ALLOWED_BLANKS.get((name, col))
+            rule = blanks.get((name, col))
             allowed = rule(df).fillna(False).to_numpy() if rule else np.zeros(len(df), bool)
             if (blank.to_numpy() & ~allowed).any():
                 bad.append(col)
@@ -163,24 +163,24 @@ def check_manifest(c: Checker, root: Path) -> None:
             parameters_hash(p)[:12])
 
 
-def run(results: str | Path) -> Checker:
+def run(results: str | Path, echo=print) -> Checker:
+    """Every comparison on the results directory ``results``; the required files are the
+    studies' declared outputs (:mod:`studies.registry`) and the report."""
+    from studies import registry
+
     root = Path(results)
     paper = yaml.safe_load(PAPER_VALUES.read_text())
-    c = Checker()
-    tables = {}
-    for path in sorted((root / "tables").glob("*.csv")):
-        tables[path.stem] = pd.read_csv(path)
-    required = {"poles", "drivetrain_comparison", "pole_migration", "step_load", "regen", "bode", "bandwidth",
-                "energy_balance", "claims"}
-    missing = sorted(required - set(tables))
-    c.check(not missing, "all tables present", sorted(required), f"missing {missing}" if missing else "all present")
+    c = Checker(echo)
+    required = registry.outputs() + [registry.REPORT]
+    missing = [name for name in required if not (root / name).is_file()]
+    c.check(not missing, f"all {len(required)} declared outputs present", "all present",
+            f"missing {missing}" if missing else "all present")
     if missing:
         return c
+    tables = {stem: pd.read_csv(root / o.path) for stem, o in sorted(registry.tables().items())}
     differs = paper_parameter_differences(root, paper) if (root / "manifest.json").exists() else ["no manifest"]
     if differs:
-        line = f"SKIP  comparison with the paper's numbers: the parameters are not the paper's ({'; '.join(differs[:3])})"
-        c.lines.append(line)
-        print(line)
+        c.note(f"SKIP  comparison with the paper's numbers: the parameters are not the paper's ({'; '.join(differs[:3])})")
     else:
         check_poles(c, tables, paper)
     check_finite(c, tables)
@@ -190,17 +190,20 @@ def run(results: str | Path) -> Checker:
     return c
 
 
-def main(results: str, out: str | None = None) -> int:
-    c = run(results)
+def main(results: str, out: str | None = None, echo=print) -> int:
+    """Run the check; write ``out`` (the lines and the summary) if every comparison passed, else
+    raise :class:`CheckFailed` naming the failed comparisons."""
+    c = run(results, echo)
     passed = sum(line.startswith("PASS") for line in c.lines)
     summary = f"{passed} passed, {c.failed} failed"
-    print(summary)
+    echo(summary)
     if c.failed:
-        raise CheckFailed(f"results check failed: {summary}")
+        failed = [line for line in c.lines if line.startswith("FAIL")]
+        raise CheckFailed(f"results check failed: {summary}: " + " | ".join(failed))
     if out:
-        from studies.common import _atomic
+        from studies.output import write_text
 
-        _atomic(out, lambda tmp: Path(tmp).write_text("\n".join(c.lines + [summary]) + "\n"))
+        write_text(out, "\n".join(c.lines + [summary]) + "\n")
     return 0
 
 

@@ -53,15 +53,42 @@ from .shared import (ALTERED_SHIFT, BANDWIDTH_FACTOR, COLUMNS, CONTRADICTED, ENE
                      VOC_STEP_REL, WEAK_INTERACTION_SHIFT, Claim, Context)
 
 __all__ = ["COLUMNS", "VERDICTS", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE", "Claim", "Context",
-           "SECTIONS", "compute", "main"]
+           "SECTIONS", "compute", "main", "STUDY"]
 
 #: the section modules, in the table's row order
 SECTIONS = (section_6_2, section_6_3, section_6_4_1, section_6_4_2, section_6_4_3, section_6_4_4, section_6_4_5,
             section_8_1)
 
-# ---------------------------------------------------------------------------- study registry
-# The study registry's record goes here: STUDY = ...  (this study's outputs: tables/claims.csv;
-# its inputs: every studies/claims/*.py, the model code and studies/regen.py).  Added at merge.
+# ============================================================================ STUDY DECLARATION (begin)
+# The claims audit's entry in the study registry (studies/registry.py): its output, the config it
+# reads (the whole config["studies"]), its caption and report category, and its section of report.md.
+# Self-contained: it needs only studies.registry and studies.output.markdown.
+from studies import registry as _registry  # noqa: E402
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    """Section 8 of report.md: the claims table."""
+    from studies.output.markdown import md_table
+
+    cl = t["claims"]
+    return ["## 8. Claims audit", "",
+            "Each qualitative claim of the paper, the quantitative test applied at these parameters and the verdict "
+            "(full text: `tables/claims.csv`, method: `docs/claims.md`).", "",
+            md_table(cl[[c for c in ("id", "formulation", "claim", "measured", "threshold", "verdict", "evidence")
+                         if c in cl.columns]]), ""]
+
+
+STUDY = _registry.Study(
+    name="claims", order=80, category="8. Claims audit", reads=_registry.ALL, uses=("regen",),
+    outputs={
+        "table": _registry.table("tables/claims.csv", "claims", golden=True,
+                                 columns=["id", "section", "claim", "test", "measured", "threshold", "verdict"],
+                                 blanks={"measured": lambda df: df["verdict"] == "not testable",
+                                         "threshold": lambda df: df["verdict"] == "not testable"}),
+    },
+    report=report_section,
+)
+# ============================================================================ STUDY DECLARATION (end)
 
 
 def _studies_settings(settings: Mapping[str, Any]) -> Mapping[str, Any]:
@@ -87,9 +114,13 @@ def compute(p: model.Parameters, settings: Mapping[str, Any]) -> pd.DataFrame:
     return df
 
 
-def main(config: dict[str, Any], out_csv: str) -> None:
-    """Compute the claims table at the configured parameters and write it to ``out_csv``."""
-    common.write_csv(compute(common.parameters(config), config["studies"]), out_csv)
+def main(config: dict[str, Any], outputs, config_text: str | None = None) -> None:
+    """Compute the claims table at the configured parameters and write it to ``outputs["table"]``
+    (``outputs`` may also be the path itself, the former ``main(config, out_csv)``)."""
+    from studies.output import write_csv
+
+    out_csv = outputs["table"] if isinstance(outputs, Mapping) else outputs
+    write_csv(compute(common.parameters(config), STUDY.settings(config)), out_csv)
 
 
 if __name__ == "__main__":  # pragma: no cover - Snakemake calls main()
