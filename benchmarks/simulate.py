@@ -20,6 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import model  # noqa: E402
+from studies.settings import load_parameters  # noqa: E402
 from model import energy  # noqa: E402
 
 
@@ -33,7 +34,7 @@ def best(f, repeat=3):
 
 
 def main(n: int = 100_000) -> None:
-    p = model.load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
+    p = load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
     sys_ = model.unified(p, "paper", extended=True)
     t = np.linspace(0.0, n * 1e-4, n + 1)
     u = model.step_inputs(t, 400.0, 0.0, 50.0, t[n // 2])
@@ -54,7 +55,7 @@ def nonlinear(n: int = 6_000) -> None:
     from model import subsystems
     from model.statespace import EXTRA_OUTPUT_SIGNALS, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
 
-    p = model.load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
+    p = load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
     lti = model.unified(p, "paper", extended=True)
     nl = model.compose([subsystems.nonlinear_battery(p, "paper"), subsystems.drivetrain(p)], UNIFIED_CONNECTIONS,
                        UNIFIED_INPUTS, dict(UNIFIED_OUTPUTS, **EXTRA_OUTPUT_SIGNALS), states=model.STATES)

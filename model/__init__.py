@@ -30,17 +30,6 @@ __all__ = [
     "EXTRA_OUTPUTS", "FORMULATIONS", "INPUTS", "STATES", "battery_only", "drivetrain_only",
     "initial_state_vector", "unified", "unified_matrices", "modes", "bandwidth", "dc_gain",
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",
-    "time_grid", "energy", "load_parameters", "__version__", "linearize", "compose", "subsystems", "battery",
+    "time_grid", "energy", "__version__", "linearize", "compose", "subsystems", "battery",
     "drivetrain", "nonlinear_battery", "source", "node_voltage",
 ]
-
-
-def load_parameters(path) -> Parameters:
-    """Read a YAML parameter file (or pipeline config) and validate it."""
-    import yaml
-
-    with open(path) as f:
-        data = yaml.safe_load(f)
-    if not isinstance(data, dict):
-        raise ParameterError(str(path), data, "must be a YAML mapping")
-    return Parameters.from_config(data)

@@ -101,6 +101,21 @@ def _numbers(node, path: str):
         yield path, float(node)
 
 
+def load_parameters(path) -> model.Parameters:
+    """Read a YAML parameter file (or a whole pipeline config) and validate its parameters.
+
+    File reading lives here, not in ``model/`` (which is equations and numerics only).  A file
+    that is not a YAML mapping raises :class:`model.ParameterError` naming the file.
+    """
+    import yaml
+
+    with open(path) as f:
+        data = yaml.safe_load(f)
+    if not isinstance(data, dict):
+        raise model.ParameterError(str(path), data, "must be a YAML mapping")
+    return model.Parameters.from_config(data)
+
+
 def check_config(config: dict) -> model.Parameters:
     """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule; on a
     valid config, fill the schema's defaults (in place) and return the parameters."""

@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 import model
+from studies.settings import load_parameters
 
 import numpy as np
 
@@ -64,8 +65,8 @@ def oracle():
 
 @pytest.fixture(scope="session")
 def paper_params() -> model.Parameters:
-    """``model.load_parameters(config/paper.yaml)`` (immutable, so shared by the session)."""
-    return model.load_parameters(PAPER_YAML)
+    """``load_parameters(config/paper.yaml)`` (immutable, so shared by the session)."""
+    return load_parameters(PAPER_YAML)
 
 
 @pytest.fixture

@@ -243,3 +243,17 @@ def test_energy_declarations_live_with_the_subsystems(paper_params):
     assert roles["battery"] == 0 and roles["electrical"] == 0 and roles["source"] == 1 and roles["Ra"] == -1
     assert list(energy.power_forms(sys)) == ["source", "Rth", "Rs", "Ra", "friction", "load", "coupling",
                                              "battery", "mechanical"]
+
+
+def test_model_holds_no_file_io():
+    """model/ is equations and numerics: no file is opened, read or written there (the output layer
+    studies/output/ and studies/settings.py do that)."""
+    import re
+    from pathlib import Path
+
+    pattern = re.compile(r"\bopen\(|\.write_text\(|\.read_text\(|\.to_csv\(|\.savefig\(|os\.replace\(|"
+                         r"tempfile|import mcap|import rerun|\bos\.umask\(|yaml\.safe_load")
+    root = Path(model.__file__).resolve().parent
+    offenders = [f"{f.name}:{i + 1}" for f in sorted(root.glob("*.py"))
+                 for i, line in enumerate(f.read_text().splitlines()) if pattern.search(line)]
+    assert offenders == []

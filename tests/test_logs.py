@@ -26,6 +26,7 @@ from mcap.reader import make_reader
 from rerun.chunk import RrdReader
 
 import model
+from studies.settings import load_parameters
 from studies.output import logs
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -53,7 +54,7 @@ def xdg(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def params() -> model.Parameters:
-    return model.load_parameters(PAPER_YAML)
+    return load_parameters(PAPER_YAML)
 
 
 @pytest.fixture(scope="module")

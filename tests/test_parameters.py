@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 import model
+from studies.settings import load_parameters
 
 SECTIONS = {
     "battery": ("Voc", "Rs", "Rth", "Cth", "Qnom_Ah"),
@@ -203,7 +204,7 @@ def test_misspelt_section_in_a_config_file_gets_a_did_you_mean(paper_config, tmp
     path = tmp_path / "pack.yaml"
     path.write_text(yaml.safe_dump(paper_config))
     with pytest.raises(model.ParameterError) as exc:
-        model.load_parameters(path)
+        load_parameters(path)
     assert "did you mean 'battery'" in str(exc.value)
 
 
@@ -221,7 +222,7 @@ def test_top_level_must_be_a_mapping(tmp_path):
     path = tmp_path / "list.yaml"
     path.write_text("- 1\n- 2\n")
     with pytest.raises(model.ParameterError) as exc:
-        model.load_parameters(path)
+        load_parameters(path)
     assert str(path) in str(exc.value)
 
 

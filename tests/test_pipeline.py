@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 import model
+from studies.settings import load_parameters
 from conftest import REPO, run_snakemake, snakemake_env
 from studies import registry
 
@@ -138,7 +139,7 @@ def test_a_users_parameter_file_writes_only_under_its_own_results(tmp_path, pipe
     run_snakemake(results, str(results / "tables" / "poles.csv"), str(results / "tables" / "step_load.csv"),
                   "--configfile", str(cfg))
     poles = pd.read_csv(results / "tables" / "poles.csv")
-    p = model.load_parameters(REPO / "config" / "paper.yaml").replace(Voc=360.0, Rs=0.06, Rth=0.03, Cth=5000.0,
+    p = load_parameters(REPO / "config" / "paper.yaml").replace(Voc=360.0, Rs=0.06, Rth=0.03, Cth=5000.0,
                                                                         Qnom_Ah=60.0)
     expected = np.sort(np.linalg.eigvals(model.unified(p).A).real)
     np.testing.assert_allclose(np.sort(poles[poles["model"] == "unified"]["real"]), expected, rtol=1e-9, atol=1e-12)

@@ -42,6 +42,7 @@ try:
 except ImportError:  # running plain `pytest` without an installed project
     sys.path.insert(0, str(ROOT))
     import model
+from studies.settings import load_parameters
 
 CONFIG = ROOT / "config" / "paper.yaml"
 
@@ -54,7 +55,7 @@ DT = 1e-3                                       # sample step of the exact simul
 
 @pytest.fixture(scope="module")
 def p():
-    return model.load_parameters(CONFIG)
+    return load_parameters(CONFIG)
 
 
 # --------------------------------------------------------------------------------------------

@@ -36,6 +36,7 @@ try:
 except ImportError:  # running plain `pytest` without an installed project
     sys.path.insert(0, str(ROOT))
     import model
+from studies.settings import load_parameters
 
 CONFIG = ROOT / "config" / "paper.yaml"
 
@@ -58,7 +59,7 @@ def _step_string(duration: float, current: float) -> str:
 
 @pytest.fixture(scope="module")
 def p():
-    return model.load_parameters(CONFIG)
+    return load_parameters(CONFIG)
 
 
 @pytest.fixture(scope="module")
