@@ -227,3 +227,93 @@ class _Evaluator:
             for j, name in enumerate(p.state_labels):
                 vals.setdefault(f"{p.name}.{name}", xs[i][j])
         return vals
+
+
+def _bmm(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Batched product in component-major layout: ``X (r, k, ...)``, ``Y (k, c, ...)`` -> ``(r, c, ...)``.
+
+    One vector operation per non-zero pair of entries (structurally zero entries, e.g. of a selection
+    matrix, are skipped): for the small matrices of a subsystem and a batch of 1e6 parameter sets
+    this is ~10x faster than numpy's stacked ``matmul``."""
+    r, k = X.shape[:2]
+    c = Y.shape[1]
+    batch = np.broadcast_shapes(X.shape[2:], Y.shape[2:])
+    out = np.zeros((r, c) + batch)
+    xnz = [[bool(np.any(X[i, q])) for q in range(k)] for i in range(r)]
+    ynz = [[bool(np.any(Y[q, j])) for j in range(c)] for q in range(k)]
+    for i in range(r):
+        for j in range(c):
+            for q in range(k):
+                if xnz[i][q] and ynz[q][j]:
+                    out[i, j] += X[i, q] * Y[q, j]
+    return out
+
+
+def interconnect_matrices(parts, connections: Sequence[tuple[str, str]], inputs: Mapping[str, str],
+                          states: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """``(A, B, state_names)`` of the composition of *batches* of linear parts, in plain numpy.
+
+    ``parts``: ``[(name, states, inputs, outputs, (A, B, C, D))]`` with matrices of shape
+    ``(..., rows, cols)`` (a batch of parameter sets, e.g. from :func:`model.subsystems.battery_matrices`
+    on arrays); ``connections``, ``inputs`` and ``states`` as for :func:`compose`.  The algebra is
+    python-control's: ``u_int = K y + E u``, ``y = C x + D u_int``, so
+    ``A = A_blk + B_blk M K C_blk`` and ``B = B_blk M E`` with ``M = (I - K D_blk)^-1`` (a finite
+    series when there is no algebraic loop).  Used where thousands of parameter sets are composed
+    at once (:func:`model.modes.sweep_poles`); :func:`compose` is the single-system path.
+    Returns ``A (..., n, n)``, ``B (..., n, m)``.
+    """
+    names = [p[0] for p in parts]
+    # component-major layout (rows, cols, batch...): every entry a contiguous vector over the batch
+    mats = [tuple(np.moveaxis(np.asarray(m, float), (-2, -1), (0, 1)) for m in p[4]) for p in parts]
+    batch = np.broadcast_shapes(*(m.shape[2:] for ms in mats for m in ms))
+    nx = [len(p[1]) for p in parts]
+    nu = [len(p[2]) for p in parts]
+    ny = [len(p[3]) for p in parts]
+    X, U, Y = sum(nx), sum(nu), sum(ny)
+    ox, ou, oy = np.cumsum([0] + nx), np.cumsum([0] + nu), np.cumsum([0] + ny)
+    Ab = np.zeros((X, X) + batch)
+    Bb = np.zeros((X, U) + batch)
+    Cb = np.zeros((Y, X) + batch)
+    Db = np.zeros((Y, U) + batch)
+    for i, (A, B, C, D) in enumerate(mats):
+        Ab[ox[i]:ox[i + 1], ox[i]:ox[i + 1]] = A
+        Bb[ox[i]:ox[i + 1], ou[i]:ou[i + 1]] = B
+        Cb[oy[i]:oy[i + 1], ox[i]:ox[i + 1]] = C
+        Db[oy[i]:oy[i + 1], ou[i]:ou[i + 1]] = D
+
+    def idx(q, which):
+        part, sig = q.split(".", 1)
+        i = names.index(part)
+        labels = parts[i][2] if which == "in" else parts[i][3]
+        if sig not in labels:
+            raise ValueError(f"{q!r}: not an {which}put of {part}")
+        return (ou if which == "in" else oy)[i] + list(labels).index(sig)
+
+    K = np.zeros((U, Y) + (1,) * len(batch))
+    for dst, src in connections:
+        K[idx(dst, "in"), idx(src, "out")] = 1.0
+    E = np.zeros((U, len(inputs)) + (1,) * len(batch))
+    for j, q in enumerate(inputs.values()):
+        E[idx(q, "in"), j] = 1.0
+    KD = _bmm(K, Db)                                # (U, U, batch)
+    M = np.zeros((U, U) + batch)
+    for i in range(U):
+        M[i, i] = 1.0
+    term = M.copy()
+    for _ in range(U + 1):                          # (I - KD)^-1 = I + KD + (KD)^2 + ... (nilpotent: no loop)
+        term = _bmm(term, KD)
+        if not np.any(term):
+            break
+        M += term
+    else:
+        raise ValueError("the interconnection has an algebraic loop; interconnect_matrices needs none")
+    BM = _bmm(Bb, M)
+    A = Ab + _bmm(BM, _bmm(K, Cb))
+    B = _bmm(BM, E)
+    short = [x for p in parts for x in p[1]]
+    labels = [x if short.count(x) == 1 else f"{p[0]}.{x}" for p in parts for x in p[1]]
+    order = list(states) if states is not None else labels
+    perm = [labels.index(x) for x in order]
+    A = np.moveaxis(A[perm][:, perm], (0, 1), (-2, -1))
+    B = np.moveaxis(B[perm], (0, 1), (-2, -1))
+    return A, B, order

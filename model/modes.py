@@ -31,7 +31,8 @@ import scipy.linalg
 from .simulate import equilibrium, integrator_states
 
 __all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",
-           "modal_split", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL", "REAL_TOL"]
+           "modal_split", "sweep_poles", "batched_poles", "SWEEP_COLUMNS", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL",
+           "REAL_TOL"]
 
 LABELS = {"Vc": "electrochemical", "ia": "electrical", "wm": "electromechanical", "SOC": "energy (SOC)"}
 COUPLED_SHARE = 0.25
@@ -172,3 +173,147 @@ def modal_split(sys: ct.StateSpace, x0: np.ndarray, u: np.ndarray, row: np.ndarr
 
 def _poles(df: pd.DataFrame) -> np.ndarray:
     return (df["real"] + 1j * df["imag"]).to_numpy()
+
+
+# ---------------------------------------------------------------------------- batched sweeps
+#: The parameters a sweep table may set, one column each (SI units as in :mod:`model.parameters`).
+SWEEP_COLUMNS = ("Voc", "Rs", "Rth", "Cth", "Qnom_Ah", "Ra", "La", "Kt", "Kv", "Jeq", "Beq")
+#: Parameter sets per chunk of :func:`sweep_poles` (the working arrays of a chunk fit in cache).
+SWEEP_CHUNK = 16384
+
+
+def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
+    """Poles of the unified model for every row of ``table``: an ``(n, 4)`` complex array, each row
+    sorted by real part, then imaginary part.
+
+    ``table`` (a pandas DataFrame, or a mapping of equal-length arrays) has one column per parameter
+    of :data:`SWEEP_COLUMNS`; a missing column takes the value of ``base`` (default: the paper's
+    Section 5.3 set, :meth:`model.Parameters.paper`).  Values are validated by the parameters'
+    rules first (a bad value raises :class:`model.ParameterError` naming the column, the row and
+    the rule).  The poles are those of ``model.unified(p, formulation)`` (the same in both
+    formulations): the subsystems' own matrix builders on arrays (:func:`model.subsystems.battery_matrices`,
+    :func:`~model.subsystems.drivetrain_matrices`), composed with the unified wiring by
+    :func:`model.compose.interconnect_matrices`, then :func:`batched_poles`.
+    """
+    from types import SimpleNamespace
+
+    from .compose import interconnect_matrices
+    from .parameters import ParameterError, Parameters, check_value
+    from .statespace import STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS
+    from .subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
+
+    base = base or Parameters.paper()
+    columns = list(table.keys())
+    rules = Parameters.rules()
+    for c in columns:
+        if c not in SWEEP_COLUMNS:
+            import difflib
+
+            close = difflib.get_close_matches(str(c), SWEEP_COLUMNS, n=1)
+            raise ParameterError(str(c), None, "not a sweep parameter" + (f"; did you mean '{close[0]}'?" if close
+                                                                           else f"; allowed: {list(SWEEP_COLUMNS)}"))
+    n = len(table[columns[0]]) if columns else 1
+    v = {}
+    for k in SWEEP_COLUMNS:
+        section, rule = rules[k]
+        if k in table:
+            arr = np.asarray(table[k], dtype=float).reshape(-1)
+            bad = ~np.isfinite(arr) | ((arr <= 0) if rule == "must be > 0" else (arr < 0) if rule == "must be >= 0"
+                                       else np.zeros(arr.shape, bool))
+            if bad.any():
+                i = int(np.argmax(bad))
+                check_value(f"{section}.{k} (row {i})", float(arr[i]), rule)   # raises with the rule named
+            v[k] = arr
+        else:
+            v[k] = np.full(n, getattr(getattr(base, section), k))
+    out = np.empty((n, len(STATES)), complex)
+    for a in range(0, n, SWEEP_CHUNK):              # chunks: the working arrays stay in cache
+        w = {k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}
+        b = SimpleNamespace(Rs=w["Rs"], Rth=w["Rth"], Cth=w["Cth"], Qnom=3600.0 * w["Qnom_Ah"])
+        d = SimpleNamespace(Ra=w["Ra"], La=w["La"], Kt=w["Kt"], Kv=w["Kv"], Jeq=w["Jeq"], Beq=w["Beq"])
+        parts = [("battery", *BATTERY_SIGNALS, battery_matrices(b, formulation)),
+                 ("drivetrain", *DRIVETRAIN_SIGNALS, drivetrain_matrices(d))]
+        A, _, _ = interconnect_matrices(parts, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, STATES)
+        out[a:a + SWEEP_CHUNK] = batched_poles(A)
+    return out
+
+
+def batched_poles(A: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a batch of matrices ``(n, k, k)``, each row sorted by real then imaginary part.
+
+    States whose column is zero in every matrix of the batch (a pure integrator such as SOC: it
+    feeds nothing back) contribute an exact 0 and are removed (``det(sI - A) = s det(sI - A_r)``).
+    A remaining 3x3 block is solved in closed form: its characteristic polynomial from the trace,
+    the principal minors and the determinant, roots by Cardano's formula in complex arithmetic, two
+    Newton steps on the polynomial (a step is kept only where it lowers the residual), real roots
+    made exactly real and complex ones exact conjugates by the discriminant's sign.  Other sizes
+    use ``numpy.linalg.eigvals``.  Agreement with LAPACK's eigenvalues: ~1e-13 relative for
+    separated roots (tests/test_modes_frequency.py); a double root is as ill-conditioned here as
+    for any method (error ~ sqrt(eps)).
+    """
+    A = np.asarray(A, float)
+    if A.ndim == 2:
+        A = A[None]
+    n, k, _ = A.shape
+    zero = [j for j in range(k) if not np.any(A[:, :, j])]
+    keep = [j for j in range(k) if j not in zero]
+    R = A[:, keep][:, :, keep]
+    m = len(keep)
+    if m == 3:
+        lam = _cubic_eigenvalues(R)
+    elif m:
+        lam = np.linalg.eigvals(R)
+    else:
+        lam = np.zeros((n, 0), complex)
+    lam = np.concatenate([lam, np.zeros((n, len(zero)), complex)], axis=1)
+    order = np.lexsort((lam.imag, lam.real), axis=1)
+    return np.take_along_axis(lam, order, axis=1)
+
+
+def _cubic_eigenvalues(R: np.ndarray) -> np.ndarray:
+    a = -(R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2])
+    b = (R[:, 0, 0] * R[:, 1, 1] - R[:, 0, 1] * R[:, 1, 0] + R[:, 0, 0] * R[:, 2, 2] - R[:, 0, 2] * R[:, 2, 0]
+         + R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
+    c = -(
+        R[:, 0, 0] * (R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
+        - R[:, 0, 1] * (R[:, 1, 0] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 0])
+        + R[:, 0, 2] * (R[:, 1, 0] * R[:, 2, 1] - R[:, 1, 1] * R[:, 2, 0]))
+    d0 = a * a - 3 * b
+    d1 = 2 * a ** 3 - 9 * a * b + 27 * c
+    sq = np.sqrt((d1 * d1 - 4 * d0 ** 3).astype(complex))
+    # the larger of (d1 +- sq)/2 in modulus: no cancellation
+    big = np.where(np.abs(d1 + sq) >= np.abs(d1 - sq), d1 + sq, d1 - sq) / 2
+    C = np.power(big, 1.0 / 3.0)
+    xi = np.exp(2j * np.pi / 3) ** np.arange(3)
+    Ck = C[:, None] * xi[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = -(a[:, None] + Ck + d0[:, None] / Ck) / 3
+    s = np.where(np.abs(C)[:, None] == 0, (-a / 3)[:, None] + 0j, s)   # triple root
+
+    def poly(x):
+        return ((x + a[:, None]) * x + b[:, None]) * x + c[:, None]
+
+    for _ in range(2):
+        f = poly(s)
+        df = (3 * s + 2 * a[:, None]) * s + b[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            new = s - f / df
+        better = np.isfinite(new) & (np.abs(poly(new)) < np.abs(f))
+        s = np.where(better, new, s)
+    disc = 18 * a * b * c - 4 * a ** 3 * c + a * a * b * b - 4 * b ** 3 - 27 * c * c
+    real3 = disc >= 0
+    s = np.where(real3[:, None], s.real + 0j, s)
+    # one real root and a conjugate pair: the real one has the smallest |imag|
+    i_real = np.argmin(np.abs(s.imag), axis=1)
+    rows = np.arange(s.shape[0])
+    pair = ~real3
+    if pair.any():
+        sr = s[pair]
+        ir = i_real[pair]
+        real_root = sr[np.arange(sr.shape[0]), ir].real
+        others = np.array([[j for j in range(3) if j != i] for i in range(3)])[ir]
+        z = sr[np.arange(sr.shape[0])[:, None], others]
+        re = z.real.mean(axis=1)
+        im = np.abs(z.imag).mean(axis=1)
+        s[pair] = np.stack([real_root + 0j, re + 1j * im, re - 1j * im], axis=1)
+    return s

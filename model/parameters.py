@@ -44,7 +44,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-__all__ = ["ParameterError", "ParameterWarning", "Battery", "Drivetrain", "InitialState", "Parameters", "UNITS"]
+__all__ = ["ParameterError", "ParameterWarning", "Battery", "Drivetrain", "InitialState", "Parameters", "UNITS", "PAPER",
+           "check_value"]
 
 #: SI unit of every parameter and state, by symbol.
 UNITS: dict[str, str] = {
@@ -97,6 +98,11 @@ def _number(key: str, value: Any, rule: str) -> float:
     if rule == UNIT_INTERVAL and not 0.0 <= x <= 1.0:
         raise ParameterError(key, value, UNIT_INTERVAL)
     return x
+
+
+def check_value(key: str, value: Any, rule: str) -> float:
+    """``value`` as a float if it obeys ``rule`` (the parameters' rules), else :class:`ParameterError`."""
+    return _number(key, value, rule)
 
 
 def _rules(cls) -> dict[str, str]:
@@ -184,6 +190,15 @@ class InitialState(_Section):
 
 _SECTIONS = {"battery": Battery, "drivetrain": Drivetrain, "initial_state": InitialState}
 
+#: The paper's Section 5.3 parameter set (Fig. 2), the defaults of :meth:`Parameters.paper` and of
+#: sweeps (:func:`model.modes.sweep_poles`).  ``config/paper.yaml`` holds the same values for the
+#: pipeline (a test checks that the two agree).
+PAPER = {
+    "battery": {"Voc": 400.0, "Rs": 0.04, "Rth": 0.02, "Cth": 10000.0, "Qnom_Ah": 100.0},
+    "drivetrain": {"Ra": 0.05, "La": 0.001, "Kt": 1.0, "Kv": 1.0, "Jeq": 1.5, "Beq": 0.01},
+    "initial_state": {"Vc": 400.0, "ia": 0.0, "wm": 0.0, "SOC": 1.0},
+}
+
 
 @dataclass(frozen=True)
 class Parameters:
@@ -223,6 +238,16 @@ class Parameters:
         return cls.from_mapping(picked)
 
     SECTIONS = tuple(_SECTIONS)
+
+    @classmethod
+    def paper(cls) -> "Parameters":
+        """The paper's Section 5.3 parameter set (:data:`PAPER`)."""
+        return cls.from_mapping(PAPER)
+
+    @staticmethod
+    def rules() -> dict[str, tuple[str, str]]:
+        """``{symbol: (section, rule)}`` for every parameter and initial-state value."""
+        return {k: (sec, r) for sec, c in _SECTIONS.items() for k, r in _rules(c).items()}
 
     def to_mapping(self) -> dict[str, dict[str, float]]:
         return {k: getattr(self, k).to_mapping() for k in _SECTIONS}

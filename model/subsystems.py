@@ -38,9 +38,13 @@ import numpy as np
 from .parameters import ParameterWarning, Parameters
 from .physics import Physics, Term
 
-__all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "FORMULATIONS"]
+__all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "battery_matrices", "drivetrain_matrices",
+           "FORMULATIONS"]
 
 FORMULATIONS = ("paper", "thevenin")
+#: (states, inputs, outputs) of each linear subsystem, in the order of its matrices
+BATTERY_SIGNALS = (("Vc", "SOC"), ("Voc", "iL"), ("Vc", "SOC", "Vterm"))
+DRIVETRAIN_SIGNALS = (("ia", "wm"), ("Va", "T_load"), ("ia", "wm", "Te"))
 
 
 def _check_formulation(formulation: str) -> None:
@@ -72,25 +76,55 @@ def _battery_physics(p: Parameters, formulation: str, voc: str = "Voc", conditio
     )
 
 
-def battery(p: Parameters, formulation: str = "paper") -> ct.StateSpace:
-    """The Thevenin battery with SOC (paper Section 4.3.2), linear, driven by its load current ``iL``."""
+def _mat(rows) -> np.ndarray:
+    """A matrix from rows of scalars or equal-shape arrays: shape ``(r, c)``, or ``(..., r, c)`` for
+    arrays (so the same equations build one system or a batch of them, :func:`model.modes.sweep_poles`)."""
+    shape = np.broadcast_shapes(*(np.shape(v) for row in rows for v in row))
+    return np.moveaxis(np.array([[np.broadcast_to(np.asarray(v, float), shape) for v in row] for row in rows]),
+                       (0, 1), (-2, -1))
+
+
+def battery_matrices(b, formulation: str = "paper") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of the battery: the one place its equations are written.
+
+    ``b`` has ``Rs``, ``Rth``, ``Cth``, ``Qnom`` [C] (a :class:`model.Battery`, or arrays of equal
+    shape for a batch). States ``[Vc, SOC]``, inputs ``[Voc, iL]``, outputs ``[Vc, SOC, Vterm]``.
+    """
     _check_formulation(formulation)
-    b = p.battery
     tau_th = b.Rth * b.Cth
-    A = np.array([[-1.0 / tau_th, 0.0], [0.0, 0.0]])
+    A = _mat([[-1.0 / tau_th, 0.0], [0.0, 0.0]])
     if formulation == "paper":
-        B = np.array([[1.0 / tau_th, -1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
+        B = _mat([[1.0 / tau_th, -1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
         c_vt, d_vt = [1.0, 0.0], [0.0, -b.Rs]
     else:
-        B = np.array([[0.0, 1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
+        B = _mat([[0.0, 1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
         c_vt, d_vt = [-1.0, 0.0], [1.0, -b.Rs]
-    C = np.array([[1.0, 0.0], [0.0, 1.0], c_vt])
-    D = np.array([[0.0, 0.0], [0.0, 0.0], d_vt])
-    sys = ct.ss(A, B, C, D, states=["Vc", "SOC"], inputs=["Voc", "iL"], outputs=["Vc", "SOC", "Vterm"],
-                name="battery")
+    C = _mat([[1.0, 0.0], [0.0, 1.0], c_vt]) + 0.0 * A[..., :1, :1]
+    D = _mat([[0.0, 0.0], [0.0, 0.0], d_vt])
+    return A, B, C, D
+
+
+def battery(p: Parameters, formulation: str = "paper") -> ct.StateSpace:
+    """The Thevenin battery with SOC (paper Section 4.3.2), linear, driven by its load current ``iL``."""
+    A, B, C, D = battery_matrices(p.battery, formulation)
+    states, inputs, outputs = BATTERY_SIGNALS
+    sys = ct.ss(A, B, C, D, states=list(states), inputs=list(inputs), outputs=list(outputs), name="battery")
     sys.physics = _battery_physics(p, formulation)
     sys.formulation = formulation
     return sys
+
+
+def drivetrain_matrices(d) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of the drivetrain: the one place its equations are written.
+
+    ``d`` has ``Ra``, ``La``, ``Kt``, ``Kv``, ``Jeq``, ``Beq`` (a :class:`model.Drivetrain`, or arrays
+    for a batch).  States ``[ia, wm]``, inputs ``[Va, T_load]``, outputs ``[ia, wm, Te]``.
+    """
+    A = _mat([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
+    B = _mat([[1.0 / d.La, 0.0], [0.0, -1.0 / d.Jeq]])
+    C = _mat([[1.0, 0.0], [0.0, 1.0], [d.Kt, 0.0]])
+    D = _mat([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]) + 0.0 * A[..., :1, :1]
+    return A, B, C, D
 
 
 def drivetrain(p: Parameters) -> ct.StateSpace:
@@ -103,11 +137,9 @@ def drivetrain(p: Parameters) -> ct.StateSpace:
     if d.Kt != d.Kv:
         warnings.warn(f"drivetrain.Kt = {d.Kt!r} != drivetrain.Kv = {d.Kv!r}: the model creates or destroys energy at "
                       "(Kv - Kt) ia wm (booked as coupling in the energy balance)", ParameterWarning, stacklevel=2)
-    A = np.array([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
-    B = np.array([[1.0 / d.La, 0.0], [0.0, -1.0 / d.Jeq]])
-    C = np.array([[1.0, 0.0], [0.0, 1.0], [d.Kt, 0.0]])
-    sys = ct.ss(A, B, C, np.zeros((3, 2)), states=["ia", "wm"], inputs=["Va", "T_load"], outputs=["ia", "wm", "Te"],
-                name="drivetrain")
+    A, B, C, D = drivetrain_matrices(d)
+    states, inputs, outputs = DRIVETRAIN_SIGNALS
+    sys = ct.ss(A, B, C, D, states=list(states), inputs=list(inputs), outputs=list(outputs), name="drivetrain")
     sys.physics = Physics(
         terms={"electrical": Term("port", {("Va", "ia"): 1.0}, "into the armature, Va ia", port_input="Va",
                                   direction=-1),

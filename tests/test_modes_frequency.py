@@ -308,3 +308,57 @@ def test_frequency_response_at_dc_equals_the_dc_gain(paper_params):
     sys = model.unified(paper_params, "paper")
     fr = model.frequency_response(sys, "Voc", "wm", np.array([0.0, 1.0]))
     assert fr["magnitude"][0] == pytest.approx(abs(model.dc_gain(sys, "Voc", "wm")), rel=1e-12)
+
+
+# ------------------------------------------------------------------------------ batched pole sweep
+def _random_table(n, seed=3):
+    import pandas as pd
+
+    rng = np.random.default_rng(seed)
+    cols = {k: v * rng.uniform(0.3, 1.7, n) for sec in ("battery", "drivetrain")
+            for k, v in model.parameters.PAPER[sec].items()}
+    cols["La"] = 1e-3 * 10 ** rng.uniform(-1.0, 1.5, n)      # both real and complex drivetrain pairs
+    cols["Kv"] = cols["Kt"]
+    return pd.DataFrame(cols)
+
+
+def test_sweep_poles_equals_lapack_on_every_set(paper_params):
+    df = _random_table(400)
+    got = model.sweep_poles(df)
+    assert got.shape == (400, 4)
+    n_complex = 0
+    for i in range(len(df)):
+        q = paper_params.replace(**{k: float(df[k].iat[i]) for k in df.columns})
+        lam = np.linalg.eigvals(fig3_matrices(q, "paper")[0])           # the hand-written oracle
+        lam = lam[np.lexsort((lam.imag, lam.real))]
+        np.testing.assert_allclose(got[i], lam, rtol=1e-9, atol=1e-12 * np.abs(lam).max())
+        n_complex += bool(np.any(lam.imag != 0))
+    assert 0 < n_complex < len(df)                   # the sample covers both cases
+    # each row sorted by real part, then imaginary part; the SOC pole exactly 0; pairs exact conjugates
+    assert np.all(np.diff(got.real, axis=1) >= 0)
+    assert np.all(got[:, -1] == 0) or np.all(np.any(got == 0, axis=1))
+    pairs = np.abs(got.imag) > 0
+    assert np.all(pairs.sum(axis=1) % 2 == 0)
+    np.testing.assert_array_equal(np.sort(got.imag[pairs]), np.sort(-got.imag[pairs]))
+
+
+def test_sweep_poles_defaults_formulations_and_validation(paper_params):
+    import pandas as pd
+
+    # a missing column takes the paper's value: one row with Rs only is the paper's pole set
+    lam = np.sort_complex(model.unified(paper_params).poles())
+    np.testing.assert_allclose(model.sweep_poles(pd.DataFrame({"Rs": [0.04]}))[0], np.sort(lam.real), rtol=1e-12)
+    df = _random_table(50)
+    np.testing.assert_allclose(model.sweep_poles(df, "thevenin"), model.sweep_poles(df, "paper"), rtol=1e-11,
+                               atol=1e-12)
+    with pytest.raises(model.ParameterError, match=r"battery.Cth \(row 2\) = -1.0: must be > 0"):
+        model.sweep_poles(pd.DataFrame({"Cth": [1.0, 2.0, -1.0]}))
+    with pytest.raises(model.ParameterError, match="did you mean 'Cth'"):
+        model.sweep_poles(pd.DataFrame({"Cht": [1.0]}))
+
+
+def test_batched_poles_handles_other_sizes_and_a_triple_root():
+    A = np.array([[[-2.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -2.0]]])     # a triple root (Jordan)
+    np.testing.assert_allclose(model.batched_poles(A)[0], [-2, -2, -2], atol=1e-4)   # ~eps^(1/3): ill-conditioned
+    B = np.diag([-1.0, -3.0])[None]
+    np.testing.assert_array_equal(model.batched_poles(B)[0], [-3, -1])

@@ -289,3 +289,8 @@ def test_kt_not_kv_warns_and_is_named(paper_params):
     with pytest.warns(model.ParameterWarning, match="Kt = 1.2"):
         model.drivetrain(q)
     assert "destroys" in paper_params.replace(Kv=1.3).physical_warnings()[0]
+
+
+def test_the_papers_defaults_agree_with_config_paper_yaml(paper_config):
+    """model.parameters.PAPER (the sweeps' defaults) and config/paper.yaml hold the same values."""
+    assert model.Parameters.paper().to_mapping() == model.Parameters.from_config(paper_config).to_mapping()

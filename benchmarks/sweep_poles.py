@@ -1,0 +1,89 @@
+"""Benchmark: model.sweep_poles (batched, closed-form cubic) against a python-control loop, in one process.
+
+    python benchmarks/sweep_poles.py [--sets N] [--loop M]
+
+Draws N parameter sets (every parameter uniform within +/-50 % of the paper's value, La over
+1.5 decades so that a share of the sets has a complex pair), times ``model.sweep_poles`` on all of
+them, times the python-control loop (``model.unified(p).poles()`` per set) on M of them, and prints
+both, the ratio (loop time per set x N over the batched time) and the largest relative difference
+of the eigenvalues on the M sets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import model  # noqa: E402
+from model.parameters import PAPER  # noqa: E402
+
+
+def table(n: int, seed: int = 0) -> pd.DataFrame:
+    rng = np.random.default_rng(seed)
+    cols = {k: v * rng.uniform(0.5, 1.5, n) for sec in ("battery", "drivetrain") for k, v in PAPER[sec].items()}
+    cols["La"] = PAPER["drivetrain"]["La"] * 10 ** rng.uniform(-0.5, 1.0, n)
+    cols["Kv"] = cols["Kt"]               # a lossless machine (Kt = Kv): no warning per set
+    return pd.DataFrame(cols)
+
+
+def main(n: int, m: int) -> None:
+    df = table(n)
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        poles = model.sweep_poles(df)
+        times.append(time.perf_counter() - t0)
+    t_batch = min(times)
+    base = model.Parameters.paper()
+    idx = np.linspace(0, n - 1, m).astype(int)
+    worst = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", model.ParameterWarning)
+        t0 = time.perf_counter()
+        ref = [model.unified(base.replace(**{k: float(df[k].iat[i]) for k in df.columns})).poles() for i in idx]
+        t_loop = (time.perf_counter() - t0) / m
+    for i, lam in zip(idx, ref):
+        lam = lam[np.lexsort((lam.imag, lam.real))]
+        scale = np.maximum(np.abs(lam), np.abs(lam).max() * 1e-300)
+        worst = max(worst, float(np.max(np.abs(lam - poles[i]) / np.where(scale > 0, scale, 1.0))))
+    # reference 2: numpy's batched LAPACK eigvals on the same 4x4 matrices (built once, not timed)
+    from types import SimpleNamespace
+
+    from model.compose import interconnect_matrices
+    from model.statespace import STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS
+    from model.subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
+
+    b = SimpleNamespace(Rs=df["Rs"].to_numpy(), Rth=df["Rth"].to_numpy(), Cth=df["Cth"].to_numpy(),
+                        Qnom=3600.0 * df["Qnom_Ah"].to_numpy())
+    d = SimpleNamespace(**{k: df[k].to_numpy() for k in ("Ra", "La", "Kt", "Kv", "Jeq", "Beq")})
+    A, _, _ = interconnect_matrices([("battery", *BATTERY_SIGNALS, battery_matrices(b)),
+                                     ("drivetrain", *DRIVETRAIN_SIGNALS, drivetrain_matrices(d))],
+                                    UNIFIED_CONNECTIONS, UNIFIED_INPUTS, STATES)
+    t0 = time.perf_counter()
+    lam_np = np.linalg.eigvals(A)
+    t_np = time.perf_counter() - t0
+    lam_np = np.take_along_axis(lam_np, np.lexsort((lam_np.imag, lam_np.real), axis=1), axis=1)
+    dev_np = float(np.max(np.abs(lam_np - poles) / np.maximum(np.abs(lam_np), 1e-12)))
+    complex_share = float(np.mean(np.abs(poles.imag).max(axis=1) > 0))
+    print(f"parameter sets: {n} ({complex_share:.0%} with a complex pair)")
+    print(f"model.sweep_poles                 {t_batch:8.3f} s")
+    print(f"python-control loop (per set)     {t_loop * 1e6:8.1f} us   -> {t_loop * n:8.1f} s for {n} sets "
+          f"({t_loop * n / t_batch:.0f}x the batched sweep)")
+    print(f"numpy.linalg.eigvals, batched     {t_np:8.3f} s   ({t_np / t_batch:.1f}x the batched sweep; "
+          f"max relative difference {dev_np:.2e}, zero poles compared absolutely at 1e-12)")
+    print(f"max relative eigenvalue difference on {m} sets: {worst:.2e}")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sets", type=int, default=1_000_000, help="parameter sets of the batched sweep (default 1e6)")
+    ap.add_argument("--loop", type=int, default=2_000, help="sets of the python-control loop (default 2000)")
+    args = ap.parse_args()
+    main(args.sets, args.loop)
