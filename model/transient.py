@@ -164,23 +164,10 @@ def rise_time(sys: ct.StateSpace, u_before: np.ndarray, u_after: np.ndarray, out
     ``nan`` if the output has no change between the two equilibria, ``sys`` has no dynamic pole, or
     the share is not reached within the grid; ``0.0`` if a feedthrough (``D``) takes it there at once.
     """
-    u0, u1 = np.asarray(u_before, float), np.asarray(u_after, float)
-    c, d = _output_row(sys, output)
-    x0, _ = equilibrium(sys, u0, integrators)
-    x1, _ = equilibrium(sys, u1, integrators)
-    y0 = c @ x0 + d @ u0
-    change = (c @ x1 + d @ u1) - y0
-    lam = np.linalg.eigvals(np.asarray(sys.A, float))
-    lam = lam[np.abs(lam) > ORIGIN_TOL]
-    if change == 0 or not lam.size:
+    r = _input_step(sys, u_before, u_after, output, integrators, points_per_decade)
+    if r is None:
         return math.nan
-    # decade by decade, uniform within each decade
-    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
-    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
-    frac = 1.0 + 9.0 * np.arange(points_per_decade) / points_per_decade
-    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
-    sim = simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
-    done = (sim[output] - y0) / change
+    t, done, x0, u1, c, d, y0, change = r
     k = np.nonzero(done >= share)[0]
     if not k.size:
         return math.nan
@@ -193,6 +180,31 @@ def rise_time(sys: ct.StateSpace, u_before: np.ndarray, u_after: np.ndarray, out
         return (c @ (Ad @ x0 + Bd @ u1) + d @ u1 - y0) / change - share
 
     return float(scipy.optimize.brentq(f, t[k[0] - 1], t[k[0]], xtol=1e-9 * t[k[0]], rtol=1e-9))
+
+
+def _input_step(sys, u_before, u_after, output: str, integrators, points_per_decade: int):
+    """The response of ``output`` to an input step at t = 0 from the equilibrium under ``u_before``,
+    normalised to its change between the two equilibria, sampled exactly decade by decade from 1 %
+    of the fastest to 50 slowest time constants (``points_per_decade`` evenly spaced samples per
+    decade: one matrix exponential per decade in :func:`model.simulate`).  ``None`` without a
+    change or without a dynamic pole; else ``(t, done, x0, u_after, c, d, y0, change)``."""
+    u0, u1 = np.asarray(u_before, float), np.asarray(u_after, float)
+    c, d = _output_row(sys, output)
+    x0, _ = equilibrium(sys, u0, integrators)
+    x1, _ = equilibrium(sys, u1, integrators)
+    y0 = c @ x0 + d @ u0
+    change = (c @ x1 + d @ u1) - y0
+    lam = np.linalg.eigvals(np.asarray(sys.A, float))
+    lam = lam[np.abs(lam) > ORIGIN_TOL]
+    if change == 0 or not lam.size:
+        return None
+    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
+    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
+    frac = 1.0 + 9.0 * np.arange(points_per_decade) / points_per_decade
+    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
+    sim = simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
+    y = sim.x @ c + u1 @ d
+    return t, (y - y0) / change, x0, u1, c, d, y0, change
 
 
 def load_step_response(sys: ct.StateSpace, *, Voc: float, T_before: float, T_after: float, t_step: float,
@@ -226,21 +238,8 @@ def step_overshoot_pct(sys, u_before, u_after, output: str, integrators: dict[st
     Sampled exactly (:func:`model.simulate`) decade by decade from 1 % of the fastest to 50 of the
     slowest time constants, :data:`OVERSHOOT_POINTS_PER_DECADE` evenly spaced samples per decade (spacing
     <= 4.5 % of the time, fine enough for the first peak of any pair); 0 without a change."""
-    u0, u1 = np.asarray(u_before, float), np.asarray(u_after, float)
-    c, d = _output_row(sys, output)
-    x0, _ = equilibrium(sys, u0, integrators)
-    x1, _ = equilibrium(sys, u1, integrators)
-    y0 = c @ x0 + d @ u0
-    change = (c @ x1 + d @ u1) - y0
-    lam = np.linalg.eigvals(np.asarray(sys.A, float))
-    lam = lam[np.abs(lam) > ORIGIN_TOL]
-    if change == 0 or not lam.size:
+    r = _input_step(sys, u_before, u_after, output, integrators, OVERSHOOT_POINTS_PER_DECADE)
+    if r is None:
         return 0.0
-    k_lo = math.floor(math.log10(0.01 / np.abs(lam).max()))
-    k_hi = math.ceil(math.log10(50.0 / np.abs(lam).min()))
-    n = OVERSHOOT_POINTS_PER_DECADE
-    frac = 1.0 + 9.0 * np.arange(n) / n      # uniform within a decade: one matrix exponential per decade
-    t = np.concatenate([[0.0], *(10.0 ** k * frac for k in range(k_lo, k_hi)), [10.0 ** k_hi]])
-    sim = simulate(sys, t, np.tile(u1, (t.size, 1)), x0)
-    y = sim.x @ c + u1 @ d
-    return float(100.0 * max(0.0, float(np.max((y - y0) / change)) - 1.0))
+    done = r[1]
+    return float(100.0 * max(0.0, float(np.max(done)) - 1.0))
