@@ -257,3 +257,19 @@ def test_model_holds_no_file_io():
     offenders = [f"{f.name}:{i + 1}" for f in sorted(root.glob("*.py"))
                  for i, line in enumerate(f.read_text().splitlines()) if pattern.search(line)]
     assert offenders == []
+
+
+def test_ocv_curve_battery_balances_its_energy_and_charge(paper_params):
+    """A nonlinear OCV(SOC) (the open-circuit voltage falls as the pack discharges): the energy
+    balance from the declarations closes to the quadrature's accuracy and SOC integrates iL."""
+    ocv = lambda soc: 330.0 + 70.0 * soc - 5.0 * soc ** 2     # V; complex-step friendly
+    nl = _nonlinear_unified(paper_params, "thevenin", ocv=ocv)
+    t = model.time_grid(1.5, 1e-3, [0.3])
+    u = np.where(t < 0.3, 10.0, 60.0)[:, None]
+    x0, _ = model.equilibrium(nl, np.array([10.0]), {"SOC": 0.8})
+    sim = model.simulate(nl, t, u, x0, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(sim.signal("battery.OCV"), ocv(sim["SOC"]), rtol=1e-15)
+    bal = energy.energy_balance(sim)
+    assert abs(bal["relative_residual"]) < 1e-5
+    q = energy.charge_drawn(sim)[-1]
+    assert sim["SOC"][-1] - sim["SOC"][0] == pytest.approx(-q / paper_params.battery.Qnom, rel=1e-6)
