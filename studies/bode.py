@@ -1,8 +1,17 @@
 """Study 6, frequency response and bandwidth (paper Section 6.3): ``Voc -> wm`` and ``T_load -> wm``.
 
 For the unified model in both formulations and the drivetrain-only model.  Bandwidth is the -3 dB
-frequency relative to the exact DC gain of each channel (:func:`model.bandwidth`; python-control's
-own ``bandwidth()`` returns ``inf`` here because of the SOC integrator).
+frequency relative to the exact DC gain of each channel (:func:`model.bandwidth`; the level is
+:data:`model.frequency.BANDWIDTH_LEVEL` = 1/sqrt(2), the figure marks it with
+:data:`model.frequency.BANDWIDTH_DB`; python-control's own ``bandwidth()`` returns ``inf`` here
+because of the SOC integrator).
+
+Reading the numbers: ``unified`` (paper formulation) puts ``Voc`` behind the ``Rth Cth`` low-pass,
+so its ``Voc -> wm`` bandwidth is ~``1/(Rth Cth)``; ``unified_thevenin`` (series circuit) is the
+drivetrain loaded by ``Rs`` (and the RC pair, which barely matters); ``drivetrain_only`` is the
+drivetrain on an ideal source.  ``Voc`` is the battery's open-circuit voltage, not a control
+input, so none of these is a control bandwidth: they say how fast ``wm`` follows a change of the
+battery's EMF.
 Outputs: ``tables/bode.csv``, ``tables/bandwidth.csv``, ``figures/bode.png``.
 """
 
@@ -12,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 import model
+from model.frequency import BANDWIDTH_DB
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
@@ -20,7 +30,11 @@ from studies.output.markdown import md_table
 def report_section(t: dict, ctx: dict) -> list[str]:
     st = ctx["paper"]["statements"]
     return ["## 6. Bode plot and bandwidth (Section 6.3)", "", f"Paper: \"{st['bandwidth']}\".", "",
-            md_table(t["bandwidth"]), "", "![bode](figures/bode.png)", ""]
+            md_table(t["bandwidth"]), "",
+            "`unified`: `Voc` enters behind the `Rth Cth` low-pass (paper formulation); `unified_thevenin`: the "
+            "drivetrain loaded by `Rs` (series circuit); `drivetrain_only`: the drivetrain on an ideal source. `Voc` "
+            "is the battery's open-circuit voltage, not a control input, so none of these is a control bandwidth.", "",
+            "![bode](figures/bode.png)", ""]
 
 
 STUDY = registry.Study(
@@ -76,7 +90,7 @@ def figure(bode: pd.DataFrame, bw: pd.DataFrame):
                                   label=f"{name}: bandwidth {b['bandwidth_rad_s']:.4g} rad/s")
             axes[1, col].semilogx(g["omega_rad_s"], g["phase_deg"], color=color, ls=ls)
             if np.isfinite(b["bandwidth_rad_s"]):
-                level = 20 * np.log10(abs(b["dc_gain"])) - 3.0103
+                level = 20 * np.log10(abs(b["dc_gain"])) + BANDWIDTH_DB   # the one -3 dB convention
                 axes[0, col].plot([b["bandwidth_rad_s"]], [level], "o", color=color, ms=7, mfc="none")
                 axes[0, col].axvline(b["bandwidth_rad_s"], color=color, ls=ls, lw=0.6)
         axes[0, col].set_title(f"{u} -> {y}")

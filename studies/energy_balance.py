@@ -12,11 +12,21 @@ studies' own functions (they are deterministic and take milliseconds).
 ``coupling`` is ``int (Kv - Kt) ia wm dt``: zero when ``Kt = Kv`` (SI units, lossless conversion).
 With ``Kt != Kv`` it is the energy the model creates or destroys in the motor; the balance still
 closes *because* it is booked, and a non-zero value is a warning about the parameters, not a
-numerical error.  Output: ``tables/energy_balance.csv``.
+numerical error.
+
+``source_charge_C`` is the charge out of the ideal source (``source_J / Voc``, ``Voc`` constant
+in every scenario) beside ``charge_C``, the charge through the terminals that SOC integrates.  In
+the series Thevenin circuit they are equal; in the paper's formulation SOC integrates the terminal
+current, most of which, over a short run, comes out of the node-to-ground ``Cth`` and not out of
+the source, so SOC there is not the charge drawn from the source.  ``capacitor_share`` is the
+share of the supply released by ``Cth``: ``-delta_Cth_J / (source_J - delta_Cth_J)`` (it depends
+on the run's length: compare the 6 s and the 3600 s ``soc_horizon`` rows).
+Output: ``tables/energy_balance.csv``.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 import model
@@ -31,7 +41,13 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     eb = t["energy_balance"]
     return ["## 7. Energy and charge balance", "",
             md_table(eb[["study", "case", "formulation", "source_J", "residual_J", "relative_residual",
-                         "charge_relative_residual"]], 3), ""]
+                         "charge_relative_residual"]], 3), "",
+            "Who supplies the energy (`capacitor_share`: released by `Cth` over the supply) and the charge out of "
+            "the ideal source beside the charge through the terminals that SOC integrates:", "",
+            md_table(eb[["study", "case", "formulation", "horizon_s", "capacitor_share", "charge_C",
+                         "source_charge_C"]], 3), "",
+            "In the paper's formulation SOC counts the terminal charge, not the source's: over a short run most of "
+            "it comes out of `Cth`, so SOC there is not the charge the source delivered.", ""]
 
 
 STUDY = registry.Study(
@@ -65,6 +81,22 @@ def scenarios(p: model.Parameters, settings: dict) -> dict:
     return out
 
 
+def source_charge(sim, source_J: float) -> float:
+    """Charge out of the ideal source ``Voc`` [C]: ``E_source / Voc`` (``Voc`` is constant in every
+    scenario here; a varying ``Voc`` would need the source current itself, so it is refused)."""
+    voc = sim["Voc"]
+    if not np.all(voc == voc[0]) or voc[0] == 0:
+        raise ValueError(f"source charge: Voc must be constant and non-zero over the run (got {voc.min()}..{voc.max()})")
+    return float(source_J / voc[0])
+
+
+def capacitor_share(b: dict) -> float:
+    """Share of the supply (source out + energy released by Cth) that Cth released:
+    ``-dE_Cth / (E_source - dE_Cth)``; ~1 when Cth does the work, ~0 when the source does."""
+    supply = b["source"] - b["delta_Cth"]
+    return float(-b["delta_Cth"] / supply) if supply else float("nan")
+
+
 def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     rows = []
     for (study, case, f), sim in scenarios(p, settings).items():
@@ -76,7 +108,9 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
                      "steps": int(sim.t.size - 1),
                      **{f"{k}_J": v for k, v in b.items() if k not in ("relative_residual",)},
                      "relative_residual": b["relative_residual"],
-                     "charge_C": q, "soc_change": dsoc, "soc_change_from_charge": expected,
+                     "charge_C": q, "source_charge_C": source_charge(sim, b["source"]),
+                     "capacitor_share": capacitor_share(b),
+                     "soc_change": dsoc, "soc_change_from_charge": expected,
                      "charge_relative_residual": (dsoc - expected) / abs(expected) if expected else 0.0})
     return pd.DataFrame(rows)
 

@@ -5,10 +5,30 @@ everything else inherited from ``studies.step_load``), side by side with motorin
 linear, so the regen deviation from the operating point is the exact mirror of the motoring one
 (``mirror_deviation_rel``, ~1e-12); the energy flows differ because losses are quadratic.
 
+Caveat: the "regen" case is *overrunning*, not braking a vehicle: a negative load torque drives the
+shaft above its no-load speed at a fixed ``Voc`` (``max_speed_rad_s``), so the back-EMF exceeds the
+terminal voltage and the current reverses.  There is no vehicle, no inverter control and no
+braking command in the model.
+
 Energies (J) are integrated exactly (:mod:`model.energy`) over the window from the step to the end
 of the horizon: ``battery_energy_J`` (at the terminals, positive = discharge), ``source_energy_J``
 (out of the ideal ``Voc``), ``losses_J`` (Rth + Rs + Ra + friction), ``mechanical_energy_J``
-(electromagnetic, ``Kt ia wm``), ``load_work_J`` (``T_load wm``, negative when the load drives).
+(electromagnetic, ``Kt ia wm``), ``load_work_J`` (``T_load wm``, negative when the load drives),
+``cth_stored_energy_J`` (``Cth Vc^2 / 2`` at the step), ``capacitor_energy_J`` (released by ``Cth``
+over the window, positive = discharge) and ``capacitor_share`` (``capacitor_energy_J`` over the
+supply ``capacitor_energy_J + source_energy_J``; above 1 when the capacitor absorbs more than the
+source still delivers).  In the paper's formulation ``Cth`` hangs from the internal node to ground
+and ``Vc`` is ~``Voc``, so ``cth_stored_energy_J`` is of the order of the pack's whole energy and the
+capacitor supplies most of a short window; in the series Thevenin circuit (identical at the
+terminals) ``Cth`` holds only the RC-pair voltage and the source supplies everything.  The split
+between source and capacitor is a property of the topology, not observable at the terminals; the
+window matters too (over the 3600 s SOC run the source supplies most: ``capacitor_share`` in
+``tables/energy_balance.csv``).
+
+When the terminal-voltage sag happens (:func:`sag_timing`): ``ia_rise_90pct_s`` (time for ``ia``
+to cover 90 % of its change to the post-step equilibrium), ``electrical_time_constant_s`` (the
+fastest pole's) and ``vterm_sag_at_electrical_tau_V`` (the sag one electrical time constant after
+the step): the sag follows ``ia``, which rises on the electromechanical time scale.
 Outputs: ``tables/regen.csv``, ``figures/regen.png``, ``logs/regen.{mcap,rrd}``.
 """
 
@@ -34,7 +54,18 @@ def report_section(t: dict, ctx: dict) -> list[str]:
                             "speed_drop_rad_s", "vterm_sag_V", "battery_energy_J", "source_energy_J", "losses_J",
                             "mechanical_energy_J", "load_work_J", "mirror_deviation_rel"]]), "",
             "`mirror_deviation_rel` ~ 0: in a linear model the regen deviation from the operating point is the exact "
-            "mirror of the motoring one; only the energy terms (quadratic) differ.", "",
+            "mirror of the motoring one; only the energy terms (quadratic) differ. `speed_drop_rad_s` and "
+            "`final_current_A` are end-of-horizon values; the horizon-independent ones are the `equilibrium_*` columns.", "",
+            "Caveat: the \"regen\" case is overrunning (a negative load torque drives the shaft above its no-load "
+            "speed at a fixed `Voc`), not braking a vehicle.", "",
+            "Who supplies the energy over the window after the step (`capacitor_share`: the share released by `Cth`), "
+            "and when the terminal voltage sags (it follows `ia`):", "",
+            md_table(regen[["case", "formulation", "cth_stored_energy_J", "capacitor_energy_J", "source_energy_J",
+                            "capacitor_share", "ia_rise_90pct_s", "electrical_time_constant_s",
+                            "vterm_sag_at_electrical_tau_V", "vterm_sag_V"]]), "",
+            "The two formulations are identical at the terminals; the split between the ideal source and `Cth` "
+            "depends on where `Cth` sits (node to ground in the paper's Fig. 3, in series in the Thevenin circuit) "
+            "and on the window, so it cannot be read from the terminals.", "",
             "![regen](figures/regen.png)", ""]
 
 
@@ -58,6 +89,9 @@ def window_energies(sim, p, formulation: str, t_step: float) -> dict[str, float]
     e = energy.energies(sim, p, formulation)
     k0 = int(np.searchsorted(sim.t, t_step))
     d = e.iloc[-1] - e.iloc[k0]
+    stored = energy.powers(sim, p, formulation)["E_Cth_J"].to_numpy()
+    released = float(stored[k0] - stored[-1])                 # out of Cth over the window
+    supply = released + float(d["E_source_J"])
     return {
         "battery_energy_J": float(d["E_battery_J"]),
         "source_energy_J": float(d["E_source_J"]),
@@ -66,7 +100,28 @@ def window_energies(sim, p, formulation: str, t_step: float) -> dict[str, float]
         "battery_losses_J": float(d["E_Rth_J"] + d["E_Rs_J"]),
         "mechanical_energy_J": float(d["E_mechanical_J"]),
         "load_work_J": float(d["E_load_J"]),
+        "cth_stored_energy_J": float(stored[k0]),
+        "capacitor_energy_J": released,
+        "capacitor_share": released / supply if supply else float("nan"),
     }
+
+
+def sag_timing(sim, sys, t_step: float, ia_equilibrium: float) -> dict[str, float]:
+    """When the terminal-voltage sag happens: it follows ``ia``, so it is timed on ``ia``.
+
+    ``ia_rise_90pct_s``: time from the step until ``ia`` first covers 90 % of its change to the
+    post-step equilibrium (sampled, to the grid step); ``electrical_time_constant_s``: the time
+    constant of the fastest pole of ``sys``; ``vterm_sag_at_electrical_tau_V``: ``Vterm`` before the
+    step minus ``Vterm`` one electrical time constant after it (linear interpolation between samples).
+    """
+    t, ia, vt = sim.t, sim["ia"], sim["Vterm"]
+    k0 = int(np.searchsorted(t, t_step))
+    change = ia_equilibrium - ia[k0]
+    done = np.nonzero((ia[k0:] - ia[k0]) / change >= 0.9)[0] if change else np.array([], int)
+    tau = float(model.modes(sys)["time_constant_s"].min())
+    return {"ia_rise_90pct_s": float(t[k0 + done[0]] - t[k0]) if done.size else float("nan"),
+            "electrical_time_constant_s": tau,
+            "vterm_sag_at_electrical_tau_V": float(vt[k0] - np.interp(t[k0] + tau, t, vt))}
 
 
 def simulations(p: model.Parameters, settings: dict) -> dict:
@@ -93,7 +148,8 @@ def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, dict, di
         rows.append({"case": case, "model": MODEL_NAMES[f], "formulation": f,
                      "T_load_before_Nm": s["T_load_before_Nm"], "T_load_after_Nm": s["T_load_step_Nm"],
                      "t_step_s": s["t_step_s"], "horizon_s": s["horizon_s"],
-                     **step_metrics(sim, s["t_step_s"]), **window_energies(sim, p, f, s["t_step_s"]),
+                     **(m := step_metrics(sim, s["t_step_s"])), **window_energies(sim, p, f, s["t_step_s"]),
+                     **sag_timing(sim, model.unified(p, f), s["t_step_s"], m["equilibrium_current_A"]),
                      "mirror_deviation_rel": mirror_deviation(sim, other, s["t_step_s"], baselines[f])})
     return pd.DataFrame(rows), sims, baselines
 

@@ -2,6 +2,12 @@
 
 The paper's Simulink run starts here: ``Voc`` is applied to a motor at rest, so the armature
 current rushes in (limited only by ``La`` and ``Ra + Rs``) before the back-EMF builds up.
+
+Caveat: this is a direct-on-line start through a unity inverter with no current limit (the
+DC-equivalent drivetrain sees the battery terminals directly), not the start of a physical
+drive, whose inverter would limit the current.  The inrush (``peak_current_A``, thousands of
+amperes at the paper's values) and the terminal-voltage dip (``min_vterm_V``) are properties of
+that idealisation; read them as such.
 Outputs: ``tables/startup.csv`` (one row per formulation), ``figures/startup.png``,
 ``logs/startup.{mcap,rrd}``.  Model functions: :func:`model.unified`, :func:`model.simulate`,
 :func:`model.initial_state_vector`.
@@ -21,7 +27,11 @@ from studies.output.markdown import md_table
 
 def report_section(t: dict, ctx: dict) -> list[str]:
     """Part of the step-load section (no heading of its own)."""
-    return ["Start-up from the paper's initial state:", "", md_table(t["startup"]), "",
+    st = t["startup"]
+    return ["Start-up from the paper's initial state:", "", md_table(st), "",
+            f"Caveat: the inrush of {st['peak_current_A'].max():.0f} A with the terminal voltage down to "
+            f"{st['min_vterm_V'].min():.1f} V is a direct-on-line start through a unity inverter with no current "
+            "limit, not a physical drive (a real inverter limits the current).", "",
             "![startup](figures/startup.png)", ""]
 
 

@@ -10,6 +10,22 @@ the same ``ia``, ``wm``, ``SOC`` and ``Vterm``.
 Outputs: ``tables/step_load.csv`` (one row per formulation and start, metrics defined in
 :mod:`model.transient`), ``figures/step_load.png`` (Fig. 10), ``figures/soc.png`` (Fig. 11,
 long horizon), ``logs/step_load.{mcap,rrd}``.
+
+Two kinds of column, named as such in the report and the README:
+
+- horizon-independent: ``equilibrium_current_A``, ``equilibrium_speed_rad_s``,
+  ``equilibrium_speed_drop_rad_s``, ``equilibrium_vterm_sag_V`` (the equilibrium under the post-step
+  inputs, :func:`model.equilibrium`; where the step leads, whatever the horizon);
+- end-of-horizon: ``final_current_A``, ``final_speed_rad_s``, ``speed_drop_rad_s`` (at ``horizon_s``;
+  the slow electrochemical mode, ``Rth Cth`` = 200 s at the paper's values, is still running, so
+  ``speed_drop_rad_s`` falls short of ``equilibrium_speed_drop_rad_s``), and the extremes
+  ``peak_current_A``, ``vterm_sag_V`` over the horizon.
+
+``settling_time_2pct_s`` and ``overshoot_pct`` are measured on ``ia`` (2 % band around its
+end-of-horizon value), not on ``wm`` or ``Vterm``.  The terminal-voltage sag follows ``ia`` (it is
+``Rs`` times the current change, plus the slow RC part), so it builds up on the electromechanical
+time scale, not within the electrical time constant (the timing is in ``tables/regen.csv``:
+``ia_rise_90pct_s``, ``vterm_sag_at_electrical_tau_V``).
 Model functions: :func:`model.unified`, :func:`model.simulate`, :func:`model.transient.step_metrics`.
 """
 
@@ -34,6 +50,14 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             md_table(step[["formulation", "start", "initial_current_A", "peak_current_A", "final_current_A",
                            "overshoot_pct", "settling_time_2pct_s", "ia_oscillation_count", "speed_drop_rad_s",
                            "vterm_sag_V", "vc_change_V", "vc_initial_rate_V_s", "soc_change"]]), "",
+            "Horizon-independent (the equilibrium under the post-step load): `equilibrium_current_A`, "
+            "`equilibrium_speed_drop_rad_s`, `equilibrium_vterm_sag_V`:", "",
+            md_table(step[["formulation", "start", "equilibrium_current_A", "equilibrium_speed_rad_s",
+                           "equilibrium_speed_drop_rad_s", "equilibrium_vterm_sag_V"]]), "",
+            "The first table's `final_current_A`, `speed_drop_rad_s` and `vterm_sag_V` are end-of-horizon values "
+            f"(at `horizon_s` = {step['horizon_s'].iloc[0]:g} s): the electrochemical mode is still running, so "
+            f"the end-of-horizon speed drop is {100 * (1 - step['speed_drop_rad_s'].iloc[0] / step['equilibrium_speed_drop_rad_s'].iloc[0]):.0f} % "
+            "short of the equilibrium drop. `settling_time_2pct_s` and `overshoot_pct` are measured on `ia`. "
             "The figures use the start marked `shown_in_figures` in `tables/step_load.csv`.", "",
             "![step load](figures/step_load.png)", "", "![SOC](figures/soc.png)", ""]
 

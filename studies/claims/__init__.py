@@ -66,16 +66,53 @@ SECTIONS = (section_6_2, section_6_3, section_6_4_1, section_6_4_2, section_6_4_
 from studies import registry as _registry  # noqa: E402
 
 
+#: the longest "one-line claim" of the report's verdict table (characters; cut at a word boundary)
+ONE_LINE = 100
+
+
+def one_line(text: str, width: int = ONE_LINE) -> str:
+    """``text`` on one line, cut at a word boundary to at most ``width`` characters (``...`` marks a cut)."""
+    text = " ".join(str(text).split())
+    if len(text) <= width:
+        return text
+    return text[: text.rfind(" ", 0, width - 3)].rstrip(" ,;:") + "..."
+
+
+def _verdict(rows) -> str:
+    """One verdict for a claim, or one per formulation (``paper: ...; thevenin: ...``) when they differ
+    or a ``both`` row compares them."""
+    verdicts = list(rows["verdict"])
+    if len(set(verdicts)) == 1 and not (len(rows) > 1 and "both" in set(rows["formulation"])):
+        return verdicts[0]
+    return "; ".join(f"{f}: {v}" for f, v in zip(rows["formulation"], verdicts))
+
+
 def report_section(t: dict, ctx: dict) -> list[str]:
-    """Section 8 of report.md: the claims table."""
-    from studies.output.markdown import md_table
+    """Section 8 of report.md: a short verdict table (one row per claim id: verdict, one-line claim),
+    then the evidence, each claim once (its full text and test, then per formulation the measured
+    value, threshold, verdict and evidence)."""
+    from studies.output.markdown import fmt, md_table
 
     cl = t["claims"]
-    return ["## 8. Claims audit", "",
-            "Each qualitative claim of the paper, the quantitative test applied at these parameters and the verdict "
-            "(full text: `tables/claims.csv`, method: `docs/claims.md`).", "",
-            md_table(cl[[c for c in ("id", "formulation", "claim", "measured", "threshold", "verdict", "evidence")
-                         if c in cl.columns]]), ""]
+    ids = list(dict.fromkeys(cl["id"]))
+    groups = {i: cl[cl["id"] == i] for i in ids}
+    verdicts = pd.DataFrame([{"id": i, "verdict": _verdict(g), "claim": one_line(g["claim"].iloc[0])}
+                             for i, g in groups.items()])
+    out = ["## 8. Claims audit", "",
+           "Each qualitative claim of the paper, the quantitative test applied at these parameters and the verdict "
+           "(full text: `tables/claims.csv`, method: `docs/claims.md`). Where the two formulations are judged "
+           "separately the verdict names each (`paper`, `thevenin`; `both`: a quantity identical in the two, or "
+           "a comparison of them).", "",
+           md_table(verdicts), "", "### Evidence", ""]
+    for i, g in groups.items():
+        first = g.iloc[0]
+        out += [f"**{i}** ({first['section']}). {' '.join(str(first['claim']).split())}", "",
+                f"Test: {first['test']}", ""]
+        for _, r in g.iterrows():
+            out.append(f"- `{r['formulation']}`: **{r['verdict']}** (measured {fmt(r['measured'])}, threshold "
+                       f"{fmt(r['threshold'])}). {r['evidence']}")
+        out.append("")
+    return out
 
 
 STUDY = _registry.Study(
