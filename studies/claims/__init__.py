@@ -22,6 +22,12 @@ twice; the capacitor-voltage rows are evaluated on the internal node voltage in 
 (:func:`model.statespace.node_voltage`), so they compare like with like; 6.3-b adds a ``both`` row
 comparing the two formulations' bandwidths.
 
+Report (:func:`report_section`, section 8 of ``report.md``): a short verdict table first, one row
+per claim id (verdict, the claim cut to one line by :func:`one_line`; when the formulations are
+judged separately the verdict names each, ``paper: ...; thevenin: ...``), then the evidence, each
+claim once: its full text and test, then per formulation the measured value, threshold, verdict and
+evidence text.
+
 Model functions behind the rows: :func:`model.modes`, :func:`model.modes.drivetrain_pair` and
 :func:`model.modes.drivetrain_damping_ratio` (the drivetrain pair, one rule for every study),
 :func:`model.modes.modal_split`, :func:`model.bandwidth` / :func:`model.frequency.evaluate` (Bode),
