@@ -95,3 +95,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     write_csv(bode, outputs["bode"])
     write_csv(bw, outputs["bandwidth"])
     save_figure(figure(bode, bw), outputs["fig"])
+
+
+if __name__ == "__main__":  # python -m studies.bode --help
+    raise SystemExit(registry.cli(STUDY))

@@ -3,7 +3,10 @@
     python -m studies.check results        # or: snakemake --cores 2 results/check.txt
 
 Prints one line per comparison (``PASS``/``FAIL``, what, expected, got) and exits 1 on any
-mismatch.  Expected values from the paper live in ``studies/paper_values.yaml`` only.
+mismatch.  A valid but unphysical parameter set (:meth:`model.Parameters.physical_warnings`,
+e.g. ``Kt != Kv``) gets one ``WARN`` line per warning, read from the run's manifest: a warning,
+not a failure (the run is what was asked for), counted in the summary line
+(``N passed, 0 failed, 1 warning``).  Expected values from the paper live in ``studies/paper_values.yaml`` only.
 Required: every output the studies declare (:mod:`studies.registry`) and the report.
 Invariants: no inf or NaN in any table except the blanks its study declares (``blanks`` of the
 table: a pole at the origin has no time constant or damping ratio; a pole introduced at a stage
@@ -61,6 +64,21 @@ class Checker:
         self.lines.append(line)
         self.echo(line)
 
+    def warn(self, sentence: str) -> None:
+        self.note(f"WARN  {sentence}")
+
+    @property
+    def warnings(self) -> int:
+        return sum(line.startswith("WARN") for line in self.lines)
+
+    def summary(self) -> str:
+        """``N passed, M failed``, and ``, K warning(s)`` when there are WARN lines."""
+        passed = sum(line.startswith("PASS") for line in self.lines)
+        text = f"{passed} passed, {self.failed} failed"
+        if self.warnings:
+            text += f", {self.warnings} warning{'s' if self.warnings != 1 else ''} (WARN: valid but unphysical parameters)"
+        return text
+
 
 def _close(a, b, tol) -> bool:
     return abs(a - b) <= tol
@@ -71,6 +89,14 @@ def paper_parameter_differences(results: Path, paper: dict) -> list[str]:
     m = json.loads((results / "manifest.json").read_text())["parameters"]
     return [f"{sec}.{k} = {v!r} (paper: {paper['parameters'][sec][k]!r})"
             for sec, values in m.items() for k, v in values.items() if paper["parameters"][sec][k] != v]
+
+
+def physical_warnings(results: Path) -> list[str]:
+    """:meth:`model.Parameters.physical_warnings` of the run's parameters (from its manifest)."""
+    import model
+
+    m = json.loads((results / "manifest.json").read_text())["parameters"]
+    return model.Parameters.from_mapping(m).physical_warnings()
 
 
 def check_poles(c: Checker, tables: dict, paper: dict) -> None:
@@ -179,6 +205,9 @@ def run(results: str | Path, echo=print) -> Checker:
         return c
     tables = {stem: pd.read_csv(root / o.path) for stem, o in sorted(registry.tables().items())}
     differs = paper_parameter_differences(root, paper) if (root / "manifest.json").exists() else ["no manifest"]
+    if (root / "manifest.json").exists():
+        for sentence in physical_warnings(root):
+            c.warn(sentence)
     if differs:
         c.note(f"SKIP  comparison with the paper's numbers: the parameters are not the paper's ({'; '.join(differs[:3])})")
     else:
@@ -194,8 +223,7 @@ def main(results: str, out: str | None = None, echo=print) -> int:
     """Run the check; write ``out`` (the lines and the summary) if every comparison passed, else
     raise :class:`CheckFailed` naming the failed comparisons."""
     c = run(results, echo)
-    passed = sum(line.startswith("PASS") for line in c.lines)
-    summary = f"{passed} passed, {c.failed} failed"
+    summary = c.summary()
     echo(summary)
     if c.failed:
         failed = [line for line in c.lines if line.startswith("FAIL")]
@@ -207,11 +235,29 @@ def main(results: str, out: str | None = None, echo=print) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    if len(sys.argv) != 2:
-        raise SystemExit("usage: python -m studies.check RESULTS_DIR")
+def cli(argv: list[str] | None = None) -> int:
+    """``python -m studies.check RESULTS_DIR``: exit 0 when every comparison passes, 1 otherwise."""
+    import argparse
+
+    ap = argparse.ArgumentParser(
+        prog="python -m studies.check",
+        description="Check a finished results directory: every declared output present, the tables against "
+                    "the paper's published numbers (when the parameters are the paper's) and the project's "
+                    "invariants. Prints one PASS/FAIL line per comparison, a WARN line per valid but "
+                    "unphysical parameter (e.g. Kt != Kv), a summary, and exits 1 on any FAIL.",
+        epilog="example: python -m studies.check results")
+    ap.add_argument("results", metavar="RESULTS_DIR", help="a results directory written by the pipeline")
+    ap.add_argument("--out", metavar="FILE", help="also write the lines and the summary to FILE (only if all pass)")
+    args = ap.parse_args(argv)
+    if not Path(args.results).is_dir():
+        print(f"{args.results}: no such results directory", file=sys.stderr)
+        return 1
     try:
-        main(sys.argv[1])
+        return main(args.results, args.out)
     except CheckFailed as err:
         print(err, file=sys.stderr)
-        sys.exit(1)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(cli())

@@ -135,3 +135,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     df = compute(model.Parameters.from_config(config), STUDY.settings(config))
     write_csv(df, outputs["table"])
     save_figure(figure(df), outputs["fig"])
+
+
+if __name__ == "__main__":  # python -m studies.drivetrain_comparison --help
+    raise SystemExit(registry.cli(STUDY))

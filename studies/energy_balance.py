@@ -83,3 +83,7 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
 
 def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     write_csv(compute(model.Parameters.from_config(config), STUDY.settings(config)), outputs["table"])
+
+
+if __name__ == "__main__":  # python -m studies.energy_balance --help
+    raise SystemExit(registry.cli(STUDY))

@@ -127,3 +127,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     df = compute(p, STUDY.settings(config))
     write_csv(df, outputs["table"])
     save_figure(figure(df, p), outputs["fig"])
+
+
+if __name__ == "__main__":  # python -m studies.pole_migration --help
+    raise SystemExit(registry.cli(STUDY))

@@ -152,3 +152,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     save_figure(figure(sims, p, s, baselines["paper"]), outputs["fig"])
     write_study_logs(sims[("regen", "paper")], p, "paper", "regen", outputs["mcap"], outputs["rrd"],
                      step_settings(s, "regen"), config_text)
+
+
+if __name__ == "__main__":  # python -m studies.regen --help
+    raise SystemExit(registry.cli(STUDY))

@@ -158,3 +158,109 @@ def check_config(config: dict) -> model.Parameters:
         if len(set(values)) != len(values):
             raise ConfigError(f"studies.pole_migration.{key}", values, "values must be distinct")
     return p
+
+
+# ------------------------------------------------------------------------------ config files
+PAPER_CONFIG = Path(__file__).resolve().parent.parent / "config" / "paper.yaml"
+
+
+class ConfigFileError(ConfigError):
+    """A config file that cannot be used at all: missing, unreadable, not JSON/YAML, or not a
+    mapping.  One line naming the file (and the line and column of a YAML syntax error)."""
+
+    def __init__(self, path, rule: str, line: int | None = None, column: int | None = None):
+        self.path, self.line, self.column = str(path), line, column
+        where = f"{self.path}: line {line}" + (f", column {column}" if column else "") if line else self.path
+        ValueError.__init__(self, f"{where}: {rule}")
+        self.key, self.value, self.rule = self.path, None, rule
+
+
+def read_config_file(path) -> dict:
+    """One config file as Snakemake reads a ``--configfile``: JSON first, then YAML (PyYAML's safe
+    loader, the YAML 1.1 rules of the rest of the project); it must be a mapping at the top level.
+
+    Raises :class:`ConfigFileError` naming the file: missing, a directory, unreadable, a YAML
+    syntax error (with its 1-based line and column) or a top level that is not a mapping.  An
+    empty file is "not a mapping" (Snakemake refuses it too).
+    """
+    import json
+
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigFileError(path, "no such file") from None
+    except IsADirectoryError:
+        raise ConfigFileError(path, "is a directory, not a config file") from None
+    except UnicodeDecodeError as e:
+        raise ConfigFileError(path, f"not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except OSError as e:
+        raise ConfigFileError(path, f"cannot be read ({e.strerror or e})") from None
+    try:
+        data = json.loads(text)
+    except ValueError:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
+            problem = " ".join(str(getattr(e, "problem", None) or e).split())
+            context = getattr(e, "context", None)
+            rule = f"YAML syntax error: {problem}" + (f" ({' '.join(context.split())})" if context else "")
+            if mark is None:
+                raise ConfigFileError(path, rule) from None
+            raise ConfigFileError(path, rule, mark.line + 1, mark.column + 1) from None
+    if not isinstance(data, dict):
+        kind = "an empty file" if data is None else f"a {type(data).__name__} ({data!r})"[:80]
+        raise ConfigFileError(path, f"must be a mapping of config keys (battery:, drivetrain:, studies:, ...), got {kind}")
+    return data
+
+
+def merged_config(paths, base=PAPER_CONFIG) -> dict:
+    """``base`` (``config/paper.yaml``) with each file of ``paths`` merged over it in order, as
+    ``snakemake --configfile A B`` does (Snakemake's own ``update_config``: nested mappings merge
+    key by key, anything else replaces)."""
+    from snakemake.utils import update_config
+
+    config = read_config_file(base)
+    for path in paths:
+        update_config(config, read_config_file(path))
+    return config
+
+
+def validate_files(paths) -> model.Parameters:
+    """Merge ``paths`` over ``config/paper.yaml`` and run :func:`check_config`, as a pipeline run
+    with ``--configfile PATHS`` would before any job; raises :class:`ConfigError` or
+    :class:`model.ParameterError`."""
+    return check_config(merged_config(paths))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m studies.settings my.yaml [more.yaml ...]``: validate config files before a run."""
+    import argparse
+    import sys
+
+    ap = argparse.ArgumentParser(
+        prog="python -m studies.settings",
+        description="Validate pipeline config files before a run: merge them over config/paper.yaml in order, "
+                    "as 'snakemake --configfile FILE...' does, and check every rule the pipeline checks "
+                    "(parameters, schema, cross-field rules). Prints OK, or one line naming the file or the "
+                    "key, the value and the rule, and exits 1.",
+        epilog="example: python -m studies.settings my_pack.yaml && "
+               "snakemake --cores 2 --configfile my_pack.yaml --config results=results/my_pack")
+    ap.add_argument("files", nargs="+", metavar="FILE", help="YAML or JSON config file(s), later ones win")
+    args = ap.parse_args(argv)
+    try:
+        p = validate_files(args.files)
+    except (ConfigError, model.ParameterError) as err:
+        print(f"Invalid configuration: {err}", file=sys.stderr)
+        return 1
+    for warning in p.physical_warnings():
+        print(f"WARN  {warning}")
+    print(f"OK  {' + '.join(['config/paper.yaml', *args.files])}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

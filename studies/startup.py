@@ -89,3 +89,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     write_csv(df, outputs["table"])
     save_figure(figure(sims), outputs["fig"])
     write_study_logs(sims["paper"], p, "paper", "startup", outputs["mcap"], outputs["rrd"], s, config_text)
+
+
+if __name__ == "__main__":  # python -m studies.startup --help
+    raise SystemExit(registry.cli(STUDY))

@@ -115,3 +115,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     save_figure(figure_soc(step_simulation(p, "paper", s, long=True), s), outputs["soc"])
     write_study_logs(sims[("paper", s["start"])], p, "paper", "step_load", outputs["mcap"], outputs["rrd"], s,
                      config_text)
+
+
+if __name__ == "__main__":  # python -m studies.step_load --help
+    raise SystemExit(registry.cli(STUDY))

@@ -123,7 +123,5 @@ def main(config: dict[str, Any], outputs, config_text: str | None = None) -> Non
     write_csv(compute(common.parameters(config), STUDY.settings(config)), out_csv)
 
 
-if __name__ == "__main__":  # pragma: no cover - Snakemake calls main()
-    import sys
-
-    main(common.load_config(sys.argv[1]), sys.argv[2])
+if __name__ == "__main__":  # run as a package: python -m studies.claims (studies/claims/__main__.py)
+    raise SystemExit(_registry.cli(STUDY))
