@@ -76,7 +76,7 @@ class Checker:
         passed = sum(line.startswith("PASS") for line in self.lines)
         text = f"{passed} passed, {self.failed} failed"
         if self.warnings:
-            text += f", {self.warnings} warning{'s' if self.warnings != 1 else ''} (WARN: valid but unphysical parameters)"
+            text += f", {self.warnings} warning{'s' if self.warnings != 1 else ''} (valid but unphysical parameters)"
         return text
 
 

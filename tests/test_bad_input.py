@@ -464,3 +464,152 @@ def test_a_failing_results_check_stops_snakemake_with_a_clear_error(extreme_resu
     assert rc != 0 and "results check failed" in text and "tables/bode.csv" in text, text[-3000:]
     assert "localrule check" in text and "localrule step_load" not in text   # only the check ran
     assert not (results / "check.txt").exists()
+
+
+# ============================================================================ bad config files (issue 10)
+# Snakemake reads --configfile itself, before the Snakefile (and so the project's validation) runs:
+# its messages for these files do not name the file (a missing file is a traceback).  The
+# project's answer is the validating command ``python -m studies.settings FILE...``, which reads
+# the files as Snakemake does and prints one line naming the file; the snakemake runs below only
+# check that such a file stops the run before any job, results untouched.
+BAD_FILES = [
+    # (id, file text or None for a missing file, what the one line must contain after the path)
+    ("YAML syntax error", "battery:\n  Voc: 400.0\n   Rs: 0.01\n", ": line 3, column 6: YAML syntax error: "),
+    ("unclosed flow sequence", "studies:\n  pole_migration:\n    Cth_F: [1000.0, 5000.0\n",
+     ": line 4, column 1: YAML syntax error: "),
+    ("tab indentation", "battery:\n\tVoc: 400.0\n", ": line 2, column 1: YAML syntax error: "),
+    ("a list, not a mapping", "- battery\n- drivetrain\n", ": must be a mapping of config keys"),
+    ("a scalar, not a mapping", "400.0\n", ": must be a mapping of config keys"),
+    ("an empty file", "", ": must be a mapping of config keys (battery:, drivetrain:, studies:, ...), got an empty file"),
+    ("a missing file", None, ": no such file"),
+]
+
+
+def _bad_file(tmp_path: Path, text: str | None) -> Path:
+    path = tmp_path / "my_pack.yaml"
+    if text is not None:
+        path.write_text(text)
+    return path
+
+
+def _validate(*files) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "studies.settings", *map(str, files)], cwd=REPO,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("text,named", [pytest.param(t, n, id=i) for i, t, n in BAD_FILES])
+def test_bad_config_file_is_one_line_naming_the_file(tmp_path, text, named):
+    path = _bad_file(tmp_path, text)
+    with pytest.raises(ConfigError) as info:                       # in process: what the command prints
+        check_config(__import__("studies.settings", fromlist=["merged_config"]).merged_config([path]))
+    assert str(info.value).startswith(f"{path}{named}"), str(info.value)
+    proc = _validate(path)                                         # the command
+    assert proc.returncode == 1 and proc.stdout == "", proc.stdout
+    lines = proc.stderr.splitlines()
+    assert lines == [f"Invalid configuration: {info.value}"], proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_yaml_syntax_error_line_is_the_offending_line(tmp_path):
+    """The reported line is the one with the error, wherever it is (here the 7th of 9)."""
+    text = yaml.safe_dump(_paper()["battery"]).splitlines()
+    text = ["battery:"] + [f"  {line}" for line in text] + ["  Qnom_Ah: 100.0: 2", "drivetrain: {}"]
+    path = tmp_path / "pack.yaml"
+    path.write_text("\n".join(text) + "\n")
+    bad = text.index("  Qnom_Ah: 100.0: 2") + 1
+    proc = _validate(path)
+    assert proc.returncode == 1
+    assert proc.stderr.startswith(f"Invalid configuration: {path}: line {bad}, column "), proc.stderr
+
+
+def test_validating_command_merges_files_in_order_as_snakemake_does(tmp_path):
+    a, b = tmp_path / "a.yaml", tmp_path / "b.json"
+    a.write_text("battery: {Cth: -1.0, Rs: 0.03}\n")
+    b.write_text('{"battery": {"Cth": 5000.0}}')
+    ok = _validate(a, b)                                  # b fixes a's Cth; a's Rs stays
+    assert ok.returncode == 0 and ok.stdout.strip().splitlines()[-1] == f"OK  config/paper.yaml + {a} + {b}", ok
+    from studies.settings import merged_config
+
+    merged = merged_config([a, b])
+    assert merged["battery"]["Cth"] == 5000.0 and merged["battery"]["Rs"] == 0.03
+    assert merged["drivetrain"] == _paper()["drivetrain"]           # untouched sections come from paper.yaml
+    expected = _paper()
+    update_config(expected, yaml.safe_load(a.read_text()))
+    update_config(expected, json.loads(b.read_text()))
+    assert merged == expected                                       # Snakemake's own merge
+    bad = _validate(b, a)                                 # the other order: a's Cth wins
+    assert bad.returncode == 1
+    assert bad.stderr.splitlines() == ["Invalid configuration: battery.Cth = -1.0: must be > 0"], bad.stderr
+
+
+def test_validating_command_warns_on_unphysical_but_valid_parameters(tmp_path):
+    path = tmp_path / "kt.yaml"
+    path.write_text("drivetrain: {Kt: 1.2}\n")
+    proc = _validate(path)
+    assert proc.returncode == 0
+    (warn,) = [line for line in proc.stdout.splitlines() if line.startswith("WARN")]
+    from studies.settings import validate_files
+
+    assert warn == "WARN  " + validate_files([path]).physical_warnings()[0]
+    assert "drivetrain.Kt = 1.2" in warn and "drivetrain.Kv = 1.0" in warn
+
+
+@pytest.mark.pipeline
+@pytest.mark.parametrize("text", [pytest.param(t, id=i) for i, t, _ in BAD_FILES
+                                  if i in ("YAML syntax error", "a list, not a mapping", "a missing file")])
+def test_snakemake_stops_on_a_bad_config_file_before_any_job(finished_copy, tmp_path, text):
+    results, before = finished_copy
+    path = _bad_file(tmp_path, text)
+    proc = run_snakemake(results, "--configfile", str(path), check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0, out[-3000:]
+    assert "Building DAG" not in out and "localrule" not in out, out[-3000:]
+    assert _digest(results) == before, "a rejected config file changed the existing results"
+
+
+# ============================================================================ valid but unphysical: Kt != Kv
+@pytest.fixture(scope="module")
+def kt_results(tmp_path_factory):
+    """A full pipeline run (check.txt included) at Kt = 1.2 != Kv, with the reduced study settings."""
+    root = tmp_path_factory.mktemp("kt")
+    override = copy.deepcopy(REDUCED)
+    update_config(override, {"drivetrain": {"Kt": 1.2}})
+    cfg = root / "kt.yaml"
+    cfg.write_text(yaml.safe_dump(override))
+    results = root / "results"
+    run_snakemake(results, "--configfile", str(cfg))
+    return results
+
+
+@pytest.mark.pipeline
+def test_results_check_warns_on_kt_not_equal_kv(kt_results):
+    """The check passes (a warning is not a failure) and says why the run is unphysical, once."""
+    m = json.loads((kt_results / "manifest.json").read_text())
+    assert m["parameters"]["drivetrain"]["Kt"] == 1.2 and m["parameters"]["drivetrain"]["Kv"] == 1.0
+    expected = model.Parameters.from_mapping(m["parameters"]).physical_warnings()
+    assert len(expected) == 1
+    lines = (kt_results / "check.txt").read_text().splitlines()        # written: every comparison passed
+    assert [line for line in lines if line.startswith("WARN")] == [f"WARN  {expected[0]}"]
+    assert not any(line.startswith("FAIL") for line in lines)
+    passed = sum(line.startswith("PASS") for line in lines)
+    assert lines[-1] == f"{passed} passed, 0 failed, 1 warning (valid but unphysical parameters)"
+    proc = subprocess.run([sys.executable, "-m", "studies.check", str(kt_results)], cwd=REPO, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert proc.stdout.splitlines() == lines
+    # the energy the Kv != Kt coupling creates is booked, so the energy balance still closes
+    e = pd_read(kt_results / "tables" / "energy_balance.csv")
+    assert (e["coupling_J"].abs() > 0).any() and (e["relative_residual"].abs() <= 1e-6).all()
+
+
+@pytest.mark.pipeline
+def test_results_check_at_the_papers_parameters_has_no_warning(pipeline_results):
+    lines = (pipeline_results / "check.txt").read_text().splitlines()
+    assert not any(line.startswith("WARN") for line in lines)
+    assert re.fullmatch(r"\d+ passed, 0 failed", lines[-1]), lines[-1]
+
+
+def pd_read(path):
+    import pandas as pd
+
+    return pd.read_csv(path)

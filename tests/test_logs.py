@@ -509,3 +509,79 @@ def test_importing_the_output_layer_leaves_the_umask_alone():
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "os.umask(" not in (REPO / "studies" / "output" / "files.py").read_text()
+
+
+# ------------------------------------------------------------------------------------ the user's home
+_HOME_SCRIPT = r"""
+import sys
+import model
+from studies.settings import load_parameters
+from studies.output import logs
+
+p = load_parameters("config/paper.yaml")
+sys_ = model.unified(p, "paper", extended=True)
+t = model.time_grid(0.2, 0.001, [0.05])
+u = model.step_inputs(t, p.battery.Voc, 0.0, 50.0, 0.05)
+sim = model.simulate(sys_, t, u, model.equilibrium(sys_, u[0], {"SOC": 1.0})[0])
+out = sys.argv[1]
+logs.write_logs(sim, p, "paper", "home_check", out + "/h.mcap", out + "/h.rrd", {"note": "home"})
+res = logs.rerun_cli("rrd", "verify", out + "/h.rrd")
+sys.stdout.write(res.stdout + res.stderr)
+sys.exit(res.returncode)
+"""
+
+
+def _empty_home_env(home: pathlib.Path) -> dict:
+    """This environment with ``HOME`` an empty directory and no XDG/rerun overrides, so anything
+    written "to the user's home" lands in ``home``.
+
+    Except matplotlib's: python-control imports matplotlib, which creates ``~/.config/matplotlib``
+    and its font cache ``~/.cache/matplotlib`` in every process that imports ``model`` (a
+    library's standard per-user cache, not rerun's); ``MPLCONFIGDIR`` outside HOME keeps it out
+    of this check."""
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("XDG_", "RERUN", "FORCE_RERUN")) and k not in ("CI", "MPLCONFIGDIR")}
+    env.update(HOME=str(home), MPLBACKEND="Agg", MPLCONFIGDIR=str(home.parent / "mplconfig"))
+    home.mkdir()
+    return env
+
+
+def test_log_write_and_rrd_verify_write_nothing_into_home(tmp_path):
+    """Issue 10: a log write (the Rerun SDK's file sink) and the project's ``rerun rrd verify``
+    (:func:`studies.output.logs.rerun_cli`, analytics off) leave an empty HOME empty and print
+    no analytics banner."""
+    home, out = tmp_path / "home", tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.run([sys.executable, "-c", _HOME_SCRIPT, str(out)], cwd=REPO, env=_empty_home_env(home),
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "1 file verified without error" in proc.stdout
+    assert "Welcome to Rerun" not in proc.stdout + proc.stderr and "analytics" not in proc.stdout.lower()
+    assert sorted(str(p.relative_to(home)) for p in home.rglob("*")) == []
+    assert (out / "h.rrd").stat().st_size > 0 and (out / "h.mcap").stat().st_size > 0
+
+
+def test_the_plain_rerun_cli_would_write_into_home(tmp_path):
+    """The control for the test above: the same CLI call without :func:`logs.rerun_env` writes
+    its analytics config and data under HOME and prints the banner, so an empty HOME above means
+    the analytics switch worked, not that the CLI never touches HOME."""
+    import rerun_cli
+
+    rrd = tmp_path / "r.rrd"
+    home = tmp_path / "home"
+    env = _empty_home_env(home)
+    exe = pathlib.Path(rerun_cli.__file__).with_name("rerun")
+    if not exe.is_file():
+        pytest.skip("no rerun CLI bundled with rerun-sdk")
+    import rerun as rr
+
+    rec = rr.RecordingStream("home_control", recording_id="home_control", send_properties=False)
+    rec.save(rrd)
+    rec.log("x", rr.Scalars(1.0))
+    rec.flush()
+    rec.disconnect()
+    proc = subprocess.run([str(exe), "rrd", "verify", str(rrd)], env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    written = sorted(str(p.relative_to(home)) for p in home.rglob("*") if p.is_file())
+    assert ".config/rerun/analytics.json" in written, written
+    assert "Welcome to Rerun" in proc.stdout + proc.stderr

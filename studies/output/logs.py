@@ -109,7 +109,8 @@ from .files import atomic_files
 
 __all__ = ["write_logs", "Field", "Known", "CATALOGUE", "FIELDS", "TOPICS", "fields_for", "log_fields",
            "log_signals", "time_ns", "recording_id", "APP_ID", "TIMELINE", "METADATA_NAME",
-           "POLES_METADATA_NAME", "CONFIG_ATTACHMENT", "CHUNK_SIZE", "MCAP_PROFILE", "mcap_library"]
+           "POLES_METADATA_NAME", "CONFIG_ATTACHMENT", "CHUNK_SIZE", "MCAP_PROFILE", "mcap_library",
+           "rerun_env", "rerun_cli"]
 
 APP_ID = "ev_powertrain"
 #: Rerun timeline of the simulated time (a duration, integer nanoseconds).
@@ -594,6 +595,42 @@ def _write_rrd(path: Path, log: _Log) -> None:
         rec.disconnect()  # finalises the file sink (footer) and closes the file
     if os.path.getsize(path) == 0:
         raise RuntimeError(f"{path}: Rerun wrote nothing")
+
+
+# ------------------------------------------------------------------------------------ rerun CLI
+#: Environment for the project's calls of the ``rerun`` CLI.  Its first run otherwise writes
+#: ``~/.config/rerun/analytics.json`` and ``~/.local/share/rerun/analytics/`` and prints an
+#: analytics banner.  rerun 0.41 turns its analytics off when ``CI`` is set (to any value) unless
+#: ``FORCE_RERUN_ANALYTICS`` is set (checked here: the strings ``FORCE_RERUN_ANALYTICS`` and ``CI``
+#: / ``on CI`` in the bundled binary, and a run with an empty ``HOME`` that leaves it empty and
+#: prints no banner; ``tests/test_logs.py``).  ``CI`` only goes into the CLI's environment, never
+#: into this process's, where other libraries read it.  The SDK's file sink (``_write_rrd``) reads
+#: and writes no analytics state (same test).
+RERUN_ANALYTICS_OFF = {"CI": "1"}
+
+
+def rerun_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """``base`` (default ``os.environ``) with Rerun's analytics off (:data:`RERUN_ANALYTICS_OFF`)."""
+    env = dict(os.environ if base is None else base)
+    env.pop("FORCE_RERUN_ANALYTICS", None)
+    env.update(RERUN_ANALYTICS_OFF)
+    return env
+
+
+def rerun_cli(*args: str, env: Mapping[str, str] | None = None, timeout: float = 120):
+    """Run the ``rerun`` CLI bundled with rerun-sdk (``rerun_cli/rerun``), analytics off
+    (:func:`rerun_env`), e.g. ``rerun_cli("rrd", "verify", path)``; returns the CompletedProcess
+    (text, captured).  The binary is called directly: ``python -m rerun_cli`` drops its exit code
+    (its ``__main__`` calls ``main()`` without ``sys.exit``)."""
+    import subprocess
+
+    import rerun_cli as _cli
+
+    exe = Path(_cli.__file__).with_name("rerun")
+    if not exe.is_file():
+        raise FileNotFoundError(f"{exe}: the rerun CLI is not bundled with this rerun-sdk")
+    return subprocess.run([str(exe), *args], env=rerun_env(env), capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
 
 
 # ------------------------------------------------------------------------------------------ files
