@@ -36,7 +36,7 @@ from types import ModuleType
 from typing import Any
 
 __all__ = ["ALL", "Output", "table", "figure", "log", "Study", "studies", "get", "outputs", "tables",
-           "golden_tables", "CAPTIONS", "REPORT"]
+           "golden_tables", "CAPTIONS", "REPORT", "cli"]
 
 #: ``reads=ALL``: the study reads the whole ``config["studies"]`` mapping.
 ALL = "*"
