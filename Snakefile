@@ -19,8 +19,13 @@
 # The workflow profile (profiles/default) runs jobs as threads of this process, so
 # numpy/control/matplotlib are imported once, not once per job.
 
+import os
 import yaml
 from pathlib import Path
+
+# matplotlib (imported by python-control) keeps its config and font cache in the project's
+# .snakemake/ folder, not in the user's home directory (unless MPLCONFIGDIR is set already)
+os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" / "matplotlib"))
 
 configfile: "config/paper.yaml"
 

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
+import tempfile
+
+# Nothing of a test run goes to the user's home directory: matplotlib (imported by python-control)
+# keeps its config and font cache in a temporary folder unless MPLCONFIGDIR is set already.
+os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="ev-powertrain-mpl-"))
 
 import pytest
 import yaml
