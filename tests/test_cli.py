@@ -34,14 +34,15 @@ ENTRY_POINTS = (
        (["-m", "studies", "run", "step_load"], "python -m studies run step_load"),
        (["-m", "studies.check"], "python -m studies.check"),
        (["-m", "studies.settings"], "python -m studies.settings"),
-       (["benchmarks/simulate.py"], "simulate.py"),
-       (["benchmarks/claims.py"], "claims.py")]
+       *[([f"benchmarks/{p.name}"], p.name) for p in sorted((REPO / "benchmarks").glob("*.py"))]]
 )
 
 
 def test_every_study_is_an_entry_point():
     assert len(STUDIES) >= 9 and {"step_load", "claims"} <= set(STUDIES)
-    assert sorted(p.stem for p in (REPO / "benchmarks").glob("*.py")) == ["claims", "simulate"]
+    # every benchmark script is in ENTRY_POINTS (found by a glob), so each gets the --help test
+    assert {"claims.py", "simulate.py", "sweep_poles.py"} <= {argv[0].split("/")[-1] for argv, _ in ENTRY_POINTS
+                                                               if argv[0].startswith("benchmarks/")}
 
 
 @pytest.mark.parametrize("argv,prog", [pytest.param(a, p, id=" ".join(a)) for a, p in ENTRY_POINTS])
