@@ -22,6 +22,7 @@ import model
 from model.modes import drivetrain_damping_ratio
 from studies import registry
 from studies.common import MODE_BLANKS
+from studies.poles import with_units
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
 
@@ -39,7 +40,7 @@ STUDY = registry.Study(
     name="drivetrain_comparison", order=20, category="2. Drivetrain-only comparison", reads=(),
     outputs={
         "table": registry.table("tables/drivetrain_comparison.csv", "drivetrain_comparison", golden=True,
-                                columns=["mode", "model", "real", "imag", "moved_by"],
+                                columns=["mode", "model", "real", "imag", "real_1_s", "imag_rad_s", "moved_by"],
                                 blanks={**MODE_BLANKS, "shift_from_previous_rad_s":
                                         lambda df: df["moved_by"].str.startswith("introduced")}),
         "fig": registry.figure("figures/drivetrain_comparison.png", "drivetrain_comparison"),
@@ -52,7 +53,7 @@ STAGES = [
     ("drivetrain_with_Rs", "Ra + Rs", "Rs"),
     ("unified", "Ra + Rs + Rth||Cth + SOC", "Rth||Cth"),
 ]
-COLUMNS = ["mode", "model", "battery_elements", "real", "imag", "natural_freq_rad_s", "damping_ratio",
+COLUMNS = ["mode", "model", "battery_elements", "real", "imag", "real_1_s", "imag_rad_s", "natural_freq_rad_s", "damping_ratio",
            "time_constant_s", "shift_from_previous_rad_s", "moved_by", "drivetrain_damping_ratio"]
 
 
@@ -101,7 +102,7 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
                          "shift_from_previous_rad_s": shift, "moved_by": moved,
                          "drivetrain_damping_ratio": zeta_pair})
         prev = lam
-    return pd.DataFrame(rows, columns=COLUMNS)
+    return with_units(pd.DataFrame(rows, columns=[c for c in COLUMNS if c not in ("real_1_s", "imag_rad_s")]))
 
 
 def figure(df: pd.DataFrame):

@@ -19,6 +19,7 @@ import model
 from model.modes import drivetrain_damping_ratio
 from studies import registry
 from studies.common import MODE_BLANKS
+from studies.poles import with_units
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
 
@@ -39,7 +40,8 @@ STUDY = registry.Study(
     name="pole_migration", order=30, category="3. Pole migration", reads=("pole_migration",),
     outputs={
         "table": registry.table("tables/pole_migration.csv", "pole_migration",
-                                columns=["parameter", "value", "real", "imag", "damping_ratio", "mode"],
+                                columns=["parameter", "value", "real", "imag", "real_1_s", "imag_rad_s", "damping_ratio",
+                                         "mode"],
                                 blanks=MODE_BLANKS),
         "fig": registry.figure("figures/pole_migration.png", "pole_migration"),
     },
@@ -48,7 +50,7 @@ STUDY = registry.Study(
 
 #: config key under studies.pole_migration -> (parameter symbol, unit)
 SWEEPS = {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}
-COLUMNS = ["parameter", "unit", "value", "real", "imag", "natural_freq_rad_s", "damping_ratio",
+COLUMNS = ["parameter", "unit", "value", "real", "imag", "real_1_s", "imag_rad_s", "natural_freq_rad_s", "damping_ratio",
            "time_constant_s", "mode", "drivetrain_damping_ratio"]
 
 
@@ -57,7 +59,7 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     for key, (symbol, unit) in SWEEPS.items():
         for value in settings[key]:
             sys = model.unified(p.replace(**{symbol: value}), "paper")
-            m = model.modes(sys, "unified")
+            m = with_units(model.modes(sys, "unified"))
             m["drivetrain_damping_ratio"] = drivetrain_damping_ratio(sys)
             m.insert(0, "value", float(value))
             m.insert(0, "unit", unit)
@@ -66,42 +68,88 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+#: one colour and one marker per mode, in every panel (the sweeps change which modes exist, e.g.
+#: Rs = 0 has no electrical pole, so colours are not left to the plotting order)
+MODE_STYLE = {"electrical": ("C0", "o"), "electromechanical": ("C1", "s"), "electrochemical": ("C2", "D"),
+              "energy (SOC)": ("C3", "X")}
+
+
+def _value_axis(ax, values: np.ndarray) -> None:
+    """x axis of a sweep: log, or symlog when the sweep includes 0, with every value inside the axes."""
+    lo, hi = float(values.min()), float(values.max())
+    if lo <= 0:
+        linthresh = 1e-2
+        ax.set_xscale("symlog", linthresh=linthresh)
+        ax.set_xlim(-0.3 * linthresh, 1.6 * hi)
+    else:
+        ax.set_xscale("log")
+        ax.set_xlim(lo / 1.4, hi * 1.4)
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def figure(df: pd.DataFrame, p: model.Parameters):
+    """Three rows per swept parameter: the poles in the complex plane (face colour: the value,
+    edge colour and marker: the mode), each mode's decay rate, the drivetrain pair's damping
+    ratio.  Every top panel has the same symmetric imaginary range, from the largest |imag| of all
+    sweeps (a sweep whose poles are all real shows them on the real axis of that range, noted in
+    the panel, instead of an empty axis of arbitrary scale)."""
     params = list(dict.fromkeys(df["parameter"]))
-    fig, axes = new_figure(3, len(params), size=(4.4 * len(params), 10.5))
-    markers = {"electrical": "o", "electromechanical": "s", "electrochemical": "D", "energy (SOC)": "x"}
+    fig, axes = new_figure(3, len(params), size=(4.6 * len(params), 10.5))
+    modes = [m for m in MODE_STYLE if m in set(df["mode"])] + sorted(set(df["mode"]) - set(MODE_STYLE))
+    style = {m: MODE_STYLE.get(m, ("k", "o")) for m in modes}
+    imag_max = float(df["imag"].abs().max())
+    imag_lim = 1.25 * imag_max if imag_max > 0 else 1.0
     for col, name in enumerate(params):
         g = df[df["parameter"] == name]
+        unit = g["unit"].iloc[0]
         nominal = getattr(p.battery, name)
-        # top: root-locus style, colour = parameter value (log)
+        values = g["value"].to_numpy()
+        # top: root-locus style, face colour = parameter value (log), edge colour + marker = mode
         ax = axes[0, col]
-        norm_vals = np.log10(np.maximum(g["value"].to_numpy(), 1e-12))
+        positive = values[values > 0]
+        floor = float(positive.min()) / 10 if positive.size else 1e-12
+        cvals = np.log10(np.maximum(values, floor))
+        vmin, vmax = float(cvals.min()), float(cvals.max())
         sc = None
-        for mode, gm in g.groupby("mode", sort=False):
-            c = norm_vals[g.index.get_indexer(gm.index)]
-            sc = ax.scatter(gm["real"], gm["imag"], c=c, cmap="viridis", marker=markers.get(mode, "o"), s=40,
+        for mode in modes:
+            gm = g[g["mode"] == mode]
+            if gm.empty:
+                continue
+            color, marker = style[mode]
+            sc = ax.scatter(gm["real"], gm["imag"], c=cvals[g.index.get_indexer(gm.index)], cmap="viridis",
+                            vmin=vmin, vmax=vmax, marker=marker, s=46, edgecolors=color, linewidths=1.6,
                             label=mode)
-            ax.plot(gm["real"][gm["imag"] >= 0], gm["imag"][gm["imag"] >= 0], color="0.7", lw=0.7, zorder=0)
+            up = gm[gm["imag"] >= 0]
+            ax.plot(up["real"], up["imag"], color=color, lw=0.7, alpha=0.6, zorder=0)
         ax.set_xscale("symlog", linthresh=1e-4)
-        ax.set_title(f"poles vs {name} (colour: log10 {name})")
+        lo_real = float(g["real"].min())
+        ax.set_xlim(1.8 * lo_real, 3e-4)
+        ax.set_ylim(-imag_lim, imag_lim)
+        ax.axhline(0, color="k", lw=0.5)
+        if not (g["imag"] != 0).any():
+            ax.text(0.5, 0.06, "all poles real (imag = 0)", transform=ax.transAxes, ha="center", fontsize=8, color="0.3")
+        ax.set_title(f"poles vs {name}")
         ax.set_xlabel("real part [1/s] (symlog)")
         ax.set_ylabel("imaginary part [rad/s]")
         ax.grid(True, alpha=0.3)
         if sc is not None:
-            fig.colorbar(sc, ax=ax, shrink=0.8)
+            cbar = fig.colorbar(sc, ax=ax, shrink=0.8)
+            zero = "; 0: lowest colour" if (values <= 0).any() else ""
+            cbar.set_label(f"log10({name} / {unit}){zero}", fontsize=8)
         if col == 0:
-            ax.legend(fontsize=7)
-        # bottom: decay rate of every mode vs the parameter value
+            ax.legend(fontsize=7, loc="upper left")
+        # middle: decay rate of every mode vs the parameter value
         ax = axes[1, col]
-        for mode, gm in g[g["imag"] >= 0].groupby("mode", sort=False):
-            if mode == "energy (SOC)":
+        for mode in modes:
+            gm = g[(g["mode"] == mode) & (g["imag"] >= 0)]
+            if mode == "energy (SOC)" or gm.empty:
                 continue
-            ax.plot(gm["value"], -gm["real"], marker=markers.get(mode, "o"), label=mode)
+            color, marker = style[mode]
+            ax.plot(gm["value"], -gm["real"], marker=marker, color=color, label=mode)
         ax.axvline(nominal, color="k", ls=":", lw=0.8, label="paper value")
-        ax.set_xscale("symlog" if (g["value"] <= 0).any() else "log", **({"linthresh": 1e-2} if (g["value"] <= 0).any() else {}))
+        _value_axis(ax, values)
         ax.set_yscale("log")
-        ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.set_xlabel(f"{name} [{g['unit'].iloc[0]}]")
+        ax.set_xlabel(f"{name} [{unit}]")
         ax.set_ylabel("decay rate -Re(lambda) [1/s]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
@@ -112,10 +160,9 @@ def figure(df: pd.DataFrame, p: model.Parameters):
         ax3.plot(zeta["value"], zeta["drivetrain_damping_ratio"], "k.-")
         ax3.axhline(1.0, color="0.5", lw=0.8, ls="--", label="1: complex pair below, two real poles above")
         ax3.axvline(nominal, color="k", ls=":", lw=0.8)
-        ax3.set_xscale(ax.get_xscale(), **({"linthresh": 1e-2} if ax.get_xscale() == "symlog" else {}))
-        ax3.xaxis.set_minor_formatter(NullFormatter())
+        _value_axis(ax3, values)
         ax3.set_ylim(0, 1.15 * max(float(zeta["drivetrain_damping_ratio"].max()), 1.0))
-        ax3.set_xlabel(f"{name} [{g['unit'].iloc[0]}]")
+        ax3.set_xlabel(f"{name} [{unit}]")
         ax3.set_ylabel("drivetrain pair damping ratio [-]")
         ax3.grid(True, which="both", alpha=0.3)
         ax3.legend(fontsize=7, loc="lower right")

@@ -44,13 +44,23 @@ STUDY = registry.Study(
     name="poles", order=10, category="1. Baseline poles", reads=("poles",),
     outputs={
         "table": registry.table("tables/poles.csv", "poles_table", golden=True,
-                                columns=["model", "real", "imag", "natural_freq_rad_s", "damping_ratio",
+                                columns=["model", "real", "imag", "real_1_s", "imag_rad_s", "natural_freq_rad_s", "damping_ratio",
                                          "time_constant_s", "mode"],
                                 blanks={**MODE_BLANKS, **{f"participation_{x}": state_absent for x in model.STATES}}),
         "fig": registry.figure("figures/poles.png", "poles"),
     },
     report=report_section,
 )
+
+def with_units(df: pd.DataFrame) -> pd.DataFrame:
+    """``real_1_s`` and ``imag_rad_s`` beside ``real`` and ``imag``: the same values, with their unit in
+    the name (``real``/``imag`` stay: column names are a contract, so the unit is added, not renamed)."""
+    df = df.copy()
+    at = df.columns.get_loc("imag") + 1
+    df.insert(at, "imag_rad_s", df["imag"].to_numpy())
+    df.insert(at, "real_1_s", df["real"].to_numpy())
+    return df
+
 
 MARKERS = {"unified": ("o", "C0"), "unified_thevenin": ("+", "C3"), "drivetrain_only": ("s", "C1"),
            "drivetrain_with_Rs": ("^", "C2"), "battery_only": ("x", "C4")}
@@ -72,7 +82,7 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     frames = [model.modes(sys, name) for name, sys in systems(p).items()]
     cols = ["model", "real", "imag", "natural_freq_rad_s", "damping_ratio", "time_constant_s", "mode", "dominant_state"]
     df = pd.concat(frames, ignore_index=True)
-    return df[cols + [f"participation_{s}" for s in model.STATES]]
+    return with_units(df[cols + [f"participation_{s}" for s in model.STATES]])
 
 
 def figure(df: pd.DataFrame):

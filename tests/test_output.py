@@ -62,6 +62,34 @@ def test_write_csv_refuses_inf(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_write_csv_writes_floats_to_15_significant_digits(tmp_path):
+    """Noise beyond the 15th digit goes, whole numbers stay floats, NaN is blank, text and ints stay."""
+    df = pd.DataFrame({"name": ["a", "b", "c", "d"], "n": [1, 2, 3, 4],
+                       "x": [0.1 + 0.2, 4.0, float("nan"), -1.2345678901234567e-05]})
+    assert repr(float(df["x"][0])) == "0.30000000000000004"        # noise in the 17th digit
+    write_csv(df, tmp_path / "t.csv")
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert lines[0] == "name,n,x"
+    assert lines[1:] == ["a,1,0.3", "b,2,4.0", "c,3,", "d,4,-1.23456789012346e-05"]
+
+
+def test_write_csv_round_trip_loses_at_most_half_a_unit_of_the_15th_digit(tmp_path):
+    """Read back, every float is within 5e-15 relative of the computed one; rewriting it changes
+    no byte (so a table read back and written again is byte-identical)."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.standard_normal(2000) * 10.0 ** rng.integers(-12, 12, 2000),
+                        1 + rng.random(500) * 1e-3, [0.0, -0.0, 1.0, 1e300, 5e-324]])
+    write_csv(pd.DataFrame({"x": x}), tmp_path / "a.csv")
+    back = pd.read_csv(tmp_path / "a.csv")["x"].to_numpy()
+    rel = np.abs(back - x) / np.where(x == 0, 1.0, np.abs(x))
+    assert rel[:-1].max() <= 5e-15           # the subnormal 5e-324 has no 15 digits to keep
+    assert rel.max() > 0                     # it does round (not full repr precision)
+    write_csv(pd.DataFrame({"x": back}), tmp_path / "b.csv")
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
 def test_one_public_writer():
     """No module outside studies/output/files.py makes temporary files or renames outputs."""
     writer = REPO / "studies" / "output" / "files.py"

@@ -1,7 +1,8 @@
 """The pipeline end to end: outputs, column contracts, wiring, single targets, user configs, report.
 
 Uses the session fixture ``pipeline_results`` (one full ``snakemake`` run with config/paper.yaml
-into a temporary results directory).
+into a temporary results directory).  Tests that use it are marked ``pipeline`` by tests/conftest.py;
+the others that start Snakemake carry the marker here.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import model
 from studies.settings import load_parameters
 from conftest import REPO, run_snakemake, snakemake_env
 from studies import registry
+from studies.output.files import csv_float
 
 #: The contracts come from the studies' declarations (studies/registry.py): each table's declared
 #: columns, every declared figure and log.
@@ -99,11 +101,12 @@ def test_pipeline_tables_equal_the_study_functions(pipeline_results, paper_confi
     direct = poles.compute(p, poles.STUDY.settings(paper_config))
     written = pd.read_csv(pipeline_results / "tables" / "poles.csv")
     assert list(written["model"]) == list(direct["model"])
-    np.testing.assert_array_equal(written["real"].to_numpy(), direct["real"].to_numpy())
+    # exactly the computed values as write_csv writes them (15 significant digits)
+    np.testing.assert_array_equal(written["real"].to_numpy(), [csv_float(v) for v in direct["real"]])
     _, bw = bode.compute(p, bode.STUDY.settings(paper_config))
     assert bode.STUDY.settings(paper_config) == paper_config["studies"]["bode"]
     np.testing.assert_array_equal(pd.read_csv(pipeline_results / "tables" / "bandwidth.csv")["bandwidth_rad_s"],
-                                  bw["bandwidth_rad_s"])
+                                  [csv_float(v) for v in bw["bandwidth_rad_s"]])
 
 
 def test_report_quotes_the_paper_next_to_reproduced_values(pipeline_results):
@@ -115,6 +118,7 @@ def test_report_quotes_the_paper_next_to_reproduced_values(pipeline_results):
     assert "## 8. Claims audit" in text and "contradicted" in text
 
 
+@pytest.mark.pipeline
 def test_one_target_builds_only_what_it_needs(tmp_path):
     results = tmp_path / "results"
     proc = run_snakemake(results, str(results / "figures" / "bode.png"))
@@ -178,6 +182,7 @@ def _snakemake_query(tmp_path, *args):
     return proc.stdout
 
 
+@pytest.mark.pipeline
 def test_snakefile_targets_are_the_registrys_declared_outputs(tmp_path):
     """One rule per declared study, named after it, whose outputs are exactly its declared ones;
     the default target builds every declared output, the report, the manifest and the check."""

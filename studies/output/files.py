@@ -25,7 +25,7 @@ import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-__all__ = ["atomic_files", "atomic_write", "write_text", "write_csv", "save_figure", "file_mode"]
+__all__ = ["atomic_files", "atomic_write", "write_text", "write_csv", "csv_float", "save_figure", "file_mode"]
 
 log = logging.getLogger("studies.output")
 _DEFAULT_UMASK = 0o022
@@ -109,13 +109,46 @@ def write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
+#: significant digits of every float in a table (see :func:`write_csv`)
+CSV_DIGITS = 15
+
+
+def csv_float(x: float) -> float:
+    """The value a table holds for ``x``: ``x`` rounded to :data:`CSV_DIGITS` significant digits."""
+    return float(f"{x:.{CSV_DIGITS}g}")
+
+
+def _csv_text(x: float) -> str:
+    """``repr`` of :func:`csv_float`: shortest text that reads back as the rounded value; blank for NaN."""
+    return "" if x != x else repr(csv_float(x))
+
+
 def write_csv(df, path: str | os.PathLike) -> None:
-    """Tidy CSV, full float precision (repr round-trips), blank for undefined values; never inf."""
+    """Tidy CSV, floats to 15 significant digits, blank for undefined values; never inf.
+
+    Every float is written as ``repr(float(f"{x:.15g}"))``: rounded to 15 significant digits,
+    then the shortest text that reads back as that rounded double.  So arithmetic noise in the
+    16th-17th digit (``0.4929999999999999``) is written ``0.493``, while whole numbers keep their
+    float look (``4.0``, so a column reads back as float) and ``1e-05`` style stays as ``repr``
+    writes it.  Why this is safe:
+
+    * round trip: reading a table back gives the double nearest the 15-digit decimal, which is
+      within half a unit of the 15th significant digit of the computed value: at most
+      ``5e-15`` relative (worst case for a mantissa ``1.00...``; typically ~1e-16), far below the
+      golden comparison's ``1e-6`` (tests/test_golden.py), so the goldens hold;
+    * byte-reproducibility: the text is a pure function of the double, so identical results give
+      identical bytes; and any 15-digit decimal reads back to a double whose ``%.15g`` is that
+      decimal again (15 <= DBL_DIG), so rewriting a table that was read back changes no byte.
+    """
     import numpy as np
 
     if df.select_dtypes("number").apply(lambda c: np.isinf(c).any()).any():
         raise ValueError(f"{path}: refusing to write inf into a table")
-    atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, float_format=None, lineterminator="\n"))
+    out = df.copy()
+    for col in out.columns:
+        if out[col].dtype.kind == "f":
+            out[col] = [_csv_text(float(v)) for v in out[col]]
+    atomic_write(path, lambda tmp: out.to_csv(tmp, index=False, lineterminator="\n"))
 
 
 def save_figure(fig, path: str | os.PathLike) -> None:
