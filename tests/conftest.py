@@ -76,10 +76,38 @@ def paper_config() -> dict:
         return yaml.safe_load(f)
 
 
+# ============================================================================ the pipeline marker
+#: the test being set up or run (set by pytest_runtest_setup), for the marker guard in snakemake_env
+_CURRENT: list = []
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test that uses the session pipeline run (directly or through another fixture, e.g.
+    a copy of it) is a ``pipeline`` test: ``-m "not pipeline"`` then never starts Snakemake."""
+    for item in items:
+        if "pipeline_results" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.pipeline)
+
+
+def pytest_runtest_setup(item):
+    _CURRENT[:] = [item]
+
+
+def pytest_runtest_teardown(item):
+    _CURRENT.clear()
+
+
 def snakemake_env(tmp: pathlib.Path) -> dict:
-    """Environment for a Snakemake subprocess: rerun's config and caches kept out of ``~``."""
+    """Environment for a Snakemake subprocess: rerun's config and caches kept out of ``~``.
+
+    Every Snakemake subprocess of the tests gets its environment here, so this is where the
+    ``pipeline`` marker is enforced: a test (or its fixture) that starts Snakemake without the
+    marker fails, naming itself, instead of silently slowing the fast lane.
+    """
     import os
 
+    if _CURRENT and _CURRENT[0].get_closest_marker("pipeline") is None:
+        raise AssertionError(f"{_CURRENT[0].nodeid} runs Snakemake but is not marked pytest.mark.pipeline")
     env = dict(os.environ)
     for var in ("XDG_CONFIG_HOME", "XDG_CACHE_HOME", "XDG_DATA_HOME"):
         env[var] = str(tmp / var.lower())

@@ -1,8 +1,11 @@
 """Reliability, faults (issue 6): an interrupted pipeline, run again, completes with the outputs of
 a clean run, and no output is ever half-written under its final name.
 
-Two chains: SIGINT x3, and SIGTERM, SIGKILL, SIGTERM.  Each starts the pipeline from clean and
-interrupts it three times, each rerun picking up where the last one stopped.  SIGKILL (no handler
+One chain: SIGINT, SIGKILL, SIGTERM.  It starts the pipeline from clean and interrupts it three
+times, each rerun picking up where the last one stopped, so each signal and each interruption point
+below is exercised once (there were two chains, SIGINT x3 and SIGTERM, SIGKILL, SIGTERM; one chain
+covers every signal, every point and every assertion of the two, in half the time: the second SIGINT
+and SIGINT repeated proved nothing the first did not, issue 10).  SIGKILL (no handler
 at all) is the hard case for "never half-written".  The points are chosen by polling the results
 directory, not by the clock, always while a job is *writing* (a ``.<name>.<random>.tmp`` file
 exists) and no job has just finished (see DEADLOCK):
@@ -254,10 +257,11 @@ def workflow(tmp_path_factory) -> Path:
 
 
 # ============================================================================ the tests
+#: SIGINT first: it leaves the incomplete markers the rerun-incomplete assertions need; SIGKILL while a
+#: log is written: the hard "never half-written" case and the lock; SIGTERM last, on a run resumed twice
 CHAINS = {
-    "SIGINT x3": [(signal.SIGINT, POINTS[0]), (signal.SIGINT, POINTS[1]), (signal.SIGINT, POINTS[2])],
-    "SIGTERM, SIGKILL, SIGTERM": [(signal.SIGTERM, POINTS[0]), (signal.SIGKILL, POINTS[1]),
-                                  (signal.SIGTERM, POINTS[2])],
+    "SIGINT, SIGKILL, SIGTERM": [(signal.SIGINT, POINTS[0]), (signal.SIGKILL, POINTS[1]),
+                                 (signal.SIGTERM, POINTS[2])],
 }
 
 
