@@ -157,8 +157,8 @@ def _in(workflow: Path, *cmd: str, timeout: float = 300) -> subprocess.Completed
 @pytest.mark.pipeline
 def test_a_new_study_module_is_picked_up_with_no_other_edit(toy_workflow):
     results = toy_workflow.parent / "results"
-    rules = _in(toy_workflow, "-m", "snakemake", "--list-target-rules", "--config", f"results={results}").stdout
-    assert "toy" in rules.split()
+    # (no separate --list-target-rules call: the summary names the rule, and the run below calls it
+    # by name as a target, which fails unless it is a target rule)
     summary = _in(toy_workflow, "-m", "snakemake", "--summary", "--config", f"results={results}").stdout
     assert f"{results}/tables/toy.csv\t-\ttoy\t" in summary           # a target of the default run
     _in(toy_workflow, "-m", "snakemake", "--cores", "1", "toy", "--config", f"results={results}")

@@ -220,7 +220,9 @@ def test_charge_balance_closes_for_every_run(pipeline_results):
     e = pd.read_csv(pipeline_results / "tables" / "energy_balance.csv")
     bad = e[~(e["charge_relative_residual"].abs() <= CHARGE_TOL)]
     assert bad.empty, bad[["study", "case", "formulation", "charge_relative_residual"]].to_string()
-    np.testing.assert_allclose(e["soc_change_from_charge"], -e["charge_C"] / (3600.0 * 100.0), rtol=1e-15)
+    # both columns are read from a table written to 15 significant digits (write_csv: each within
+    # 5e-15 relative of the computed value), so the identity holds to 1e-14 here, exactly in the study
+    np.testing.assert_allclose(e["soc_change_from_charge"], -e["charge_C"] / (3600.0 * 100.0), rtol=1e-14)
     assert (e["soc_change"].abs() > 1e-5).all()  # a real change, not a trivially closed balance
 
 
