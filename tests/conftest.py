@@ -81,16 +81,63 @@ def paper_config() -> dict:
 _CURRENT: list = []
 
 
+#: the session pipeline run, started in the background when collection ends (see pytest_collection_finish)
+_SESSION_RUN: dict = {}
+
+
 def pytest_collection_modifyitems(config, items):
     """Every test that uses the session pipeline run (directly or through another fixture, e.g.
-    a copy of it) is a ``pipeline`` test: ``-m "not pipeline"`` then never starts Snakemake."""
+    a copy of it) is a ``pipeline`` test: ``-m "not pipeline"`` then never starts Snakemake.
+
+    The pipeline tests run after all the others (stable order otherwise): the session pipeline
+    run, started in the background as collection ends, then overlaps the fast tests (it uses
+    about one core; pytest the other) instead of preceding them.
+    """
     for item in items:
         if "pipeline_results" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.pipeline)
+    items.sort(key=lambda item: item.get_closest_marker("pipeline") is not None)
+
+
+def pytest_collection_finish(session):
+    """Start the session pipeline run (``pipeline_results``) now if a selected test needs it."""
+    import subprocess
+    import sys
+
+    if not any("pipeline_results" in getattr(item, "fixturenames", ()) for item in session.items):
+        return
+    if session.config.option.collectonly:
+        return
+    results = session.config._tmp_path_factory.mktemp("pipeline") / "results"
+    cmd = [sys.executable, "-m", "snakemake", "--cores", "2", "--config", f"results={results}"]
+    log = results.parent / "snakemake.log"
+    out = open(log, "w")
+    proc = subprocess.Popen(cmd, cwd=REPO, env=snakemake_env(results.parent), stdout=out, stderr=subprocess.STDOUT)
+    _SESSION_RUN.update(results=results, proc=proc, log=log, out=out)
+
+
+def _session_run() -> pathlib.Path:
+    """Wait for the background session run; its results, or an error with the end of its output."""
+    proc = _SESSION_RUN["proc"]
+    rc = proc.wait(timeout=900)
+    _SESSION_RUN["out"].close()
+    if rc != 0:
+        raise AssertionError(f"snakemake failed ({rc}):\n{_SESSION_RUN['log'].read_text()[-6000:]}")
+    return _SESSION_RUN["results"]
+
+
+def pytest_sessionfinish(session):
+    proc = _SESSION_RUN.get("proc")
+    if proc is not None and proc.poll() is None:      # an aborted session: do not leave it running
+        proc.kill()
+        proc.wait()
 
 
 def pytest_runtest_setup(item):
     _CURRENT[:] = [item]
+    if _SESSION_RUN and item.get_closest_marker("pipeline") is not None:
+        # no other Snakemake run in the repository while the background one still runs
+        _SESSION_RUN["proc"].wait(timeout=900)
 
 
 def pytest_runtest_teardown(item):
@@ -131,7 +178,12 @@ def run_snakemake(results: pathlib.Path, *args: str, check: bool = True, timeout
 
 @pytest.fixture(scope="session")
 def pipeline_results(tmp_path_factory) -> pathlib.Path:
-    """One full pipeline run with the paper's config into a temporary results directory (shared)."""
+    """One full pipeline run with the paper's config into a temporary results directory (shared).
+
+    Started in the background when collection ends (:func:`pytest_collection_finish`); this waits
+    for it.  Without that (e.g. a plugin reordering), it runs here."""
+    if _SESSION_RUN:
+        return _session_run()
     results = tmp_path_factory.mktemp("pipeline") / "results"
     run_snakemake(results)
     return results
