@@ -81,63 +81,85 @@ def paper_config() -> dict:
 _CURRENT: list = []
 
 
-#: the session pipeline run, started in the background when collection ends (see pytest_collection_finish)
-_SESSION_RUN: dict = {}
+#: full pipeline runs that selected tests need, started in the background when collection ends
+#: (see pytest_collection_finish): fixture name -> {"results", "log", "rc"}
+_BACKGROUND: dict = {}
+_BACKGROUND_THREAD: list = []
+_BACKGROUND_PROCS: list = []
+#: fixture -> what it is; each is one clean full run with the paper's config into its own directory
+BACKGROUND_RUNS = {"pipeline_results": "pipeline", "second_pipeline_results": "second"}
 
 
 def pytest_collection_modifyitems(config, items):
-    """Every test that uses the session pipeline run (directly or through another fixture, e.g.
-    a copy of it) is a ``pipeline`` test: ``-m "not pipeline"`` then never starts Snakemake.
+    """Every test that uses a full pipeline run (``pipeline_results``, ``second_pipeline_results``,
+    directly or through another fixture, e.g. a copy of it) is a ``pipeline`` test:
+    ``-m "not pipeline"`` then never starts Snakemake.
 
-    The pipeline tests run after all the others (stable order otherwise): the session pipeline
-    run, started in the background as collection ends, then overlaps the fast tests (it uses
-    about one core; pytest the other) instead of preceding them.
+    The pipeline tests run after all the others (stable order otherwise): the full runs, started
+    in the background as collection ends, one after the other, then overlap the fast tests (a
+    run uses about one core, pytest the other) instead of preceding them.
     """
     for item in items:
-        if "pipeline_results" in getattr(item, "fixturenames", ()):
+        if set(BACKGROUND_RUNS) & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.pipeline)
     items.sort(key=lambda item: item.get_closest_marker("pipeline") is not None)
 
 
 def pytest_collection_finish(session):
-    """Start the session pipeline run (``pipeline_results``) now if a selected test needs it."""
+    """Start the full runs the selected tests need, in one background thread, one after the other
+    (two runs never compete with each other; the second run stays a clean, independent run)."""
     import subprocess
     import sys
+    import threading
 
-    if not any("pipeline_results" in getattr(item, "fixturenames", ()) for item in session.items):
+    wanted = [name for name in BACKGROUND_RUNS
+              if any(name in getattr(item, "fixturenames", ()) for item in session.items)]
+    if not wanted or session.config.option.collectonly:
         return
-    if session.config.option.collectonly:
-        return
-    results = session.config._tmp_path_factory.mktemp("pipeline") / "results"
-    cmd = [sys.executable, "-m", "snakemake", "--cores", "2", "--config", f"results={results}"]
-    log = results.parent / "snakemake.log"
-    out = open(log, "w")
-    proc = subprocess.Popen(cmd, cwd=REPO, env=snakemake_env(results.parent), stdout=out, stderr=subprocess.STDOUT)
-    _SESSION_RUN.update(results=results, proc=proc, log=log, out=out)
+    for name in wanted:
+        results = session.config._tmp_path_factory.mktemp(BACKGROUND_RUNS[name]) / "results"
+        _BACKGROUND[name] = {"results": results, "log": results.parent / "snakemake.log", "rc": None}
+    envs = {name: snakemake_env(_BACKGROUND[name]["results"].parent) for name in wanted}
+
+    def run_all():
+        for name in wanted:
+            run = _BACKGROUND[name]
+            cmd = [sys.executable, "-m", "snakemake", "--cores", "2", "--config", f"results={run['results']}"]
+            with open(run["log"], "w") as out:
+                proc = subprocess.Popen(cmd, cwd=REPO, env=envs[name], stdout=out, stderr=subprocess.STDOUT)
+                _BACKGROUND_PROCS.append(proc)
+                run["rc"] = proc.wait()
+
+    thread = threading.Thread(target=run_all, name="background pipeline runs", daemon=True)
+    thread.start()
+    _BACKGROUND_THREAD.append(thread)
 
 
-def _session_run() -> pathlib.Path:
-    """Wait for the background session run; its results, or an error with the end of its output."""
-    proc = _SESSION_RUN["proc"]
-    rc = proc.wait(timeout=900)
-    _SESSION_RUN["out"].close()
-    if rc != 0:
-        raise AssertionError(f"snakemake failed ({rc}):\n{_SESSION_RUN['log'].read_text()[-6000:]}")
-    return _SESSION_RUN["results"]
+def _wait_background() -> None:
+    for thread in _BACKGROUND_THREAD:
+        thread.join(timeout=1800)
+
+
+def _background_run(name: str) -> pathlib.Path:
+    """Wait for the background runs; ``name``'s results, or an error with the end of its output."""
+    _wait_background()
+    run = _BACKGROUND[name]
+    if run["rc"] != 0:
+        raise AssertionError(f"snakemake failed ({run['rc']}):\n{run['log'].read_text()[-6000:]}")
+    return run["results"]
 
 
 def pytest_sessionfinish(session):
-    proc = _SESSION_RUN.get("proc")
-    if proc is not None and proc.poll() is None:      # an aborted session: do not leave it running
-        proc.kill()
-        proc.wait()
+    for proc in _BACKGROUND_PROCS:      # an aborted session: do not leave a run going
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def pytest_runtest_setup(item):
     _CURRENT[:] = [item]
-    if _SESSION_RUN and item.get_closest_marker("pipeline") is not None:
-        # no other Snakemake run in the repository while the background one still runs
-        _SESSION_RUN["proc"].wait(timeout=900)
+    if _BACKGROUND_THREAD and item.get_closest_marker("pipeline") is not None:
+        _wait_background()      # no other Snakemake run in the repository while those run
 
 
 def pytest_runtest_teardown(item):
@@ -182,8 +204,19 @@ def pipeline_results(tmp_path_factory) -> pathlib.Path:
 
     Started in the background when collection ends (:func:`pytest_collection_finish`); this waits
     for it.  Without that (e.g. a plugin reordering), it runs here."""
-    if _SESSION_RUN:
-        return _session_run()
+    if "pipeline_results" in _BACKGROUND:
+        return _background_run("pipeline_results")
     results = tmp_path_factory.mktemp("pipeline") / "results"
+    run_snakemake(results)
+    return results
+
+
+@pytest.fixture(scope="session")
+def second_pipeline_results(tmp_path_factory) -> pathlib.Path:
+    """A second full run from clean into another results directory (the reproducibility tests),
+    after the first one, in the background like it."""
+    if "second_pipeline_results" in _BACKGROUND:
+        return _background_run("second_pipeline_results")
+    results = tmp_path_factory.mktemp("second") / "results"
     run_snakemake(results)
     return results

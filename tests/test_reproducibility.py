@@ -28,7 +28,7 @@ import pandas as pd
 import pytest
 
 import model
-from conftest import REPO, run_snakemake
+from conftest import REPO
 from studies import check, energy_balance, manifest
 
 ROW_ID = "rerun.controls.RowId"
@@ -78,11 +78,10 @@ def rrd_content_diffs(a: Path, b: Path) -> list:
 
 # ============================================================================ a second clean run
 @pytest.fixture(scope="module")
-def second_run(tmp_path_factory):
-    """A second full run from clean, into another results directory."""
-    results = tmp_path_factory.mktemp("second") / "results"
-    run_snakemake(results)
-    return results
+def second_run(second_pipeline_results):
+    """A second full run from clean, into another results directory (tests/conftest.py: started
+    in the background after the session run, never at the same time as it)."""
+    return second_pipeline_results
 
 
 @pytest.mark.pipeline
