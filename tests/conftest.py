@@ -82,10 +82,107 @@ def paper_config() -> dict:
         return yaml.safe_load(f)
 
 
+# ============================================================================ the pipeline marker
+#: the test being set up or run (set by pytest_runtest_setup), for the marker guard in snakemake_env
+_CURRENT: list = []
+
+
+#: full pipeline runs that selected tests need, started in the background when collection ends
+#: (see pytest_collection_finish): fixture name -> {"results", "log", "rc"}
+_BACKGROUND: dict = {}
+_BACKGROUND_THREAD: list = []
+_BACKGROUND_PROCS: list = []
+#: fixture -> what it is; each is one clean full run with the paper's config into its own directory
+BACKGROUND_RUNS = {"pipeline_results": "pipeline", "second_pipeline_results": "second"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test that uses a full pipeline run (``pipeline_results``, ``second_pipeline_results``,
+    directly or through another fixture, e.g. a copy of it) is a ``pipeline`` test:
+    ``-m "not pipeline"`` then never starts Snakemake.
+
+    The pipeline tests run after all the others (stable order otherwise): the full runs, started
+    in the background as collection ends, one after the other, then overlap the fast tests (a
+    run uses about one core, pytest the other) instead of preceding them.
+    """
+    for item in items:
+        if set(BACKGROUND_RUNS) & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.pipeline)
+    items.sort(key=lambda item: item.get_closest_marker("pipeline") is not None)
+
+
+def pytest_collection_finish(session):
+    """Start the full runs the selected tests need, in one background thread, one after the other
+    (two runs never compete with each other; the second run stays a clean, independent run)."""
+    import subprocess
+    import sys
+    import threading
+
+    wanted = [name for name in BACKGROUND_RUNS
+              if any(name in getattr(item, "fixturenames", ()) for item in session.items)]
+    if not wanted or session.config.option.collectonly:
+        return
+    for name in wanted:
+        results = session.config._tmp_path_factory.mktemp(BACKGROUND_RUNS[name]) / "results"
+        _BACKGROUND[name] = {"results": results, "log": results.parent / "snakemake.log", "rc": None}
+    envs = {name: snakemake_env(_BACKGROUND[name]["results"].parent) for name in wanted}
+
+    def run_all():
+        for name in wanted:
+            run = _BACKGROUND[name]
+            cmd = [sys.executable, "-m", "snakemake", "--cores", "2", "--config", f"results={run['results']}"]
+            with open(run["log"], "w") as out:
+                proc = subprocess.Popen(cmd, cwd=REPO, env=envs[name], stdout=out, stderr=subprocess.STDOUT)
+                _BACKGROUND_PROCS.append(proc)
+                run["rc"] = proc.wait()
+
+    thread = threading.Thread(target=run_all, name="background pipeline runs", daemon=True)
+    thread.start()
+    _BACKGROUND_THREAD.append(thread)
+
+
+def _wait_background() -> None:
+    for thread in _BACKGROUND_THREAD:
+        thread.join(timeout=1800)
+
+
+def _background_run(name: str) -> pathlib.Path:
+    """Wait for the background runs; ``name``'s results, or an error with the end of its output."""
+    _wait_background()
+    run = _BACKGROUND[name]
+    if run["rc"] != 0:
+        raise AssertionError(f"snakemake failed ({run['rc']}):\n{run['log'].read_text()[-6000:]}")
+    return run["results"]
+
+
+def pytest_sessionfinish(session):
+    for proc in _BACKGROUND_PROCS:      # an aborted session: do not leave a run going
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def pytest_runtest_setup(item):
+    _CURRENT[:] = [item]
+    if _BACKGROUND_THREAD and item.get_closest_marker("pipeline") is not None:
+        _wait_background()      # no other Snakemake run in the repository while those run
+
+
+def pytest_runtest_teardown(item):
+    _CURRENT.clear()
+
+
 def snakemake_env(tmp: pathlib.Path) -> dict:
-    """Environment for a Snakemake subprocess: rerun's config and caches kept out of ``~``."""
+    """Environment for a Snakemake subprocess: rerun's config and caches kept out of ``~``.
+
+    Every Snakemake subprocess of the tests gets its environment here, so this is where the
+    ``pipeline`` marker is enforced: a test (or its fixture) that starts Snakemake without the
+    marker fails, naming itself, instead of silently slowing the fast lane.
+    """
     import os
 
+    if _CURRENT and _CURRENT[0].get_closest_marker("pipeline") is None:
+        raise AssertionError(f"{_CURRENT[0].nodeid} runs Snakemake but is not marked pytest.mark.pipeline")
     env = dict(os.environ)
     for var in ("XDG_CONFIG_HOME", "XDG_CACHE_HOME", "XDG_DATA_HOME"):
         env[var] = str(tmp / var.lower())
@@ -109,7 +206,23 @@ def run_snakemake(results: pathlib.Path, *args: str, check: bool = True, timeout
 
 @pytest.fixture(scope="session")
 def pipeline_results(tmp_path_factory) -> pathlib.Path:
-    """One full pipeline run with the paper's config into a temporary results directory (shared)."""
+    """One full pipeline run with the paper's config into a temporary results directory (shared).
+
+    Started in the background when collection ends (:func:`pytest_collection_finish`); this waits
+    for it.  Without that (e.g. a plugin reordering), it runs here."""
+    if "pipeline_results" in _BACKGROUND:
+        return _background_run("pipeline_results")
     results = tmp_path_factory.mktemp("pipeline") / "results"
+    run_snakemake(results)
+    return results
+
+
+@pytest.fixture(scope="session")
+def second_pipeline_results(tmp_path_factory) -> pathlib.Path:
+    """A second full run from clean into another results directory (the reproducibility tests),
+    after the first one, in the background like it."""
+    if "second_pipeline_results" in _BACKGROUND:
+        return _background_run("second_pipeline_results")
+    results = tmp_path_factory.mktemp("second") / "results"
     run_snakemake(results)
     return results

@@ -28,7 +28,7 @@ import pandas as pd
 import pytest
 
 import model
-from conftest import REPO, run_snakemake
+from conftest import REPO
 from studies import check, energy_balance, manifest
 
 ROW_ID = "rerun.controls.RowId"
@@ -78,11 +78,10 @@ def rrd_content_diffs(a: Path, b: Path) -> list:
 
 # ============================================================================ a second clean run
 @pytest.fixture(scope="module")
-def second_run(tmp_path_factory):
-    """A second full run from clean, into another results directory."""
-    results = tmp_path_factory.mktemp("second") / "results"
-    run_snakemake(results)
-    return results
+def second_run(second_pipeline_results):
+    """A second full run from clean, into another results directory (tests/conftest.py: started
+    in the background after the session run, never at the same time as it)."""
+    return second_pipeline_results
 
 
 @pytest.mark.pipeline
@@ -220,7 +219,9 @@ def test_charge_balance_closes_for_every_run(pipeline_results):
     e = pd.read_csv(pipeline_results / "tables" / "energy_balance.csv")
     bad = e[~(e["charge_relative_residual"].abs() <= CHARGE_TOL)]
     assert bad.empty, bad[["study", "case", "formulation", "charge_relative_residual"]].to_string()
-    np.testing.assert_allclose(e["soc_change_from_charge"], -e["charge_C"] / (3600.0 * 100.0), rtol=1e-15)
+    # both columns are read from a table written to 15 significant digits (write_csv: each within
+    # 5e-15 relative of the computed value), so the identity holds to 1e-14 here, exactly in the study
+    np.testing.assert_allclose(e["soc_change_from_charge"], -e["charge_C"] / (3600.0 * 100.0), rtol=1e-14)
     assert (e["soc_change"].abs() > 1e-5).all()  # a real change, not a trivially closed balance
 
 
