@@ -96,3 +96,13 @@ def write_study_logs(sim: Simulation, p: model.Parameters, formulation: str, stu
     poles = model.modes(model.unified(p, formulation))
     write_logs(sim, p, formulation, study, mcap_path, rrd_path, settings=settings, poles=poles,
                config_text=config_text)
+
+
+def with_units(df: pd.DataFrame) -> pd.DataFrame:
+    """``real_1_s`` and ``imag_rad_s`` beside ``real`` and ``imag``: the same values, with their unit in
+    the name (``real``/``imag`` stay: column names are a contract, so the unit is added, not renamed)."""
+    df = df.copy()
+    at = df.columns.get_loc("imag") + 1
+    df.insert(at, "imag_rad_s", df["imag"].to_numpy())
+    df.insert(at, "real_1_s", df["real"].to_numpy())
+    return df

@@ -21,8 +21,7 @@ import pandas as pd
 import model
 from model.modes import drivetrain_damping_ratio
 from studies import registry
-from studies.common import MODE_BLANKS
-from studies.poles import with_units
+from studies.common import MODE_BLANKS, with_units
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
 

@@ -11,7 +11,7 @@ import pandas as pd
 
 import model
 from studies import registry
-from studies.common import MODE_BLANKS
+from studies.common import MODE_BLANKS, with_units
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table, poles as _poles
 
@@ -51,16 +51,6 @@ STUDY = registry.Study(
     },
     report=report_section,
 )
-
-def with_units(df: pd.DataFrame) -> pd.DataFrame:
-    """``real_1_s`` and ``imag_rad_s`` beside ``real`` and ``imag``: the same values, with their unit in
-    the name (``real``/``imag`` stay: column names are a contract, so the unit is added, not renamed)."""
-    df = df.copy()
-    at = df.columns.get_loc("imag") + 1
-    df.insert(at, "imag_rad_s", df["imag"].to_numpy())
-    df.insert(at, "real_1_s", df["real"].to_numpy())
-    return df
-
 
 MARKERS = {"unified": ("o", "C0"), "unified_thevenin": ("+", "C3"), "drivetrain_only": ("s", "C1"),
            "drivetrain_with_Rs": ("^", "C2"), "battery_only": ("x", "C4")}
