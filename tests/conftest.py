@@ -226,3 +226,49 @@ def second_pipeline_results(tmp_path_factory) -> pathlib.Path:
     results = tmp_path_factory.mktemp("second") / "results"
     run_snakemake(results)
     return results
+
+
+def run_entry_point(*args: str, cwd: pathlib.Path = REPO):
+    """Run a command-line entry point *in this process*, as ``python ARGS`` would (``-m module ...``
+    or ``script.py ...``): ``runpy`` with ``sys.argv`` set, stdout and stderr captured, ``SystemExit``
+    turned into the return code (an uncaught exception gives 1 and its traceback on stderr).
+
+    Interpreter start-up and the numerical imports (~2 s a process) are what a subprocess adds; the
+    entry point's own code is the same, so the tests of every command run in milliseconds.  A few
+    tests still run real subprocesses to prove the wiring (``tests/test_cli.py``).
+    """
+    import contextlib
+    import io
+    import runpy
+    import subprocess
+    import sys
+    import traceback
+
+    import warnings
+
+    out, err = io.StringIO(), io.StringIO()
+    argv0, code = sys.argv, 0
+    old_cwd = os.getcwd()
+    try:
+        os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+            # runpy warns that the module is imported already (it is: this process imported studies)
+            warnings.filterwarnings("ignore", category=RuntimeWarning, message=".*found in sys.modules.*")
+            try:
+                if args[0] == "-m":
+                    sys.argv = [args[1], *args[2:]]
+                    runpy.run_module(args[1], run_name="__main__", alter_sys=True)
+                else:
+                    sys.argv = list(args)
+                    runpy.run_path(args[0], run_name="__main__")
+            except SystemExit as e:
+                code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+                if not isinstance(e.code, (int, type(None))):
+                    print(e.code, file=sys.stderr)
+            except Exception:                                    # noqa: BLE001 - reported like the interpreter
+                traceback.print_exc()
+                code = 1
+    finally:
+        sys.argv = argv0
+        os.chdir(old_cwd)
+    return subprocess.CompletedProcess(["python", *args], code, out.getvalue(), err.getvalue())

@@ -38,7 +38,7 @@ import yaml
 from snakemake.utils import update_config
 
 import model
-from conftest import PAPER_YAML, REPO, run_snakemake, snakemake_env
+from conftest import PAPER_YAML, REPO, run_entry_point, run_snakemake, snakemake_env
 from studies import check
 from studies.settings import ConfigError, check_config
 
@@ -493,8 +493,9 @@ def _bad_file(tmp_path: Path, text: str | None) -> Path:
 
 
 def _validate(*files) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "studies.settings", *map(str, files)], cwd=REPO,
-                          capture_output=True, text=True, timeout=120)
+    """``python -m studies.settings FILES`` in this process (conftest.run_entry_point; tests/test_cli.py
+    runs the real command in a subprocess once)."""
+    return run_entry_point("-m", "studies.settings", *map(str, files))
 
 
 @pytest.mark.parametrize("text,named", [pytest.param(t, n, id=i) for i, t, n in BAD_FILES])

@@ -18,11 +18,17 @@ import pandas as pd
 import pytest
 import yaml
 
-from conftest import PAPER_YAML, REPO
+from conftest import PAPER_YAML, REPO, run_entry_point
 from studies import registry, settings
 
 
 def _run(*args: str, cwd=REPO, timeout: float = 180) -> subprocess.CompletedProcess:
+    """The entry point in this process (conftest.run_entry_point): its own code, without the ~2 s
+    interpreter start and imports of a subprocess; :func:`_subprocess` runs a real one."""
+    return run_entry_point(*args, cwd=cwd)
+
+
+def _subprocess(*args: str, cwd=REPO, timeout: float = 180) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout)
 
 
@@ -52,6 +58,16 @@ def test_help_exits_0_with_a_usage_line(argv, prog, tmp_path):
     assert proc.stdout.startswith(f"usage: {prog} "), proc.stdout[:300]
     assert "Traceback" not in proc.stderr
     assert len(proc.stdout.splitlines()) >= 4        # a description and the options, not just the usage line
+
+
+@pytest.mark.parametrize("argv,prog", [(["-m", "studies.step_load"], "python -m studies.step_load"),
+                                       (["-m", "studies.settings"], "python -m studies.settings"),
+                                       (["benchmarks/simulate.py"], "simulate.py")])
+def test_help_in_a_real_interpreter(argv, prog):
+    """The same, as a user types it: a fresh interpreter (the wiring of ``-m`` and of a script)."""
+    proc = _subprocess(*argv, "--help")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.startswith(f"usage: {prog} ")
 
 
 def test_check_without_a_results_directory_says_so():

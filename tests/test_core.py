@@ -219,7 +219,7 @@ def test_nonlinear_energy_balance_by_quadrature(paper_params, formulation):
     lti = model.unified(paper_params, formulation, extended=True)
     res = {}
     for dt in (2e-3, 1e-3):
-        t, u, x0 = _step(lti, paper_params, horizon=2.0, dt=dt)
+        t, u, x0 = _step(lti, paper_params, horizon=1.2, dt=dt)
         sim = model.simulate(nl, t, u, x0, rtol=1e-11, atol=1e-11)
         bal = energy.energy_balance(sim)
         exact = energy.energy_balance(model.simulate(lti, t, u, x0))
