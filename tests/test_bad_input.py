@@ -386,8 +386,7 @@ def test_extreme_results_check_skips_the_papers_numbers_and_passes_the_invariant
     and mirror balances, bandwidths, verdicts, manifest) pass.  The charge-balance line: see the
     xfail below."""
     results, _ = extreme_results
-    proc = subprocess.run([sys.executable, "-m", "studies.check", str(results)], cwd=REPO, capture_output=True,
-                          text=True, timeout=120)
+    proc = run_entry_point("-m", "studies.check", str(results))
     assert "Traceback" not in proc.stderr
     printed = proc.stdout.splitlines()
     lines = check.run(results).lines
@@ -417,8 +416,7 @@ def test_extreme_results_check_passes(extreme_results):
     results, _ = extreme_results
     (line,) = [line for line in check.run(results).lines if CHARGE_LINE in line]
     assert line.startswith("PASS"), line
-    proc = subprocess.run([sys.executable, "-m", "studies.check", str(results)], cwd=REPO, capture_output=True,
-                          text=True, timeout=120)
+    proc = run_entry_point("-m", "studies.check", str(results))
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
 
 
@@ -594,8 +592,7 @@ def test_results_check_warns_on_kt_not_equal_kv(kt_results):
     assert not any(line.startswith("FAIL") for line in lines)
     passed = sum(line.startswith("PASS") for line in lines)
     assert lines[-1] == f"{passed} passed, 0 failed, 1 warning (valid but unphysical parameters)"
-    proc = subprocess.run([sys.executable, "-m", "studies.check", str(kt_results)], cwd=REPO, capture_output=True,
-                          text=True, timeout=120)
+    proc = run_entry_point("-m", "studies.check", str(kt_results))
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert proc.stdout.splitlines() == lines
     # the energy the Kv != Kt coupling creates is booked, so the energy balance still closes
