@@ -206,3 +206,29 @@ def test_readme_lists_every_declared_output():
         for o in s.outputs.values():
             stem, suffix = o.path.rsplit(".", 1)
             assert f"`{o.path}`" in outputs or (o.kind == "log" and f"`{stem}.{{mcap,rrd}}`" in outputs), o.path
+
+
+@pytest.mark.pipeline
+def test_slurm_profile_dry_run_resolves_every_job_and_its_resources(tmp_path):
+    """``snakemake --profile profiles/slurm -n`` (no SLURM on this machine: the plugin loads, checks the
+    profile's option types, builds the DAG and shows each job's resources).  Resources come from the
+    profile, not the rules: every study job gets the defaults, the claims audit its override."""
+    pytest.importorskip("snakemake_executor_plugin_slurm")
+    profile = yaml.safe_load((REPO / "profiles" / "slurm" / "config.yaml").read_text())
+    assert profile["executor"] == "slurm"
+    cmd = [sys.executable, "-m", "snakemake", "--profile", "profiles/slurm", "-n", "--config",
+           f"results={tmp_path / 'results'}"]
+    proc = subprocess.run(cmd, cwd=REPO, env=snakemake_env(tmp_path), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    text = proc.stdout + proc.stderr
+    blocks = {}
+    for block in text.split("\nrule ")[1:]:
+        name = block.split(":", 1)[0].strip()
+        res = [line for line in block.splitlines() if line.strip().startswith("resources:")]
+        if res:
+            blocks[name] = dict(kv.split("=", 1) for kv in res[0].split(":", 1)[1].strip().split(", "))
+    for s in registry.studies():
+        want = {**profile["default-resources"], **profile.get("set-resources", {}).get(s.name, {})}
+        got = blocks[s.name]
+        for key, value in want.items():
+            assert got[key] == str(value), (s.name, key, got)
