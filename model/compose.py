@@ -239,8 +239,8 @@ def _bmm(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     c = Y.shape[1]
     batch = np.broadcast_shapes(X.shape[2:], Y.shape[2:])
     out = np.zeros((r, c) + batch)
-    xnz = [[bool(np.any(X[i, q])) for q in range(k)] for i in range(r)]
-    ynz = [[bool(np.any(Y[q, j])) for j in range(c)] for q in range(k)]
+    xnz = np.any(X.reshape(r, k, -1) != 0, axis=2)       # structurally non-zero entries, one pass each
+    ynz = np.any(Y.reshape(k, c, -1) != 0, axis=2)
     for i in range(r):
         for j in range(c):
             for q in range(k):

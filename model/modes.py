@@ -271,49 +271,60 @@ def batched_poles(A: np.ndarray) -> np.ndarray:
 
 
 def _cubic_eigenvalues(R: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a batch of 3x3 matrices in closed form, in real arithmetic (see :func:`batched_poles`).
+
+    ``det(sI - R) = s^3 + a s^2 + b s + c`` (trace, principal minors, determinant).  With
+    ``s = t - a/3``: ``t^3 + p t + q = 0``.  Three real roots (``(q/2)^2 + (p/3)^3 <= 0``): the
+    trigonometric form.  One real root: ``u = cbrt(-q/2 - sign(q) sqrt(D))``, ``t = u - p/(3u)``
+    (no cancellation), then the conjugate pair from the deflated quadratic.  Every real root gets
+    two Newton steps on the cubic (kept only where they lower the residual).
+    """
     a = -(R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2])
     b = (R[:, 0, 0] * R[:, 1, 1] - R[:, 0, 1] * R[:, 1, 0] + R[:, 0, 0] * R[:, 2, 2] - R[:, 0, 2] * R[:, 2, 0]
          + R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
-    c = -(
-        R[:, 0, 0] * (R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
-        - R[:, 0, 1] * (R[:, 1, 0] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 0])
-        + R[:, 0, 2] * (R[:, 1, 0] * R[:, 2, 1] - R[:, 1, 1] * R[:, 2, 0]))
-    d0 = a * a - 3 * b
-    d1 = 2 * a ** 3 - 9 * a * b + 27 * c
-    sq = np.sqrt((d1 * d1 - 4 * d0 ** 3).astype(complex))
-    # the larger of (d1 +- sq)/2 in modulus: no cancellation
-    big = np.where(np.abs(d1 + sq) >= np.abs(d1 - sq), d1 + sq, d1 - sq) / 2
-    C = np.power(big, 1.0 / 3.0)
-    xi = np.exp(2j * np.pi / 3) ** np.arange(3)
-    Ck = C[:, None] * xi[None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = -(a[:, None] + Ck + d0[:, None] / Ck) / 3
-    s = np.where(np.abs(C)[:, None] == 0, (-a / 3)[:, None] + 0j, s)   # triple root
-
-    def poly(x):
-        return ((x + a[:, None]) * x + b[:, None]) * x + c[:, None]
-
-    for _ in range(2):
-        f = poly(s)
-        df = (3 * s + 2 * a[:, None]) * s + b[:, None]
+    c = -(R[:, 0, 0] * (R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
+          - R[:, 0, 1] * (R[:, 1, 0] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 0])
+          + R[:, 0, 2] * (R[:, 1, 0] * R[:, 2, 1] - R[:, 1, 1] * R[:, 2, 0]))
+    p = b - a * a / 3.0
+    q = 2.0 * a ** 3 / 27.0 - a * b / 3.0 + c
+    D = (q / 2.0) ** 2 + (p / 3.0) ** 3
+    three = D <= 0
+    n = a.size
+    roots = np.empty((n, 3))
+    # three real roots
+    if three.any():
+        pt, qt = p[three], q[three]
+        m = 2.0 * np.sqrt(np.maximum(-pt / 3.0, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
-            new = s - f / df
-        better = np.isfinite(new) & (np.abs(poly(new)) < np.abs(f))
-        s = np.where(better, new, s)
-    disc = 18 * a * b * c - 4 * a ** 3 * c + a * a * b * b - 4 * b ** 3 - 27 * c * c
-    real3 = disc >= 0
-    s = np.where(real3[:, None], s.real + 0j, s)
-    # one real root and a conjugate pair: the real one has the smallest |imag|
-    i_real = np.argmin(np.abs(s.imag), axis=1)
-    rows = np.arange(s.shape[0])
-    pair = ~real3
-    if pair.any():
-        sr = s[pair]
-        ir = i_real[pair]
-        real_root = sr[np.arange(sr.shape[0]), ir].real
-        others = np.array([[j for j in range(3) if j != i] for i in range(3)])[ir]
-        z = sr[np.arange(sr.shape[0])[:, None], others]
-        re = z.real.mean(axis=1)
-        im = np.abs(z.imag).mean(axis=1)
-        s[pair] = np.stack([real_root + 0j, re + 1j * im, re - 1j * im], axis=1)
-    return s
+            arg = np.where(m > 0, 3.0 * qt / (pt * m), 0.0)
+        theta = np.arccos(np.clip(arg, -1.0, 1.0)) / 3.0
+        k = 2.0 * np.pi / 3.0 * np.arange(3)
+        roots[three] = m[:, None] * np.cos(theta[:, None] - k[None, :]) - a[three, None] / 3.0
+    # one real root and a conjugate pair
+    one = ~three
+    if one.any():
+        po, qo = p[one], q[one]
+        u = np.cbrt(-qo / 2.0 - np.copysign(np.sqrt(D[one]), qo))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(u != 0, u - po / (3.0 * u), 0.0)
+        roots[one, 0] = t - a[one] / 3.0
+        roots[one, 1:] = 0.0
+    # Newton on the real roots (the pair's placeholders are not used)
+    A3, B3, C3 = a[:, None], b[:, None], c[:, None]
+    for _ in range(2):
+        f = ((roots + A3) * roots + B3) * roots + C3
+        df = (3.0 * roots + 2.0 * A3) * roots + B3
+        with np.errstate(divide="ignore", invalid="ignore"):
+            new = roots - f / df
+        fn = ((new + A3) * new + B3) * new + C3
+        roots = np.where(np.isfinite(new) & (np.abs(fn) < np.abs(f)), new, roots)
+    out = roots.astype(complex)
+    if one.any():
+        r = roots[one, 0]
+        q1 = a[one] + r                       # s^3 + a s^2 + b s + c = (s - r)(s^2 + q1 s + q0)
+        q0 = b[one] + r * q1
+        re = -q1 / 2.0
+        im = np.sqrt(np.maximum(q0 - re * re, 0.0))
+        out[one, 1] = re + 1j * im
+        out[one, 2] = re - 1j * im
+    return out
