@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
 
 os.environ.setdefault("PYBAMM_DISABLE_TELEMETRY", "true")
@@ -66,7 +65,6 @@ def p():
 def reference(p):
     """PyBaMM's solution at its output times, with the segment index of each sample."""
     b, s = p.battery, p.initial_state
-    t0 = time.perf_counter()
     ecm = pybamm.equivalent_circuit.Thevenin()  # one RC pair by default
     names = [e.name for e in ecm.events]
     assert "Maximum SoC" in names, f"PyBaMM's events changed: {names}"
@@ -88,7 +86,6 @@ def reference(p):
     experiment = pybamm.Experiment([_step_string(d, i) for d, i in PROFILE], period=f"{PERIOD_S} seconds")
     solver = pybamm.IDAKLUSolver(rtol=1e-10, atol=1e-10)
     sol = pybamm.Simulation(ecm, parameter_values=pv, experiment=experiment, solver=solver).solve()
-    elapsed = time.perf_counter() - t0
     assert len(sol.sub_solutions) == len(PROFILE)
     seg = np.concatenate([np.full(ss.t.size, j) for j, ss in enumerate(sol.sub_solutions)])
     out = {name: np.asarray(sol[var].entries, float) for name, var in (
@@ -96,7 +93,6 @@ def reference(p):
         ("eta1", "Element-1 overpotential [V]"), ("SoC", "SoC"))}
     assert out["t"].size == seg.size
     out["segment"] = seg
-    out["elapsed_s"] = elapsed
     return out
 
 
