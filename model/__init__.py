@@ -9,7 +9,7 @@ Start here:
 - :mod:`model.modes`       poles, damping, time constants, physical labels
 - :mod:`model.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
 - :mod:`model.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
-                           linearisation, input scenarios
+                           linearisation, input scenarios (its exact ZOH kernels: :mod:`model.zoh`)
 - :mod:`model.energy`      power, energy and the energy balance
 """
 

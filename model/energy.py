@@ -46,7 +46,8 @@ import pandas as pd
 
 from .parameters import Parameters
 from .physics import Physics
-from .simulate import Simulation, expm_balanced, is_linear
+from .simulate import Simulation, is_linear
+from .zoh import expm_balanced
 from .statespace import FORMULATIONS, INPUTS, STATES, unified, unified_matrices
 
 __all__ = ["power_forms", "storage_forms", "powers", "energies", "energy_balance", "charge_drawn", "BALANCE_SOURCES",

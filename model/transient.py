@@ -46,7 +46,8 @@ import numpy as np
 import scipy.optimize
 
 from .modes import ORIGIN_TOL
-from .simulate import Simulation, discretise, equilibrium, simulate, step_inputs, time_grid
+from .simulate import Simulation, equilibrium, simulate, step_inputs, time_grid
+from .zoh import discretise
 from .statespace import INPUTS
 
 __all__ = ["step_metrics", "rise_time", "load_step_response", "step_overshoot_pct", "SETTLING_BAND", "RISE_SHARE",

@@ -6,7 +6,6 @@ Model functions behind it: :func:`model.unified`, :func:`model.drivetrain_only`,
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 
 import model

@@ -37,7 +37,7 @@ import pandas as pd
 import model
 from model.transient import step_metrics
 from studies import registry
-from studies.common import FORMULATION_LABEL, MODEL_NAMES, step_settings, step_simulation, write_study_logs
+from studies.common import FORMULATION_LABEL, MODEL_NAMES, step_simulation, write_study_logs
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
 

@@ -433,9 +433,10 @@ def _umask() -> int:
 def test_no_other_module_writes_mcap_or_rerun():
     """Issue 4: every study logs through studies.output.logs.write_logs; no MCAP/Rerun code elsewhere."""
     pattern = re.compile(r"^\s*(import|from)\s+(mcap|rerun)\b", re.M)
-    writer = REPO / "studies" / "output" / "logs.py"
+    # the writer: logs.py and its two halves, mcap_log.py and rerun_log.py
+    writer = {REPO / "studies" / "output" / name for name in ("logs.py", "mcap_log.py", "rerun_log.py")}
     offenders = [str(p.relative_to(REPO)) for d in ("model", "studies") for p in (REPO / d).rglob("*.py")
-                 if p != writer and pattern.search(p.read_text())]
+                 if p not in writer and pattern.search(p.read_text())]
     assert offenders == []
 
 

@@ -1,0 +1,62 @@
+"""The MCAP half of the log writer (:func:`studies.output.logs.write_logs` calls it): JSON-schema
+channels by topic, simulated-time stamps, metadata, the config attachment, chunk and summary indexes.
+Format details: the docstring of :mod:`studies.output.logs`."""
+
+from __future__ import annotations
+
+import model
+
+from .logs import (CHUNK_SIZE, CONFIG_ATTACHMENT, CONFIG_MEDIA_TYPE, Field, JSON_SCHEMA_DIALECT, MCAP_PROFILE, METADATA_NAME, POLES_METADATA_NAME, _Log, _TOPIC_DOC, _formulation_text, _json)
+
+
+def mcap_library() -> str:
+    """The MCAP header's library string: fixed for a given project and mcap version."""
+    import mcap
+
+    return f"ev-powertrain-study {model.__version__} (studies.output.logs); mcap-python {mcap.__version__}"
+
+
+def _schema(topic: str, fields: tuple[Field, ...]) -> dict:
+    props = {"t": {"type": "number", "description": "simulated time (sample time t[k])", "unit": "s"}}
+    for f in fields:
+        props[f.name] = {"type": "number", "description": f"{f.description} [{f.unit}]", "unit": f.unit}
+    return {
+        "$schema": JSON_SCHEMA_DIALECT,
+        "title": f"ev_powertrain{topic.replace('/', '.')}",
+        "description": _TOPIC_DOC[topic],
+        "type": "object",
+        "properties": props,
+        "required": list(props),
+        "additionalProperties": False,
+    }
+
+
+def _write_mcap(f, log: _Log) -> None:
+    """Write the MCAP stream to the open binary file ``f``."""
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    writer = Writer(f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+    writer.start(profile=MCAP_PROFILE, library=mcap_library())
+    channels = []
+    for topic in dict.fromkeys(fl.topic for fl in log.fields):
+        fields = tuple(fl for fl in log.fields if fl.topic == topic)
+        schema_id = writer.register_schema(name=f"ev_powertrain{topic.replace('/', '.')}", encoding="jsonschema",
+                                           data=_json(_schema(topic, fields), separators=(",", ":")).encode())
+        meta = {"formulation": _formulation_text(log.formulation), "study": log.study, "unit.t": "s",
+                **{f"unit.{fl.name}": fl.unit for fl in fields}}
+        cid = writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id, metadata=meta)
+        columns = [("t", log.t.tolist())] + [(fl.name, log.values[(topic, fl.name)].tolist()) for fl in fields]
+        channels.append((cid, columns))
+    t_ns = log.ns.tolist()
+    for k, stamp in enumerate(t_ns):
+        for cid, columns in channels:
+            data = _json({name: col[k] for name, col in columns}, separators=(",", ":")).encode()
+            writer.add_message(channel_id=cid, log_time=stamp, publish_time=stamp, sequence=k, data=data)
+    writer.add_metadata(METADATA_NAME, log.metadata)
+    if log.poles is not None:
+        writer.add_metadata(POLES_METADATA_NAME, {"columns": "real [1/s], imag [rad/s], mode",
+                                                  "table": _json(log.poles)})
+    if log.config_text is not None:
+        writer.add_attachment(create_time=0, log_time=0, name=CONFIG_ATTACHMENT, media_type=CONFIG_MEDIA_TYPE,
+                              data=log.config_text.encode("utf-8"))
+    writer.finish()
