@@ -78,6 +78,13 @@ def _resolve(sim_or_sys, p: Parameters | None, formulation: str | None):
     return sys, None
 
 
+def _system(sys_or_p, formulation: str | None):
+    """A system with declarations: ``sys_or_p`` itself, or the unified model at the parameters ``sys_or_p``."""
+    if isinstance(sys_or_p, Parameters):
+        return _resolve(None, sys_or_p, formulation)[0]
+    return _resolve(sys_or_p, None, None)[0]
+
+
 def _rows(sys) -> dict[str, np.ndarray]:
     """``signal -> row`` with ``signal = row @ [x; u]`` for a linear system (composed, or a single subsystem)."""
     rows = getattr(sys, "signal_rows", None)
@@ -120,7 +127,7 @@ def _quadratic(form, rows, size) -> np.ndarray:
 def power_forms(sys_or_p, formulation: str | None = None) -> dict[str, np.ndarray]:
     """``{term: Q}`` with ``P = z^T Q z`` [W], ``z = [x; u]``, for a linear system with declarations
     (or, given ``(p, formulation)``, the unified model)."""
-    sys = _resolve(sys_or_p, sys_or_p, formulation)[0] if isinstance(sys_or_p, Parameters) else _resolve(sys_or_p, None, None)[0]
+    sys = _system(sys_or_p, formulation)
     rows, size = _rows(sys), sys.nstates + sys.ninputs
     shown, _, _ = terms(sys)
     return {k: _quadratic(sys.physics.terms[k].form, rows, size) for k in shown}
@@ -128,7 +135,7 @@ def power_forms(sys_or_p, formulation: str | None = None) -> dict[str, np.ndarra
 
 def storage_forms(sys_or_p, formulation: str | None = None) -> dict[str, np.ndarray]:
     """``{store: Q}`` with ``E = z^T Q z`` [J] (stored energies)."""
-    sys = _resolve(sys_or_p, sys_or_p, formulation)[0] if isinstance(sys_or_p, Parameters) else _resolve(sys_or_p, None, None)[0]
+    sys = _system(sys_or_p, formulation)
     rows, size = _rows(sys), sys.nstates + sys.ninputs
     return {k: _quadratic(f, rows, size) for k, f in sys.physics.stores.items()}
 
