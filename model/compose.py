@@ -141,8 +141,6 @@ def compose(parts: Sequence, connections: Sequence[tuple[str, str]], inputs: Map
     sys.physics = physics
     sys.signals = signals
     sys.parts = tuple(names)
-    sys.output_signals = dict(outputs)
-    sys.input_signals = dict(inputs)
     return sys
 
 

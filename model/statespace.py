@@ -76,7 +76,7 @@ def _copy(sys: ct.StateSpace, name: str | None = None) -> ct.StateSpace:
     """A fresh ``StateSpace`` (callers may keep or alter it) with the composition's bookkeeping."""
     out = ct.ss(sys.A, sys.B, sys.C, sys.D, states=list(sys.state_labels), inputs=list(sys.input_labels),
                 outputs=list(sys.output_labels), name=name or sys.name)
-    for attr in ("physics", "signals", "signal_rows", "parts", "output_signals", "input_signals", "formulation"):
+    for attr in ("physics", "signals", "signal_rows", "parts", "formulation"):
         if hasattr(sys, attr):
             setattr(out, attr, getattr(sys, attr))
     return out
