@@ -34,6 +34,7 @@ import control as ct
 import numpy as np
 
 from . import subsystems
+from .subsystems import FORMULATIONS, _check_formulation
 from .compose import compose
 from .parameters import Parameters
 
@@ -47,14 +48,8 @@ STATES = ("Vc", "ia", "wm", "SOC")
 INPUTS = ("Voc", "T_load")
 #: Linear outputs added by ``extended=True``: terminal voltage and electromagnetic torque.
 EXTRA_OUTPUTS = ("Vterm", "Te")
-FORMULATIONS = ("paper", "thevenin")
 SIGNAL_UNITS = {"Vc": "V", "ia": "A", "wm": "rad/s", "SOC": "1", "Voc": "V", "T_load": "N m",
                 "Vterm": "V", "Te": "N m", "iL": "A", "Va": "V", "OCV": "V"}
-
-
-def _check_formulation(formulation: str) -> None:
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
 
 
 #: the unified model's wiring: the motor is fed by the battery terminals, the battery carries ia
