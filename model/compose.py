@@ -39,6 +39,8 @@ __all__ = ["compose", "signal_names", "is_linear"]
 
 
 def is_linear(sys) -> bool:
+    """A python-control ``StateSpace``: composed by ``interconnect`` and simulated exactly; anything
+    else is nonlinear (composed by the evaluator below, integrated by :func:`model.simulate`)."""
     return isinstance(sys, ct.StateSpace)
 
 

@@ -34,6 +34,7 @@ import pandas as pd
 import scipy.integrate
 import scipy.optimize
 
+from .compose import is_linear
 from .statespace import SIGNAL_UNITS
 from .zoh import BASE, BLOCK, _outputs, _phi, _recurrence, _rows_times, discretise, expm_balanced  # noqa: F401
 
@@ -42,11 +43,6 @@ __all__ = ["Simulation", "simulate", "time_grid", "step_inputs", "equilibrium", 
 
 #: Default tolerances and method of the nonlinear integrator (see the module docstring).
 RTOL, ATOL, METHOD = 1e-9, 1e-9, "Radau"
-
-
-def is_linear(sys) -> bool:
-    """A python-control ``StateSpace`` (simulated exactly); anything else is integrated."""
-    return isinstance(sys, ct.StateSpace)
 
 
 @dataclass(frozen=True)
