@@ -36,7 +36,7 @@ import scipy.optimize
 
 from .compose import is_linear
 from .statespace import SIGNAL_UNITS
-from .zoh import BASE, BLOCK, _outputs, _phi, _recurrence, _rows_times, discretise, expm_balanced  # noqa: F401
+from .zoh import _outputs, _phi, _recurrence, _rows_times, discretise, expm_balanced  # noqa: F401 (re-exported)
 
 __all__ = ["Simulation", "simulate", "time_grid", "step_inputs", "equilibrium", "integrator_states",
            "discretise", "linearize", "is_linear", "RTOL", "ATOL", "METHOD"]
