@@ -27,6 +27,11 @@ from pathlib import Path
 # .snakemake/ folder, not in the user's home directory (unless MPLCONFIGDIR is set already)
 os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" / "matplotlib"))
 
+# one BLAS thread per job: the jobs themselves use the cores (on 2 cores a threaded BLAS beside a
+# second job made the same product up to 2x slower); set the variables yourself to override
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 configfile: "config/paper.yaml"
 
 # --- validate before any job (studies/settings.py), once: the model's parameter rules, the JSON

@@ -13,23 +13,10 @@ absolute times.  (The tests assert no wall-clock duration; this script replaces 
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from studies import claims, common  # noqa: E402
-
-
-def best(f, repeat: int) -> float:
-    """Smallest wall time [s] of ``repeat`` calls of ``f``."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+from _common import ROOT, best, machine  # noqa: I001  (first: sets the BLAS threads before numpy loads)
+from studies import claims, common
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -48,10 +35,11 @@ def main(argv: list[str] | None = None) -> None:
     p, settings = common.parameters(config), config["studies"]
     s = common.step_settings(config, "step_load")
     claims.compute(p, settings)                     # warm-up: imports, caches of the libraries
-    t_ref = best(lambda: common.step_simulation(p, "paper", s), args.repeat)
-    t_claims = best(lambda: claims.compute(p, settings), args.repeat)
+    t_ref, _ = best(lambda: common.step_simulation(p, "paper", s), args.repeat)
+    t_claims, _ = best(lambda: claims.compute(p, settings), args.repeat)
     n = int(round(float(s["horizon_s"]) / float(s["dt_s"])))
     rows = len(claims.compute(p, settings))
+    print(machine())
     print(f"code: {Path(claims.__file__).parent}; config: {args.config}; best of {args.repeat}")
     print(f"{f'reference: one load-step model.simulate ({n} steps)':52s} {t_ref:9.4f} s")
     print(f"{f'studies.claims.compute ({rows} rows)':52s} {t_claims:9.4f} s")

@@ -11,43 +11,35 @@ path (the nonlinear battery with constant parameters composed with the drivetrai
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
 
+from _common import best, machine  # noqa: I001  (first: sets the BLAS threads before numpy loads)
 import control as ct
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import model  # noqa: E402
-from studies.settings import load_parameters  # noqa: E402
-from model import energy  # noqa: E402
+import model
+from model import energy
+from studies.settings import load_parameters
 
 
-def best(f, repeat=3):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
-
-
-def main(n: int = 100_000) -> None:
+def main(n: int = 1_000_000) -> None:
     p = load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
     sys_ = model.unified(p, "paper", extended=True)
     t = np.linspace(0.0, n * 1e-4, n + 1)
     u = model.step_inputs(t, 400.0, 0.0, 50.0, t[n // 2])
     x0 = model.initial_state_vector(p)
-    t_ours, sim = best(lambda: model.simulate(sys_, t, u, x0))
+    t_ours, sim = best(lambda: model.simulate(sys_, t, u, x0), repeat=5)
     t_ct, ref = best(lambda: ct.forced_response(ct.c2d(sys_, 1e-4, "zoh"), T=t, U=u.T, X0=x0), repeat=1)
     t_en, _ = best(lambda: energy.energies(sim, p, "paper"))
-    diff = np.max(np.abs(ref.states.T - sim.x) / (np.abs(sim.x).max(axis=0) + 1e-300))
-    print(f"steps: {n}")
-    print(f"model.simulate            {t_ours:8.3f} s")
-    print(f"control.forced_response   {t_ct:8.3f} s   (ratio {t_ct / t_ours:5.2f}x slower)")
+    diff = max(np.max(np.abs(want - got) / (np.abs(want).max(axis=0) + 1e-300))
+               for want, got in ((ref.states.T, sim.x), (ref.outputs.T, sim.y)))
+    print(machine())
+    print(f"steps: {n} (unified model, extended outputs, dt = 1e-4 s, a load step half way)")
+    print(f"model.simulate            {t_ours:8.3f} s   (best of 5)")
+    print(f"control.forced_response   {t_ct:8.3f} s   ({t_ct / t_ours:.0f}x: model.simulate is that many times faster;"
+          f" target >= 50x)")
     print(f"model.energy.energies     {t_en:8.3f} s")
-    print(f"max relative difference   {diff:.2e}")
+    print(f"max relative difference   {diff:.2e}   (states and outputs, against forced_response; target <= 1e-9)")
 
 
 def nonlinear(n: int = 6_000) -> None:
@@ -74,7 +66,7 @@ def nonlinear(n: int = 6_000) -> None:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=100_000, help="steps of the LTI run (default 100000)")
+    ap.add_argument("--steps", type=int, default=1_000_000, help="steps of the LTI run (default 1000000)")
     ap.add_argument("--nonlinear-steps", type=int, default=6_000, help="samples of the nonlinear run (default 6000)")
     args = ap.parse_args()
     main(args.steps)

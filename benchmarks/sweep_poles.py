@@ -12,17 +12,15 @@ of the eigenvalues on the M sets.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 import warnings
-from pathlib import Path
 
+from _common import machine  # noqa: I001  (first: sets the BLAS threads before numpy loads)
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import model  # noqa: E402
-from model.parameters import PAPER  # noqa: E402
+import model
+from model.parameters import PAPER
 
 
 def table(n: int, seed: int = 0) -> pd.DataFrame:
@@ -72,6 +70,7 @@ def main(n: int, m: int) -> None:
     lam_np = np.take_along_axis(lam_np, np.lexsort((lam_np.imag, lam_np.real), axis=1), axis=1)
     dev_np = float(np.max(np.abs(lam_np - poles) / np.maximum(np.abs(lam_np), 1e-12)))
     complex_share = float(np.mean(np.abs(poles.imag).max(axis=1) > 0))
+    print(machine())
     print(f"parameter sets: {n} ({complex_share:.0%} with a complex pair)")
     print(f"model.sweep_poles                 {t_batch:8.3f} s")
     print(f"python-control loop (per set)     {t_loop * 1e6:8.1f} us   -> {t_loop * n:8.1f} s for {n} sets "

@@ -229,28 +229,41 @@ class _Evaluator:
         return vals
 
 
-def _bmm(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """Batched product in component-major layout: ``X (r, k, ...)``, ``Y (k, c, ...)`` -> ``(r, c, ...)``.
+def _bmm(X: np.ndarray, Y: np.ndarray, xnz: np.ndarray, ynz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched product in component-major layout: ``X (r, k, ...)``, ``Y (k, c, ...)`` -> ``(r, c, ...)``,
+    with the structural non-zero patterns ``xnz (r, k)``, ``ynz (k, c)`` of the factors; returns the
+    product and its pattern.
 
-    One vector operation per non-zero pair of entries (structurally zero entries, e.g. of a selection
-    matrix, are skipped): for the small matrices of a subsystem and a batch of 1e6 parameter sets
-    this is ~10x faster than numpy's stacked ``matmul``."""
+    One vector operation per structurally non-zero pair of entries (the zero entries of a selection
+    matrix or of a block structure are skipped, and found once, not per product): for the small
+    matrices of a subsystem and a batch of 1e6 parameter sets this is ~10x faster than numpy's
+    stacked ``matmul``."""
     r, k = X.shape[:2]
     c = Y.shape[1]
     batch = np.broadcast_shapes(X.shape[2:], Y.shape[2:])
-    out = np.zeros((r, c) + batch)
-    xnz = np.any(X.reshape(r, k, -1) != 0, axis=2)       # structurally non-zero entries, one pass each
-    ynz = np.any(Y.reshape(k, c, -1) != 0, axis=2)
+    out = np.empty((r, c) + batch)
+    onz = np.zeros((r, c), bool)
     for i in range(r):
         for j in range(c):
-            for q in range(k):
-                if xnz[i][q] and ynz[q][j]:
-                    out[i, j] += X[i, q] * Y[q, j]
-    return out
+            terms = [q for q in range(k) if xnz[i, q] and ynz[q, j]]
+            if not terms:
+                out[i, j] = 0.0
+                continue
+            onz[i, j] = True
+            out[i, j] = X[i, terms[0]] * Y[terms[0], j]
+            for q in terms[1:]:
+                out[i, j] += X[i, q] * Y[q, j]
+    return out, onz
+
+
+def _pattern(X: np.ndarray) -> np.ndarray:
+    """Structural non-zero pattern ``(rows, cols)`` of a component-major batch ``X (rows, cols, ...)``."""
+    return np.any(X.reshape(X.shape[0], X.shape[1], -1) != 0, axis=2)
 
 
 def interconnect_matrices(parts, connections: Sequence[tuple[str, str]], inputs: Mapping[str, str],
-                          states: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+                          states: Sequence[str] | None = None,
+                          batch_last: bool = False) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """``(A, B, state_names)`` of the composition of *batches* of linear parts, in plain numpy.
 
     ``parts``: ``[(name, states, inputs, outputs, (A, B, C, D))]`` with matrices of shape
@@ -260,7 +273,8 @@ def interconnect_matrices(parts, connections: Sequence[tuple[str, str]], inputs:
     ``A = A_blk + B_blk M K C_blk`` and ``B = B_blk M E`` with ``M = (I - K D_blk)^-1`` (a finite
     series when there is no algebraic loop).  Used where thousands of parameter sets are composed
     at once (:func:`model.modes.sweep_poles`); :func:`compose` is the single-system path.
-    Returns ``A (..., n, n)``, ``B (..., n, m)``.
+    Returns ``A (..., n, n)``, ``B (..., n, m)``; with ``batch_last``, ``A (n, n, ...)`` and
+    ``B (n, m, ...)`` (the working layout: every entry a contiguous vector over the batch).
     """
     names = [p[0] for p in parts]
     # component-major layout (rows, cols, batch...): every entry a contiguous vector over the batch
@@ -295,25 +309,31 @@ def interconnect_matrices(parts, connections: Sequence[tuple[str, str]], inputs:
     E = np.zeros((U, len(inputs)) + (1,) * len(batch))
     for j, q in enumerate(inputs.values()):
         E[idx(q, "in"), j] = 1.0
-    KD = _bmm(K, Db)                                # (U, U, batch)
+    nzK, nzE, nzA, nzB, nzC, nzD = (_pattern(X) for X in (K, E, Ab, Bb, Cb, Db))
+    KD, nzKD = _bmm(K, Db, nzK, nzD)               # (U, U, batch)
     M = np.zeros((U, U) + batch)
     for i in range(U):
         M[i, i] = 1.0
-    term = M.copy()
+    nzM = np.eye(U, dtype=bool)
+    term, nzT = M, nzM
     for _ in range(U + 1):                          # (I - KD)^-1 = I + KD + (KD)^2 + ... (nilpotent: no loop)
-        term = _bmm(term, KD)
-        if not np.any(term):
+        term, nzT = _bmm(term, KD, nzT, nzKD)
+        if not nzT.any():
             break
-        M += term
+        M = M + term
+        nzM = nzM | nzT
     else:
         raise ValueError("the interconnection has an algebraic loop; interconnect_matrices needs none")
-    BM = _bmm(Bb, M)
-    A = Ab + _bmm(BM, _bmm(K, Cb))
-    B = _bmm(BM, E)
+    BM, nzBM = _bmm(Bb, M, nzB, nzM)
+    KC, nzKC = _bmm(K, Cb, nzK, nzC)
+    BMKC, _ = _bmm(BM, KC, nzBM, nzKC)
+    A = Ab + BMKC
+    B, _ = _bmm(BM, E, nzBM, nzE)
     short = [x for p in parts for x in p[1]]
     labels = [x if short.count(x) == 1 else f"{p[0]}.{x}" for p in parts for x in p[1]]
     order = list(states) if states is not None else labels
     perm = [labels.index(x) for x in order]
-    A = np.moveaxis(A[perm][:, perm], (0, 1), (-2, -1))
-    B = np.moveaxis(B[perm], (0, 1), (-2, -1))
-    return A, B, order
+    A, B = A[perm][:, perm], B[perm]
+    if batch_last:
+        return A, B, order
+    return np.moveaxis(A, (0, 1), (-2, -1)), np.moveaxis(B, (0, 1), (-2, -1)), order

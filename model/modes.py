@@ -233,8 +233,8 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
         d = SimpleNamespace(Ra=w["Ra"], La=w["La"], Kt=w["Kt"], Kv=w["Kv"], Jeq=w["Jeq"], Beq=w["Beq"])
         parts = [("battery", *BATTERY_SIGNALS, battery_matrices(b, formulation)),
                  ("drivetrain", *DRIVETRAIN_SIGNALS, drivetrain_matrices(d))]
-        A, _, _ = interconnect_matrices(parts, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, STATES)
-        out[a:a + SWEEP_CHUNK] = batched_poles(A)
+        A, _, _ = interconnect_matrices(parts, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, STATES, batch_last=True)
+        out[a:a + SWEEP_CHUNK] = _poles_batch_last(A)
     return out
 
 
@@ -254,40 +254,45 @@ def batched_poles(A: np.ndarray) -> np.ndarray:
     A = np.asarray(A, float)
     if A.ndim == 2:
         A = A[None]
-    n, k, _ = A.shape
-    zero = [j for j in range(k) if not np.any(A[:, :, j])]
+    return _poles_batch_last(np.moveaxis(A, 0, -1))
+
+
+def _poles_batch_last(A: np.ndarray) -> np.ndarray:
+    """:func:`batched_poles` of ``A`` in batch-last layout ``(k, k, n)`` (each entry a vector over the
+    batch, as :func:`model.compose.interconnect_matrices` builds them); returns ``(n, k)``."""
+    k, _, n = A.shape
+    zero = [j for j in range(k) if not np.any(A[:, j])]
     keep = [j for j in range(k) if j not in zero]
-    R = A[:, keep][:, :, keep]
     m = len(keep)
     if m == 3:
-        lam = _cubic_eigenvalues(R)
+        lam = _cubic_eigenvalues([[np.ascontiguousarray(A[i, j]) for j in keep] for i in keep])
     elif m:
-        lam = np.linalg.eigvals(R)
+        lam = np.linalg.eigvals(np.moveaxis(A[keep][:, keep], -1, 0))
     else:
         lam = np.zeros((n, 0), complex)
-    lam = np.concatenate([lam, np.zeros((n, len(zero)), complex)], axis=1)
-    order = np.lexsort((lam.imag, lam.real), axis=1)
-    return np.take_along_axis(lam, order, axis=1)
+    if zero:
+        lam = np.concatenate([lam, np.zeros((n, len(zero)), complex)], axis=1)
+    return np.sort(lam, axis=1)          # complex sort: by real part, then imaginary part
 
 
-def _cubic_eigenvalues(R: np.ndarray) -> np.ndarray:
+def _cubic_eigenvalues(R) -> np.ndarray:
     """Eigenvalues of a batch of 3x3 matrices in closed form, in real arithmetic (see :func:`batched_poles`).
 
+    ``R[i][j]`` is entry ``(i, j)`` as a vector over the batch.
     ``det(sI - R) = s^3 + a s^2 + b s + c`` (trace, principal minors, determinant).  With
     ``s = t - a/3``: ``t^3 + p t + q = 0``.  Three real roots (``(q/2)^2 + (p/3)^3 <= 0``): the
     trigonometric form.  One real root: ``u = cbrt(-q/2 - sign(q) sqrt(D))``, ``t = u - p/(3u)``
     (no cancellation), then the conjugate pair from the deflated quadratic.  Every real root gets
     two Newton steps on the cubic (kept only where they lower the residual).
     """
-    a = -(R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2])
-    b = (R[:, 0, 0] * R[:, 1, 1] - R[:, 0, 1] * R[:, 1, 0] + R[:, 0, 0] * R[:, 2, 2] - R[:, 0, 2] * R[:, 2, 0]
-         + R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
-    c = -(R[:, 0, 0] * (R[:, 1, 1] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 1])
-          - R[:, 0, 1] * (R[:, 1, 0] * R[:, 2, 2] - R[:, 1, 2] * R[:, 2, 0])
-          + R[:, 0, 2] * (R[:, 1, 0] * R[:, 2, 1] - R[:, 1, 1] * R[:, 2, 0]))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    a = -(r00 + r11 + r22)
+    b = r00 * r11 - r01 * r10 + r00 * r22 - r02 * r20 + r11 * r22 - r12 * r21
+    c = -(r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20) + r02 * (r10 * r21 - r11 * r20))
     p = b - a * a / 3.0
-    q = 2.0 * a ** 3 / 27.0 - a * b / 3.0 + c
-    D = (q / 2.0) ** 2 + (p / 3.0) ** 3
+    q = (2.0 / 27.0 * a * a - b / 3.0) * a + c
+    hq, tp = q / 2.0, p / 3.0
+    D = hq * hq + tp * tp * tp                 # (products: float powers cost a libm call per element)
     three = D <= 0
     n = a.size
     roots = np.empty((n, 3))

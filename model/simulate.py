@@ -36,7 +36,7 @@ import scipy.optimize
 
 from .compose import is_linear
 from .statespace import SIGNAL_UNITS
-from .zoh import _outputs, _phi, _recurrence, _rows_times, discretise, expm_balanced  # noqa: F401 (re-exported)
+from .zoh import _phi, _recurrence, _run, discretise, expm_balanced  # noqa: F401 (re-exported)
 
 __all__ = ["Simulation", "simulate", "time_grid", "step_inputs", "equilibrium", "integrator_states",
            "discretise", "linearize", "is_linear", "RTOL", "ATOL", "METHOD"]
@@ -136,7 +136,7 @@ def _check_args(sys, t, u, x0):
     n, m = sys.nstates, sys.ninputs
     if u.ndim == 1 and m == 1 and u.shape == t.shape:
         u = u[:, None]
-    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+    if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or not (np.diff(t) > 0).all():
         raise ValueError("t: must be a finite, strictly increasing 1-D array of at least 2 samples")
     if u.shape != (t.size, m):
         raise ValueError(f"u: shape {u.shape}, expected {(t.size, m)} (one column per input {list(sys.input_labels)})")
@@ -169,36 +169,60 @@ def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | Non
     # are one run, discretised once with the run's mean step (t_b - t_a)/(b - a), which puts every
     # sample on its time stamp to within that rounding.  Breakpoints and a shorter last step start
     # new runs; runs with the same step share one matrix exponential.
-    brk = np.nonzero(np.abs(np.diff(h)) > STEP_RTOL * np.maximum(h[1:], h[:-1]))[0] + 1
+    if h.max() - h.min() <= STEP_RTOL * h.min():
+        brk = np.empty(0, int)           # uniform: one run (the common case, checked in one pass)
+    else:
+        brk = np.nonzero(np.abs(np.diff(h)) > STEP_RTOL * np.maximum(h[1:], h[:-1]))[0] + 1
     starts = np.concatenate([[0], brk]).astype(int)
     ends = np.concatenate([brk, [h.size]]).astype(int)
-    mats: dict = {}
-    # Propagate the deviation dx = x - x0: dx[k+1] = Ad dx[k] + Phi1 (A x0 + B u[k]), since
+    # Propagate the deviation s = x - x0: s[k+1] = Ad s[k] + Phi1 (A x0 + B u[k]), since
     # Ad - I = Phi1 A and Bd = Phi1 B.  A state that moves little relative to its size (SOC near 1,
     # Vc near Voc) keeps its full precision, and an equilibrium start (A x0 + B u = 0 up to
-    # rounding) injects no drift.  The recursion runs by blocks (:func:`_recurrence`): vectorised,
-    # and accurate to ~1e-15 relative over 1e6 steps (a plain float64 loop lets a running sum
-    # such as SOC drift by ~1e-11).
-    dx = np.empty((t.size, n))
-    dx[0] = 0.0
+    # rounding) injects no drift.  Each run is one blocked matrix product (:func:`model.zoh._run`)
+    # that writes the states and the outputs that are not states, side by side, once.
+    p0 = _state_prefix(C, D)             # outputs[:p0] are the states[:p0] themselves
+    Cq, Dq = C[p0:], D[p0:]
+    O = np.vstack([np.eye(n), Cq])
+    P = np.vstack([np.zeros((n, B.shape[1])), Dq])
+    z0 = O @ x0
+    mats: dict = {}
+    N = h.size
+    Z = None
+    s = np.zeros(n)
     for a, b in zip(starts, ends):
         step = (t[b] - t[a]) / (b - a)
         key = round(step / h.max(), 12)
         if key not in mats:
             mats[key] = _phi(A, step)
         Ad, phi1 = mats[key]
-        # Phi1 (A x0 + B u) = Bd u + (Ad - I) x0
-        drive = _rows_times(u[a:b], phi1 @ B) + (phi1 @ (A @ x0))
-        dx[a + 1:b + 1] = _recurrence(Ad, drive, dx[a])
-    x = dx
-    x += x0
-    y = _outputs(x, u, C, D)
+        Zr, s = _run(Ad, phi1 @ B, phi1 @ (A @ x0), O, P, z0, s, u[a:b])
+        if a == 0 and b == N:
+            Z = Zr[:N + 1]
+        else:
+            if Z is None:
+                Z = np.empty((N + 1, O.shape[0]))
+            Z[a:b + 1] = Zr[:b - a + 1]   # row b is overwritten by the next run (its input)
+    Z[N, n:] += Dq @ u[N]                 # the last sample's feedthrough
+    Z.flags.writeable = False
+    x = Z[:, :n]
+    y = Z[:, np.r_[0:p0, n:n + Cq.shape[0]]] if p0 < n else Z[:, :n + Cq.shape[0]]
+    if p0 < n:
+        y.flags.writeable = False
     return Simulation(t=t, u=u, x=x, y=y, inputs=tuple(sys.input_labels), states=tuple(sys.state_labels),
                       outputs=tuple(sys.output_labels), meta=dict(meta or {}), system=sys)
 
 
 #: Relative difference below which consecutive steps count as one uniform step (grid rounding).
 STEP_RTOL = 1e-9
+
+
+def _state_prefix(C: np.ndarray, D: np.ndarray) -> int:
+    """How many leading outputs are the leading states themselves (output i = state i: a unit row
+    of ``C`` at column i, no feedthrough); those share the states' memory in a :class:`Simulation`."""
+    k = 0
+    while k < min(C.shape) and C[k, k] == 1.0 and np.count_nonzero(C[k]) == 1 and not np.any(D[k]):
+        k += 1
+    return k
 
 
 def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:

@@ -260,7 +260,12 @@ def run_entry_point(*args: str, cwd: pathlib.Path = REPO):
                     runpy.run_module(args[1], run_name="__main__", alter_sys=True)
                 else:
                     sys.argv = list(args)
-                    runpy.run_path(args[0], run_name="__main__")
+                    # the interpreter puts a script's folder first on sys.path (its sibling modules)
+                    sys.path.insert(0, os.path.dirname(os.path.abspath(args[0])))
+                    try:
+                        runpy.run_path(args[0], run_name="__main__")
+                    finally:
+                        sys.path.pop(0)
             except SystemExit as e:
                 code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
                 if not isinstance(e.code, (int, type(None))):

@@ -40,7 +40,8 @@ ENTRY_POINTS = (
        (["-m", "studies", "run", "step_load"], "python -m studies run step_load"),
        (["-m", "studies.check"], "python -m studies.check"),
        (["-m", "studies.settings"], "python -m studies.settings"),
-       *[([f"benchmarks/{p.name}"], p.name) for p in sorted((REPO / "benchmarks").glob("*.py"))]]
+       *[([f"benchmarks/{p.name}"], p.name) for p in sorted((REPO / "benchmarks").glob("*.py"))
+         if not p.name.startswith("_")]]   # _common.py: shared helpers, not a script
 )
 
 

@@ -9,6 +9,7 @@ import control as ct
 import numpy as np
 import pytest
 import scipy.integrate
+import scipy.linalg
 
 import model
 from model import transient
@@ -495,3 +496,75 @@ def test_long_run_keeps_the_soc_integral_precise(paper_params):
     dsoc = sim["SOC"] - sim["SOC"][0]
     expected = -q / paper_params.battery.Qnom
     assert np.max(np.abs(dsoc - expected)) <= 1e-13 * abs(expected[-1]) + 4 * np.finfo(float).eps
+
+
+def test_agrees_with_forced_response_on_a_long_horizon(paper_params):
+    """1e5 steps of the unified model under random piecewise-constant inputs: python-control's
+    own ZOH simulation of the same system agrees to 1e-9 relative (the issue's bar), states and outputs."""
+    sys = model.unified(paper_params, "paper", extended=True)
+    n = 100_000
+    t = np.linspace(0.0, n * 1e-4, n + 1)
+    rng = np.random.default_rng(7)
+    u = np.repeat(np.column_stack([VOC + rng.normal(0, 5, n // 1000 + 1), rng.normal(0, 60, n // 1000 + 1)]),
+                  1000, axis=0)[:t.size]
+    x0 = model.initial_state_vector(paper_params)
+    sim = model.simulate(sys, t, u, x0)
+    ref = ct.forced_response(ct.c2d(sys, 1e-4, "zoh"), T=t, U=u.T, X0=x0)
+    for got, want in ((sim.x, ref.states.T), (sim.y, ref.outputs.T)):
+        err = np.max(np.abs(got - want), axis=0) / np.max(np.abs(want), axis=0)
+        assert np.all(err < 1e-9), err
+
+
+def _triangular_pair(a, b, t, u0, x0):
+    """Exact response of x0' = a x0 + x1, x1' = b x1 + u0 (constant u0) by hand, stable for b -> a:
+    the coupling term e^{a t} (e^{(b-a) t} - 1)/(b - a) is written with expm1 (t e^{a t} at b = a)."""
+    x1ss = -u0 / b
+    x1 = x1ss + (x0[1] - x1ss) * np.exp(b * t)
+    d = (b - a) * t
+    phi = np.exp(a * t) * t * np.where(d == 0, 1.0, np.expm1(d) / np.where(d == 0, 1.0, d))
+    x0t = np.exp(a * t) * x0[0] + x1ss * np.expm1(a * t) / a + (x0[1] - x1ss) * phi
+    return np.column_stack([x0t, x1])
+
+
+@pytest.mark.parametrize("split", [0.0, 1e-9, 1e-4])
+def test_double_and_nearly_double_poles_are_exact(split):
+    """A critically damped pair (a Jordan block: no eigenvector basis) and pairs split by 1e-9 and
+    1e-4 relative: the blocked scheme uses no eigen-decomposition, so each is exact to rounding,
+    over a long run (5e4 steps) with outputs that mix states and feedthrough.  (The reference is
+    written by hand: scipy's expm itself loses ~5e-10 on the pair split by 1e-9.)"""
+    A = np.array([[-2.0, 1.0], [0.0, -2.0 * (1 + split)]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[1.0, 0.0], [0.5, 1.0]])
+    D = np.array([[0.0], [2.0]])
+    sys = ct.ss(A, B, C, D)
+    t = np.linspace(0.0, 50.0, 50_001)
+    x0, u0 = np.array([1.0, -0.5]), np.array([3.0])
+    sim = model.simulate(sys, t, np.full((t.size, 1), u0[0]), x0)
+    exact = _triangular_pair(A[0, 0], A[1, 1], t, u0[0], x0)
+    np.testing.assert_allclose(sim.x, exact, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(sim.y, exact @ C.T + u0 @ D.T, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("outputs", ["states first", "no state first", "a state later"])
+def test_outputs_in_any_order_with_feedthrough_on_a_broken_grid(paper_params, outputs):
+    """Outputs that are the leading states share their memory; any other arrangement is computed
+    alongside; the result equals C x + D u sample by sample, also across runs of different steps."""
+    base = model.unified(paper_params, "paper")
+    A, B = np.asarray(base.A), np.asarray(base.B)
+    C = {"states first": np.vstack([np.eye(4), [[1.0, -0.04, 0, 0]]]),
+         "no state first": np.array([[1.0, -0.04, 0, 0], [0, 0, 1.0, 0]]),
+         "a state later": np.array([[2.0, 0, 0, 0], [0, 1.0, 0, 0]])}[outputs]
+    D = np.zeros((C.shape[0], 2))
+    D[-1] = [0.25, -0.5]
+    sys = ct.ss(A, B, C, D)
+    t = np.concatenate([np.linspace(0, 1, 1001), np.linspace(1.0005, 2, 200), [2.25]])
+    rng = np.random.default_rng(3)
+    u = np.column_stack([VOC + rng.normal(0, 3, t.size), rng.normal(0, 40, t.size)])
+    sim = model.simulate(sys, t, u, model.initial_state_vector(paper_params))
+    np.testing.assert_allclose(sim.y, sim.x @ C.T + u @ D.T, rtol=1e-13, atol=1e-12)
+    x = [model.initial_state_vector(paper_params)]
+    for k, h in enumerate(np.diff(t)):     # step by step, one exact discretisation per step
+        E = scipy.linalg.expm(np.block([[A, B], [np.zeros((2, 6))]]) * h)
+        x.append(E[:4, :4] @ x[-1] + E[:4, 4:] @ u[k])
+    np.testing.assert_allclose(sim.x, np.array(x), rtol=1e-11, atol=1e-9)
+    assert not sim.x.flags.writeable and not sim.y.flags.writeable
