@@ -35,7 +35,7 @@ import numpy as np
 
 from .physics import Physics
 
-__all__ = ["compose", "signal_names", "is_linear"]
+__all__ = ["compose", "signal_names", "is_linear", "interconnect_matrices", "interconnect_system"]
 
 
 def is_linear(sys) -> bool:
@@ -264,7 +264,15 @@ def _pattern(X: np.ndarray) -> np.ndarray:
 def interconnect_matrices(parts, connections: Sequence[tuple[str, str]], inputs: Mapping[str, str],
                           states: Sequence[str] | None = None,
                           batch_last: bool = False) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """``(A, B, state_names)`` of the composition of *batches* of linear parts, in plain numpy.
+    """``(A, B, state_names)`` of :func:`interconnect_system` (no outputs)."""
+    A, B, _, _, order = interconnect_system(parts, connections, inputs, {}, states, batch_last)
+    return A, B, order
+
+
+def interconnect_system(parts, connections: Sequence[tuple[str, str]], inputs: Mapping[str, str],
+                        outputs: Mapping[str, str], states: Sequence[str] | None = None,
+                        batch_last: bool = False):
+    """``(A, B, C, D, state_names)`` of the composition of *batches* of linear parts, in plain numpy.
 
     ``parts``: ``[(name, states, inputs, outputs, (A, B, C, D))]`` with matrices of shape
     ``(..., rows, cols)`` (a batch of parameter sets, e.g. from :func:`model.subsystems.battery_matrices`
@@ -273,8 +281,11 @@ def interconnect_matrices(parts, connections: Sequence[tuple[str, str]], inputs:
     ``A = A_blk + B_blk M K C_blk`` and ``B = B_blk M E`` with ``M = (I - K D_blk)^-1`` (a finite
     series when there is no algebraic loop).  Used where thousands of parameter sets are composed
     at once (:func:`model.modes.sweep_poles`); :func:`compose` is the single-system path.
-    Returns ``A (..., n, n)``, ``B (..., n, m)``; with ``batch_last``, ``A (n, n, ...)`` and
-    ``B (n, m, ...)`` (the working layout: every entry a contiguous vector over the batch).
+    ``outputs`` maps output names to qualified part outputs (``{"Vterm": "battery.Vterm"}``), as
+    for :func:`compose`: ``y = C x + D u`` with ``C = (C_blk + D_blk M K C_blk)[rows]`` and
+    ``D = (D_blk M E)[rows]``.  Returns ``A (..., n, n)``, ``B (..., n, m)``, ``C (..., p, n)``,
+    ``D (..., p, m)``; with ``batch_last``, the batch axes last (``A (n, n, ...)``: the working
+    layout, every entry a contiguous vector over the batch).
     """
     names = [p[0] for p in parts]
     # component-major layout (rows, cols, batch...): every entry a contiguous vector over the batch
@@ -329,11 +340,21 @@ def interconnect_matrices(parts, connections: Sequence[tuple[str, str]], inputs:
     BMKC, _ = _bmm(BM, KC, nzBM, nzKC)
     A = Ab + BMKC
     B, _ = _bmm(BM, E, nzBM, nzE)
+    rows = [idx(q, "out") for q in outputs.values()]
+    if rows:
+        Cs, Ds, nzCs, nzDs = Cb[rows], Db[rows], nzC[rows], nzD[rows]
+        DM, nzDM = _bmm(Ds, M, nzDs, nzM)
+        DMKC, _ = _bmm(DM, KC, nzDM, nzKC)
+        C = Cs + DMKC
+        D, _ = _bmm(DM, E, nzDM, nzE)
+    else:
+        C, D = np.zeros((0, X) + batch), np.zeros((0, len(inputs)) + batch)
     short = [x for p in parts for x in p[1]]
     labels = [x if short.count(x) == 1 else f"{p[0]}.{x}" for p in parts for x in p[1]]
     order = list(states) if states is not None else labels
     perm = [labels.index(x) for x in order]
-    A, B = A[perm][:, perm], B[perm]
+    A, B, C = A[perm][:, perm], B[perm], C[:, perm]
     if batch_last:
-        return A, B, order
-    return np.moveaxis(A, (0, 1), (-2, -1)), np.moveaxis(B, (0, 1), (-2, -1)), order
+        return A, B, C, D, order
+    last = lambda X: np.moveaxis(X, (0, 1), (-2, -1))   # noqa: E731
+    return last(A), last(B), last(C), last(D), order

@@ -31,7 +31,7 @@ import scipy.linalg
 from .simulate import equilibrium, integrator_states
 
 __all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",
-           "modal_split", "sweep_poles", "batched_poles", "SWEEP_COLUMNS", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL",
+           "modal_split", "sweep_poles", "batched_poles", "table_values", "unified_batch", "cubic_roots", "SWEEP_COLUMNS", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL",
            "REAL_TOL"]
 
 LABELS = {"Vc": "electrochemical", "ia": "electrical", "wm": "electromechanical", "SOC": "energy (SOC)"}
@@ -182,25 +182,12 @@ SWEEP_COLUMNS = ("Voc", "Rs", "Rth", "Cth", "Qnom_Ah", "Ra", "La", "Kt", "Kv", "
 SWEEP_CHUNK = 16384
 
 
-def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
-    """Poles of the unified model for every row of ``table``: an ``(n, 4)`` complex array, each row
-    sorted by real part, then imaginary part.
-
-    ``table`` (a pandas DataFrame, or a mapping of equal-length arrays) has one column per parameter
-    of :data:`SWEEP_COLUMNS`; a missing column takes the value of ``base`` (default: the paper's
-    Section 5.3 set, :meth:`model.Parameters.paper`).  Values are validated by the parameters'
-    rules first (a bad value raises :class:`model.ParameterError` naming the column, the row and
-    the rule).  The poles are those of ``model.unified(p, formulation)`` (the same in both
-    formulations): the subsystems' own matrix builders on arrays (:func:`model.subsystems.battery_matrices`,
-    :func:`~model.subsystems.drivetrain_matrices`), composed with the unified wiring by
-    :func:`model.compose.interconnect_matrices`, then :func:`batched_poles`.
-    """
-    from types import SimpleNamespace
-
-    from .compose import interconnect_matrices
+def table_values(table, base=None) -> dict[str, np.ndarray]:
+    """``{column: float array}`` for every name of :data:`SWEEP_COLUMNS` from a parameter table
+    (a DataFrame or a mapping of equal-length arrays; a missing column takes ``base``'s value,
+    default the paper's set), validated by the parameters' rules: an unknown column or a bad value
+    raises :class:`model.ParameterError` naming the column, the row and the rule."""
     from .parameters import ParameterError, Parameters, check_value
-    from .statespace import STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS
-    from .subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
 
     base = base or Parameters.paper()
     columns = list(table.keys())
@@ -218,6 +205,8 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
         section, rule = rules[k]
         if k in table:
             arr = np.asarray(table[k], dtype=float).reshape(-1)
+            if arr.size != n:
+                raise ParameterError(k, None, f"has {arr.size} rows, the table {n}")
             bad = ~np.isfinite(arr) | ((arr <= 0) if rule == "must be > 0" else (arr < 0) if rule == "must be >= 0"
                                        else np.zeros(arr.shape, bool))
             if bad.any():
@@ -225,17 +214,62 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
                 check_value(f"{section}.{k} (row {i})", float(arr[i]), rule)   # raises with the rule named
             v[k] = arr
         else:
-            v[k] = np.full(n, getattr(getattr(base, section), k))
+            v[k] = np.full(n, float(getattr(getattr(base, section), k)))
+    return v
+
+
+def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
+    """Poles of the unified model for every row of ``table``: an ``(n, 4)`` complex array, each row
+    sorted by real part, then imaginary part.
+
+    ``table`` (a pandas DataFrame, or a mapping of equal-length arrays) has one column per parameter
+    of :data:`SWEEP_COLUMNS`; a missing column takes the value of ``base`` (default: the paper's
+    Section 5.3 set, :meth:`model.Parameters.paper`).  Values are validated by the parameters'
+    rules first (a bad value raises :class:`model.ParameterError` naming the column, the row and
+    the rule).  The poles are those of ``model.unified(p, formulation)`` (the same in both
+    formulations): the subsystems' own matrix builders on arrays (:func:`model.subsystems.battery_matrices`,
+    :func:`~model.subsystems.drivetrain_matrices`), composed with the unified wiring by
+    :func:`model.compose.interconnect_matrices`, then :func:`batched_poles`.
+    """
+    from .statespace import STATES
+
+    v = table_values(table, base)
+    n = v["Rs"].size
     out = np.empty((n, len(STATES)), complex)
     for a in range(0, n, SWEEP_CHUNK):              # chunks: the working arrays stay in cache
-        w = {k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}
-        b = SimpleNamespace(Rs=w["Rs"], Rth=w["Rth"], Cth=w["Cth"], Qnom=3600.0 * w["Qnom_Ah"])
-        d = SimpleNamespace(Ra=w["Ra"], La=w["La"], Kt=w["Kt"], Kv=w["Kv"], Jeq=w["Jeq"], Beq=w["Beq"])
-        parts = [("battery", *BATTERY_SIGNALS, battery_matrices(b, formulation)),
-                 ("drivetrain", *DRIVETRAIN_SIGNALS, drivetrain_matrices(d))]
-        A, _, _ = interconnect_matrices(parts, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, STATES, batch_last=True)
+        A, _, _, _ = unified_batch({k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}, formulation)
         out[a:a + SWEEP_CHUNK] = _poles_batch_last(A)
     return out
+
+
+def unified_batch(values, formulation: str = "paper", outputs=()):
+    """``(A, B, C, D)`` of the unified model for a batch of parameter sets, batch axis last
+    (``A (4, 4, n)``: every entry a contiguous vector over the batch).
+
+    ``values``: ``{column: array}`` of every :data:`SWEEP_COLUMNS` name (:func:`table_values`);
+    ``outputs``: names of the unified model's outputs (``"ia"``, ``"wm"``, ``"Vterm"``, ... of
+    ``model.unified(p, extended=True)``), the rows of ``C`` and ``D``.  The subsystems' own matrix
+    builders on arrays, composed with the unified wiring by :func:`model.compose.interconnect_system`:
+    the same equations as ``model.unified``, for many parameter sets at once.
+    """
+    from types import SimpleNamespace
+
+    from .compose import interconnect_system
+    from .statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
+    from .subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
+
+    w = values
+    b = SimpleNamespace(Rs=w["Rs"], Rth=w["Rth"], Cth=w["Cth"], Qnom=3600.0 * w["Qnom_Ah"])
+    d = SimpleNamespace(Ra=w["Ra"], La=w["La"], Kt=w["Kt"], Kv=w["Kv"], Jeq=w["Jeq"], Beq=w["Beq"])
+    parts = [("battery", *BATTERY_SIGNALS, battery_matrices(b, formulation)),
+             ("drivetrain", *DRIVETRAIN_SIGNALS, drivetrain_matrices(d))]
+    known = dict(UNIFIED_OUTPUTS, **EXTRA_OUTPUT_SIGNALS)
+    unknown = [o for o in outputs if o not in known]
+    if unknown:
+        raise ValueError(f"outputs {unknown}: not outputs of the unified model; have {list(known)}")
+    A, B, C, D, _ = interconnect_system(parts, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, {o: known[o] for o in outputs},
+                                        STATES, batch_last=True)
+    return A, B, C, D
 
 
 def batched_poles(A: np.ndarray) -> np.ndarray:
@@ -285,10 +319,24 @@ def _cubic_eigenvalues(R) -> np.ndarray:
     (no cancellation), then the conjugate pair from the deflated quadratic.  Every real root gets
     two Newton steps on the cubic (kept only where they lower the residual).
     """
+    return cubic_roots(*characteristic_cubic(R))
+
+
+def characteristic_cubic(R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(a, b, c)`` of ``det(sI - R) = s^3 + a s^2 + b s + c`` for a batch of 3x3 matrices,
+    ``R[i][j]`` the vector of entry ``(i, j)`` (minus the trace, the principal minors, minus the determinant)."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
     a = -(r00 + r11 + r22)
     b = r00 * r11 - r01 * r10 + r00 * r22 - r02 * r20 + r11 * r22 - r12 * r21
     c = -(r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20) + r02 * (r10 * r21 - r11 * r20))
+    return a, b, c
+
+
+def cubic_roots(a, b, c) -> np.ndarray:
+    """Roots ``(n, 3)`` of ``s^3 + a s^2 + b s + c`` for vectors of coefficients, in closed form
+    (the method of :func:`_cubic_eigenvalues`); real roots are exactly real, a complex pair exact
+    conjugates (columns 1 and 2, imaginary part positive first)."""
+    a, b, c = (np.asarray(v, float) for v in (a, b, c))
     p = b - a * a / 3.0
     q = (2.0 / 27.0 * a * a - b / 3.0) * a + c
     hq, tp = q / 2.0, p / 3.0
