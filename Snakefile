@@ -11,8 +11,10 @@
 # studies/registry.py): its outputs, the config sections it reads, captions and report category.
 # This file makes one rule per declaration, named after the study (`snakemake --list-target-rules`;
 # in the declared order: poles, drivetrain_comparison, pole_migration, step_load, startup, regen,
-# bode, energy_balance, claims), calling the study's main(config, outputs, config_text), which calls
-# model/; then report_md (report.md), manifest (manifest.json) and check (check.txt).
+# bode, energy_balance, claims, monte_carlo), calling the study's main(config, outputs, config_text),
+# which calls model/; then report_md (report.md), manifest (manifest.json) and check (check.txt).
+# A sharded study (STUDY.shards: monte_carlo) also gets a rule <name>_shard over a wildcard {index}
+# whose files (under {results}/.pipeline/shards/) its own rule merges.
 #
 # Every rule writes its warnings and progress to {results}/.pipeline/logs/<rule>.log and its timing to
 # {results}/.pipeline/benchmarks/<rule>.tsv (run-dependent, so not outputs: not in manifest.json).
@@ -89,14 +91,31 @@ for _study in STUDIES:
 
     rule:
         name: _study.name
-        input: study_code(_study)
+        input: study_code(_study), **({"shards": _study.shard_paths(config, R)} if _study.shards else {})
         params: study=_study.name, p=PARAMETERS, s=_study.settings(config)
         output: **study_outputs(_study)
         log: f"{PIPELINE}/logs/{_study.name}.log"
         benchmark: f"{PIPELINE}/benchmarks/{_study.name}.tsv"
         run:
             with job_log(log[0], params.study):
-                registry.get(params.study).main(config, dict(output.items()), config_text=CONFIG_TEXT)
+                registry.get(params.study).main(config, dict(output.items()), config_text=CONFIG_TEXT,
+                                                shards=list(input.shards) if "shards" in input.keys() else None)
+
+    if _study.shards:
+        # the study's parts: one job per shard (a wildcard), merged by the study's own rule above;
+        # files, logs and benchmarks under {results}/.pipeline/ (not outputs)
+        rule:
+            name: f"{_study.name}_shard"
+            input: study_code(_study)
+            params: study=_study.name, p=PARAMETERS, s=_study.settings(config)
+            output: f"{PIPELINE}/shards/{_study.name}/{{nshards}}/{{index}}.npy"
+            log: f"{PIPELINE}/logs/shards/{_study.name}_{{nshards}}_{{index}}.log"
+            benchmark: f"{PIPELINE}/benchmarks/shards/{_study.name}_{{nshards}}_{{index}}.tsv"
+            wildcard_constraints: nshards=r"\d+", index=r"\d+"
+            run:
+                with job_log(log[0], f"{params.study}_shard {wildcards.index} of {wildcards.nshards}"):
+                    registry.get(params.study).load().run_shard(config, int(wildcards.index),
+                                                                int(wildcards.nshards), output[0])
 
 
 rule report_md:

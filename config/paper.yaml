@@ -49,3 +49,10 @@ studies:
     omega_min_rad_s: 1.0e-5
     omega_max_rad_s: 10000.0
     points: 600
+  monte_carlo:                     # tolerances (studies/monte_carlo.py); not in the paper
+    samples: 16384                 # 1e5 run in seconds, 1e6 in about a minute (README: measured times)
+    shards: 2                      # Snakemake jobs (rule monte_carlo_shard), merged bit-identically
+    seed: 20261216
+    tolerance: 0.2                 # every parameter uniform within +/-20 %; or e.g. {Rs: 0.3, Cth: 0.5} (only those vary)
+    current_limit_A: 65.0          # P(peak current above it) is reported (nominal peak: 54 A)
+    formulation: paper

@@ -94,3 +94,38 @@ properties:
           omega_min_rad_s: {$ref: "#/definitions/pos"}
           omega_max_rad_s: {$ref: "#/definitions/pos"}
           points: {type: integer, minimum: 10, maximum: 100000}
+      monte_carlo:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "tolerance study (studies/monte_carlo.py); every key has a default"
+        properties:
+          samples: {type: integer, minimum: 1, maximum: 10000000000, default: 16384}
+          shards: {type: integer, minimum: 1, maximum: 100000, default: 2,
+                   description: "Snakemake jobs the samples are split into (whole blocks of 1024)"}
+          seed: {type: integer, minimum: 0, default: 20261216}
+          tolerance:
+            default: 0.2
+            description: "a fraction for every parameter, or {parameter: fraction} for the ones that vary"
+            oneOf:
+              - {type: number, minimum: 0, exclusiveMaximum: 1}
+              - type: object
+                minProperties: 1
+                additionalProperties: false
+                properties:
+                  Voc: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  Rs: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  Rth: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  Cth: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  Qnom_Ah: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  Ra: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  La: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  Kt: {type: number, minimum: 0, exclusiveMaximum: 1, description: "Kv moves with it"}
+                  Jeq: {type: number, minimum: 0, exclusiveMaximum: 1}
+                  Beq: {type: number, minimum: 0, exclusiveMaximum: 1}
+          current_limit_A: {$ref: "#/definitions/pos", default: 65.0}
+          formulation: {enum: [paper, thevenin], default: paper}
+          samples_table_max: {type: integer, minimum: 1, default: 1000000,
+                              description: "rows of tables/monte_carlo_samples.csv (the first samples)"}
+          sensitivity_max: {type: integer, minimum: 3, default: 1000000,
+                            description: "samples the rank correlations use (the first ones)"}

@@ -109,6 +109,11 @@ class Study:
     ``report``    ``report(tables, ctx) -> list[str]``: its part of ``report.md`` (Markdown lines),
                   from ``tables`` = ``{stem: DataFrame}`` of every declared table and ``ctx`` =
                   ``{"config": config, "paper": paper_values.yaml}``; ``None`` for no section.
+    ``shards``    for a study computed in parts: the key of its own config section that gives the
+                  number of parts.  The Snakefile then adds a rule ``<name>_shard`` over a wildcard
+                  ``{index}`` that calls the module's ``run_shard(config, index, count, path)`` (files
+                  under ``{results}/.pipeline/shards/<name>/<count>/``, not outputs), and the study's
+                  own rule gets them as input and calls ``main(config, outputs, config_text, shards=paths)``.
     """
 
     name: str
@@ -118,6 +123,7 @@ class Study:
     reads: tuple[str, ...] | str = ()
     uses: tuple[str, ...] = ()
     report: Callable[[Mapping[str, Any], Mapping[str, Any]], list[str]] | None = None
+    shards: str | None = None
     module: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -140,13 +146,29 @@ class Study:
     def load(self) -> ModuleType:
         return importlib.import_module(self.module or f"studies.{self.name}")
 
-    def main(self, config: Mapping[str, Any], outputs: Mapping[str, str], config_text: str | None = None) -> None:
-        """Run the study's ``main`` with only its declared outputs."""
+    def main(self, config: Mapping[str, Any], outputs: Mapping[str, str], config_text: str | None = None,
+             shards: list[str] | None = None) -> None:
+        """Run the study's ``main`` with only its declared outputs (and, for a sharded study run by
+        the pipeline, the paths of its shard files)."""
         unknown = sorted(set(outputs) - set(self.outputs))
         missing = sorted(set(self.outputs) - set(outputs))
         if unknown or missing:
             raise ValueError(f"study {self.name}: outputs {sorted(outputs)}, declared {sorted(self.outputs)}")
-        self.load().main(config, dict(outputs), config_text=config_text)
+        if shards is None:
+            self.load().main(config, dict(outputs), config_text=config_text)
+        else:
+            self.load().main(config, dict(outputs), config_text=config_text, shards=list(shards))
+
+    def shard_count(self, config: Mapping[str, Any]) -> int:
+        """The number of shards the config asks for (0 for a study that is not sharded)."""
+        if self.shards is None:
+            return 0
+        return int(config["studies"][self.name][self.shards])
+
+    def shard_paths(self, config: Mapping[str, Any], root: str) -> list[str]:
+        """The shard files of the pipeline's run, in order (see ``shards``)."""
+        n = self.shard_count(config)
+        return [f"{root}/.pipeline/shards/{self.name}/{n}/{i}.npy" for i in range(n)]
 
     def paths(self, kind: str | None = None) -> dict[str, str]:
         """``{key: relative path}`` of the declared outputs (of one ``kind``)."""
@@ -180,6 +202,8 @@ def _discover() -> tuple[Study, ...]:
             raise ValueError(f"{name}.STUDY.name = {study.name!r}: must be the module's name {info.name!r}")
         if not callable(getattr(mod, "main", None)) or not callable(getattr(mod, "compute", None)):
             raise ValueError(f"{name}: a study module needs compute(p, settings) and main(config, outputs, ...)")
+        if study.shards is not None and not callable(getattr(mod, "run_shard", None)):
+            raise ValueError(f"{name}: a sharded study module needs run_shard(config, index, count, path)")
         if study.module != name:
             object.__setattr__(study, "module", name)
         found.append(study)

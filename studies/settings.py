@@ -148,6 +148,13 @@ def check_config(config: dict) -> model.Parameters:
     if not b["omega_min_rad_s"] < b["omega_max_rad_s"]:
         raise ConfigError("studies.bode.omega_max_rad_s", b["omega_max_rad_s"],
                           f"the frequency grid must increase (> omega_min_rad_s = {b['omega_min_rad_s']})")
+    from studies.monte_carlo import BLOCK, blocks
+
+    mc = s["monte_carlo"]
+    if mc["shards"] > blocks(mc["samples"]):
+        raise ConfigError("studies.monte_carlo.shards", mc["shards"],
+                          f"more shards than blocks of {BLOCK} samples ({blocks(mc['samples'])} for samples = "
+                          f"{mc['samples']}); use at most {blocks(mc['samples'])}")
     for key, (symbol, _unit) in {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}.items():
         values = s["pole_migration"][key]
         for i, v in enumerate(values):

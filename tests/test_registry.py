@@ -23,7 +23,7 @@ from conftest import REPO, snakemake_env
 from studies import registry
 
 EXPECTED = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "startup", "regen", "bode",
-            "energy_balance", "claims"]
+            "energy_balance", "claims", "monte_carlo"]
 
 
 def test_discovery_finds_every_study_in_declared_order():
@@ -46,8 +46,10 @@ def test_discovery_finds_every_study_in_declared_order():
 def test_every_study_has_the_one_calling_convention(name):
     study = registry.get(name)
     mod = study.load()
-    assert list(inspect.signature(mod.main).parameters) == ["config", "outputs", "config_text"]
-    assert inspect.signature(mod.main).parameters["config_text"].default is None
+    main = inspect.signature(mod.main).parameters
+    # a sharded study's main also takes the shard files (the pipeline's); by default it computes them
+    assert list(main) == ["config", "outputs", "config_text"] + (["shards"] if study.shards else [])
+    assert all(main[k].default is None for k in list(main)[2:])
     assert list(inspect.signature(mod.compute).parameters)[:1] == ["p"]
     assert len(inspect.signature(mod.compute).parameters) == 2
     assert mod.STUDY is study
@@ -66,7 +68,7 @@ def test_settings_are_what_the_declaration_reads(paper_config):
 
 def test_declarations_are_consistent():
     paths = registry.outputs()
-    assert len(paths) == len(set(paths)) == 10 + 8 + 6      # tables, figures, logs
+    assert len(paths) == len(set(paths)) == 13 + 10 + 6     # tables, figures, logs
     for study in registry.studies():
         for key, o in study.outputs.items():
             assert key.isidentifier()
@@ -182,7 +184,8 @@ def test_blanks_are_declared_by_the_tables_and_enforced_by_the_check():
 
     allowed = check.allowed_blanks()
     assert ("poles", "participation_SOC") in allowed and ("claims", "measured") in allowed
-    assert {table for table, _ in allowed} == {"poles", "pole_migration", "drivetrain_comparison", "claims"}
+    assert {table for table, _ in allowed} == {"poles", "pole_migration", "drivetrain_comparison", "claims",
+                                               "monte_carlo", "monte_carlo_samples"}
     c = check.Checker(echo=lambda line: None)
     df = pd.DataFrame({"natural_freq_rad_s": [0.0, 1.0], "damping_ratio": [math.nan, math.nan],
                        "time_constant_s": [math.nan, 1.0]})

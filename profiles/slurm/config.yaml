@@ -19,3 +19,11 @@ set-resources:
   claims:
     runtime: 20
     mem_mb: 3000
+  # Monte Carlo: the shards are the cluster's work (about 20 s per 1e6 samples on one core); the
+  # merge holds every sample in memory (~0.25 GB per 1e6) and ranks the first 1e6 for sensitivities
+  monte_carlo_shard:
+    runtime: 30
+    mem_mb: 4000
+  monte_carlo:
+    runtime: 60
+    mem_mb: 32000
