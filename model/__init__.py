@@ -16,7 +16,7 @@ Start here:
 from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS
 from .statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
                          initial_state_vector, node_voltage, unified, unified_matrices)
-from .modes import batched_poles, modes, sweep_poles
+from .modes import batched_poles, modes, sweep_modes, sweep_poles
 from .frequency import bandwidth, dc_gain, frequency_response, minimal_channel
 from .simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
 from .compose import compose
@@ -31,5 +31,5 @@ __all__ = [
     "initial_state_vector", "unified", "unified_matrices", "modes", "bandwidth", "dc_gain",
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",
     "time_grid", "energy", "__version__", "linearize", "compose", "subsystems", "battery",
-    "drivetrain", "nonlinear_battery", "source", "node_voltage", "sweep_poles", "batched_poles",
+    "drivetrain", "nonlinear_battery", "source", "node_voltage", "sweep_poles", "sweep_modes", "batched_poles",
 ]

@@ -10,6 +10,9 @@ depend on the states' units.  Labels by the state that dominates a mode:
 
 and a mode in which both ``ia`` and ``wm`` take at least ``COUPLED_SHARE`` is
 "electromechanical" (the drivetrain's complex pair).  Labels are never assigned by position.
+The rule and the table's columns are written once (:func:`_mode_frame`, :func:`_labels`), for a
+batch: :func:`modes` is one system, :func:`sweep_modes` the unified model for every row of a
+parameter table (the sets of :func:`sweep_poles`, the same eigenvalues), on the same code path.
 
 The drivetrain pair (:func:`drivetrain_pair`, behind :func:`drivetrain_damping_ratio`) is chosen
 by participation too, not by the labels: one rule for every study.  :func:`modal_split` splits an
@@ -26,13 +29,12 @@ import itertools
 import control as ct
 import numpy as np
 import pandas as pd
-import scipy.linalg
 
 from .simulate import equilibrium, integrator_states
 
 __all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",
-           "modal_split", "sweep_poles", "batched_poles", "table_values", "unified_batch", "cubic_roots", "SWEEP_COLUMNS", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL",
-           "REAL_TOL"]
+           "modal_split", "sweep_poles", "sweep_modes", "batched_poles", "table_values", "unified_batch", "cubic_roots",
+           "SWEEP_COLUMNS", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL", "REAL_TOL"]
 
 LABELS = {"Vc": "electrochemical", "ia": "electrical", "wm": "electromechanical", "SOC": "energy (SOC)"}
 COUPLED_SHARE = 0.25
@@ -43,50 +45,145 @@ REAL_TOL = 1e-9
 
 
 def participation_factors(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues and the participation matrix ``P`` (``P[k, i]``: state k in mode i, columns sum to 1)."""
-    lam, W, V = scipy.linalg.eig(A, left=True, right=True)
-    # scipy returns left eigenvectors as columns of W with W^H A = lam W^H; scale so W^H V = I.
-    WH = W.conj().T
-    scale = np.diag(WH @ V)
-    WH = WH / scale[:, None]
-    P = np.abs(V * WH.T)
-    P = P / P.sum(axis=0, keepdims=True)
-    return lam, P
+    """Eigenvalues and the participation matrix ``P`` (``P[k, i]``: state k in mode i, columns sum to 1).
+
+    The one computation behind :func:`modes` and :func:`sweep_modes` (:func:`_mode_arrays`) on a
+    batch of one: the eigenvalues are :func:`batched_poles`'s (unsorted here)."""
+    lam, P = _mode_arrays(np.asarray(A, dtype=float)[:, :, None])
+    return lam[0], P[0]
 
 
 def modes(sys: ct.StateSpace, model: str | None = None) -> pd.DataFrame:
     """One row per eigenvalue of ``sys.A``, sorted from fastest to slowest.
 
     Columns: ``model, real, imag, natural_freq_rad_s, damping_ratio, time_constant_s, mode,``
-    ``dominant_state`` and ``participation_<state>`` for every state.
+    ``dominant_state`` and ``participation_<state>`` for every state.  This is :func:`sweep_modes`'s
+    code path on a batch of one (:func:`_mode_arrays`, then :func:`_mode_frame`, which owns the
+    label rule), so a single system and a sweep cannot be labelled differently.
     """
     A = np.asarray(sys.A, dtype=float)
-    states = list(sys.state_labels)
-    lam, P = participation_factors(A)
-    rows = []
-    for i, l in enumerate(lam):
-        share = dict(zip(states, P[:, i]))
-        dominant = max(share, key=share.get)
-        label = LABELS.get(dominant, dominant)
-        if abs(l.imag) > 0 and share.get("ia", 0) >= COUPLED_SHARE and share.get("wm", 0) >= COUPLED_SHARE:
-            label = LABELS["wm"]
-        wn = abs(l)
-        at_origin = wn < ORIGIN_TOL
-        rows.append({
-            "model": model or sys.name,
-            "real": 0.0 if at_origin else float(l.real),
-            "imag": 0.0 if at_origin else float(l.imag),
-            "natural_freq_rad_s": 0.0 if at_origin else float(wn),
-            "damping_ratio": np.nan if at_origin else float(-l.real / wn),
-            "time_constant_s": np.nan if at_origin or l.real == 0 else float(-1.0 / l.real),
-            "mode": label,
-            "dominant_state": dominant,
-            **{f"participation_{s}": float(share[s]) for s in states},
-        })
-    df = pd.DataFrame(rows)
-    # fastest first; conjugates together, positive imaginary part first
-    order = np.lexsort((-df["imag"].to_numpy(), df["real"].to_numpy()))
-    return df.iloc[order].reset_index(drop=True)
+    return _mode_frame(*_mode_arrays(A[:, :, None]), list(sys.state_labels), model or sys.name)
+
+
+def _mode_arrays(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues ``lam (n, k)`` and participation factors ``P (n, k, k)`` of a batch of matrices in
+    batch-last layout ``(k, k, n)``; ``P[s, j, i]`` is the share of state ``j`` in mode ``i`` of set
+    ``s`` (each column sums to 1).  Modes in :func:`_reduced_eigenvalues`'s order (unsorted).
+
+    Eigenvalues: :func:`sweep_poles`'s, bit for bit (the same :func:`_reduced_eigenvalues` on the same
+    matrices); ``numpy.linalg.eig`` is used only for the eigenvectors.  So a sweep's poles are the same
+    numbers whether asked for with or without labels, real roots are exactly real and complex ones
+    exact conjugates (by the cubic's discriminant: one rule, where LAPACK and the closed form could
+    otherwise disagree on whether a near-critically damped pair is real), and an integrator's pole is
+    exactly 0 by construction, not by rounding.
+
+    Eigenvectors: states whose column is zero in every matrix (integrators such as SOC: they feed
+    nothing back) are deflated as for the poles.  Their modes are exact: the right eigenvector of
+    the pole 0 of integrator ``j`` is ``e_j`` (``A e_j = 0``), so ``P[j, i] = 1`` and every other state
+    0 in that mode; in every other mode the left eigenvector's component ``j`` is 0
+    (``(w A)_j = 0 = lambda w_j``), so the integrator's share is 0 there, and the other states'
+    shares are those of the reduced block.  The reduced block ``(n, m, m)`` goes to
+    ``numpy.linalg.eig`` (right eigenvectors ``V``), the left ones are the rows of ``inv(V)``
+    (batched; ``w_i v_i = 1``), ``P = |V * inv(V)^T|`` normalised over the states (Perez-Arriaga).
+    Each closed-form eigenvalue takes the eigenvector of the LAPACK eigenvalue it is paired with by
+    the assignment that minimises the total distance per set (:func:`_pair_up`; the two agree to
+    ~1e-13 relative for separated roots, so this is the nearest one; near a double root the
+    eigenvectors are ill-conditioned for any method).
+    """
+    k, _, n = A.shape
+    keep, zero, lam_r = _reduced_eigenvalues(A)
+    m = len(keep)
+    lam = np.zeros((n, k), complex)
+    P = np.zeros((n, k, k))
+    if m:
+        lam[:, :m] = lam_r
+        Ar = np.ascontiguousarray(np.moveaxis(A[np.ix_(keep, keep)], -1, 0))        # (n, m, m)
+        mu, V = np.linalg.eig(Ar)
+        Pr = np.abs(V * np.swapaxes(_batched_inv(V), -1, -2))     # |V[s, j, i] W[s, i, j]|
+        Pr = Pr / Pr.sum(axis=1, keepdims=True)
+        Pr = np.take_along_axis(Pr, _pair_up(lam_r, mu)[:, None, :], axis=2)
+        P[:, np.asarray(keep)[:, None], np.arange(m)[None, :]] = Pr
+    for z, j in enumerate(zero):                                  # lam = 0 exactly, e_j
+        P[:, j, m + z] = 1.0
+    return lam, P
+
+
+def _batched_inv(V: np.ndarray) -> np.ndarray:
+    """``inv`` of a batch; a set whose eigenvectors are exactly dependent (a defective matrix) gets the
+    pseudo-inverse instead of failing the whole batch."""
+    try:
+        return np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        out = np.empty_like(V)
+        for s, v in enumerate(V):
+            try:
+                out[s] = np.linalg.inv(v)
+            except np.linalg.LinAlgError:
+                out[s] = np.linalg.pinv(v)
+        return out
+
+
+def _pair_up(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``perm (n, m)``: ``b[s, perm[s, i]]`` is the partner of ``a[s, i]``, by the assignment that
+    minimises ``sum_i |a[s, i] - b[s, perm[s, i]]|`` (every permutation for ``m <= 6``, first on ties)."""
+    n, m = a.shape
+    D = np.abs(a[:, :, None] - b[:, None, :])
+    if m <= 6:
+        perms = np.array(list(itertools.permutations(range(m))))
+        return perms[np.argmin(D[:, np.arange(m), perms].sum(axis=-1), axis=1)]
+    from scipy.optimize import linear_sum_assignment
+
+    return np.array([linear_sum_assignment(d)[1] for d in D]).reshape(n, m)
+
+
+def _mode_frame(lam: np.ndarray, P: np.ndarray, states, name: str, sets: np.ndarray | None = None) -> pd.DataFrame:
+    """The table of :func:`modes` for a batch (``lam (n, k)``, ``P (n, k, k)`` from :func:`_mode_arrays`):
+    ``k`` rows per set, set after set, each set's rows fastest first (conjugates together, positive
+    imaginary part first); with ``sets``, a first column ``set``.  Owns the label rule
+    (:func:`_labels`) and the definitions of the derived columns."""
+    n, k = lam.shape
+    wn = np.abs(lam)
+    origin = wn < ORIGIN_TOL
+    re = np.where(origin, 0.0, lam.real)
+    im = np.where(origin, 0.0, lam.imag)
+    order = np.lexsort((-im, re), axis=-1)        # fastest first; stable
+    lam, wn, origin, re, im = (np.take_along_axis(x, order, axis=1) for x in (lam, wn, origin, re, im))
+    P = np.take_along_axis(P, order[:, None, :], axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = np.where(origin, np.nan, -lam.real / wn)
+        tau = np.where(origin | (lam.real == 0), np.nan, -1.0 / lam.real)
+    mode, dominant = _labels(lam, P, states)
+    cols = {} if sets is None else {"set": np.repeat(np.asarray(sets, dtype=np.int64), k)}
+    cols.update({
+        "model": np.full(n * k, name, dtype=object),
+        "real": re.ravel(),
+        "imag": im.ravel(),
+        "natural_freq_rad_s": np.where(origin, 0.0, wn).ravel(),
+        "damping_ratio": zeta.ravel(),
+        "time_constant_s": tau.ravel(),
+        "mode": mode.ravel(),
+        "dominant_state": dominant.ravel(),
+    })
+    for j, s in enumerate(states):
+        cols[f"participation_{s}"] = P[:, j, :].ravel()
+    return pd.DataFrame(cols)
+
+
+def _labels(lam: np.ndarray, P: np.ndarray, states) -> tuple[np.ndarray, np.ndarray]:
+    """The label rule of the module docstring, on arrays: ``(mode, dominant_state)``, each ``(n, k)``.
+
+    The dominant state of mode ``i`` is the one with the largest participation (the first in state
+    order on a tie); its label is ``LABELS[state]`` (the state's name if it has none); a complex mode
+    in which both ``ia`` and ``wm`` take at least ``COUPLED_SHARE`` is ``LABELS["wm"]``."""
+    states = list(states)
+    dom = np.argmax(P, axis=1)
+    dominant = np.array(states, dtype=object)[dom]
+    mode = np.array([LABELS.get(s, s) for s in states], dtype=object)[dom]
+    if "ia" in states and "wm" in states:
+        coupled = ((np.abs(lam.imag) > 0) & (P[:, states.index("ia"), :] >= COUPLED_SHARE)
+                   & (P[:, states.index("wm"), :] >= COUPLED_SHARE))
+        mode[coupled] = LABELS["wm"]
+    return mode, dominant
 
 
 def pair_damping_ratio(lam1: complex, lam2: complex) -> float:
@@ -102,7 +199,7 @@ def pair_damping_ratio(lam1: complex, lam2: complex) -> float:
     return float(-(lam1 + lam2).real / (2.0 * np.sqrt(prod)))
 
 
-def drivetrain_pair(sys: ct.StateSpace, table: pd.DataFrame | None = None) -> pd.DataFrame:
+def drivetrain_pair(sys: ct.StateSpace | None, table: pd.DataFrame | None = None) -> pd.DataFrame:
     """The drivetrain pair: the two rows of :func:`modes` that are the drivetrain's two modes.
 
     The one rule (used by :func:`drivetrain_damping_ratio`, hence by the pole-migration and
@@ -114,13 +211,15 @@ def drivetrain_pair(sys: ct.StateSpace, table: pd.DataFrame | None = None) -> pd
     real poles it splits into, even where the battery's RC mode mixes into it and the labels of
     :func:`modes` do not single out two drivetrain modes.  Never chosen by pole position.
 
-    ``table`` is ``modes(sys)`` if already computed (its index is kept in the result).  Raises
-    ``ValueError`` if ``sys`` has fewer than two dynamic poles or neither ``ia`` nor ``wm``.
+    ``table`` is ``modes(sys)`` if already computed (its index is kept in the result), e.g. one set's
+    rows of :func:`sweep_modes`; ``sys`` may then be ``None``.  Raises ``ValueError`` if the system
+    has fewer than two dynamic poles or neither ``ia`` nor ``wm``.
     """
     df = modes(sys) if table is None else table
+    name = sys.name if sys is not None else (df["model"].iloc[0] if "model" in df and len(df) else "table")
     d = df[df["natural_freq_rad_s"] > ORIGIN_TOL]
     if "participation_ia" not in d and "participation_wm" not in d:
-        raise ValueError(f"{sys.name}: no ia or wm state, so no drivetrain pair")
+        raise ValueError(f"{name}: no ia or wm state, so no drivetrain pair")
     share = d.get("participation_ia", 0) + d.get("participation_wm", 0)
     real = [i for i in d.index if abs(d.at[i, "imag"]) <= REAL_TOL * d.at[i, "natural_freq_rad_s"]]
     upper = [i for i in d.index if d.at[i, "imag"] > REAL_TOL * d.at[i, "natural_freq_rad_s"]]
@@ -131,15 +230,16 @@ def drivetrain_pair(sys: ct.StateSpace, table: pd.DataFrame | None = None) -> pd
                                      - complex(d.at[i, "real"], -d.at[i, "imag"])))
         options.append([i, conj])
     if not options:
-        raise ValueError(f"{sys.name}: expected at least two dynamic poles, found {len(d)}")
+        raise ValueError(f"{name}: expected at least two dynamic poles, found {len(d)}")
     return d.loc[max(options, key=lambda o: float(share[o].sum()))]
 
 
-def drivetrain_damping_ratio(sys: ct.StateSpace) -> float:
+def drivetrain_damping_ratio(sys: ct.StateSpace | None, table: pd.DataFrame | None = None) -> float:
     """:func:`pair_damping_ratio` of the drivetrain pair (:func:`drivetrain_pair`): < 1 for the
     drivetrain's complex pair, > 1 for the two real poles it splits into (dimensionless); ``nan``
-    when ``lambda1 lambda2 <= 0`` (a pole at or right of the origin)."""
-    lam = _poles(drivetrain_pair(sys))
+    when ``lambda1 lambda2 <= 0`` (a pole at or right of the origin).  ``table``: as for
+    :func:`drivetrain_pair` (``modes(sys)``, or one set of :func:`sweep_modes`)."""
+    lam = _poles(drivetrain_pair(sys, table))
     return pair_damping_ratio(lam[0], lam[1])
 
 
@@ -242,6 +342,35 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
     return out
 
 
+def sweep_modes(table, formulation: str = "paper", base=None) -> pd.DataFrame:
+    """:func:`modes` of the unified model for every row of ``table``, batched: one DataFrame with the
+    columns of ``model.modes(model.unified(p, formulation))`` and, first, ``set`` (the row's position
+    in ``table``, 0 to n - 1; ``table.iloc[set]`` is its parameter set), four rows per set, set after
+    set, each set's rows in :func:`modes`'s order (fastest first).
+
+    ``table``, ``base``, the defaults and the validation are those of :func:`sweep_poles`
+    (:func:`table_values`: a bad value raises :class:`model.ParameterError` naming the column, the
+    row and the rule).  The matrices are built as there (:func:`unified_batch`, the same chunks), and
+    :func:`modes`'s own code path runs on each chunk (:func:`_mode_arrays`: the eigenvalues are
+    :func:`sweep_poles`'s bit for bit, eigenvectors by batched ``numpy.linalg.eig``, left ones by
+    batched inverse; :func:`_mode_frame`: the label rule and the derived columns).  So every set's
+    rows equal ``model.modes`` of that set to rounding (``model.unified``'s python-control
+    interconnection and :func:`unified_batch` form the same A by different sums, ~1 ulp apart) and
+    carry the same labels.
+    """
+    from .statespace import STATES
+
+    v = table_values(table, base)
+    n = v["Rs"].size
+    lam = np.empty((n, len(STATES)), complex)
+    P = np.empty((n, len(STATES), len(STATES)))
+    for a in range(0, n, SWEEP_CHUNK):              # the chunks of sweep_poles: the same matrices
+        A, _, _, _ = unified_batch({k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}, formulation)
+        lam[a:a + SWEEP_CHUNK], P[a:a + SWEEP_CHUNK] = _mode_arrays(A)
+    # the name model.unified(p, formulation) gives its system (model.statespace.unified)
+    return _mode_frame(lam, P, STATES, f"unified_{formulation}", sets=np.arange(n))
+
+
 def unified_batch(values, formulation: str = "paper", outputs=()):
     """``(A, B, C, D)`` of the unified model for a batch of parameter sets, batch axis last
     (``A (4, 4, n)``: every entry a contiguous vector over the batch).
@@ -294,6 +423,18 @@ def batched_poles(A: np.ndarray) -> np.ndarray:
 def _poles_batch_last(A: np.ndarray) -> np.ndarray:
     """:func:`batched_poles` of ``A`` in batch-last layout ``(k, k, n)`` (each entry a vector over the
     batch, as :func:`model.compose.interconnect_matrices` builds them); returns ``(n, k)``."""
+    _, zero, lam = _reduced_eigenvalues(A)
+    if zero:
+        lam = np.concatenate([lam, np.zeros((lam.shape[0], len(zero)), complex)], axis=1)
+    return np.sort(lam, axis=1)          # complex sort: by real part, then imaginary part
+
+
+def _reduced_eigenvalues(A: np.ndarray) -> tuple[list[int], list[int], np.ndarray]:
+    """``(keep, zero, lam)`` for a batch-last ``A (k, k, n)``: the states whose column is zero in every
+    matrix (``zero``: each an exact pole 0), the others (``keep``) and the eigenvalues of the block
+    ``A[keep, keep]`` (``(n, len(keep))``, unsorted): the closed-form cubic for a 3x3 block, else
+    ``numpy.linalg.eigvals``.  The one eigenvalue computation of :func:`batched_poles`,
+    :func:`sweep_poles`, :func:`modes` and :func:`sweep_modes`."""
     k, _, n = A.shape
     zero = [j for j in range(k) if not np.any(A[:, j])]
     keep = [j for j in range(k) if j not in zero]
@@ -301,12 +442,10 @@ def _poles_batch_last(A: np.ndarray) -> np.ndarray:
     if m == 3:
         lam = _cubic_eigenvalues([[np.ascontiguousarray(A[i, j]) for j in keep] for i in keep])
     elif m:
-        lam = np.linalg.eigvals(np.moveaxis(A[keep][:, keep], -1, 0))
+        lam = np.linalg.eigvals(np.moveaxis(A[keep][:, keep], -1, 0)).astype(complex)
     else:
         lam = np.zeros((n, 0), complex)
-    if zero:
-        lam = np.concatenate([lam, np.zeros((n, len(zero)), complex)], axis=1)
-    return np.sort(lam, axis=1)          # complex sort: by real part, then imaginary part
+    return keep, zero, lam
 
 
 def _cubic_eigenvalues(R) -> np.ndarray:
