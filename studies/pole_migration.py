@@ -6,7 +6,9 @@ The poles do not depend on the formulation (the two unified A matrices are simil
 paper's is used.  ``drivetrain_damping_ratio`` (same on every row of one parameter value) is the
 damping ratio of the drivetrain pair's second-order factor, which, unlike the per-pole damping
 ratio (1 for any real pole), shows how far apart two real poles are.  Output: ``tables/pole_migration.csv`` (tidy: one row per pole per value),
-``figures/pole_migration.png``.  Model functions: :func:`model.unified`, :func:`model.modes`.
+``figures/pole_migration.png``.  Model functions: :func:`model.sweep_modes` (one batched call per
+swept parameter: poles, participation factors and labels, the same code path as :func:`model.modes`),
+:func:`model.modes.drivetrain_damping_ratio`.
 """
 
 from __future__ import annotations
@@ -54,16 +56,19 @@ COLUMNS = ["parameter", "unit", "value", "real", "imag", "real_1_s", "imag_rad_s
 
 
 def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
+    """One :func:`model.sweep_modes` call per swept parameter (every other parameter from ``p``): the
+    poles and labels of every value at once; the drivetrain pair per value from those rows
+    (:func:`model.modes.drivetrain_damping_ratio` on one set's table: the same rule as for one system)."""
     frames = []
     for key, (symbol, unit) in SWEEPS.items():
-        for value in settings[key]:
-            sys = model.unified(p.replace(**{symbol: value}), "paper")
-            m = with_units(model.modes(sys, "unified"))
-            m["drivetrain_damping_ratio"] = drivetrain_damping_ratio(sys)
-            m.insert(0, "value", float(value))
-            m.insert(0, "unit", unit)
-            m.insert(0, "parameter", symbol)
-            frames.append(m[COLUMNS])
+        values = np.array([float(v) for v in settings[key]])
+        m = with_units(model.sweep_modes({symbol: values}, "paper", base=p))
+        zeta = {s: drivetrain_damping_ratio(None, g) for s, g in m.groupby("set", sort=False)}
+        m["drivetrain_damping_ratio"] = m["set"].map(zeta).astype(float)
+        m.insert(0, "value", values[m["set"].to_numpy()])
+        m.insert(0, "unit", unit)
+        m.insert(0, "parameter", symbol)
+        frames.append(m[COLUMNS])
     return pd.concat(frames, ignore_index=True)
 
 

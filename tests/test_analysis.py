@@ -106,7 +106,10 @@ def test_pole_migration_uses_the_one_rule(paper_params):
     df = pole_migration.compute(p, {"Cth_F": [0.1], "Rth_Ohm": [0.01, 0.04], "Rs_Ohm": [0.04]})
     for (name, value), g in df.groupby(["parameter", "value"]):
         expected = drivetrain_damping_ratio(model.unified(p.replace(**{name: value})))
-        assert np.all(g["drivetrain_damping_ratio"] == expected)
+        # the same rule on the same system; the table's A is built batched (model.sweep_modes), which
+        # sums the interconnection differently from python-control (~1 ulp), hence rounding, not ==
+        assert g["drivetrain_damping_ratio"].nunique() == 1
+        np.testing.assert_allclose(g["drivetrain_damping_ratio"], expected, rtol=1e-12)
         lam = _pair_by_brute_force(_paper_A(p.replace(**{name: value})))
         assert expected == pytest.approx(pair_damping_ratio(*lam), rel=1e-9)
 
