@@ -1,12 +1,15 @@
 """Benchmark: model.sweep_poles (batched, closed-form cubic) against a python-control loop, in one process.
 
-    python benchmarks/sweep_poles.py [--sets N] [--loop M]
+    python benchmarks/sweep_poles.py [--sets N] [--loop M] [--mode-sets K] [--mode-loop L]
 
 Draws N parameter sets (every parameter uniform within +/-50 % of the paper's value, La over
 1.5 decades so that a share of the sets has a complex pair), times ``model.sweep_poles`` on all of
 them, times the python-control loop (``model.unified(p).poles()`` per set) on M of them, and prints
 both, the ratio (loop time per set x N over the batched time) and the largest relative difference
-of the eigenvalues on the M sets.
+of the eigenvalues on the M sets.  Then the same for ``model.sweep_modes`` (poles with participation
+factors and labels) on the first K sets (default 1e5) against the per-set loop
+``model.modes(model.unified(p))`` on L of them: its time, the ratio, and the agreement (labels
+identical, largest relative eigenvalue difference) on the L sets.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ def table(n: int, seed: int = 0) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
-def main(n: int, m: int) -> None:
+def main(n: int, m: int, n_modes: int = 100_000, m_modes: int = 500) -> None:
     df = table(n)
     times = []
     for _ in range(3):
@@ -78,11 +81,43 @@ def main(n: int, m: int) -> None:
     print(f"numpy.linalg.eigvals, batched     {t_np:8.3f} s   ({t_np / t_batch:.1f}x the batched sweep; "
           f"max relative difference {dev_np:.2e}, zero poles compared absolutely at 1e-12)")
     print(f"max relative eigenvalue difference on {m} sets: {worst:.2e}")
+    modes_benchmark(df.iloc[:n_modes].reset_index(drop=True), m_modes)
+
+
+def modes_benchmark(df: pd.DataFrame, m: int) -> None:
+    """model.sweep_modes on every row of ``df`` against the per-set ``model.modes`` loop on ``m`` rows."""
+    from _common import best
+
+    n = len(df)
+    t_batch, got = best(lambda: model.sweep_modes(df))
+    base = model.Parameters.paper()
+    idx = np.linspace(0, n - 1, m).astype(int)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", model.ParameterWarning)
+        t0 = time.perf_counter()
+        ref = [model.modes(model.unified(base.replace(**{k: float(df[k].iat[i]) for k in df.columns})))
+               for i in idx]
+        t_loop = (time.perf_counter() - t0) / m
+    sets = got.groupby("set")
+    same_labels, worst = True, 0.0
+    for i, r in zip(idx, ref):
+        g = sets.get_group(i)
+        same_labels &= g["mode"].tolist() == r["mode"].tolist()
+        a, b = (x["real"].to_numpy() + 1j * x["imag"].to_numpy() for x in (g, r))
+        worst = max(worst, float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-12))))
+    print(f"model.sweep_modes ({n} sets)      {t_batch:8.3f} s   (poles, participation factors, labels)")
+    print(f"model.modes loop (per set)        {t_loop * 1e6:8.1f} us   -> {t_loop * n:8.1f} s for {n} sets "
+          f"({t_loop * n / t_batch:.0f}x the batched sweep)")
+    print(f"on {m} sets: labels {'identical' if same_labels else 'DIFFERENT'}, max relative eigenvalue "
+          f"difference {worst:.2e}")
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sets", type=int, default=1_000_000, help="parameter sets of the batched sweep (default 1e6)")
     ap.add_argument("--loop", type=int, default=2_000, help="sets of the python-control loop (default 2000)")
+    ap.add_argument("--mode-sets", type=int, default=100_000,
+                    help="parameter sets of the batched model.sweep_modes (default 1e5; at most --sets)")
+    ap.add_argument("--mode-loop", type=int, default=500, help="sets of the per-set model.modes loop (default 500)")
     args = ap.parse_args()
-    main(args.sets, args.loop)
+    main(args.sets, args.loop, min(args.mode_sets, args.sets), args.mode_loop)
