@@ -56,3 +56,5 @@ studies:
     tolerance: 0.2                 # every parameter uniform within +/-20 %; or e.g. {Rs: 0.3, Cth: 0.5} (only those vary)
     current_limit_A: 65.0          # P(peak current above it) is reported (nominal peak: 54 A)
     formulation: paper
+    samples_table_max: 1000000     # rows of tables/monte_carlo_samples.csv (the first samples)
+    sensitivity_max: 1000000       # samples the rank correlations use (the first ones)

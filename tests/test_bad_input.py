@@ -38,6 +38,7 @@ import yaml
 from snakemake.utils import update_config
 
 import model
+from studies import registry
 from conftest import PAPER_YAML, REPO, run_entry_point, run_snakemake, snakemake_env
 from studies import check
 from studies.settings import ConfigError, check_config
@@ -332,7 +333,7 @@ def test_extreme_tables_have_no_nan_or_inf(extreme_results):
     results, _ = extreme_results
     lines = check.run(results).lines
     finite = [line for line in lines if ".csv: no inf, blanks only where documented" in line]
-    assert len(finite) == len(list((results / "tables").glob("*.csv"))) == 10
+    assert len(finite) == len(list((results / "tables").glob("*.csv"))) == len(registry.tables()) >= 13
     assert all(line.startswith("PASS") for line in finite), "\n".join(finite)
 
 
@@ -371,7 +372,7 @@ def test_extreme_figures_and_report_are_written_without_nan(extreme_results):
     for png in sorted((results / "figures").glob("*.png")):
         img = imread(png)
         assert img.shape[0] > 100 and np.isfinite(img).all(), png.name
-    assert len(list((results / "figures").glob("*.png"))) == 8
+    assert len(list((results / "figures").glob("*.png"))) == len(registry.outputs("figure")) >= 10
     text = (results / "report.md").read_text()
     assert not re.search(r"\b(nan|inf)\b", text, re.IGNORECASE)
 

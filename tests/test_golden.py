@@ -19,6 +19,10 @@ REFERENCE = REPO / "tests" / "reference"
 #: Far above round-off on another CPU (some columns, e.g. dVc/dt right after the step, are
 #: differences of 400 V values and carry ~1e-10 relative noise), far below any modelling change.
 RTOL = 1e-6
+#: A column whose reference values are all below this in magnitude is rounding noise (e.g.
+#: regen's mirror_deviation_rel: exactly 0 in exact arithmetic, ~1e-15 in float64): it must stay
+#: below the floor, not reproduce its noise digit for digit.
+NOISE_FLOOR = 1e-10
 TABLES = sorted(p.stem for p in REFERENCE.glob("*.csv"))
 
 
@@ -41,6 +45,9 @@ def test_table_matches_reference(pipeline_results, table):
         if pd.api.types.is_numeric_dtype(ref[col]) and pd.api.types.is_numeric_dtype(got[col]):
             r = ref[col].to_numpy(float)
             scale = float(np.nanmax(np.abs(r))) if np.isfinite(r).any() else 0.0
+            if 0 < scale < NOISE_FLOOR:
+                assert np.nanmax(np.abs(got[col].to_numpy(float))) < NOISE_FLOOR, f"{table}.{col}"
+                continue
             np.testing.assert_allclose(got[col].to_numpy(float), r, rtol=RTOL, atol=RTOL * scale,
                                        equal_nan=True, err_msg=f"{table}.{col}")
         else:

@@ -122,7 +122,7 @@ def report_section(t, ctx):
     return ["## 9. Toy", "", f"{len(t['toy'])} rows", ""]
 
 
-STUDY = registry.Study(name="toy", order=90, category="9. Toy", reads=("toy",),
+STUDY = registry.Study(name="toy", order=990, category="99. Toy", reads=("toy",),
                        outputs={"table": registry.table("tables/toy.csv", "toy", columns=["k", "Voc_V"])},
                        report=report_section)
 '''

@@ -79,8 +79,12 @@ MARGIN_REL = 0.01
 STRESS_REL = 0.01
 #: tolerance of the monotonicity checks (relative to the range of the swept quantity)
 MONO_TOL = 1e-9
-#: a relative deviation below this is rounding (reported as such in evidence text, never as a noisy number)
-ROUNDING = 1e-12
+#: a relative deviation below this is rounding (reported as such in evidence text, never as a noisy number).
+#: The deviations it screens are differences of nearly equal energies, each a sum of ~1e4-1e5
+#: float64 terms (the regen mirror: 1e-15 to 2e-12 depending on how the trajectory's rounding
+#: falls), 10 orders of magnitude below the effects the claims test (1e-2); 1e-12 was too tight:
+#: a change of the simulator's summation order moved a value from 8e-13 to 1.7e-12.
+ROUNDING = 1e-10
 
 THRESHOLDS = ("IMMEDIATE_SHARE", "IMMEDIATE_WINDOW_S", "VISIBLE_OVERSHOOT_PCT", "SOC_QUASI_CONSTANT", "SLOW_SHARE",
               "BANDWIDTH_FACTOR", "VOC_STEP_REL", "RESPONSE_TIME_TOL", "FIRST_ORDER_PEAK_DB",
