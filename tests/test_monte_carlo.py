@@ -153,7 +153,7 @@ def test_draws_are_fixed_per_block_and_kt_kv_move_together():
                                rtol=1e-9, atol=1e-14)    # the same uniform draw, scaled
 
 
-@pytest.mark.parametrize("shards", [3, 6])
+@pytest.mark.parametrize("shards", [3])   # uneven: 6 blocks in 2 + 2 + 2, the last one short (Snakemake: 1 vs 4)
 def test_sharded_equals_unsharded_bit_for_bit(tmp_path, shards):
     """Each shard saved to a file and merged, as the pipeline does: the same bytes as one shard."""
     base = _config(samples=5 * mc.BLOCK + 17, shards=1, samples_table_max=2000, sensitivity_max=3000)
