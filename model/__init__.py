@@ -11,6 +11,8 @@ Start here:
 - :mod:`model.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
                            linearisation, input scenarios (its exact ZOH kernels: :mod:`model.zoh`)
 - :mod:`model.energy`      power, energy and the energy balance
+- :mod:`model.ocv`         open-circuit-voltage curves Voc(SOC) for the nonlinear battery
+- :mod:`model.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
 """
 
 from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS
@@ -22,6 +24,7 @@ from .simulate import Simulation, equilibrium, linearize, simulate, step_inputs,
 from .compose import compose
 from . import energy, subsystems
 from .subsystems import battery, drivetrain, nonlinear_battery, source
+from .ocv import OCVCurve
 
 __version__ = "0.1.0"
 
@@ -32,4 +35,5 @@ __all__ = [
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",
     "time_grid", "energy", "__version__", "linearize", "compose", "subsystems", "battery",
     "drivetrain", "nonlinear_battery", "source", "node_voltage", "sweep_poles", "sweep_modes", "batched_poles",
+    "OCVCurve",
 ]

@@ -348,15 +348,19 @@ def equilibrium(sys: ct.StateSpace, u: np.ndarray, integrators: dict[str, float]
 
 
 def _equilibrium_nonlinear(sys, u, integrators, x_guess=None):
-    """Newton on the states that are not pure integrators (found on the linearisation), the
-    integrators held at ``integrators`` (default 0); returns ``(x_eq, drift)`` like :func:`equilibrium`."""
+    """Newton on the states that are not pure integrators (found on the linearisation) and not
+    named in ``integrators``; those are held at ``integrators``' values (default 0) and their drift
+    is returned: ``(x_eq, drift)`` like :func:`equilibrium`."""
     u = np.asarray(u, float)
     names = list(sys.state_labels)
     x = np.zeros(sys.nstates) if x_guess is None else np.asarray(x_guess, float).copy()
     for j, name in enumerate(names):
         if integrators and name in integrators:
             x[j] = integrators[name]
-    free = integrator_states(sys, x, u)
+    # held: the pure integrators, and any state the caller holds by name (SOC under an OCV(SOC)
+    # curve feeds back, so it is no pure integrator, but it still has no equilibrium under load:
+    # a quasi-static operating point holds it)
+    free = sorted(set(integrator_states(sys, x, u)) | {j for j, n in enumerate(names) if integrators and n in integrators})
     keep = [j for j in range(sys.nstates) if j not in free]
     for j in free:
         x[j] = (integrators or {}).get(names[j], 0.0)

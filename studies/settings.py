@@ -116,6 +116,19 @@ def load_parameters(path) -> model.Parameters:
     return model.Parameters.from_config(data)
 
 
+def load_ocv(path, cells_series: int = 1) -> "model.OCVCurve":
+    """An open-circuit-voltage table (``data/ocv/*.csv``: columns ``soc``, ``ocv_V``; ``#`` lines are
+    its provenance) as a :class:`model.OCVCurve` of ``cells_series`` cells in series."""
+    import pandas as pd
+
+    df = pd.read_csv(path, comment="#")
+    missing = [c for c in ("soc", "ocv_V") if c not in df.columns]
+    if missing:
+        raise model.ParameterError(str(path), list(df.columns), f"needs the columns soc, ocv_V (missing {missing})")
+    return model.OCVCurve(df["soc"].to_numpy(float), df["ocv_V"].to_numpy(float), int(cells_series),
+                          name=Path(path).stem)
+
+
 def check_config(config: dict) -> model.Parameters:
     """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule; on a
     valid config, fill the schema's defaults (in place) and return the parameters."""
