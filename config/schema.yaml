@@ -46,6 +46,29 @@ properties:
       ia: {$ref: "#/definitions/num", description: "armature current [A]"}
       wm: {$ref: "#/definitions/num", description: "motor speed [rad/s]"}
       SOC: {type: number, minimum: 0, maximum: 1, description: "state of charge [-]"}
+  vehicle:
+    type: object
+    additionalProperties: false
+    description: >-
+      Optional (the paper has no vehicle): a road vehicle with a single reduction, mapped to the
+      motor shaft by model.vehicle.Vehicle (which checks the same rules again, naming the key).
+      config/vehicles/*.yaml hold two, from FASTSim's own files.
+    required: [mass, wheel_radius, num_wheels, wheel_inertia, gear_ratio, transmission_efficiency, motor_inertia,
+               drag_coef, frontal_area, rr_coef, air_density, gravity, grade]
+    properties:
+      mass: {$ref: "#/definitions/pos", description: "total vehicle mass [kg]"}
+      wheel_radius: {$ref: "#/definitions/pos", description: "wheel rolling radius [m]"}
+      num_wheels: {type: integer, minimum: 1, description: "number of wheels [-]"}
+      wheel_inertia: {$ref: "#/definitions/nonneg", description: "inertia of one wheel [kg m^2]"}
+      gear_ratio: {$ref: "#/definitions/pos", description: "motor speed / wheel speed [-]"}
+      transmission_efficiency: {type: number, exclusiveMinimum: 0, maximum: 1, description: "of the reduction [-]"}
+      motor_inertia: {$ref: "#/definitions/nonneg", description: "rotor inertia [kg m^2]"}
+      drag_coef: {$ref: "#/definitions/nonneg", description: "aerodynamic drag coefficient [-]"}
+      frontal_area: {$ref: "#/definitions/nonneg", description: "frontal area [m^2]"}
+      rr_coef: {$ref: "#/definitions/nonneg", description: "rolling-resistance coefficient [-]"}
+      air_density: {$ref: "#/definitions/nonneg", description: "air density [kg/m^3]"}
+      gravity: {$ref: "#/definitions/pos", description: "gravitational acceleration [m/s^2]"}
+      grade: {$ref: "#/definitions/num", description: "road grade, rise over run, positive uphill [-]"}
   studies:
     type: object
     additionalProperties: false

@@ -23,7 +23,10 @@ RTOL = 1e-6
 #: regen's mirror_deviation_rel: exactly 0 in exact arithmetic, ~1e-15 in float64): it must stay
 #: below the floor, not reproduce its noise digit for digit.
 NOISE_FLOOR = 1e-10
-TABLES = sorted(p.stem for p in REFERENCE.glob("*.csv"))
+#: reference files that are not pipeline tables: FASTSim's own results (tools/import_fastsim.py,
+#: checked by tests/test_vehicle.py)
+NOT_GOLDEN = {"fastsim_reference"}
+TABLES = sorted(p.stem for p in REFERENCE.glob("*.csv") if p.stem not in NOT_GOLDEN)
 
 
 def test_reference_tables_exist():
