@@ -161,6 +161,10 @@ def check_config(config: dict) -> model.Parameters:
     if not b["omega_min_rad_s"] < b["omega_max_rad_s"]:
         raise ConfigError("studies.bode.omega_max_rad_s", b["omega_max_rad_s"],
                           f"the frequency grid must increase (> omega_min_rad_s = {b['omega_min_rad_s']})")
+    if config.get("vehicle") is not None:            # optional (the paper has no vehicle): its own rules
+        from model.vehicle import Vehicle
+
+        Vehicle.from_mapping(config["vehicle"])
     from studies.monte_carlo import BLOCK, blocks
 
     mc = s["monte_carlo"]
