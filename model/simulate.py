@@ -370,7 +370,21 @@ def _equilibrium_nonlinear(sys, u, integrators, x_guess=None):
         xx[keep] = xk
         return np.asarray(sys.dynamics(0.0, xx, u), float)[keep]
 
-    sol = scipy.optimize.root(f, x[keep], method="hybr", options={"xtol": 1e-13})
+    starts = [x[keep].copy()]
+    if x_guess is None and keep:
+        # also from one Newton step on the exact (complex-step) Jacobian: from an all-zero guess the
+        # scales differ by decades (wm ~ 1e3 rad/s, ia ~ 1 A) and a road load has a kink at rest
+        A = np.asarray(linearize(sys, x, u).A)[np.ix_(keep, keep)]
+        try:
+            trial = x[keep] - np.linalg.solve(A, f(x[keep]))
+            if np.all(np.isfinite(trial)):
+                starts.insert(0, trial)
+        except np.linalg.LinAlgError:
+            pass
+    for start in starts:
+        sol = scipy.optimize.root(f, start, method="hybr", options={"xtol": 1e-13})
+        if sol.success:
+            break
     if not sol.success:
         raise ValueError(f"{sys.name}: no equilibrium found for u = {u.tolist()}: {sol.message}")
     x[keep] = sol.x

@@ -38,7 +38,8 @@ import numpy as np
 from .parameters import ParameterWarning, Parameters
 from .physics import Physics, Term
 
-__all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "battery_matrices", "drivetrain_matrices",
+__all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "vehicle_drivetrain", "battery_matrices",
+           "drivetrain_matrices",
            "FORMULATIONS"]
 
 FORMULATIONS = ("paper", "thevenin")
@@ -202,4 +203,53 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
     sys = ct.nlsys(rhs, out, states=["Vc", "SOC"], inputs=inputs, outputs=outputs, name="battery")
     sys.physics = _battery_physics(p, formulation, voc="Voc" if ocv is None else "OCV", conditioned=False)
     sys.formulation = formulation
+    return sys
+
+
+def vehicle_drivetrain(p: Parameters, vehicle) -> ct.NonlinearIOSystem:
+    """The drivetrain driving a road vehicle (:class:`model.vehicle.Vehicle`): nonlinear road load.
+
+    States ``[ia, wm]``, inputs ``[Va, T_load]``, outputs ``[ia, wm, Te, T_road]``::
+
+        La   dia/dt = Va - Ra ia - Kv wm
+        Jveh dwm/dt = Kt ia - Beq wm - T_road(wm) - T_load
+
+    with ``Jveh = vehicle.Jeq`` (the vehicle mass, its wheels and the rotor reflected to the shaft:
+    it replaces the parameter set's lumped ``Jeq``), ``T_road(wm) = vehicle.load_torque(r wm / G)``
+    (drag quadratic in speed, rolling resistance, grade; the transmission efficiency in the
+    direction of the power flow), ``Beq`` the motor's own viscous friction (the parameter set's),
+    and ``T_load`` any further torque at the shaft (friction brakes, a test step).  Linearised at a
+    speed ``wm0`` it is the paper's drivetrain with ``Jeq = vehicle.Jeq`` and ``Beq + dT_road/dwm``
+    (:meth:`model.vehicle.Vehicle.shaft`): ``tests/test_vehicle_plant.py``.  The road load is
+    written without ``abs``, so the complex-step linearisation is exact.
+    """
+    d = p.drivetrain
+    J = float(vehicle.Jeq)
+    k = vehicle.wheel_radius / vehicle.gear_ratio
+
+    def road(wm):
+        return vehicle.load_torque(k * wm)
+
+    def rhs(t, x, u, params=None):
+        ia, wm = x[0], x[1]
+        return np.array([(u[0] - d.Ra * ia - d.Kv * wm) / d.La,
+                         (d.Kt * ia - d.Beq * wm - road(wm) - u[1]) / J])
+
+    def out(t, x, u, params=None):
+        return np.array([x[0], x[1], d.Kt * x[0], road(x[1])])
+
+    sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=["Va", "T_load"], outputs=["ia", "wm", "Te", "T_road"],
+                   name="drivetrain")
+    sys.physics = Physics(
+        terms={"electrical": Term("port", {("Va", "ia"): 1.0}, "into the armature, Va ia", port_input="Va",
+                                  direction=-1),
+               "Ra": Term("sink", {("ia", "ia"): d.Ra}, "copper loss, Ra ia^2"),
+               "friction": Term("sink", {("wm", "wm"): d.Beq}, "the motor's viscous friction, Beq wm^2"),
+               "road": Term("sink", {("T_road", "wm"): 1.0}, "road load at the shaft (drag, rolling, grade, gearbox loss)"),
+               "load": Term("sink", {("T_load", "wm"): 1.0}, "work against the extra shaft torque, T_load wm"),
+               "coupling": Term("sink", {("ia", "wm"): d.Kv - d.Kt},
+                                "(Kv - Kt) ia wm: back-EMF power minus shaft power; 0 for Kt = Kv (SI, lossless)"),
+               "mechanical": Term("info", {("ia", "wm"): d.Kt}, "electromagnetic power to the shaft, Kt ia wm")},
+        stores={"La": {("ia", "ia"): d.La / 2}, "Jeq": {("wm", "wm"): J / 2}},
+    )
     return sys
