@@ -586,3 +586,80 @@ def test_the_plain_rerun_cli_would_write_into_home(tmp_path):
     written = sorted(str(p.relative_to(home)) for p in home.rglob("*") if p.is_file())
     assert ".config/rerun/analytics.json" in written, written
     assert "Welcome to Rerun" in proc.stdout + proc.stderr
+
+
+# ------------------------------------------------------------------------------------ fast MCAP path
+def _reference_mcap(log) -> bytes:
+    """The MCAP stream as the writer built it before it encoded messages through templates: one
+    ``json.dumps`` of a dict per message, ``Writer.add_message`` with keywords (the oracle)."""
+    import io
+
+    from mcap.writer import CompressionType, IndexType, Writer
+
+    from studies.output import mcap_log
+
+    f = io.BytesIO()
+    writer = Writer(f, chunk_size=logs.CHUNK_SIZE, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+    writer.start(profile=logs.MCAP_PROFILE, library=mcap_log.mcap_library())
+    channels = []
+    for topic in dict.fromkeys(fl.topic for fl in log.fields):
+        fields = tuple(fl for fl in log.fields if fl.topic == topic)
+        schema_id = writer.register_schema(name=f"ev_powertrain{topic.replace('/', '.')}", encoding="jsonschema",
+                                           data=logs._json(mcap_log._schema(topic, fields),
+                                                           separators=(",", ":")).encode())
+        meta = {"formulation": logs._formulation_text(log.formulation), "study": log.study, "unit.t": "s",
+                **{f"unit.{fl.name}": fl.unit for fl in fields}}
+        cid = writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id, metadata=meta)
+        columns = [("t", log.t.tolist())] + [(fl.name, log.values[(topic, fl.name)].tolist()) for fl in fields]
+        channels.append((cid, columns))
+    for k, stamp in enumerate(log.ns.tolist()):
+        for cid, columns in channels:
+            data = logs._json({name: col[k] for name, col in columns}, separators=(",", ":")).encode()
+            writer.add_message(channel_id=cid, log_time=stamp, publish_time=stamp, sequence=k, data=data)
+    writer.add_metadata(logs.METADATA_NAME, log.metadata)
+    if log.poles is not None:
+        writer.add_metadata(logs.POLES_METADATA_NAME, {"columns": "real [1/s], imag [rad/s], mode",
+                                                       "table": logs._json(log.poles)})
+    if log.config_text is not None:
+        writer.add_attachment(create_time=0, log_time=0, name=logs.CONFIG_ATTACHMENT,
+                              media_type=logs.CONFIG_MEDIA_TYPE, data=log.config_text.encode("utf-8"))
+    writer.finish()
+    return f.getvalue()
+
+
+def test_mcap_bytes_equal_the_json_dumps_writer(sim, params, poles, config_text):
+    """The templated message encoding writes exactly the bytes of one ``json.dumps`` per message."""
+    import io
+
+    from studies.output import mcap_log
+
+    log = logs._prepare(sim, params, FORMULATION, STUDY, SETTINGS, poles, config_text, EXTRA)
+    f = io.BytesIO()
+    mcap_log._write_mcap(f, log)
+    assert f.getvalue() == _reference_mcap(log)
+
+
+@pytest.mark.parametrize("value", [0.0, -0.0, 1.0, -1.5e-300, 5e-324, 1.7976931348623157e308, 0.1 + 0.2,
+                                   400.0, 1e16, 123456789.123, -2.5e-7])
+def test_message_template_is_json_dumps_for_finite_floats(value):
+    from studies.output import mcap_log
+
+    names = ["t", "Voc", "a%b", "é"]
+    row = (value, -value, value / 3, value * 0.7)
+    assert mcap_log._message_template(names) % row == json.dumps(dict(zip(names, row)), separators=(",", ":"),
+                                                                    ensure_ascii=False, allow_nan=False)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_mcap_writer_refuses_non_finite_values_like_json(sim, params, bad):
+    import dataclasses
+    import io
+
+    from studies.output import mcap_log
+
+    log = logs._prepare(sim, params, FORMULATION, STUDY, SETTINGS, None, None, None)
+    values = dict(log.values)
+    values[("/motor", "wm")] = values[("/motor", "wm")].copy()
+    values[("/motor", "wm")][3] = bad
+    with pytest.raises(ValueError, match="Out of range float values are not JSON compliant: /motor field 'wm'"):
+        mcap_log._write_mcap(io.BytesIO(), dataclasses.replace(log, values=values))

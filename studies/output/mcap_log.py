@@ -4,6 +4,10 @@ Format details: the docstring of :mod:`studies.output.logs`."""
 
 from __future__ import annotations
 
+import json
+
+import numpy as np
+
 import model
 
 from .logs import (CHUNK_SIZE, CONFIG_ATTACHMENT, CONFIG_MEDIA_TYPE, Field, JSON_SCHEMA_DIALECT, MCAP_PROFILE, METADATA_NAME, POLES_METADATA_NAME, _Log, _TOPIC_DOC, _formulation_text, _json)
@@ -31,6 +35,25 @@ def _schema(topic: str, fields: tuple[Field, ...]) -> dict:
     }
 
 
+def _message_template(names: list[str]) -> str:
+    """``%``-template of one message: ``{"t":%r,...}`` with the keys as ``json.dumps`` writes them.
+
+    ``json.dumps`` writes a finite Python float as ``float.__repr__`` (the shortest text that reads
+    back exactly), so ``template % floats`` is byte for byte ``json.dumps(dict, separators=(",", ":"))``
+    for finite values, without building a dict and running the encoder per message.
+    """
+    keys = (json.dumps(name, ensure_ascii=False).replace("%", "%%") for name in names)
+    return "{" + ",".join(f"{key}:%r" for key in keys) + "}"
+
+
+def _finite_columns(topic: str, columns: list[tuple[str, np.ndarray]]) -> None:
+    """Refuse NaN and inf up front, as ``json.dumps(..., allow_nan=False)`` refused them per message."""
+    for name, values in columns:
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"Out of range float values are not JSON compliant: {topic} field {name!r} "
+                             "has a NaN or an infinity")
+
+
 def _write_mcap(f, log: _Log) -> None:
     """Write the MCAP stream to the open binary file ``f``."""
     from mcap.writer import CompressionType, IndexType, Writer
@@ -45,13 +68,16 @@ def _write_mcap(f, log: _Log) -> None:
         meta = {"formulation": _formulation_text(log.formulation), "study": log.study, "unit.t": "s",
                 **{f"unit.{fl.name}": fl.unit for fl in fields}}
         cid = writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id, metadata=meta)
-        columns = [("t", log.t.tolist())] + [(fl.name, log.values[(topic, fl.name)].tolist()) for fl in fields]
-        channels.append((cid, columns))
-    t_ns = log.ns.tolist()
-    for k, stamp in enumerate(t_ns):
-        for cid, columns in channels:
-            data = _json({name: col[k] for name, col in columns}, separators=(",", ":")).encode()
-            writer.add_message(channel_id=cid, log_time=stamp, publish_time=stamp, sequence=k, data=data)
+        columns = [("t", np.asarray(log.t, np.float64))] + [(fl.name, log.values[(topic, fl.name)]) for fl in fields]
+        _finite_columns(topic, columns)
+        template = _message_template([name for name, _ in columns])
+        # one JSON text per sample: the template filled with the samples' Python floats (repr)
+        rows = zip(*(values.tolist() for _, values in columns))
+        channels.append((cid, [(template % row).encode() for row in rows]))
+    add = writer.add_message
+    for k, stamp in enumerate(log.ns.tolist()):
+        for cid, messages in channels:
+            add(cid, stamp, messages[k], stamp, k)
     writer.add_metadata(METADATA_NAME, log.metadata)
     if log.poles is not None:
         writer.add_metadata(POLES_METADATA_NAME, {"columns": "real [1/s], imag [rad/s], mode",
