@@ -93,7 +93,9 @@ def figure(df: pd.DataFrame, p: model.Parameters):
     sweeps (a sweep whose poles are all real shows them on the real axis of that range, noted in
     the panel, instead of an empty axis of arbitrary scale)."""
     params = list(dict.fromkeys(df["parameter"]))
-    fig, axes = new_figure(3, len(params), size=(4.6 * len(params), 10.5))
+    # a fixed layout (no layout engine): savefig then draws the 9 panels once instead of twice
+    fig, axes = new_figure(3, len(params), size=(4.6 * len(params), 10.5), layout=None)
+    fig.subplots_adjust(left=0.055, right=0.975, bottom=0.05, top=0.975, wspace=0.3, hspace=0.22)
     modes = [m for m in MODE_STYLE if m in set(df["mode"])] + sorted(set(df["mode"]) - set(MODE_STYLE))
     style = {m: MODE_STYLE.get(m, ("k", "o")) for m in modes}
     imag_max = float(df["imag"].abs().max())
