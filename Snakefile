@@ -16,8 +16,15 @@
 #
 # Every rule writes its warnings and progress to {results}/.pipeline/logs/<rule>.log and its timing to
 # {results}/.pipeline/benchmarks/<rule>.tsv (run-dependent, so not outputs: not in manifest.json).
-# The workflow profile (profiles/default) runs jobs as threads of this process, so
-# numpy/control/matplotlib are imported once, not once per job.
+#
+# Execution model: the workflow profile (profiles/default) runs jobs as threads of this process.
+# A study rule's thread hands its study to a worker process and waits (studies/output/worker.py):
+# the workers are forked from a forkserver started below, which imports numpy, scipy, control,
+# matplotlib, pandas, mcap, model/ and every study once, while Snakemake goes on reading this file;
+# so the imports are paid once and two studies run on two cores (threads alone share one core:
+# the studies hold the GIL).  A worker exits as soon as this process goes away (kill -9
+# included).  report_md, manifest and check are short and run in their threads.  EV_STUDY_WORKERS=0
+# (or a platform without the forkserver start method) runs the studies in the threads as well.
 
 import os
 import yaml
@@ -31,6 +38,14 @@ os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" 
 # second job made the same product up to 2x slower); set the variables yourself to override
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+
+# the study workers' forkserver (studies/output/worker.py), started now so that its imports run
+# beside Snakemake's own start-up; it inherits the environment set above (BLAS threads,
+# MPLCONFIGDIR).  Not for a dry run, nor in a cluster job's process (one job each: no gain).
+from studies.output import worker as _worker
+
+_worker.start(getattr(workflow, "is_main_process", True)
+              and not getattr(getattr(workflow, "output_settings", None), "dryrun", False))
 
 configfile: "config/paper.yaml"
 
@@ -95,8 +110,7 @@ for _study in STUDIES:
         log: f"{PIPELINE}/logs/{_study.name}.log"
         benchmark: f"{PIPELINE}/benchmarks/{_study.name}.tsv"
         run:
-            with job_log(log[0], params.study):
-                registry.get(params.study).main(config, dict(output.items()), config_text=CONFIG_TEXT)
+            _worker.run_study(params.study, log[0], config, dict(output.items()), CONFIG_TEXT)
 
 
 rule report_md:

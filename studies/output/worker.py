@@ -1,0 +1,203 @@
+"""Study jobs in worker processes: both cores for the pipeline, the heavy imports paid once.
+
+The workflow profile runs Snakemake's jobs as threads of its own process (the numerical imports
+happen once), but the studies are Python and hold the GIL, so two job threads share one core.
+:func:`run` gives each job to a *worker process* instead and waits for it (waiting releases the
+GIL, so two jobs use two cores).  The workers are forked from a ``multiprocessing`` forkserver
+that :func:`start` launches as the Snakefile is read: it imports numpy, scipy, control,
+matplotlib, pandas, mcap, the model and every study once (:data:`PRELOAD`, in parallel with
+Snakemake's own start-up), and each fork starts with all of that loaded.  (Rerun is not
+preloaded: importing it starts Rust runtime threads, which a fork does not carry over; the jobs
+that write logs import it themselves, ~0.25 s.)
+
+What a job sees is what it saw as a thread:
+
+- its log: the worker runs the job inside :func:`studies.output.joblog.job_log` on the rule's
+  ``log:`` file, so warnings and ``studies`` log records land there as before; a failure adds
+  the worker's traceback to the log, and the rule fails with :class:`JobFailed`, naming the
+  job, the error and the log (and carrying the traceback to Snakemake's console);
+- interruption: the worker ignores SIGINT, as a job thread did (Ctrl-C stops Snakemake
+  scheduling; running jobs finish their files).  If the Snakemake process goes away (SIGKILL, a
+  crash), its end of a pipe closes and the worker, which watches that pipe in a daemon thread,
+  exits at once (``os._exit``), so no worker outlives it and writes outputs afterwards; the
+  atomic writer (:mod:`studies.output.files`) then leaves at most temporary files;
+- BLAS threads: the Snakefile sets ``OPENBLAS_NUM_THREADS`` etc. before :func:`start`, so the
+  forkserver and its workers inherit them.
+
+Where the forkserver start method does not exist (Windows), or with the environment variable
+``EV_STUDY_WORKERS=0``, :func:`run` runs the job in the calling thread, exactly as before.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import traceback
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from .joblog import job_log
+
+__all__ = ["ENV", "PRELOAD", "JobFailed", "enabled", "start", "run", "run_study"]
+
+#: ``EV_STUDY_WORKERS=0`` (or ``false``, ``no``, ``off``): run jobs in Snakemake's threads.
+ENV = "EV_STUDY_WORKERS"
+#: Modules the forkserver imports before it forks any worker (``studies.output._preload``
+#: imports the heavy libraries and discovers every study, which imports each study module).
+PRELOAD = ("studies.output._preload",)
+#: Exit status of a worker whose parent went away.
+ORPHANED = 70
+
+_lock = threading.Lock()
+_context: Any = None      # the forkserver context once started, False when workers are off
+
+
+class JobFailed(RuntimeError):
+    """A job failed in its worker process (the worker's traceback is in the job's log)."""
+
+
+def enabled() -> bool:
+    """Whether jobs run in worker processes: the forkserver start method exists and
+    ``EV_STUDY_WORKERS`` is not ``0``."""
+    if os.environ.get(ENV, "1").strip().lower() in ("0", "false", "no", "off"):
+        return False
+    import multiprocessing
+
+    return "forkserver" in multiprocessing.get_all_start_methods()
+
+
+#: Environment variable through which :func:`start` tells the forkserver the parent's main script.
+MAIN_ENV = "EV_STUDY_WORKERS_MAIN"
+
+
+def _main_script() -> str | None:
+    """The parent's main module as a script path, as ``multiprocessing.spawn`` sends it to a new
+    process (``None`` when the main module is imported by name, e.g. ``python -m snakemake``)."""
+    main = sys.modules.get("__main__")
+    if getattr(main, "__spec__", None) is not None or not getattr(main, "__file__", None):
+        return None
+    from multiprocessing import process
+
+    path = main.__file__
+    if not os.path.isabs(path) and process.ORIGINAL_DIR is not None:
+        path = os.path.join(process.ORIGINAL_DIR, path)
+    return os.path.normpath(path)
+
+
+def start(use_workers: bool = True) -> bool:
+    """Decide, once per process, where jobs run, and start the forkserver now if in workers (its
+    imports then overlap the caller's).  ``use_workers=False`` (or :func:`enabled` false): in the
+    calling threads.  Later calls return the first decision.  Returns whether jobs run in workers."""
+    global _context
+    with _lock:
+        if _context is None:
+            _context = False
+            if use_workers and enabled():
+                import multiprocessing
+                from multiprocessing import forkserver
+
+                ctx = multiprocessing.get_context("forkserver")
+                ctx.set_forkserver_preload(list(PRELOAD))
+                # a new process re-runs the parent's main *script* ("safe importing of the main
+                # module"): for the ``snakemake`` console script that imports snakemake.cli, ~0.8 s
+                # per worker.  The jobs never need it (their functions live in studies.*), so the
+                # forkserver marks that script as its main module already (studies.output._preload)
+                script = _main_script()
+                if script is not None:
+                    os.environ[MAIN_ENV] = script
+                try:
+                    forkserver.ensure_running()     # spawns the forkserver, with this environment
+                finally:
+                    os.environ.pop(MAIN_ENV, None)
+                _context = ctx
+        return _context is not False
+
+
+def _watch_parent(alive) -> None:
+    """Daemon thread of a worker: the parent never writes to ``alive``, so ``recv`` returns only
+    when the parent's end closes, i.e. when the parent process is gone; then exit at once."""
+    def watch():
+        try:
+            alive.recv_bytes()
+        except (EOFError, OSError):
+            pass
+        os._exit(ORPHANED)
+
+    threading.Thread(target=watch, name="parent watch", daemon=True).start()
+
+
+def _child(job: str, log: str, func: Callable, args: tuple, alive, result) -> None:
+    import signal
+
+    _watch_parent(alive)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # as a job thread: Ctrl-C is Snakemake's to handle
+    try:
+        with job_log(log, job) as logger:
+            try:
+                func(*args)
+            except BaseException:
+                logger.error("traceback (worker process %d):\n%s", os.getpid(), traceback.format_exc().rstrip())
+                raise
+    except BaseException as err:  # noqa: BLE001 - reported to the parent, which fails the rule
+        result.send(("error", f"{type(err).__name__}: {err}", traceback.format_exc()))
+    else:
+        result.send(("ok", "", ""))
+    finally:
+        result.close()
+
+
+def run(job: str, log: str | os.PathLike, func: Callable, *args: Any, label: str | None = None) -> None:
+    """Run ``func(*args)`` for the Snakemake job ``job`` with its log file ``log``
+    (:func:`~studies.output.joblog.job_log`): in a worker process when :func:`start` enabled
+    them, else in the calling thread.  ``func`` and ``args`` must pickle (a module-level function,
+    plain data).  A failure raises :class:`JobFailed` naming the job (``label``, default
+    ``"job <job>"``) and its log."""
+    log = os.fspath(log)
+    label = label or f"job {job}"
+    if not start():
+        with job_log(log, job):
+            func(*args)
+        return
+    ctx = _context
+    alive_r, alive_w = ctx.Pipe(duplex=False)
+    result_r, result_w = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(job, log, func, args, alive_r, result_w), name=f"job {job}",
+                       daemon=True)
+    try:
+        try:
+            proc.start()
+        finally:
+            alive_r.close()
+            result_w.close()
+        try:
+            status, error, trace = result_r.recv()       # blocks without the GIL
+        except EOFError:
+            status, error, trace = "lost", "", ""
+        proc.join()
+    finally:
+        if proc.is_alive():                               # e.g. an exception in this thread
+            proc.kill()
+            proc.join()
+        alive_w.close()
+        result_r.close()
+    if status == "ok":
+        return
+    if status == "error":
+        raise JobFailed(f"{label} failed in its worker process: {error} (traceback in its log {log})\n"
+                        f"{trace.rstrip()}")
+    raise JobFailed(f"{label}: its worker process ended (exit code {proc.exitcode}) without reporting a result "
+                    f"(see its log {log})")
+
+
+def study_main(name: str, config: Mapping[str, Any], outputs: Mapping[str, str], config_text: str | None) -> None:
+    """``registry.get(name).main(config, outputs, config_text)``: a study as a picklable call."""
+    from studies import registry
+
+    registry.get(name).main(config, dict(outputs), config_text=config_text)
+
+
+def run_study(name: str, log: str | os.PathLike, config: Mapping[str, Any], outputs: Mapping[str, str],
+              config_text: str | None) -> None:
+    """The rule of study ``name``: its ``main`` in a worker (or this thread), logged to ``log``."""
+    run(name, log, study_main, name, dict(config), dict(outputs), config_text, label=f"study {name}")
