@@ -47,6 +47,29 @@ from studies.output import worker as _worker
 _worker.start(getattr(workflow, "is_main_process", True)
               and not getattr(getattr(workflow, "output_settings", None), "dryrun", False))
 
+# Two waits at exit, ~1.8 s of a ~8 s run, that end nothing of the run:
+# - Snakemake's scheduler re-arms a 1 s threading.Timer (its max-jobs-per-timespan check) on every
+#   pass and the interpreter joins the last one before exiting: cancel Snakemake's timers then
+#   (they only wake the finished scheduler);
+# - the interpreter's last full garbage collection over every object of this process (numpy,
+#   control, matplotlib, pandas, the DAG), ~0.8 s, for memory the OS frees anyway: gc.freeze()
+#   at exit skips it.  Snakemake's clean-up (locks, metadata, log handlers) runs regardless.
+import atexit as _atexit
+import gc as _gc
+import threading as _threading
+
+
+def _cancel_snakemake_timers():
+    for _t in _threading.enumerate():
+        if (isinstance(_t, _threading.Timer)
+                and getattr(getattr(_t, "function", None), "__module__", "").startswith("snakemake.")):
+            _t.cancel()
+
+
+if hasattr(_threading, "_register_atexit"):      # CPython: called before non-daemon threads are joined
+    _threading._register_atexit(_cancel_snakemake_timers)
+_atexit.register(_gc.freeze)
+
 configfile: "config/paper.yaml"
 
 # --- validate before any job (studies/settings.py), once: the model's parameter rules, the JSON
