@@ -1,8 +1,14 @@
 """Imported once by the study workers' forkserver (:mod:`studies.output.worker`), before it forks
 any worker: the heavy libraries the studies use and every study module (through the registry's
 discovery), so that a worker starts with them loaded.  Nothing here opens a file that a worker
-would go on using (no fonts, no figures: forked processes would share the file offsets), and
-Rerun is left out (importing it starts threads, which a fork does not carry over).
+would go on using (no fonts, no figures: forked processes would share the file offsets).
+
+Two of these start threads, which a fork does not carry over: pyarrow (through pandas) a jemalloc
+background thread, which jemalloc's own fork handlers account for, and Rerun its Rust runtime.
+Rerun supports forked children (it registers ``cleanup_if_forked_child`` with
+``os.register_at_fork``) and a worker creates its recording, and so the recording's threads, after
+the fork; preloading it saves each logging study ~0.35 s (checked: 50 worker runs of two
+concurrent logging studies, ``.rrd`` content identical to an in-thread run's).
 
 A failure here must not take the forkserver down: whatever does not import is imported again by
 the worker that needs it, and fails there, in that job's log.  If the process that started the
@@ -17,7 +23,7 @@ import os
 _PARENT = os.getppid()
 MODULES = ("numpy", "scipy.linalg", "scipy.signal", "pandas", "yaml", "matplotlib.figure",
            "matplotlib.backends.backend_agg", "control", "mcap.writer", "zstandard", "model",
-           "studies.registry", "studies.output.logs")
+           "studies.registry", "studies.output.logs", "rerun")
 
 # A worker re-runs the parent's main script unless the main module already has its path
 # (multiprocessing.spawn: "if __file__ already has the setting we expect, there's nothing more to

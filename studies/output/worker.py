@@ -5,10 +5,8 @@ happen once), but the studies are Python and hold the GIL, so two job threads sh
 :func:`run` gives each job to a *worker process* instead and waits for it (waiting releases the
 GIL, so two jobs use two cores).  The workers are forked from a ``multiprocessing`` forkserver
 that :func:`start` launches as the Snakefile is read: it imports numpy, scipy, control,
-matplotlib, pandas, mcap, the model and every study once (:data:`PRELOAD`, in parallel with
-Snakemake's own start-up), and each fork starts with all of that loaded.  (Rerun is not
-preloaded: importing it starts Rust runtime threads, which a fork does not carry over; the jobs
-that write logs import it themselves, ~0.25 s.)
+matplotlib, pandas, mcap, rerun, the model and every study once (:data:`PRELOAD`, in parallel
+with Snakemake's own start-up), and each fork starts with all of that loaded.
 
 What a job sees is what it saw as a thread:
 
