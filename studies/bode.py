@@ -80,7 +80,9 @@ def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 
 def figure(bode: pd.DataFrame, bw: pd.DataFrame):
-    fig, axes = new_figure(2, 2, size=(12, 7), sharex=True)
+    # a fixed layout (that of the constrained layout at the paper's values): one draw in savefig, not two
+    fig, axes = new_figure(2, 2, size=(12, 7), layout=None, sharex=True)
+    fig.subplots_adjust(left=0.062, right=0.995, bottom=0.072, top=0.964, hspace=0.045, wspace=0.14)
     styles = {"unified": ("C0", "-"), "unified_thevenin": ("C3", "--"), "drivetrain_only": ("C1", ":")}
     for col, (u, y) in enumerate(CHANNELS):
         for name, (color, ls) in styles.items():

@@ -105,7 +105,9 @@ def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
 
 
 def figure(df: pd.DataFrame):
-    fig, axes = new_figure(1, 2, size=(12, 5))
+    # a fixed layout (that of the constrained layout at the paper's values): one draw in savefig, not two
+    fig, axes = new_figure(1, 2, size=(12, 5), layout=None)
+    fig.subplots_adjust(left=0.046, right=0.995, bottom=0.16, top=0.95, wspace=0.115)
     style = {"drivetrain_only": ("C1", "s", 70), "drivetrain_with_Rs": ("C2", "^", 160), "unified": ("C0", "o", 22)}
     for ax, linthresh in zip(axes[0], (1e-3, None)):
         for name, g in df.groupby("model", sort=False):
@@ -127,7 +129,7 @@ def figure(df: pd.DataFrame):
     axes[0, 1].set_xlim(1.15 * lo, -0.05 * lo)
     axes[0, 1].set_title("Drivetrain poles: Rs splits the complex pair")
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, fontsize=8, loc="outside lower center", ncols=3)
+    fig.legend(handles, labels, fontsize=8, loc="lower center", ncols=3)
     return fig
 
 

@@ -174,7 +174,9 @@ def mirror_deviation(a, b, t_step: float, baseline=None) -> float:
 
 
 def figure(sims: dict, p: model.Parameters, settings: dict, baseline):
-    fig, axes = new_figure(4, 1, size=(8, 9), sharex=True)
+    # a fixed layout (that of the constrained layout at the paper's values): one draw in savefig, not two
+    fig, axes = new_figure(4, 1, size=(8, 9), layout=None, sharex=True)
+    fig.subplots_adjust(left=0.08, right=0.99, bottom=0.052, top=0.972, hspace=0.07)
     t_step = step_settings(settings)["t_step_s"]
     for case, color in (("motoring", "C0"), ("regen", "C3")):
         sim = sims[(case, "paper")]

@@ -78,7 +78,9 @@ def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, dict]:
 
 
 def figure(sims: dict):
-    fig, axes = new_figure(4, 1, size=(8, 8), sharex=True)
+    # a fixed layout (that of the constrained layout at the paper's values): one draw in savefig, not two
+    fig, axes = new_figure(4, 1, size=(8, 8), layout=None, sharex=True)
+    fig.subplots_adjust(left=0.105, right=0.99, bottom=0.059, top=0.968, hspace=0.08)
     for f, style in (("paper", "-"), ("thevenin", "--")):
         sim = sims[f]
         for ax, (name, label) in zip(axes[:, 0], [("ia", "ia [A]"), ("wm", "wm [rad/s]"), ("Vterm", "Vterm [V]"),

@@ -96,7 +96,9 @@ def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, dict]:
 
 def figure_states(sims: dict, s: dict, title: str):
     """Fig. 10: the four states (and Vterm) after the load step, both formulations."""
-    fig, axes = new_figure(5, 1, size=(8, 10), sharex=True)
+    # a fixed layout (that of the constrained layout at the paper's values): one draw in savefig, not two
+    fig, axes = new_figure(5, 1, size=(8, 10), layout=None, sharex=True)
+    fig.subplots_adjust(left=0.132, right=0.99, bottom=0.047, top=0.975, hspace=0.08)
     signals = [("ia", "ia [A]"), ("wm", "wm [rad/s]"), ("Vterm", "Vterm [V]"), ("Vc", "Vc [V]"), ("SOC", "SOC [-]")]
     for formulation, style in (("paper", "-"), ("thevenin", "--")):
         sim = sims[(formulation, s["start"])]
@@ -117,7 +119,8 @@ def figure_states(sims: dict, s: dict, title: str):
 
 def figure_soc(sim, s: dict):
     """Fig. 11: SOC, ia and Vc over the long horizon."""
-    fig, axes = new_figure(3, 1, size=(8, 7), sharex=True)
+    fig, axes = new_figure(3, 1, size=(8, 7), layout=None, sharex=True)    # fixed layout, as figure_states
+    fig.subplots_adjust(left=0.095, right=0.99, bottom=0.067, top=0.964, hspace=0.07)
     for ax, (name, label) in zip(axes[:, 0], [("SOC", "SOC [-]"), ("ia", "ia [A]"), ("Vc", "Vc [V]")]):
         ax.plot(sim.t, sim[name], lw=1.2)
         ax.set_ylabel(label)
