@@ -38,9 +38,18 @@ def _job_exits() -> None:
     os._exit(3)
 
 
-# ------------------------------------------------------------------------ tests
-def test_a_job_runs_in_a_worker_and_logs_to_its_file(tmp_path):
+@pytest.fixture
+def workers():
+    """The forkserver started and done importing (before that, one job runs in the calling thread)."""
     assert worker.start()
+    deadline = time.monotonic() + 120
+    while not worker._forkserver_ready() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert worker._forkserver_ready()
+
+
+# ------------------------------------------------------------------------ tests
+def test_a_job_runs_in_a_worker_and_logs_to_its_file(workers, tmp_path):
     out, log = tmp_path / "pid.txt", tmp_path / "logs" / "tjob.log"
     worker.run("tjob", log, _job_ok, str(out))
     assert int(out.read_text()) != os.getpid()            # another process did it
@@ -49,8 +58,7 @@ def test_a_job_runs_in_a_worker_and_logs_to_its_file(tmp_path):
     assert "UserWarning: a warning from the job" in text   # warnings go to the job's log, as in a thread
 
 
-def test_a_failing_study_fails_naming_it_and_its_log_with_the_traceback_in_the_log(tmp_path):
-    assert worker.start()
+def test_a_failing_study_fails_naming_it_and_its_log_with_the_traceback_in_the_log(workers, tmp_path):
     log = tmp_path / "bad.log"
     with pytest.raises(worker.JobFailed) as info:
         worker.run("bad", log, _job_fails, "the reason", label="study bad")
@@ -62,8 +70,7 @@ def test_a_failing_study_fails_naming_it_and_its_log_with_the_traceback_in_the_l
     assert "ERROR studies.bad: failed after" in text
 
 
-def test_a_worker_that_dies_without_a_result_fails_the_job(tmp_path):
-    assert worker.start()
+def test_a_worker_that_dies_without_a_result_fails_the_job(workers, tmp_path):
     with pytest.raises(worker.JobFailed, match=r"job gone: its worker process ended \(exit code 3\)"):
         worker.run("gone", tmp_path / "gone.log", _job_exits)
 
@@ -91,6 +98,8 @@ PARENT = textwrap.dedent("""
 
     if __name__ == "__main__":
         worker.start()
+        while not worker._forkserver_ready():      # else the first job runs here, in this thread
+            time.sleep(0.05)
         worker.run("slow", {log!r}, test_worker._job_slow, {started!r}, {finished!r})
 """)
 
@@ -140,7 +149,7 @@ def test_a_worker_exits_when_its_parent_is_killed(tmp_path):
 
 
 RERUN_PARENT = textwrap.dedent("""
-    import sys
+    import sys, time
     from pathlib import Path
     sys.path[:0] = [{repo!r}, {tests!r}]
     import os
@@ -151,6 +160,8 @@ RERUN_PARENT = textwrap.dedent("""
 
     if __name__ == "__main__":
         worker.start()
+        while not worker._forkserver_ready():
+            time.sleep(0.05)
         worker.run("ok", {log!r}, test_worker._job_ok, {out!r})
         print(os.getpid())
 """)
@@ -168,3 +179,21 @@ def test_workers_do_not_run_the_parents_main_script_again(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert out.exists() and int(out.read_text()) != int(proc.stdout.split()[-1])   # the job ran in a worker
     assert not marker.exists(), "a worker ran the parent's main script again"
+
+
+def test_while_the_forkserver_imports_one_job_runs_in_the_calling_thread(workers, tmp_path, monkeypatch):
+    """The first second or so of a run: the forkserver is still importing and Snakemake's process
+    has everything loaded, so one job runs in the calling thread; once the forkserver has written
+    its ready file, jobs go to workers."""
+    assert worker.start()
+    ready = tmp_path / "ready"
+    ready.write_text("")
+    monkeypatch.setattr(worker, "_ready_file", str(ready))
+    out = tmp_path / "pid.txt"
+    worker.run("early", tmp_path / "early.log", _job_ok, str(out))
+    assert int(out.read_text()) == os.getpid()
+    assert "progress line" in (tmp_path / "early.log").read_text()
+    ready.write_text("ready\n")
+    worker.run("later", tmp_path / "later.log", _job_ok, str(out))
+    assert int(out.read_text()) != os.getpid()
+    assert worker._ready_file is None and not ready.exists()     # seen once, then removed

@@ -50,3 +50,12 @@ except Exception:  # noqa: BLE001 - see the module docstring
 # off it (the gc.freeze recipe for fork without exec: no collection pass touches, and so copies,
 # those pages, and a worker's collections stay short)
 gc.freeze()
+
+# tell the parent that the imports are done (studies.output.worker: until then it runs one job itself)
+_ready = os.environ.get("EV_STUDY_WORKERS_READY")
+if _ready:
+    try:
+        with open(_ready, "w") as _f:
+            _f.write("ready\n")
+    except OSError:
+        pass

@@ -28,8 +28,11 @@ Where the forkserver start method does not exist (Windows), or with the environm
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import os
 import sys
+import tempfile
 import threading
 import traceback
 from collections.abc import Callable, Mapping
@@ -67,6 +70,11 @@ def enabled() -> bool:
 
 #: Environment variable through which :func:`start` tells the forkserver the parent's main script.
 MAIN_ENV = "EV_STUDY_WORKERS_MAIN"
+#: Environment variable naming the file the forkserver writes once its imports are done.
+READY_ENV = "EV_STUDY_WORKERS_READY"
+
+_ready_file: str | None = None       # the forkserver's ready marker, while it is still importing
+_in_thread = threading.Lock()        # held by the one job that runs here while the forkserver imports
 
 
 def _main_script() -> str | None:
@@ -104,12 +112,41 @@ def start(use_workers: bool = True) -> bool:
                 script = _main_script()
                 if script is not None:
                     os.environ[MAIN_ENV] = script
+                # the forkserver writes this file when its imports are done (see _forkserver_ready)
+                global _ready_file
+                fd, _ready_file = tempfile.mkstemp(prefix="ev-study-workers-", suffix=".ready")
+                os.close(fd)
+                atexit.register(_remove_ready_file)
+                os.environ[READY_ENV] = _ready_file
                 try:
                     forkserver.ensure_running()     # spawns the forkserver, with this environment
                 finally:
                     os.environ.pop(MAIN_ENV, None)
+                    os.environ.pop(READY_ENV, None)
                 _context = ctx
         return _context is not False
+
+
+def _remove_ready_file() -> None:
+    global _ready_file
+    path, _ready_file = _ready_file, None
+    if path:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def _forkserver_ready() -> bool:
+    """Whether the forkserver has finished its imports (it then writes its ready file)."""
+    path = _ready_file
+    if path is None:
+        return True
+    try:
+        ready = os.path.getsize(path) > 0
+    except OSError:                      # removed: ready, or gone (a worker start will tell)
+        ready = True
+    if ready:
+        _remove_ready_file()
+    return ready
 
 
 def _watch_parent(alive) -> None:
@@ -156,6 +193,16 @@ def run(job: str, log: str | os.PathLike, func: Callable, *args: Any, label: str
     if not start():
         with job_log(log, job):
             func(*args)
+        return
+    # While the forkserver is still importing (the first second or so of a run), this process has
+    # everything imported already and nothing else to do: one job at a time runs here, in the
+    # calling thread, as without workers; the others wait for the forkserver.
+    if not _forkserver_ready() and _in_thread.acquire(blocking=False):
+        try:
+            with job_log(log, job):
+                func(*args)
+        finally:
+            _in_thread.release()
         return
     ctx = _context
     alive_r, alive_w = ctx.Pipe(duplex=False)
