@@ -26,9 +26,15 @@
 # included).  report_md, manifest and check are short and run in their threads.  EV_STUDY_WORKERS=0
 # (or a platform without the forkserver start method) runs the studies in the threads as well.
 
+import gc as _gc
 import os
 import yaml
 from pathlib import Path
+
+# no garbage collection while this header imports numpy, control, matplotlib, pandas and the
+# studies: its full passes over the growing heap took ~0.45 s of start-up here, for a few hundred
+# objects of garbage.  Re-enabled, with everything imported so far frozen, at the end of the header.
+_gc.disable()
 
 # matplotlib (imported by python-control) keeps its config and font cache in the project's
 # .snakemake/ folder, not in the user's home directory (unless MPLCONFIGDIR is set already)
@@ -55,7 +61,6 @@ _worker.start(getattr(workflow, "is_main_process", True)
 #   control, matplotlib, pandas, the DAG), ~0.8 s, for memory the OS frees anyway: gc.freeze()
 #   at exit skips it.  Snakemake's clean-up (locks, metadata, log handlers) runs regardless.
 import atexit as _atexit
-import gc as _gc
 import threading as _threading
 
 
@@ -97,6 +102,11 @@ CODE = (sorted(str(p.relative_to(BASE)) for p in (BASE / "model").glob("*.py"))
 STUDIES = registry.studies()
 STUDY_CODE = sorted({f for s in STUDIES for f in s.code(BASE)})
 PIPELINE = f"{R}/.pipeline"        # rule logs and benchmarks: beside the outputs, never among them
+
+# everything imported so far (numpy, control, matplotlib, pandas, every study) lives as long as
+# this process: keep the garbage collector off it from now on
+_gc.freeze()
+_gc.enable()
 
 
 def study_code(s):

@@ -35,6 +35,7 @@ if _main_script:
 
     sys.modules["__main__"].__file__ = _main_script
 
+gc.disable()      # no collection passes over the growing heap while importing (frozen below)
 try:
     for _name in MODULES:
         if os.getppid() != _PARENT:
@@ -50,6 +51,7 @@ except Exception:  # noqa: BLE001 - see the module docstring
 # off it (the gc.freeze recipe for fork without exec: no collection pass touches, and so copies,
 # those pages, and a worker's collections stay short)
 gc.freeze()
+gc.enable()
 
 # tell the parent that the imports are done (studies.output.worker: until then it runs one job itself)
 _ready = os.environ.get("EV_STUDY_WORKERS_READY")
