@@ -18,12 +18,25 @@
 #
 # Every rule writes its warnings and progress to {results}/.pipeline/logs/<rule>.log and its timing to
 # {results}/.pipeline/benchmarks/<rule>.tsv (run-dependent, so not outputs: not in manifest.json).
-# The workflow profile (profiles/default) runs jobs as threads of this process, so
-# numpy/control/matplotlib are imported once, not once per job.
+#
+# Execution model: the workflow profile (profiles/default) runs jobs as threads of this process.
+# A study rule's thread hands its study to a worker process and waits (studies/output/worker.py):
+# the workers are forked from a forkserver started below, which imports numpy, scipy, control,
+# matplotlib, pandas, mcap, model/ and every study once, while Snakemake goes on reading this file;
+# so the imports are paid once and two studies run on two cores (threads alone share one core:
+# the studies hold the GIL).  A worker exits as soon as this process goes away (kill -9
+# included).  report_md, manifest and check are short and run in their threads.  EV_STUDY_WORKERS=0
+# (or a platform without the forkserver start method) runs the studies in the threads as well.
 
+import gc as _gc
 import os
 import yaml
 from pathlib import Path
+
+# no garbage collection while this header imports numpy, control, matplotlib, pandas and the
+# studies: its full passes over the growing heap took ~0.45 s of start-up here, for a few hundred
+# objects of garbage.  Re-enabled, with everything imported so far frozen, at the end of the header.
+_gc.disable()
 
 # matplotlib (imported by python-control) keeps its config and font cache in the project's
 # .snakemake/ folder, not in the user's home directory (unless MPLCONFIGDIR is set already)
@@ -33,6 +46,36 @@ os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" 
 # second job made the same product up to 2x slower); set the variables yourself to override
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+
+# the study workers' forkserver (studies/output/worker.py), started now so that its imports run
+# beside Snakemake's own start-up; it inherits the environment set above (BLAS threads,
+# MPLCONFIGDIR).  Not for a dry run, nor in a cluster job's process (one job each: no gain).
+from studies.output import worker as _worker
+
+_worker.start(getattr(workflow, "is_main_process", True)
+              and not getattr(getattr(workflow, "output_settings", None), "dryrun", False))
+
+# Two waits at exit, ~1.8 s of a ~8 s run, that end nothing of the run:
+# - Snakemake's scheduler re-arms a 1 s threading.Timer (its max-jobs-per-timespan check) on every
+#   pass and the interpreter joins the last one before exiting: cancel Snakemake's timers then
+#   (they only wake the finished scheduler);
+# - the interpreter's last full garbage collection over every object of this process (numpy,
+#   control, matplotlib, pandas, the DAG), ~0.8 s, for memory the OS frees anyway: gc.freeze()
+#   at exit skips it.  Snakemake's clean-up (locks, metadata, log handlers) runs regardless.
+import atexit as _atexit
+import threading as _threading
+
+
+def _cancel_snakemake_timers():
+    for _t in _threading.enumerate():
+        if (isinstance(_t, _threading.Timer)
+                and getattr(getattr(_t, "function", None), "__module__", "").startswith("snakemake.")):
+            _t.cancel()
+
+
+if hasattr(_threading, "_register_atexit"):      # CPython: called before non-daemon threads are joined
+    _threading._register_atexit(_cancel_snakemake_timers)
+_atexit.register(_gc.freeze)
 
 configfile: "config/paper.yaml"
 
@@ -61,6 +104,11 @@ CODE = (sorted(str(p.relative_to(BASE)) for p in (BASE / "model").glob("*.py"))
 STUDIES = registry.studies()
 STUDY_CODE = sorted({f for s in STUDIES for f in s.code(BASE)})
 PIPELINE = f"{R}/.pipeline"        # rule logs and benchmarks: beside the outputs, never among them
+
+# everything imported so far (numpy, control, matplotlib, pandas, every study) lives as long as
+# this process: keep the garbage collector off it from now on
+_gc.freeze()
+_gc.enable()
 
 
 def study_code(s):
@@ -97,9 +145,8 @@ for _study in STUDIES:
         log: f"{PIPELINE}/logs/{_study.name}.log"
         benchmark: f"{PIPELINE}/benchmarks/{_study.name}.tsv"
         run:
-            with job_log(log[0], params.study):
-                registry.get(params.study).main(config, dict(output.items()), config_text=CONFIG_TEXT,
-                                                shards=list(input.shards) if "shards" in input.keys() else None)
+            _worker.run_study(params.study, log[0], config, dict(output.items()), CONFIG_TEXT,
+                              list(input.shards) if "shards" in input.keys() else None)
 
     if _study.shards:
         # the study's parts: one job per shard (a wildcard), merged by the study's own rule above;
@@ -113,9 +160,8 @@ for _study in STUDIES:
             benchmark: f"{PIPELINE}/benchmarks/shards/{_study.name}_{{nshards}}_{{index}}.tsv"
             wildcard_constraints: nshards=r"\d+", index=r"\d+"
             run:
-                with job_log(log[0], f"{params.study}_shard {wildcards.index} of {wildcards.nshards}"):
-                    registry.get(params.study).load().run_shard(config, int(wildcards.index),
-                                                                int(wildcards.nshards), output[0])
+                _worker.run_shard(params.study, log[0], config, int(wildcards.index), int(wildcards.nshards),
+                                  output[0])
 
 
 rule report_md:
