@@ -1,0 +1,341 @@
+"""The closed-loop vehicle: battery + inverter + driver + vehicle drivetrain, for drive cycles (issue 12).
+
+Subsystems (each a python-control ``NonlinearIOSystem`` with named signals and a ``physics``
+declaration, like :mod:`model.subsystems`):
+
+inverter (lossless, averaged; no states)
+    inputs  ``duty_cmd`` [1], ``Vdc`` [V] DC-link (battery terminal) voltage, ``ia`` [A] motor current
+    outputs ``Va = duty Vdc`` [V], ``idc = duty ia`` [A], ``duty = clip(duty_cmd, -1, 1)`` [1]
+    power balance ``Vdc idc = Va ia`` exactly (``tests/test_plant.py``).
+
+driver (a speed-following driver and the motor's current controller; states ``v_ref``, ``xi_w``, ``xi_i``)
+    inputs  ``a_ref`` [m/s^2] the reference acceleration (piecewise constant: the reference speed
+            ``v_ref`` is its integral, so a cycle's speed trace is followed *linearly between
+            samples*, exactly), ``wm`` [rad/s], ``ia`` [A], ``Vdc_est`` [V] (the battery's OCV: a
+            state-only signal, so the loop ``Vterm -> duty -> idc -> Vterm`` has no algebraic part)
+    outputs ``duty_cmd``, ``T_req`` [N m] the speed PI's request (with the inertia feed-forward),
+            ``T_cmd`` [N m] the request limited, ``T_brake`` [N m] the friction brakes' share at
+            the shaft (>= 0, opposing the motion), ``i_ref`` [A], ``v_ref`` [m/s], ``at_limit`` [1]
+            (1 when the torque or the duty is limited), ``T_hi``, ``T_lo`` [N m] the limits.
+
+    Speed loop: ``e_w = G v_ref / r - wm``; ``T_req = Kp_w e_w + xi_w + J G a_ref / r``;
+    ``T_cmd = clip(T_req, T_lo, T_hi)`` with
+    ``T_hi = min(T_max, P_max/|wm|, T_bat(I_dis))``, ``T_lo = -min(T_max, P_max/|wm|, I_ch Vdc_est/|wm|)``,
+    ``T_bat(I) = 2 I V / (|wm| + sqrt(wm^2 + 4 (Ra/Kt^2) I V))`` (the torque at which the motor's
+    electrical power ``T wm + Ra (T/Kt)^2`` equals ``I V``: the battery's discharge-current
+    limit at steady current).  In regen the electrical power is ``T wm`` less the copper loss, so
+    ``I_ch V / |wm|`` keeps the charging current within ``I_ch`` (conservatively).
+    ``T_brake = max(T_cmd - T_req, 0)`` when the request is below ``T_lo`` (friction brakes take
+    what regen cannot); a request above ``T_hi`` is not met (the speed falls behind).
+    Anti-windup by back-calculation: ``dxi_w/dt = Ki_w e_w + (T_cmd + T_brake - T_req)/Tt_w``
+    (the brakes count as delivered torque, so braking beyond the regen limit does not wind up).
+
+    Current loop: ``i_ref = T_cmd / Kt``; ``Va_cmd = Kp_i (i_ref - ia) + xi_i + Kv wm`` (back-EMF
+    feed-forward); ``duty_cmd = clip(Va_cmd / Vdc_est, -1, 1)``; back-calculation
+    ``dxi_i/dt = Ki_i (i_ref - ia) + (duty_cmd Vdc_est - Va_cmd)/Tt_i``.
+
+    Tuning rule (:func:`tuning`): the current PI cancels the armature pole, ``Kp_i = La wc_i``,
+    ``Ki_i = Ra wc_i``, so the closed current loop is ``wc_i / (s + wc_i)``, with
+    ``wc_i = current_bandwidth_factor * Ra/La`` (default 10: 500 rad/s for ``La/Ra = 20 ms``).  The
+    speed loop sees ``Kt / (J s)`` behind that lag; ``Kp_w = J wc_w``, ``Ki_w = J wc_w^2 / 4``
+    (a double real closed-loop pole at ``-wc_w/2`` for the fast-current approximation) with
+    ``wc_w = wc_i / speed_separation`` (default 50: 10 rad/s).  Tracking times ``Tt = 1/wc``.
+
+Vehicle: :func:`model.subsystems.vehicle_drivetrain` on a :class:`SmoothedRoad` vehicle: the
+rolling resistance's sign at rest is ``tanh(v / v_eps)`` (``v_eps`` = 0.02 m/s) instead of a
+jump, so a vehicle held at rest by the driver is an equilibrium and the stiff integrator does not
+chatter across ``v = 0``; above 0.06 m/s it differs from the step by less than 2.5e-5 relative.
+
+:func:`closed_loop` composes the four (battery with an OCV curve, thevenin formulation by
+default) with :func:`model.compose`; its input is ``a_ref`` and the reference speed is the driver's
+state ``v_ref``.  :func:`cycle_inputs` turns a speed trace into that input.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from .compose import compose
+from .physics import Physics, Term
+from .subsystems import nonlinear_battery, vehicle_drivetrain
+
+__all__ = ["inverter", "driver", "DriverLimits", "tuning", "SmoothedRoad", "closed_loop", "cycle_inputs",
+           "CLOSED_LOOP_STATES", "CLOSED_LOOP_OUTPUTS"]
+
+CLOSED_LOOP_STATES = ["Vc", "SOC", "ia", "wm", "v_ref", "xi_w", "xi_i"]
+CLOSED_LOOP_OUTPUTS = {
+    "v_ref": "driver.v_ref", "wm": "drivetrain.wm", "ia": "drivetrain.ia", "Te": "drivetrain.Te",
+    "T_road": "drivetrain.T_road", "T_req": "driver.T_req", "T_cmd": "driver.T_cmd", "T_brake": "driver.T_brake",
+    "T_hi": "driver.T_hi", "T_lo": "driver.T_lo", "at_limit": "driver.at_limit", "duty": "inverter.duty",
+    "Va": "inverter.Va", "iL": "inverter.idc", "Vterm": "battery.Vterm", "OCV": "battery.OCV", "Vc": "battery.Vc",
+    "SOC": "battery.SOC",
+}
+
+
+def inverter() -> ct.NonlinearIOSystem:
+    """The averaged, lossless inverter: ``Va = duty Vdc``, ``idc = duty ia``, ``duty`` in ``[-1, 1]``."""
+
+    def out(t, x, u, params=None):
+        d = _clip(u[0], -1.0, 1.0)
+        return np.array([d * u[1], d * u[2], d])
+
+    sys = ct.nlsys(None, out, inputs=["duty_cmd", "Vdc", "ia"], outputs=["Va", "idc", "duty"],
+                   name="inverter")
+    sys.physics = Physics(terms={
+        "dc": Term("port", {("Vdc", "idc"): 1.0}, "from the DC link, Vdc idc", port_input="Vdc", direction=-1),
+        "ac": Term("port", {("Va", "ia"): 1.0}, "to the motor, Va ia", port_input="ia", direction=+1)})
+    return sys
+
+
+@dataclass(frozen=True)
+class DriverLimits:
+    """The limits the driver respects: motor ``T_max`` [N m], ``P_max`` [W]; battery discharge and
+    charge currents ``I_discharge``, ``I_charge`` [A] (> 0)."""
+
+    T_max: float
+    P_max: float
+    I_discharge: float
+    I_charge: float
+
+
+def tuning(La: float, Ra: float, J: float, current_bandwidth_factor: float = 10.0,
+           speed_separation: float = 50.0) -> dict[str, float]:
+    """PI gains by the rule of the module docstring: ``wc_i = factor Ra/La``, ``wc_w = wc_i / separation``."""
+    wc_i = current_bandwidth_factor * Ra / La
+    wc_w = wc_i / speed_separation
+    return {"wc_i": wc_i, "Kp_i": La * wc_i, "Ki_i": Ra * wc_i, "Tt_i": 1.0 / wc_i,
+            "wc_w": wc_w, "Kp_w": J * wc_w, "Ki_w": J * wc_w ** 2 / 4.0, "Tt_w": 1.0 / wc_w}
+
+
+def _clip(x, lo, hi):
+    """``clip`` on the real part (scalars), passing a complex perturbation through where not clipped."""
+    xr = x.real
+    return hi if xr > hi else (lo if xr < lo else x)
+
+
+def driver(p, vehicle, limits: DriverLimits, gains: dict[str, float] | None = None) -> ct.NonlinearIOSystem:
+    """The speed-following driver and current controller (module docstring), for ``p.drivetrain``'s
+    motor on ``vehicle`` (:class:`model.vehicle.Vehicle`)."""
+    d = p.drivetrain
+    J = float(vehicle.Jeq)
+    k = vehicle.gear_ratio / vehicle.wheel_radius          # wm per m/s
+    g = dict(gains or tuning(d.La, d.Ra, J))
+    a = d.Ra / d.Kt ** 2
+    w_eps = 1e-3
+    Kp_w, Kp_i = g["Kp_w"], g["Kp_i"]
+    ff = J * k * float(g.get("feedforward", 0.0))
+
+    def law(x, u):
+        v_ref, xi_w, xi_i = x[0], x[1], x[2]
+        a_ref, wm, ia, V = u[0], u[1], u[2], u[3]
+        wr, Vr = wm.real, V.real
+        aw = math.sqrt(wr * wr + w_eps * w_eps)     # the limits: real (they switch, not differentiate)
+        e_w = k * v_ref - wm
+        T_req = Kp_w * e_w + xi_w + ff * a_ref
+        P_dis = limits.I_discharge * Vr
+        T_hi = min(limits.T_max, limits.P_max / aw, 2 * P_dis / (aw + math.sqrt(aw * aw + 4 * a * P_dis)))
+        T_lo = -min(limits.T_max, limits.P_max / aw, limits.I_charge * Vr / aw)
+        T_cmd = _clip(T_req, T_lo, T_hi)
+        T_brake = T_cmd - T_req if T_req.real < T_lo else 0.0 * T_req
+        i_ref = T_cmd / d.Kt
+        e_i = i_ref - ia
+        Va_cmd = Kp_i * e_i + xi_i + d.Kv * wm
+        m = Va_cmd / V
+        duty = _clip(m, -1.0, 1.0)
+        lim = 1.0 if (T_req.real > T_hi or T_req.real < T_lo or abs(m.real) > 1.0) else 0.0
+        return dict(e_w=e_w, T_req=T_req, T_cmd=T_cmd, T_brake=T_brake, i_ref=i_ref, e_i=e_i, Va_cmd=Va_cmd,
+                    duty=duty, lim=lim, T_hi=T_hi, T_lo=T_lo, V=V)
+
+    def rhs(t, x, u, params=None):
+        s = law(x, u)
+        return np.array([u[0],
+                         g["Ki_w"] * s["e_w"] + (s["T_cmd"] + s["T_brake"] - s["T_req"]) / g["Tt_w"],
+                         g["Ki_i"] * s["e_i"] + (s["duty"] * s["V"] - s["Va_cmd"]) / g["Tt_i"]])
+
+    def out(t, x, u, params=None):
+        s = law(x, u)
+        return np.array([s["duty"], s["T_req"], s["T_cmd"], s["T_brake"], s["i_ref"], x[0], s["lim"],
+                         s["T_hi"], s["T_lo"]])
+
+    sys = ct.nlsys(rhs, out, states=["v_ref", "xi_w", "xi_i"], inputs=["a_ref", "wm", "ia", "Vdc_est"],
+                   outputs=["duty_cmd", "T_req", "T_cmd", "T_brake", "i_ref", "v_ref", "at_limit", "T_hi", "T_lo"],
+                   name="driver")
+    # a controller: no power flows of its own (the brake torque it commands does work in the drivetrain)
+    sys.physics = Physics(terms={
+        "brake_command": Term("info", {("T_brake", "T_brake"): 0.0}, "friction brakes act through drivetrain.T_load")})
+    sys.gains = g
+    sys.limits = limits
+    return sys
+
+
+class SmoothedRoad:
+    """A :class:`model.vehicle.Vehicle` seen through a road load whose rolling-resistance sign is
+    ``tanh(v / v_eps)`` (module docstring); every other attribute is the vehicle's.  Scalar
+    (float or complex) speeds take a fast path; arrays the vehicle's own formulas."""
+
+    def __init__(self, vehicle, v_eps: float = 0.02):
+        self._v = vehicle
+        self.v_eps = float(v_eps)
+        theta = math.atan(vehicle.grade)
+        mg = vehicle.mass * vehicle.gravity
+        self._c = 0.5 * vehicle.air_density * vehicle.drag_coef * vehicle.frontal_area
+        self._rr = vehicle.rr_coef * mg * math.cos(theta)
+        self._gr = mg * math.sin(theta)
+        self._k = vehicle.wheel_radius / vehicle.gear_ratio
+
+    def __getattr__(self, name):
+        return getattr(self._v, name)
+
+    def road_load_force(self, v, grade=None):
+        if grade is None and np.ndim(v) == 0:
+            vr = v.real
+            tanh = math.tanh(vr / self.v_eps) if isinstance(v, float) else np.tanh(v / self.v_eps)
+            return self._c * v * v * (-1.0 if vr < 0 else 1.0) + self._rr * tanh + self._gr
+        t = self._v.road_load_terms(v, grade)
+        s = np.where(np.real(v) < 0, -1.0, 1.0)
+        return t["drag"] + t["rolling"] * s * np.tanh(v / self.v_eps) + t["grade"]
+
+    def load_torque(self, v, grade=None):
+        F = self.road_load_force(v, grade)
+        eta = self._v.transmission_efficiency
+        if np.ndim(F) == 0:
+            return F * self._k * (1.0 / eta if F.real >= 0 else eta)
+        return F * self._k * np.where(np.real(F) >= 0, 1.0 / eta, eta)
+
+
+class ScalarOCV:
+    """An :class:`model.OCVCurve` evaluated fast at one SOC (float or complex: the same monotone
+    cubic, term for term); arrays go to the curve itself."""
+
+    def __init__(self, curve):
+        self.curve = curve
+        self._x = [float(v) for v in curve.soc]
+        self._y = [float(v) for v in curve.volts]
+        self._m = [float(v) for v in curve._m]
+        self._n = curve.cells_series
+        self._last = (None, None)            # the last (SOC, volts): one evaluation serves the loop's three calls
+
+    def __call__(self, s):
+        if np.ndim(s) != 0:
+            return self.curve(s)
+        if s == self._last[0] and type(s) is type(self._last[0]):
+            return self._last[1]
+        v = self._eval(s)
+        self._last = (s, v)
+        return v
+
+    def _eval(self, s):
+        x, y, m = self._x, self._y, self._m
+        sr = s.real
+        if sr < x[0]:
+            return self._n * (y[0] + (s - x[0]) * m[0])
+        if sr > x[-1]:
+            return self._n * (y[-1] + (s - x[-1]) * m[-1])
+        k = min(max(bisect.bisect_right(x, sr) - 1, 0), len(x) - 2)
+        h = x[k + 1] - x[k]
+        t = (s - x[k]) / h
+        t2 = t * t
+        t3 = t2 * t
+        return self._n * ((2 * t3 - 3 * t2 + 1) * y[k] + (t3 - 2 * t2 + t) * h * m[k]
+                          + (-2 * t3 + 3 * t2) * y[k + 1] + (t3 - t2) * h * m[k + 1])
+
+    def slope(self, s):
+        return self.curve.slope(s)
+
+
+CONNECTIONS = [("battery.iL", "inverter.idc"), ("inverter.duty_cmd", "driver.duty_cmd"),
+               ("inverter.Vdc", "battery.Vterm"), ("inverter.ia", "drivetrain.ia"),
+               ("drivetrain.Va", "inverter.Va"), ("drivetrain.T_load", "driver.T_brake"),
+               ("driver.wm", "drivetrain.wm"), ("driver.ia", "drivetrain.ia"), ("driver.Vdc_est", "battery.OCV")]
+
+
+def closed_loop_parts(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
+                      gains: dict[str, float] | None = None, v_eps: float = 0.02) -> list:
+    """The four parts: battery (with ``ocv``), inverter, driver, drivetrain on the :class:`SmoothedRoad`."""
+    ocv = ocv if isinstance(ocv, ScalarOCV) else ScalarOCV(ocv)
+    return [nonlinear_battery(p, formulation, ocv=ocv), inverter(), driver(p, vehicle, limits, gains),
+            vehicle_drivetrain(p, SmoothedRoad(vehicle, v_eps))]
+
+
+def closed_loop_composed(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
+                         gains: dict[str, float] | None = None, v_eps: float = 0.02):
+    """:func:`closed_loop` composed by :func:`model.compose` (its general evaluator: the reference
+    :func:`closed_loop` is checked against, with the merged ``physics`` and ``probe``)."""
+    parts = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps)
+    sys = compose(parts, CONNECTIONS, {"a_ref": "driver.a_ref"}, CLOSED_LOOP_OUTPUTS, states=CLOSED_LOOP_STATES,
+                  name="closed_loop")
+    sys.gains, sys.limits = parts[2].gains, limits
+    return sys
+
+
+def closed_loop(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
+                gains: dict[str, float] | None = None, v_eps: float = 0.02):
+    """Battery (``ocv`` curve) + inverter + driver + vehicle drivetrain, one ``NonlinearIOSystem``:
+    input ``a_ref``, states :data:`CLOSED_LOOP_STATES`, outputs :data:`CLOSED_LOOP_OUTPUTS`.
+
+    The same parts and connections as :func:`closed_loop_composed` (``tests/test_plant.py`` checks
+    the two agree to rounding), evaluated in the one order the loop has (OCV and the states feed
+    the driver, the driver the inverter, the inverter current the battery terminals, their voltage
+    the armature): each part's own output and update functions called once per evaluation, with
+    none of the general evaluator's sweeps (about 20x faster).  ``physics`` and ``probe`` are
+    the composed system's."""
+    ref = closed_loop_composed(p, vehicle, ocv, limits, formulation, gains, v_eps)
+    bat, inv, drv, dtr = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps)
+    fb, hb = bat.updfcn, bat.outfcn
+    hi, fd, hd = inv.outfcn, drv.updfcn, drv.outfcn
+    ft, ht = dtr.updfcn, dtr.outfcn
+    ocv_f = bat_ocv = ScalarOCV(ocv) if not isinstance(ocv, ScalarOCV) else ocv
+
+    def signals(t, x, u):
+        xb, xt, xd = x[0:2], x[2:4], x[4:7]
+        ia, wm = x[2], x[3]
+        V = ocv_f(x[1])
+        ud = [u[0], wm, ia, V]
+        yd = hd(t, xd, ud, None)                 # duty_cmd, T_req, T_cmd, T_brake, i_ref, v_ref, at_limit, T_hi, T_lo
+        duty = _clip(yd[0], -1.0, 1.0)
+        idc = duty * ia
+        yb = hb(t, xb, [idc], None)              # Vc, SOC, Vterm, OCV
+        Va = duty * yb[2]
+        return xb, xt, xd, ud, yd, duty, idc, yb, Va
+
+    def rhs(t, x, u, params=None):
+        xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
+        return np.concatenate([fb(t, xb, [idc], None), ft(t, xt, [Va, yd[3]], None), fd(t, xd, ud, None)])
+
+    def out(t, x, u, params=None):
+        xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
+        yt = ht(t, xt, [Va, yd[3]], None)        # ia, wm, Te, T_road
+        return np.array([yd[5], x[3], x[2], yt[2], yt[3], yd[1], yd[2], yd[3], yd[7], yd[8], yd[6], duty, Va,
+                         idc, yb[2], yb[3], yb[0], yb[1]])
+
+    sys = ct.nlsys(rhs, out, states=CLOSED_LOOP_STATES, inputs=["a_ref"], outputs=list(CLOSED_LOOP_OUTPUTS),
+                   name="closed_loop")
+    sys.physics, sys.probe, sys.signals = ref.physics, ref.probe, ref.signals
+    sys.composed = ref
+    sys.gains, sys.limits = drv.gains, limits
+    sys.road = dtr
+    sys.ocv = ocv_f
+    return sys
+
+
+def cycle_inputs(t_cycle, v_cycle, dt: float | None = None):
+    """``(t, u)`` for :func:`model.simulate` from a speed trace: ``u = a_ref``, the slope of each
+    sample interval, held on it, so the driver's ``v_ref`` is the trace linear between samples.
+    ``dt`` (optional) refines the output grid inside each interval (the input stays per interval)."""
+    t_cycle = np.asarray(t_cycle, float)
+    v_cycle = np.asarray(v_cycle, float)
+    slope = np.diff(v_cycle) / np.diff(t_cycle)
+    if dt is None:
+        t = t_cycle
+        a = np.append(slope, 0.0)
+    else:
+        n = np.maximum(1, np.ceil(np.diff(t_cycle) / dt - 1e-9).astype(int))
+        t = np.concatenate([t_cycle[i] + np.arange(n[i]) * (t_cycle[i + 1] - t_cycle[i]) / n[i]
+                            for i in range(n.size)] + [t_cycle[-1:]])
+        a = np.append(np.repeat(slope, n), 0.0)
+    return t, a[:, None]
