@@ -58,3 +58,6 @@ studies:
     formulation: paper
     samples_table_max: 1000000     # rows of tables/monte_carlo_samples.csv (the first samples)
     sensitivity_max: 1000000       # samples the rank correlations use (the first ones)
+  drive_cycles:                    # issue 12: closed loop on regulatory cycles (studies/drive_cycles.py)
+    vehicles: [bolt]               # config/vehicles/<name>.yaml; also: model3
+    cycles: [udds]                 # data/cycles/<name>.csv; also: hwfet (all four: ~17 s, over the default budget)

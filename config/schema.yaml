@@ -152,3 +152,19 @@ properties:
                               description: "rows of tables/monte_carlo_samples.csv (the first samples)"}
           sensitivity_max: {type: integer, minimum: 3, default: 1000000,
                             description: "samples the rank correlations use (the first ones)"}
+      drive_cycles:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "drive-cycle study (studies/drive_cycles.py): every vehicle on every cycle"
+        properties:
+          vehicles:
+            type: array
+            minItems: 1
+            items: {enum: [bolt, model3]}
+            default: [bolt]
+          cycles:
+            type: array
+            minItems: 1
+            items: {enum: [udds, hwfet]}
+            default: [udds]

@@ -1,0 +1,212 @@
+"""Drive cycles (issue 12): a vehicle on UDDS / HWFET in closed loop, and the same runs beside FASTSim.
+
+``tables/drive_cycles.csv`` (one row per vehicle and cycle: tracking error, battery current and
+power, terminal voltage, SOC, energies at the wheels and the battery, regen and its share,
+friction brakes, time at a limit), ``tables/fastsim_comparison.csv`` (against the committed
+FASTSim 3.1.0 values in ``tests/reference/fastsim_reference.csv``), ``figures/drive_cycle_udds_bolt.png``
+and the logs ``logs/drive_cycle_udds_bolt.mcap`` / ``.rrd`` (the Bolt on UDDS, sampled at the
+cycle's 1 s samples).
+
+Config ``studies.drive_cycles``: ``vehicles`` (files ``config/vehicles/<name>.yaml``) and
+``cycles`` (``data/cycles/<name>.csv``); every combination runs.  The default is the Bolt on
+UDDS only (about 6 s here; all four combinations take about 17 s, over the default pipeline's
+budget): ``--config`` or a config file with ``vehicles: [bolt, model3]``, ``cycles: [udds, hwfet]``
+runs the rest.  The figure and logs are always of the Bolt on UDDS.
+
+Model functions behind it: :func:`model.drive_cycle.setup`, :func:`model.drive_cycle.run`,
+:func:`model.drive_cycle.metrics` (:mod:`model.plant`: the closed loop).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from model import drive_cycle as dc
+from model.simulate import Simulation
+from studies import registry
+from studies.output import new_figure, save_figure, write_csv
+
+ROOT = Path(__file__).resolve().parents[1]
+VEHICLES = ROOT / "config" / "vehicles"
+CYCLES = ROOT / "data" / "cycles"
+CELL_OCV = ROOT / "data" / "ocv" / "chen2020_cell.csv"
+FASTSIM_REFERENCE = ROOT / "tests" / "reference" / "fastsim_reference.csv"
+LOGGED = ("bolt", "udds")
+
+STUDY = registry.Study(
+    name="drive_cycles", order=110, category="11. Drive cycles", reads=("drive_cycles",),
+    outputs={
+        "table": registry.table("tables/drive_cycles.csv", "drive_cycles_table",
+                                columns=["vehicle", "cycle", "speed_error_rms_m_s", "speed_error_max_m_s",
+                                         "battery_current_max_A", "battery_power_max_W", "vterm_min_V",
+                                         "vterm_max_V", "soc_start", "soc_end", "wheel_energy_per_km_Wh_km",
+                                         "battery_energy_per_km_Wh_km", "regenerated_energy_J",
+                                         "regen_share_of_braking", "friction_brake_energy_J", "time_at_limit_s"]),
+        "fastsim": registry.table("tables/fastsim_comparison.csv", "fastsim_comparison",
+                                  columns=["vehicle", "cycle", "quantity", "unit", "project", "fastsim", "diff_pct",
+                                           "explanation"]),
+        "fig": registry.figure("figures/drive_cycle_udds_bolt.png", "drive_cycle"),
+        "mcap": registry.log("logs/drive_cycle_udds_bolt.mcap"),
+        "rrd": registry.log("logs/drive_cycle_udds_bolt.rrd"),
+    },
+)
+
+
+def load_vehicle(name: str) -> dict:
+    return yaml.safe_load((VEHICLES / f"{name}.yaml").read_text())
+
+
+def load_cycle(name: str) -> tuple[np.ndarray, np.ndarray]:
+    df = pd.read_csv(CYCLES / f"{name}.csv")
+    return df["t_s"].to_numpy(float), df["v_m_s"].to_numpy(float)
+
+
+def vehicle_setup(name: str) -> dc.Setup:
+    from studies.settings import load_ocv
+
+    return dc.setup(name, load_vehicle(name), load_ocv(CELL_OCV))
+
+
+def compute(p, s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """``(drive_cycles table, fastsim comparison, {(vehicle, cycle): (setup, simulation)})``.
+    ``p`` is unused: each vehicle builds its own parameter set from its file (:func:`model.drive_cycle.setup`)."""
+    rows, runs = [], {}
+    combos = [(v, c) for v in s["vehicles"] for c in s["cycles"]]
+    for v, c in combos:
+        st = vehicle_setup(v)
+        t, vel = load_cycle(c)
+        sim = dc.run(st, t, vel)
+        runs[(v, c)] = (st, sim)
+        rows.append({"vehicle": v, "cycle": c, "cells_series": st.ocv.cells_series, "rtol": dc.RTOL,
+                     **dc.metrics(st, sim)})
+    table = pd.DataFrame(rows)
+    return table, fastsim_comparison(table, runs), runs
+
+
+# ------------------------------------------------------------------------------ FASTSim comparison
+QUANTITIES = (  # (quantity, unit, project column, FASTSim reference quantity)
+    ("distance", "m", "distance_m", "distance"),
+    ("wheel_energy_positive", "J", "wheel_energy_positive_J", "tractive_energy_positive"),
+    ("battery_energy_out", "J", "battery_energy_out_J", "battery_energy_out"),
+    ("battery_energy_in", "J", "battery_energy_in_J", "battery_energy_in"),
+    ("battery_energy_net_per_km", "Wh/km", "battery_energy_per_km_Wh_km", "battery_energy_per_km"),
+    ("regenerated_energy", "J", "regenerated_energy_J", "regenerated_energy"),
+    ("soc_final", "1", "soc_end", "soc_final"),
+)
+
+
+def _mj(x: float) -> str:
+    return f"{x / 1e6:.3f} MJ"
+
+
+def _explain(q: str, row: pd.Series, ref: pd.Series, diff: float) -> str:
+    """Why the project and FASTSim differ, term by term, with both sides' numbers."""
+    if q == "distance":
+        return "same trace, followed within the tracking error" if abs(diff) <= 2 else "tracking error"
+    if q == "wheel_energy_positive":
+        return ("same road load on the same trace; the project integrates the continuous-time power of the simulated "
+                "motion, FASTSim uses backward-difference acceleration and step-average speed (drag quadrature and "
+                "sign clipping per step, model.vehicle.wheel_energy_continuous)")
+    if abs(diff) <= 2:
+        return "within 2 %"
+    aux = ref["aux_energy"]
+    if q == "battery_energy_out":
+        return (f"FASTSim draws the {aux / row['duration_s']:.0f} W auxiliary load ({_mj(aux)}) and books motor losses "
+                f"from its efficiency map ({_mj(ref['motor_loss_energy'])}) and transmission losses "
+                f"({_mj(ref['transmission_loss_energy'])}) on both motoring and braking; the project has no auxiliary "
+                f"load, copper loss only ({_mj(row['motor_copper_loss_J'])} over the whole cycle) and the transmission "
+                "efficiency on the road load only (not on the inertial torque)")
+    if q == "battery_energy_in":
+        return (f"FASTSim recovers {_mj(ref['regenerated_energy'])} of {_mj(ref['regenerated_energy_shaft'])} at the "
+                f"shaft (motor map and transmission losses while braking) and nets the {_mj(aux)} auxiliary load "
+                "against it; the project's DC machine loses only Ra ia^2 in regen and the transmission efficiency "
+                "does not act on the inertial torque, so more of the braking energy reaches the battery")
+    if q == "battery_energy_net_per_km":
+        km = row["distance_m"] / 1000
+        return (f"the two differences above: the auxiliary load alone is {aux / 3600 / km:.1f} Wh/km; FASTSim's motor "
+                f"and transmission losses {(ref['motor_loss_energy'] + ref['transmission_loss_energy']) / 3600 / km:.1f} "
+                f"Wh/km against the project's copper loss {row['motor_copper_loss_J'] / 3600 / km:.1f} Wh/km and battery "
+                f"loss {row['battery_loss_J'] / 3600 / km:.1f} Wh/km")
+    if q == "regenerated_energy":
+        return ("electrical energy out of the motor while braking: FASTSim's efficiency-map losses and transmission "
+                f"loss in braking against the project's copper loss only ({_mj(row['regenerated_energy_J'])} project, "
+                f"{_mj(ref['regenerated_energy'])} FASTSim)")
+    if q == "soc_final":
+        return "SOC is a coulomb count over Qnom = E/V_nominal here, an energy count in FASTSim"
+    return ""
+
+
+def fastsim_comparison(table: pd.DataFrame, runs: dict | None = None) -> pd.DataFrame:
+    """One row per vehicle, cycle and quantity (:data:`QUANTITIES`) against the committed FASTSim values."""
+    ref = pd.read_csv(FASTSIM_REFERENCE)
+    rows = []
+    for _, row in table.iterrows():
+        r = ref[(ref["vehicle"] == row["vehicle"]) & (ref["cycle"] == row["cycle"])].set_index("quantity")["value"]
+        for q, unit, col, rq in QUANTITIES:
+            proj, fs = float(row[col]), float(r[rq])
+            diff = 100.0 * (proj - fs) / fs
+            rows.append({"vehicle": row["vehicle"], "cycle": row["cycle"], "quantity": q, "unit": unit,
+                         "project": proj, "fastsim": fs, "diff_pct": diff, "explanation": _explain(q, row, r, diff),
+                         "fastsim_version": str(ref["fastsim_version"].iloc[0])})
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------ figure and logs
+def figure(st: dc.Setup, sim: Simulation, vehicle: str, cycle: str):
+    fig, axes = new_figure(5, 1, size=(10, 11), sharex=True)
+    v = st.vehicle.vehicle_speed(sim["wm"])
+    ax = axes[:, 0]
+    ax[0].plot(sim.t, sim["v_ref"] * 3.6, "k", lw=0.8, label="reference")
+    ax[0].plot(sim.t, v * 3.6, "C0--", lw=0.8, label="simulated")
+    ax[0].set_ylabel("speed [km/h]")
+    ax[0].legend(fontsize=8)
+    ax[1].plot(sim.t, (v - sim["v_ref"]) * 3.6, lw=0.8)
+    ax[1].set_ylabel("tracking error [km/h]")
+    ax[2].plot(sim.t, sim["iL"], lw=0.8)
+    ax[2].set_ylabel("battery current [A]")
+    ax[3].plot(sim.t, sim["Vterm"], lw=0.8)
+    ax[3].set_ylabel("Vterm [V]")
+    ax[4].plot(sim.t, sim["T_cmd"], lw=0.8, label="motor torque command")
+    ax[4].plot(sim.t, sim["T_brake"], lw=0.8, label="friction brakes")
+    ax[4].set_ylabel("torque [N m]")
+    ax[4].legend(fontsize=8)
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].set_title(f"{vehicle} on {cycle.upper()}: closed loop (driver PI, current loop, nonlinear battery)")
+    ax[-1].set_xlabel("t [s]")
+    return fig
+
+
+def _on_cycle_samples(sim: Simulation, t_cycle: np.ndarray) -> Simulation:
+    k = np.searchsorted(sim.t, t_cycle - 1e-9)
+    return Simulation(t=sim.t[k], u=sim.u[k], x=sim.x[k], y=sim.y[k], inputs=sim.inputs, states=sim.states,
+                      outputs=sim.outputs, meta=dict(sim.meta), system=sim.system)
+
+
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
+    from studies.output.logs import write_logs
+
+    s = dict(STUDY.settings(config))
+    table, comp, runs = compute(None, s)
+    write_csv(table, outputs["table"])
+    write_csv(comp, outputs["fastsim"])
+    if LOGGED not in runs:
+        st = vehicle_setup(LOGGED[0])
+        t, vel = load_cycle(LOGGED[1])
+        runs[LOGGED] = (st, dc.run(st, t, vel))
+    st, sim = runs[LOGGED]
+    save_figure(figure(st, sim, *LOGGED), outputs["fig"])
+    t_cycle, _ = load_cycle(LOGGED[1])
+    # the project's log writer with formulation=None: every catalogued signal the loop has (Vc, Vterm,
+    # SOC, iL, ia, wm, Te), the others on /signals; no energy fields (those need the unified model)
+    write_logs(_on_cycle_samples(sim, t_cycle), st.p, None, "drive_cycle_udds_bolt", outputs["mcap"], outputs["rrd"],
+               settings={**s, "logged": list(LOGGED), "rtol": dc.RTOL, "atol": list(dc.ATOL)},
+               config_text=config_text)
+
+
+if __name__ == "__main__":  # python -m studies.drive_cycles --help
+    raise SystemExit(registry.cli(STUDY))
