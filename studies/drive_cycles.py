@@ -188,6 +188,23 @@ def _on_cycle_samples(sim: Simulation, t_cycle: np.ndarray) -> Simulation:
 
 
 def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
+    """Runs :func:`run_study` in a worker process (``spawn``): the simulation is pure Python, and the
+    pipeline runs its jobs as threads of one process, where it would hold the GIL against every other
+    job for its whole duration (14 s instead of 6 s in the default pipeline, measured); in its own
+    process it runs on the second core.  ``EV_POWERTRAIN_INPROCESS=1`` runs it in this process."""
+    import os
+
+    if os.environ.get("EV_POWERTRAIN_INPROCESS") == "1":
+        return run_study(dict(config), dict(outputs), config_text)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as ex:
+        ex.submit(run_study, dict(config), dict(outputs), config_text).result()
+
+
+def run_study(config: dict, outputs: dict, config_text: str | None = None) -> None:
+    """Everything :func:`main` writes, in this process."""
     from studies.output.logs import write_logs
 
     s = dict(STUDY.settings(config))

@@ -1,0 +1,113 @@
+"""The closed-loop vehicle (model.plant, model.drive_cycle) and the drive-cycle study (issue 12)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import model
+from model import drive_cycle as dc
+from model import plant
+from studies import drive_cycles as study
+
+
+@pytest.fixture(scope="module")
+def bolt():
+    return study.vehicle_setup("bolt")
+
+
+def _x0(st, v0=0.0, soc=0.9):
+    x = np.zeros(7)
+    x[1], x[4], x[3] = soc, v0, st.vehicle.motor_speed(v0)
+    return x
+
+
+def test_inverter_power_balance_and_duty_limit():
+    inv = plant.inverter()
+    rng = np.random.default_rng(1)
+    for d, V, i in zip(rng.uniform(-2, 2, 50), rng.uniform(200, 420, 50), rng.uniform(-500, 500, 50)):
+        Va, idc, duty = inv.output(0.0, np.zeros(0), np.array([d, V, i]))
+        assert -1.0 <= duty <= 1.0 and duty == pytest.approx(np.clip(d, -1, 1), abs=0)
+        assert V * idc == pytest.approx(Va * i, rel=1e-14)       # lossless: DC power = AC power
+
+
+def test_fast_loop_equals_the_composed_one(bolt):
+    fast, ref = bolt.system, bolt.system.composed
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        x = np.array([rng.uniform(-2, 2), rng.uniform(0.1, 1.0), rng.uniform(-300, 300), rng.uniform(0, 900),
+                      rng.uniform(0, 30), rng.uniform(-300, 300), rng.uniform(-50, 50)])
+        u = np.array([rng.uniform(-3, 3)])
+        np.testing.assert_allclose(fast.dynamics(0.0, x, u), ref.dynamics(0.0, x, u), rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(fast.output(0.0, x, u), ref.output(0.0, x, u), rtol=1e-13, atol=1e-12)
+
+
+def test_tuning_rule():
+    g = plant.tuning(La=1e-4, Ra=5e-3, J=3.0)
+    assert g["wc_i"] == pytest.approx(500.0) and g["Kp_i"] / g["Ki_i"] == pytest.approx(1e-4 / 5e-3)
+    assert g["wc_w"] == pytest.approx(10.0) and g["Kp_w"] == pytest.approx(30.0)
+
+
+def test_driver_holds_a_constant_speed_with_zero_steady_error(bolt):
+    v0 = 50 / 3.6
+    t = np.linspace(0.0, 20.0, 201)
+    sim = model.simulate(bolt.system, t, np.zeros((t.size, 1)), _x0(bolt, v0), rtol=1e-9,
+                         atol=np.array(dc.ATOL) * 1e-6)
+    err = bolt.vehicle.vehicle_speed(sim["wm"]) - sim["v_ref"]
+    assert np.max(np.abs(err)) > 1e-3                            # the road load pulls it off at first
+    assert abs(err[-1]) < 1e-7                                   # the integrator removes it
+    # and then the motor carries exactly the road load
+    assert sim["Te"][-1] == pytest.approx(sim["T_road"][-1], rel=1e-6)
+
+
+def test_limits_are_respected_and_friction_brakes_take_the_rest(bolt):
+    lim = plant.DriverLimits(T_max=bolt.limits.T_max, P_max=bolt.limits.P_max, I_discharge=150.0, I_charge=60.0)
+    sys = plant.closed_loop(bolt.p, bolt.vehicle, bolt.ocv, lim)
+    # a hard launch to 25 m/s in 1 s, hold, then a hard stop in 1 s
+    tc = np.array([0.0, 1.0, 15.0, 16.0, 30.0])
+    vc = np.array([0.0, 25.0, 25.0, 0.0, 0.0])
+    t, u = plant.cycle_inputs(tc, vc, 0.01)
+    sim = model.simulate(sys, t, u, _x0(bolt), rtol=dc.RTOL, atol=np.asarray(dc.ATOL))
+    assert np.all(sim["T_cmd"] <= sim["T_hi"] + 1e-9) and np.all(sim["T_cmd"] >= sim["T_lo"] - 1e-9)
+    assert np.max(sim["T_cmd"]) == pytest.approx(min(lim.T_max, np.max(sim["T_hi"])), rel=1e-6)
+    assert np.all(np.abs(sim["duty"]) <= 1.0)
+    # battery currents: within the limits up to the current loop's transient (a few %)
+    assert np.max(sim["iL"]) <= 1.03 * lim.I_discharge and np.max(sim["iL"]) > 0.9 * lim.I_discharge
+    assert np.min(sim["iL"]) >= -1.03 * lim.I_charge
+    assert np.max(sim["T_brake"]) > 100.0 and np.min(sim["T_brake"]) >= 0.0
+    assert np.all(sim["T_brake"][sim["T_req"] >= sim["T_lo"]] == 0.0)
+    assert np.trapezoid(sim["at_limit"], t) > 1.0
+
+
+def test_energy_balance_closes_over_a_cycle(bolt):
+    t, v = study.load_cycle("udds")
+    k = t <= 200.0
+    sim = dc.run(bolt, t[k], v[k], dt_out=0.02)
+    bal = dc.energy_balance(bolt, sim)
+    assert bal["source"] > 1e5 and bal["road"] > 0
+    assert abs(bal["residual"]) < 2e-4 * bal["source"]           # trapezoid rule on a 0.02 s grid
+
+
+def test_tolerances_against_a_tighter_run(bolt):
+    t, v = study.load_cycle("udds")
+    k = t <= 200.0
+    loose = dc.metrics(bolt, dc.run(bolt, t[k], v[k]))
+    tight = dc.metrics(bolt, dc.run(bolt, t[k], v[k], rtol=1e-7, atol=np.array(dc.ATOL) * 1e-4))
+    for key in ("wheel_energy_positive_J", "battery_energy_out_J", "battery_energy_in_J", "distance_m"):
+        assert loose[key] == pytest.approx(tight[key], rel=1e-3), key
+    assert loose["soc_end"] == pytest.approx(tight["soc_end"], abs=1e-6)
+    assert loose["speed_error_max_m_s"] == pytest.approx(tight["speed_error_max_m_s"], rel=0.02)
+
+
+def test_fastsim_table_wheel_energy_within_half_a_percent():
+    table, comp, runs = study.compute(None, {"vehicles": ["bolt", "model3"], "cycles": ["udds"]})
+    assert list(comp.columns[:8]) == ["vehicle", "cycle", "quantity", "unit", "project", "fastsim", "diff_pct",
+                                      "explanation"]
+    w = comp[comp["quantity"] == "wheel_energy_positive"]
+    assert len(w) == 2 and (w["diff_pct"].abs() < 0.5).all()
+    d = comp[comp["quantity"] == "distance"]
+    assert (d["diff_pct"].abs() < 0.01).all()
+    big = comp[comp["diff_pct"].abs() > 2]
+    assert (big["explanation"].str.len() > 20).all() and not big["explanation"].eq("within 2 %").any()
+    assert (table["speed_error_max_m_s"] < 0.5).all() and (table["friction_brake_energy_J"] >= 0).all()
+    assert (table["energy_balance_residual_rel"].abs() < 5e-3).all()
