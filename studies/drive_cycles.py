@@ -187,35 +187,42 @@ def _on_cycle_samples(sim: Simulation, t_cycle: np.ndarray) -> Simulation:
                       outputs=sim.outputs, meta=dict(sim.meta), system=sim.system)
 
 
-def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
-    """Runs :func:`run_study` in a worker process (``spawn``): the simulation is pure Python, and the
-    pipeline runs its jobs as threads of one process, where it would hold the GIL against every other
-    job for its whole duration (14 s instead of 6 s in the default pipeline, measured); in its own
-    process it runs on the second core.  ``EV_POWERTRAIN_INPROCESS=1`` runs it in this process."""
-    import os
-
-    if os.environ.get("EV_POWERTRAIN_INPROCESS") == "1":
-        return run_study(dict(config), dict(outputs), config_text)
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as ex:
-        ex.submit(run_study, dict(config), dict(outputs), config_text).result()
-
-
-def run_study(config: dict, outputs: dict, config_text: str | None = None) -> None:
-    """Everything :func:`main` writes, in this process."""
-    from studies.output.logs import write_logs
-
-    s = dict(STUDY.settings(config))
+def _simulate_all(s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """:func:`compute` plus the logged run, with the simulations stripped of their (unpicklable)
+    systems: what the worker process sends back."""
     table, comp, runs = compute(None, s)
-    write_csv(table, outputs["table"])
-    write_csv(comp, outputs["fastsim"])
     if LOGGED not in runs:
         st = vehicle_setup(LOGGED[0])
         t, vel = load_cycle(LOGGED[1])
         runs[LOGGED] = (st, dc.run(st, t, vel))
-    st, sim = runs[LOGGED]
+    sim = runs[LOGGED][1]
+    plain = Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
+                       outputs=sim.outputs, meta=dict(sim.meta), system=None)
+    return table, comp, plain
+
+
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
+    """Simulates in a worker process (``spawn``): the simulation is pure Python, and the pipeline
+    runs its jobs as threads of one process, where it would hold the GIL against every other job
+    (14 s instead of 6 s in the default pipeline, measured); in its own process it runs on the
+    second core.  Tables, figure and logs are written here.  ``EV_POWERTRAIN_INPROCESS=1``
+    simulates in this process."""
+    import os
+
+    from studies.output.logs import write_logs
+
+    s = dict(STUDY.settings(config))
+    if os.environ.get("EV_POWERTRAIN_INPROCESS") == "1":
+        table, comp, sim = _simulate_all(s)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as ex:
+            table, comp, sim = ex.submit(_simulate_all, s).result()
+    write_csv(table, outputs["table"])
+    write_csv(comp, outputs["fastsim"])
+    st = vehicle_setup(LOGGED[0])
     save_figure(figure(st, sim, *LOGGED), outputs["fig"])
     t_cycle, _ = load_cycle(LOGGED[1])
     # the project's log writer with formulation=None: every catalogued signal the loop has (Vc, Vterm,
