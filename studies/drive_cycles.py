@@ -29,6 +29,7 @@ from model import drive_cycle as dc
 from model.simulate import Simulation
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLES = ROOT / "config" / "vehicles"
@@ -36,6 +37,20 @@ CYCLES = ROOT / "data" / "cycles"
 CELL_OCV = ROOT / "data" / "ocv" / "chen2020_cell.csv"
 FASTSIM_REFERENCE = ROOT / "tests" / "reference" / "fastsim_reference.csv"
 LOGGED = ("bolt", "udds")
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    d, f = t["drive_cycles"], t["fastsim_comparison"]
+    cols = ["vehicle", "cycle", "speed_error_rms_m_s", "speed_error_max_m_s", "battery_current_max_A",
+            "battery_current_min_A", "soc_end", "wheel_energy_per_km_Wh_km", "battery_energy_per_km_Wh_km",
+            "regen_share_of_braking", "friction_brake_energy_J", "time_at_limit_s"]
+    return ["## 11. Drive cycles (beyond the paper, issue 12)", "",
+            "The closed loop (`model.plant`: nonlinear battery with the Chen2020 pack OCV, inverter, speed-following "
+            "driver with a current loop, the vehicle drivetrain with its road load) on the cycles of "
+            "`studies.drive_cycles`.", "", md_table(d[cols]), "",
+            "Beside FASTSim 3.1.0 (committed reference values; explanations in `tables/fastsim_comparison.csv`):", "",
+            md_table(f[["vehicle", "cycle", "quantity", "unit", "project", "fastsim", "diff_pct"]]), "",
+            "![drive cycle](figures/drive_cycle_udds_bolt.png)", ""]
+
 
 STUDY = registry.Study(
     name="drive_cycles", order=110, category="11. Drive cycles", reads=("drive_cycles",),
@@ -53,6 +68,7 @@ STUDY = registry.Study(
         "mcap": registry.log("logs/drive_cycle_udds_bolt.mcap"),
         "rrd": registry.log("logs/drive_cycle_udds_bolt.rrd"),
     },
+    report=report_section,
 )
 
 

@@ -23,7 +23,7 @@ from conftest import REPO, snakemake_env
 from studies import registry
 
 EXPECTED = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "startup", "regen", "bode",
-            "energy_balance", "claims", "monte_carlo"]
+            "energy_balance", "claims", "monte_carlo", "drive_cycles"]
 
 
 def test_discovery_finds_every_study_in_declared_order():
@@ -68,7 +68,7 @@ def test_settings_are_what_the_declaration_reads(paper_config):
 
 def test_declarations_are_consistent():
     paths = registry.outputs()
-    assert len(paths) == len(set(paths)) == 13 + 10 + 6     # tables, figures, logs
+    assert len(paths) == len(set(paths)) == 15 + 11 + 8     # tables, figures, logs
     for study in registry.studies():
         for key, o in study.outputs.items():
             assert key.isidentifier()
