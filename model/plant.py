@@ -18,7 +18,10 @@ driver (a speed-following driver and the motor's current controller; states ``v_
             the shaft (>= 0, opposing the motion), ``i_ref`` [A], ``v_ref`` [m/s], ``at_limit`` [1]
             (1 when the torque or the duty is limited), ``T_hi``, ``T_lo`` [N m] the limits.
 
-    Speed loop: ``e_w = G v_ref / r - wm``; ``T_req = Kp_w e_w + xi_w + J G a_ref / r``;
+    Speed loop: ``e_w = G v_ref / r - wm``; ``T_req = Kp_w e_w + xi_w`` (plus, with
+    ``gains["feedforward"] = 1``, the inertia feed-forward ``J G a_ref / r``; off by default: it
+    steps at every sample, and the stiff integrator then resolves a current transient each second;
+    the PI with the plant's own integrator follows a ramp with no steady error anyway);
     ``T_cmd = clip(T_req, T_lo, T_hi)`` with
     ``T_hi = min(T_max, P_max/|wm|, T_bat(I_dis))``, ``T_lo = -min(T_max, P_max/|wm|, I_ch Vdc_est/|wm|)``,
     ``T_bat(I) = 2 I V / (|wm| + sqrt(wm^2 + 4 (Ra/Kt^2) I V))`` (the torque at which the motor's
