@@ -246,8 +246,11 @@ def _scratch_workflow(dest: Path) -> Path:
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     dest.mkdir()
     shutil.copy2(REPO / "Snakefile", dest / "Snakefile")
-    for d in ("config", "model", "studies", "profiles"):
+    for d in ("config", "model", "studies", "profiles", "data"):
         shutil.copytree(REPO / d, dest / d, ignore=ignore)
+    # the drive-cycle study compares with the committed FASTSim reference values
+    (dest / "tests" / "reference").mkdir(parents=True)
+    shutil.copy2(REPO / "tests" / "reference" / "fastsim_reference.csv", dest / "tests" / "reference")
     return dest
 
 
