@@ -112,7 +112,8 @@ _gc.enable()
 
 
 def study_code(s):
-    return s.code(BASE) + [f for u in s.uses for f in registry.get(u).code(BASE)] + CODE
+    data = sorted(str(p.relative_to(BASE)) for pattern in s.data for p in BASE.glob(pattern))
+    return s.code(BASE) + [f for u in s.uses for f in registry.get(u).code(BASE)] + CODE + data
 
 
 def study_outputs(s):

@@ -54,6 +54,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 STUDY = registry.Study(
     name="drive_cycles", order=110, category="11. Drive cycles", reads=("drive_cycles",),
+    data=("config/vehicles/*.yaml", "data/cycles/*.csv", "data/ocv/*.csv", "tests/reference/fastsim_reference.csv"),
     outputs={
         "table": registry.table("tables/drive_cycles.csv", "drive_cycles_table",
                                 columns=["vehicle", "cycle", "speed_error_rms_m_s", "speed_error_max_m_s",
@@ -218,24 +219,13 @@ def _simulate_all(s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
 
 
 def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
-    """Simulates in a worker process (``spawn``): the simulation is pure Python, and the pipeline
-    runs its jobs as threads of one process, where it would hold the GIL against every other job
-    (14 s instead of 6 s in the default pipeline, measured); in its own process it runs on the
-    second core.  Tables, figure and logs are written here.  ``EV_POWERTRAIN_INPROCESS=1``
-    simulates in this process."""
-    import os
-
+    """Simulate, then write the tables, figure and logs.  In the pipeline the job already runs in
+    its own worker process (:mod:`studies.output.worker`), so the pure-Python simulation does not
+    hold the GIL against the other jobs."""
     from studies.output.logs import write_logs
 
     s = dict(STUDY.settings(config))
-    if os.environ.get("EV_POWERTRAIN_INPROCESS") == "1":
-        table, comp, sim = _simulate_all(s)
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as ex:
-            table, comp, sim = ex.submit(_simulate_all, s).result()
+    table, comp, sim = _simulate_all(s)
     write_csv(table, outputs["table"])
     write_csv(comp, outputs["fastsim"])
     st = vehicle_setup(LOGGED[0])

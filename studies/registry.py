@@ -109,6 +109,8 @@ class Study:
     ``report``    ``report(tables, ctx) -> list[str]``: its part of ``report.md`` (Markdown lines),
                   from ``tables`` = ``{stem: DataFrame}`` of every declared table and ``ctx`` =
                   ``{"config": config, "paper": paper_values.yaml}``; ``None`` for no section.
+    ``data``      data files it reads (paths relative to the repository, globs allowed): inputs of
+                  its rule, so a changed data file reruns it;
     ``shards``    for a study computed in parts: the key of its own config section that gives the
                   number of parts.  The Snakefile then adds a rule ``<name>_shard`` over a wildcard
                   ``{index}`` that calls the module's ``run_shard(config, index, count, path)`` (files
@@ -124,6 +126,7 @@ class Study:
     uses: tuple[str, ...] = ()
     report: Callable[[Mapping[str, Any], Mapping[str, Any]], list[str]] | None = None
     shards: str | None = None
+    data: tuple[str, ...] = ()
     module: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
