@@ -222,11 +222,15 @@ def _interrupt(results: Path, log: Path, sig: int, when, args: tuple[str, ...], 
     procs.append(proc)
     deadline = time.monotonic() + 240
     seen, changed = set(_finals(results)), time.monotonic()
+    # the quiet wait avoids SIGINT/SIGTERM's handler meeting the scheduler's lock (DEADLOCK); SIGKILL
+    # runs no handler, and with jobs in worker processes a log is written in a fraction of a second
+    # while other jobs finish beside it: waiting for quiet there missed the window (seen once)
+    quiet = 0.0 if sig == signal.SIGKILL else QUIET_S
     while proc.poll() is None and time.monotonic() < deadline:
         now = set(_finals(results))
         if now != seen:
             seen, changed = now, time.monotonic()
-        elif time.monotonic() - changed >= QUIET_S and when(results, before):
+        elif time.monotonic() - changed >= quiet and when(results, before):
             break
         time.sleep(0.01)
     hit = proc.poll() is None
