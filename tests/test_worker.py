@@ -186,8 +186,7 @@ def test_while_the_forkserver_imports_one_job_runs_in_the_calling_thread(workers
     has everything loaded, so one job runs in the calling thread; once the forkserver has written
     its ready file, jobs go to workers."""
     assert worker.start()
-    ready = tmp_path / "ready"
-    ready.write_text("")
+    ready = tmp_path / "ready"                     # not there yet: the forkserver is importing
     monkeypatch.setattr(worker, "_ready_file", str(ready))
     out = tmp_path / "pid.txt"
     worker.run("early", tmp_path / "early.log", _job_ok, str(out))

@@ -55,7 +55,7 @@ gc.enable()
 
 # tell the parent that the imports are done (studies.output.worker: until then it runs one job itself)
 _ready = os.environ.get("EV_STUDY_WORKERS_READY")
-if _ready:
+if _ready and os.getppid() == _PARENT:          # (a parent gone already would not remove it)
     try:
         with open(_ready, "w") as _f:
             _f.write("ready\n")

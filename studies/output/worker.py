@@ -35,6 +35,7 @@ import sys
 import tempfile
 import threading
 import traceback
+import uuid
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -112,10 +113,10 @@ def start(use_workers: bool = True) -> bool:
                 script = _main_script()
                 if script is not None:
                     os.environ[MAIN_ENV] = script
-                # the forkserver writes this file when its imports are done (see _forkserver_ready)
+                # the forkserver creates this file when its imports are done (see _forkserver_ready)
                 global _ready_file
-                fd, _ready_file = tempfile.mkstemp(prefix="ev-study-workers-", suffix=".ready")
-                os.close(fd)
+                _ready_file = os.path.join(tempfile.gettempdir(),
+                                           f"ev-study-workers-{os.getpid()}-{uuid.uuid4().hex}.ready")
                 atexit.register(_remove_ready_file)
                 os.environ[READY_ENV] = _ready_file
                 try:
@@ -136,17 +137,14 @@ def _remove_ready_file() -> None:
 
 
 def _forkserver_ready() -> bool:
-    """Whether the forkserver has finished its imports (it then writes its ready file)."""
+    """Whether the forkserver has finished its imports (it then creates its ready file)."""
     path = _ready_file
     if path is None:
         return True
-    try:
-        ready = os.path.getsize(path) > 0
-    except OSError:                      # removed: ready, or gone (a worker start will tell)
-        ready = True
-    if ready:
-        _remove_ready_file()
-    return ready
+    if not os.path.exists(path):
+        return False
+    _remove_ready_file()
+    return True
 
 
 def _watch_parent(alive) -> None:
