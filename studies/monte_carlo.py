@@ -339,7 +339,8 @@ HIST = ["pair_zeta", "pair_wn_rad_s", "pole_rc", "bw_voc_wm_rad_s", "bw_tload_wm
 
 
 def figure(samples: pd.DataFrame, summary_df: pd.DataFrame, settings: dict):
-    fig, axes = new_figure(2, 4, size=(15, 6.5))
+    fig, axes = new_figure(2, 4, size=(15, 6.5), layout=None)     # fixed layout: one draw, not two
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.09, top=0.92, wspace=0.3, hspace=0.32)
     dist = summary_df.set_index("quantity")
     limit = float(settings["monte_carlo"]["current_limit_A"])
     for ax, k in zip(axes.flat, HIST):
@@ -364,7 +365,8 @@ def figure(samples: pd.DataFrame, summary_df: pd.DataFrame, settings: dict):
 
 
 def sensitivity_figure(sens: pd.DataFrame):
-    fig, axes = new_figure(1, 1, size=(9, 6))
+    fig, axes = new_figure(1, 1, size=(9, 6), layout=None)
+    fig.subplots_adjust(left=0.17, right=0.98, bottom=0.16, top=0.94)
     ax = axes[0, 0]
     if sens.empty:
         ax.text(0.5, 0.5, "no parameter varies (every tolerance is 0)", ha="center", va="center")
