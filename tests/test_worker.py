@@ -196,3 +196,17 @@ def test_while_the_forkserver_imports_one_job_runs_in_the_calling_thread(workers
     worker.run("later", tmp_path / "later.log", _job_ok, str(out))
     assert int(out.read_text()) != os.getpid()
     assert worker._ready_file is None and not ready.exists()     # seen once, then removed
+
+
+def test_ready_files_of_killed_parents_are_removed(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f"{worker.READY_PREFIX}{dead.pid}-0123abcd.ready"
+    mine = tmp_path / f"{worker.READY_PREFIX}{os.getpid()}-4567ef.ready"
+    stale.write_text("ready\n")
+    mine.write_text("ready\n")
+    worker._remove_stale_ready_files()
+    assert not stale.exists() and mine.exists()

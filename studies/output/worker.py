@@ -73,6 +73,7 @@ def enabled() -> bool:
 MAIN_ENV = "EV_STUDY_WORKERS_MAIN"
 #: Environment variable naming the file the forkserver writes once its imports are done.
 READY_ENV = "EV_STUDY_WORKERS_READY"
+READY_PREFIX = "ev-study-workers-"
 
 _ready_file: str | None = None       # the forkserver's ready marker, while it is still importing
 _in_thread = threading.Lock()        # held by the one job that runs here while the forkserver imports
@@ -115,8 +116,9 @@ def start(use_workers: bool = True) -> bool:
                     os.environ[MAIN_ENV] = script
                 # the forkserver creates this file when its imports are done (see _forkserver_ready)
                 global _ready_file
+                _remove_stale_ready_files()
                 _ready_file = os.path.join(tempfile.gettempdir(),
-                                           f"ev-study-workers-{os.getpid()}-{uuid.uuid4().hex}.ready")
+                                           f"{READY_PREFIX}{os.getpid()}-{uuid.uuid4().hex}.ready")
                 atexit.register(_remove_ready_file)
                 os.environ[READY_ENV] = _ready_file
                 try:
@@ -126,6 +128,21 @@ def start(use_workers: bool = True) -> bool:
                     os.environ.pop(READY_ENV, None)
                 _context = ctx
         return _context is not False
+
+
+def _remove_stale_ready_files() -> None:
+    """Ready files of parents that were killed before they could remove theirs (kill -9)."""
+    import glob
+
+    for path in glob.glob(os.path.join(tempfile.gettempdir(), f"{READY_PREFIX}*.ready")):
+        try:
+            pid = int(os.path.basename(path)[len(READY_PREFIX):].split("-", 1)[0])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+        except (ValueError, OSError):
+            pass
 
 
 def _remove_ready_file() -> None:
@@ -213,6 +230,7 @@ def run(job: str, log: str | os.PathLike, func: Callable, *args: Any, label: str
         finally:
             alive_r.close()
             result_w.close()
+        _remove_ready_file()            # the forkserver forked this worker: it is serving
         try:
             status, error, trace = result_r.recv()       # blocks without the GIL
         except EOFError:
