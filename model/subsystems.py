@@ -141,18 +141,24 @@ def drivetrain(p: Parameters) -> ct.StateSpace:
     A, B, C, D = drivetrain_matrices(d)
     states, inputs, outputs = DRIVETRAIN_SIGNALS
     sys = ct.ss(A, B, C, D, states=list(states), inputs=list(inputs), outputs=list(outputs), name="drivetrain")
-    sys.physics = Physics(
-        terms={"electrical": Term("port", {("Va", "ia"): 1.0}, "into the armature, Va ia", port_input="Va",
-                                  direction=-1),
-               "Ra": Term("sink", {("ia", "ia"): d.Ra}, "copper loss, Ra ia^2"),
-               "friction": Term("sink", {("wm", "wm"): d.Beq}, "viscous friction, Beq wm^2"),
-               "load": Term("sink", {("T_load", "wm"): 1.0}, "work against the load torque, T_load wm"),
-               "coupling": Term("sink", {("ia", "wm"): d.Kv - d.Kt},
-                                "(Kv - Kt) ia wm: back-EMF power minus shaft power; 0 for Kt = Kv (SI, lossless)"),
-               "mechanical": Term("info", {("ia", "wm"): d.Kt}, "electromagnetic power to the shaft, Kt ia wm")},
-        stores={"La": {("ia", "ia"): d.La / 2}, "Jeq": {("wm", "wm"): d.Jeq / 2}},
-    )
+    sys.physics = _drivetrain_physics(d, d.Jeq)
     return sys
+
+
+def _drivetrain_physics(d, J: float, road: bool = False) -> Physics:
+    """The drivetrain's power flows and stored energies (``road``: plus the vehicle's road load)."""
+    terms = {"electrical": Term("port", {("Va", "ia"): 1.0}, "into the armature, Va ia", port_input="Va",
+                                direction=-1),
+             "Ra": Term("sink", {("ia", "ia"): d.Ra}, "copper loss, Ra ia^2"),
+             "friction": Term("sink", {("wm", "wm"): d.Beq}, "viscous friction, Beq wm^2")}
+    if road:
+        terms["road"] = Term("sink", {("T_road", "wm"): 1.0}, "road load at the shaft (drag, rolling, grade, gearbox loss)")
+    terms.update({
+        "load": Term("sink", {("T_load", "wm"): 1.0}, "work against the load torque, T_load wm"),
+        "coupling": Term("sink", {("ia", "wm"): d.Kv - d.Kt},
+                         "(Kv - Kt) ia wm: back-EMF power minus shaft power; 0 for Kt = Kv (SI, lossless)"),
+        "mechanical": Term("info", {("ia", "wm"): d.Kt}, "electromagnetic power to the shaft, Kt ia wm")})
+    return Physics(terms=terms, stores={"La": {("ia", "ia"): d.La / 2}, "Jeq": {("wm", "wm"): J / 2}})
 
 
 def source(p: Parameters, include_Rs: bool = False) -> ct.StateSpace:
@@ -240,16 +246,5 @@ def vehicle_drivetrain(p: Parameters, vehicle) -> ct.NonlinearIOSystem:
 
     sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=["Va", "T_load"], outputs=["ia", "wm", "Te", "T_road"],
                    name="drivetrain")
-    sys.physics = Physics(
-        terms={"electrical": Term("port", {("Va", "ia"): 1.0}, "into the armature, Va ia", port_input="Va",
-                                  direction=-1),
-               "Ra": Term("sink", {("ia", "ia"): d.Ra}, "copper loss, Ra ia^2"),
-               "friction": Term("sink", {("wm", "wm"): d.Beq}, "the motor's viscous friction, Beq wm^2"),
-               "road": Term("sink", {("T_road", "wm"): 1.0}, "road load at the shaft (drag, rolling, grade, gearbox loss)"),
-               "load": Term("sink", {("T_load", "wm"): 1.0}, "work against the extra shaft torque, T_load wm"),
-               "coupling": Term("sink", {("ia", "wm"): d.Kv - d.Kt},
-                                "(Kv - Kt) ia wm: back-EMF power minus shaft power; 0 for Kt = Kv (SI, lossless)"),
-               "mechanical": Term("info", {("ia", "wm"): d.Kt}, "electromagnetic power to the shaft, Kt ia wm")},
-        stores={"La": {("ia", "ia"): d.La / 2}, "Jeq": {("wm", "wm"): J / 2}},
-    )
+    sys.physics = _drivetrain_physics(d, J, road=True)
     return sys
