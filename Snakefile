@@ -11,10 +11,12 @@
 # studies/registry.py): its outputs, the config sections it reads, captions and report category.
 # This file makes one rule per declaration, named after the study (`snakemake --list-target-rules`;
 # in the declared order: poles, drivetrain_comparison, pole_migration, step_load, startup, regen,
-# bode, energy_balance, claims, monte_carlo), calling the study's main(config, outputs, config_text),
+# bode, energy_balance, claims, monte_carlo, drive_cycles, ...), calling the study's main(config, outputs, config_text),
 # which calls model/; then report_md (report.md), manifest (manifest.json) and check (check.txt).
 # A sharded study (STUDY.shards: monte_carlo) also gets a rule <name>_shard over a wildcard {index}
-# whose files (under {results}/.pipeline/shards/) its own rule merges.
+# whose files (under {results}/.pipeline/shards/) its own rule merges.  With the optional FASTSim
+# extra installed, fastsim_live runs FASTSim itself beside the committed reference values
+# ({results}/tables/fastsim_live.csv; studies/fastsim_live.py; not a declared output).
 #
 # Every rule writes its warnings and progress to {results}/.pipeline/logs/<rule>.log and its timing to
 # {results}/.pipeline/benchmarks/<rule>.tsv (run-dependent, so not outputs: not in manifest.json).
@@ -30,6 +32,7 @@
 
 import gc as _gc
 import os
+import sys
 import yaml
 from pathlib import Path
 
@@ -128,12 +131,19 @@ def study_outputs(s):
 
 OUTPUTS = [f"{R}/{path}" for path in registry.outputs()] + [f"{R}/{registry.REPORT}"]
 
+# FASTSim run live beside the committed reference values, only with the optional extra installed
+# (studies/fastsim_live.py); not a declared output, so neither in manifest.json nor the check
+from studies import fastsim_live as _fastsim_live
+
+FASTSIM_LIVE = [f"{R}/{_fastsim_live.OUTPUT}"] if _fastsim_live.available() else []
+
 
 rule all:
     input:
         OUTPUTS,
         f"{R}/manifest.json",
         f"{R}/check.txt",
+        FASTSIM_LIVE,
 
 
 for _study in STUDIES:
@@ -163,6 +173,18 @@ for _study in STUDIES:
             run:
                 _worker.run_shard(params.study, log[0], config, int(wildcards.index), int(wildcards.nshards),
                                   output[0])
+
+
+if FASTSIM_LIVE:
+
+    rule fastsim_live:
+        input: "tools/import_fastsim.py", "studies/fastsim_live.py", "model/vehicle.py",
+               "tests/reference/fastsim_reference.csv", "config/vehicles/bolt.yaml", "config/vehicles/model3.yaml"
+        output: FASTSIM_LIVE[0]
+        log: f"{PIPELINE}/logs/fastsim_live.log"
+        benchmark: f"{PIPELINE}/benchmarks/fastsim_live.tsv"
+        params: python=sys.executable
+        shell: '"{params.python}" tools/import_fastsim.py --table {output} > {log} 2>&1'
 
 
 rule report_md:

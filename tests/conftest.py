@@ -187,6 +187,9 @@ def snakemake_env(tmp: pathlib.Path) -> dict:
     for var in ("XDG_CONFIG_HOME", "XDG_CACHE_HOME", "XDG_DATA_HOME"):
         env[var] = str(tmp / var.lower())
     env["MPLBACKEND"] = "Agg"
+    # the optional FASTSim rule (studies/fastsim_live.py) stays out of the pipeline tests' runs, so
+    # their outputs are the declared ones with or without the extra; its own test turns it on
+    env.setdefault("EV_FASTSIM_LIVE", "0")
     return env
 
 

@@ -20,7 +20,7 @@ import yaml
 import model
 from studies.settings import load_parameters
 from conftest import REPO, run_snakemake, snakemake_env
-from studies import registry
+from studies import fastsim_live, registry
 from studies.output.files import csv_float
 
 #: The contracts come from the studies' declarations (studies/registry.py): each table's declared
@@ -82,6 +82,25 @@ def test_every_rule_has_a_log_and_a_benchmark_outside_the_outputs(pipeline_resul
     assert "PASS  " in (logs / "check.log").read_text()            # the check's lines go to its log
     manifest = (pipeline_results / "manifest.json").read_text()
     assert ".pipeline" not in manifest
+
+
+@pytest.mark.pipeline
+@pytest.mark.skipif(not fastsim_live.available(), reason="FASTSim 3.1.0 (the fastsim extra) is not installed")
+def test_fastsim_live_rule_reproduces_the_committed_reference(tmp_path, monkeypatch):
+    """With the extra installed the default target also runs FASTSim itself: every committed value
+    again, to 1e-9, with the road-load conventions checked on each run."""
+    monkeypatch.setenv("EV_FASTSIM_LIVE", "1")
+    results = tmp_path / "results"
+    assert f"rule {fastsim_live.RULE}:" in run_snakemake(results, "-n", "all").stdout   # in the default target
+    run_snakemake(results, fastsim_live.RULE)
+    live = pd.read_csv(results / fastsim_live.OUTPUT)
+    ref = pd.read_csv(REPO / "tests" / "reference" / "fastsim_reference.csv")
+    assert len(live) == len(ref) and live["agrees"].all()
+    np.testing.assert_allclose(live["fastsim_live"], ref["value"], rtol=1e-9, atol=1e-12)
+    assert (live["fastsim_version_live"].astype(str) == fastsim_live.VERSION).all()
+    assert live["tractive_power_max_rel_diff"].max() < 1e-9
+    assert "0 differ from the committed reference" in (results / ".pipeline" / "logs" / "fastsim_live.log").read_text()
+    assert not (results / "manifest.json").exists()          # not a declared output: nothing else ran
 
 
 def test_results_check_passes_as_a_plain_command(pipeline_results):

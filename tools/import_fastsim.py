@@ -5,6 +5,9 @@
     python tools/import_fastsim.py            # rewrite the files below from FASTSim 3.1.0
     python tools/import_fastsim.py --check    # regenerate in memory and compare with the committed files
     python tools/import_fastsim.py --out DIR  # write under DIR instead of the repository
+    python tools/import_fastsim.py --table tables/fastsim_live.csv
+                                              # FASTSim run now beside the committed reference values
+                                              # (the pipeline's rule fastsim_live, when the extra is installed)
 
 Writes
 - ``config/vehicles/bolt.yaml``, ``config/vehicles/model3.yaml``: the ``vehicle:`` section
@@ -34,7 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-FASTSIM_VERSION = "3.1.0"
+from studies.fastsim_live import VERSION as FASTSIM_VERSION  # noqa: E402  (3.1.0: the extra pins it)
 MPH = 0.44704   # m/s per mph (exact)
 
 #: Values FASTSim's BEV files do not have, from public data (each with its source).
@@ -363,8 +366,9 @@ def reference_csv(rows: list[dict]) -> str:
     return out.getvalue()
 
 
-def build(verbose: bool = False) -> dict[str, str]:
-    """Every file this tool writes, ``{path relative to the repository: text}``."""
+def build(verbose: bool = False, conventions: dict | None = None) -> dict[str, str]:
+    """Every file this tool writes, ``{path relative to the repository: text}``; ``conventions``, if
+    given, receives ``{(vehicle, cycle): max relative difference}`` of :func:`check_conventions`."""
     fastsim = _fastsim()
     cycles = {c: cycle_data(fastsim, c) for c in CYCLES}
     files: dict[str, str] = {}
@@ -375,6 +379,8 @@ def build(verbose: bool = False) -> dict[str, str]:
         for c in CYCLES:
             df = run(fastsim, key, c)
             err = check_conventions(df, data["vehicle"])
+            if conventions is not None:
+                conventions[(key, c)] = err
             if verbose:
                 print(f"{key} {c}: model.vehicle.wheel_power_fastsim vs FASTSim tractive power: max rel diff {err:.2e}")
             q = quantities(df)
@@ -413,11 +419,59 @@ def compare(files: dict[str, str], root: Path, rtol: float = 1e-9) -> list[str]:
     return problems
 
 
+#: columns of ``--table`` (the pipeline's ``tables/fastsim_live.csv``)
+LIVE_COLUMNS = ["vehicle", "cycle", "quantity", "unit", "fastsim_live", "fastsim_committed", "rel_diff", "agrees",
+                "fastsim_version_live", "fastsim_version_committed", "tractive_power_max_rel_diff"]
+
+
+def live_table(root: Path = REPO, rtol: float = 1e-9):
+    """FASTSim's ``SimDrive`` run now (both vehicles, both cycles) beside the committed reference
+    values ``tests/reference/fastsim_reference.csv`` under ``root``: one row per quantity, the
+    relative difference, whether it agrees to ``rtol`` (what ``--check`` requires), both versions,
+    and the run's check of the road-load conventions (:func:`check_conventions`: the largest
+    relative difference between FASTSim's tractive power and :func:`model.vehicle.wheel_power_fastsim`)."""
+    import csv
+
+    import pandas as pd
+
+    conventions: dict = {}
+    files = build(conventions=conventions)
+    live = list(csv.DictReader(io.StringIO(files["tests/reference/fastsim_reference.csv"])))
+    committed = {(r["vehicle"], r["cycle"], r["quantity"]): r
+                 for r in csv.DictReader(io.StringIO((root / "tests/reference/fastsim_reference.csv").read_text()))}
+    rows = []
+    for r in live:
+        key = (r["vehicle"], r["cycle"], r["quantity"])
+        c = committed.get(key)
+        a = float(r["value"])
+        b = float(c["value"]) if c else math.nan
+        rel = (a - b) / abs(b) if c and b != 0 else (0.0 if c and a == b else math.nan)
+        rows.append({"vehicle": key[0], "cycle": key[1], "quantity": key[2], "unit": r["unit"], "fastsim_live": a,
+                     "fastsim_committed": b, "rel_diff": rel,
+                     "agrees": bool(c) and math.isclose(a, b, rel_tol=rtol, abs_tol=1e-12) and c["unit"] == r["unit"],
+                     "fastsim_version_live": r["fastsim_version"],
+                     "fastsim_version_committed": c["fastsim_version"] if c else "",
+                     "tractive_power_max_rel_diff": conventions[(key[0], key[1])]})
+    return pd.DataFrame(rows, columns=LIVE_COLUMNS)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="import_fastsim.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--check", action="store_true", help="compare with the committed files instead of writing")
     ap.add_argument("--out", type=Path, default=REPO, help="root directory to write under (default: the repository)")
+    ap.add_argument("--table", type=Path, help="write FASTSim's results now beside the committed reference values "
+                    "to this CSV (exit 1 if any differs)")
     args = ap.parse_args(argv)
+    if args.table:
+        from studies.output.files import write_csv
+
+        table = live_table()
+        write_csv(table, args.table)
+        bad = table[~table["agrees"]]
+        print(f"wrote {args.table}: {len(table)} FASTSim {FASTSIM_VERSION} values, {len(bad)} differ from the "
+              "committed reference" + "".join(f"\n  {r.vehicle} {r.cycle} {r.quantity}: {r.fastsim_live} vs "
+                                              f"{r.fastsim_committed}" for r in bad.itertuples()))
+        return 1 if len(bad) else 0
     files = build(verbose=True)
     if args.check:
         problems = compare(files, args.out)
