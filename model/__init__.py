@@ -6,7 +6,8 @@ Start here:
                            ``drivetrain``, ``source``, ``nonlinear_battery``
 - :mod:`model.compose`     joining subsystems by signal name (python-control ``interconnect``)
 - :mod:`model.statespace`  the paper's models as compositions: ``unified``, ``drivetrain_only``, ``battery_only``
-- :mod:`model.modes`       poles, damping, time constants, physical labels
+- :mod:`model.modes`       poles, damping, time constants, physical labels; batched sweeps
+                           (``sweep_poles``, ``sweep_modes``; eigenvalue kernels in :mod:`model.eig`)
 - :mod:`model.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
 - :mod:`model.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
                            linearisation, input scenarios (its exact ZOH kernels: :mod:`model.zoh`)

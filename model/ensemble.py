@@ -46,7 +46,8 @@ import numpy as np
 import scipy.linalg
 
 from .frequency import BANDWIDTH_LEVEL
-from .modes import cubic_roots, table_values, unified_batch
+from .eig import cubic_roots
+from .modes import table_values, unified_batch
 from .statespace import INPUTS, STATES
 
 __all__ = ["metrics", "METRICS", "STEP_GRID", "NEAR_DOUBLE"]
@@ -157,7 +158,7 @@ def metrics(table, formulation: str = "paper", base=None, *, T_before: float, T_
 
 def _char(A: np.ndarray):
     """``(a, b, c)`` of ``det(sI - A)`` for batch-last 3x3 matrices."""
-    from .modes import characteristic_cubic
+    from .eig import characteristic_cubic
 
     return characteristic_cubic([[A[i, j] for j in range(3)] for i in range(3)])
 
