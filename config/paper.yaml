@@ -61,3 +61,17 @@ studies:
   drive_cycles:                    # issue 12: closed loop on regulatory cycles (studies/drive_cycles.py)
     vehicles: [bolt]               # config/vehicles/<name>.yaml; also: model3
     cycles: [udds]                 # data/cycles/<name>.csv; also: hwfet (all four: ~17 s, over the default budget)
+  linear_validity:                 # issue 12: linearisation of the nonlinear vehicle plant, linear validity (studies/linear_validity.py)
+    vehicles: [bolt, model3]       # config/vehicles/<name>.yaml
+    formulation: paper             # paper | thevenin (the topology is the paper's: Va = Vterm)
+    speeds_km_h: [30.0, 50.0, 80.0]     # linearisation points: speed x SOC x extra load
+    soc: [0.1, 0.3, 0.5, 0.7, 0.9]
+    load_pct: [0.0, 50.0]          # extra shaft torque, % of the motor's peak torque T_max
+    validity_speed_km_h: 50.0      # the paper's cruising point
+    step_soc: 0.9                  # the load steps' SOC
+    excursion_soc: [0.5, 0.9]      # the SOC excursions' starts (0.9: at a knee of the Chen2020 curve)
+    step_pct: [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 150.0]   # load steps, % of T_max
+    step_horizon_s: 10.0
+    step_dt_s: 0.02
+    soc_excursion_pct: [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 40.0]             # SOC discharged, %
+    soc_samples: 400               # samples of each SOC-excursion run (a geometric grid)

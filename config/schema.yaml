@@ -168,3 +168,54 @@ properties:
             minItems: 1
             items: {enum: [udds, hwfet]}
             default: [udds]
+      linear_validity:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "linearisation and linear validity (studies/linear_validity.py); every key has a default"
+        properties:
+          vehicles:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {enum: [bolt, model3]}
+            default: [bolt, model3]
+          formulation: {enum: [paper, thevenin], default: paper}
+          speeds_km_h:
+            type: array
+            minItems: 1
+            items: {type: number, exclusiveMinimum: 0, maximum: 200}
+            default: [30.0, 50.0, 80.0]
+          soc:
+            type: array
+            minItems: 1
+            items: {type: number, minimum: 0, maximum: 1}
+            default: [0.1, 0.3, 0.5, 0.7, 0.9]
+          load_pct:
+            type: array
+            minItems: 1
+            items: {type: number, minimum: 0, maximum: 200}
+            default: [0.0, 50.0]
+          validity_speed_km_h: {type: number, exclusiveMinimum: 0, maximum: 200, default: 50.0}
+          step_soc: {type: number, minimum: 0, maximum: 1, default: 0.9}
+          excursion_soc:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {type: number, exclusiveMinimum: 0, maximum: 1}
+            default: [0.5, 0.9]
+          step_pct:
+            type: array
+            minItems: 2
+            uniqueItems: true
+            items: {type: number, exclusiveMinimum: 0, maximum: 180}
+            default: [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 150.0]
+          step_horizon_s: {type: number, exclusiveMinimum: 0, maximum: 3600, default: 10.0}
+          step_dt_s: {type: number, exclusiveMinimum: 0, default: 0.02}
+          soc_excursion_pct:
+            type: array
+            minItems: 2
+            uniqueItems: true
+            items: {type: number, exclusiveMinimum: 0, maximum: 100}
+            default: [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 40.0]
+          soc_samples: {type: integer, minimum: 10, maximum: 200000, default: 400}

@@ -27,7 +27,7 @@ from .plant import DriverLimits, closed_loop, cycle_inputs
 from .simulate import Simulation, simulate
 from .vehicle import Vehicle
 
-__all__ = ["Setup", "setup", "cells_in_series", "run", "metrics", "energy_balance", "RTOL", "ATOL", "DT_OUT"]
+__all__ = ["Setup", "setup", "plant_parts", "cells_in_series", "run", "metrics", "energy_balance", "RTOL", "ATOL", "DT_OUT"]
 
 RTOL = 1e-3
 #: absolute tolerances per state ``[Vc, SOC, ia, wm, v_ref, xi_w, xi_i]`` at :data:`RTOL`
@@ -53,6 +53,21 @@ class Setup:
     system: Any
 
 
+def plant_parts(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None):
+    """``(p, vehicle, pack ocv, limits)`` for the vehicle file ``doc``, as :func:`setup` uses them
+    (no closed loop built: :mod:`model.linear_validity` composes its own plant from the same parts)."""
+    veh = Vehicle.from_mapping(doc["vehicle"])
+    pack, m = doc["pack"], doc["motor"]
+    V = float(pack["V_nominal"])
+    ocv = OCVCurve(cell.soc, cell.volts, cells_in_series(V, cell), name=f"{name} pack")
+    base = base or Parameters.paper()
+    p = base.replace(Voc=V, Qnom_Ah=float(pack["energy_capacity"]) / V / 3600.0, Kt=m["Kt"], Kv=m["Kv"], Ra=m["Ra"],
+                     La=m["La"], Beq=0.0)
+    I = float(pack["P_out_max"]) / V
+    lim = DriverLimits(T_max=float(m["rating"]["T_max"]), P_max=float(m["rating"]["P_max"]), I_discharge=I, I_charge=I)
+    return p, veh, ocv, lim
+
+
 def setup(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None, formulation: str = "thevenin") -> Setup:
     """The closed loop for the vehicle file ``doc`` (its ``vehicle``, ``pack`` and ``motor`` sections).
 
@@ -63,15 +78,8 @@ def setup(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None, 
     ``P_out_max / V_nominal`` (FASTSim's pack has one power limit both ways).  SOC starts at the
     pack's ``max_soc`` (FASTSim's start).
     """
-    veh = Vehicle.from_mapping(doc["vehicle"])
-    pack, m = doc["pack"], doc["motor"]
-    V = float(pack["V_nominal"])
-    ocv = OCVCurve(cell.soc, cell.volts, cells_in_series(V, cell), name=f"{name} pack")
-    base = base or Parameters.paper()
-    p = base.replace(Voc=V, Qnom_Ah=float(pack["energy_capacity"]) / V / 3600.0, Kt=m["Kt"], Kv=m["Kv"], Ra=m["Ra"],
-                     La=m["La"], Beq=0.0)
-    I = float(pack["P_out_max"]) / V
-    lim = DriverLimits(T_max=float(m["rating"]["T_max"]), P_max=float(m["rating"]["P_max"]), I_discharge=I, I_charge=I)
+    p, veh, ocv, lim = plant_parts(name, doc, cell, base)
+    pack = doc["pack"]
     return Setup(name, p, veh, ocv, lim, float(pack["max_soc"]), float(pack.get("P_aux", 0.0)),
                  closed_loop(p, veh, ocv, lim, formulation))
 

@@ -181,6 +181,19 @@ def check_config(config: dict) -> model.Parameters:
                 raise ConfigError(f"studies.pole_migration.{key}[{i}]", v, e.rule) from None
         if len(set(values)) != len(values):
             raise ConfigError(f"studies.pole_migration.{key}", values, "values must be distinct")
+    lvs = s.get("linear_validity")
+    if lvs:                                          # studies/linear_validity.py (issue 12)
+        if lvs["step_dt_s"] > lvs["step_horizon_s"]:
+            raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
+                              f"must not exceed studies.linear_validity.step_horizon_s = {lvs['step_horizon_s']} s")
+        if lvs["step_horizon_s"] / lvs["step_dt_s"] > MAX_SAMPLES:
+            raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
+                              f"gives {lvs['step_horizon_s'] / lvs['step_dt_s']:.3g} samples; at most {MAX_SAMPLES} allowed")
+        deepest = max(lvs["soc_excursion_pct"]) / 100.0
+        for i, soc0 in enumerate(lvs["excursion_soc"]):
+            if soc0 - deepest < 0.0:
+                raise ConfigError(f"studies.linear_validity.excursion_soc[{i}]", soc0,
+                                  f"must be >= the largest soc_excursion_pct / 100 = {deepest:g} (SOC cannot fall below 0)")
     return p
 
 
