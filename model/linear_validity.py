@@ -49,7 +49,8 @@ Validity (:func:`compare`).  The linear model is the *affine* linearisation
 ``dx/dt = f(x0, u0) + A dx + B du``: at an operating point the SOC drifts (``-i0/Qnom``), and a
 linear model without that drift would be wrong by the drift alone; it is simulated exactly
 (:func:`model.simulate`, zero-order hold, the drift as a constant extra input ``drift`` = 1),
-the nonlinear plant by the stiff integrator (Radau, ``rtol = atol =`` :data:`RTOL`).  The error of
+the nonlinear plant by :func:`model.simulate`'s stiff integrator (:data:`METHOD` = LSODA,
+``rtol = atol =`` :data:`RTOL` = 1e-9 on the deviation).  The error of
 a signal ``y`` over a response is::
 
     error = max_t |y_lin(t) - y_nl(t)| / max_t |y_nl(t) - y_nl(0)|
@@ -78,7 +79,7 @@ from .subsystems import nonlinear_battery, vehicle_drivetrain
 from .vehicle import Vehicle
 
 __all__ = ["vehicle_plant", "vehicle_plant_composed", "holding_voltage", "scaled_curve", "lumped", "operating_point",
-           "quasi_static_soc_pole", "affine", "compare", "first_above", "OUTPUTS", "SIGNALS", "RTOL", "RTOL_SLOW", "V_EPS"]
+           "quasi_static_soc_pole", "affine", "compare", "first_above", "OUTPUTS", "SIGNALS", "RTOL", "METHOD", "V_EPS"]
 
 #: outputs of :func:`vehicle_plant`
 OUTPUTS = ["Vc", "ia", "wm", "SOC", "Vterm", "Te"]
@@ -86,10 +87,11 @@ OUTPUTS = ["Vc", "ia", "wm", "SOC", "Vterm", "Te"]
 SIGNALS = ("ia", "wm", "Vterm", "SOC", "Vc")
 #: the rolling-resistance smoothing speed [m/s] of the road load (:class:`model.plant.SmoothedRoad`)
 V_EPS = 0.02
-#: tolerance of the nonlinear integrator (relative and absolute, on the deviation from the start)
-RTOL = 1e-8
-#: the same for the slow SOC-excursion runs (hours; 10x tighter changes their errors by < 1e-3 of themselves)
-RTOL_SLOW = 1e-7
+#: the nonlinear integrator (:func:`model.simulate`'s ``method``) and its tolerance (relative and
+#: absolute, on the deviation from the start): LSODA, stiff where the plant is (BDF) and Adams where
+#: it is not; on these runs 2-5x faster than Radau at the same tolerance, and its errors agree
+#: with Radau's at 1e-10 to 1e-5 of themselves (``tests/test_linear_validity.py``)
+METHOD, RTOL = "LSODA", 1e-9
 
 
 def _road(vehicle, v_eps):
@@ -211,18 +213,20 @@ def affine(sys, x0, u0) -> tuple[ct.StateSpace, np.ndarray]:
     return out, np.asarray(sys.output(0.0, x0, u0), float)
 
 
-def compare(sys, x0, u0, t, u, ends=None, signals=SIGNALS, rtol: float = RTOL,
+def compare(sys, x0, u0, t, u, ends=None, signals=SIGNALS, rtol: float = RTOL, method: str = METHOD,
             nl: Simulation | None = None) -> tuple[list[dict], Simulation, np.ndarray]:
-    """Linear (affine, exact ZOH) against nonlinear (Radau) responses of ``sys`` from ``(x0, u0)``
+    """Linear (affine, exact ZOH) against nonlinear (``method``, ``rtol``) responses of ``sys`` from ``(x0, u0)``
     to the inputs ``u`` (absolute, shape ``(len(t), n_inputs)``) on ``t``.
 
     ``ends``: sample indices; each gives the error over ``t[:end + 1]`` (default: the whole run).
     Returns ``(rows, nonlinear simulation, linear outputs)`` with one row per end and signal:
     ``signal``, ``end``, ``max_abs_error`` (in the signal's unit), ``excursion``
-    (``max |y_nl - y_nl(0)|``) and ``error_rel`` (their ratio; module docstring)."""
+    (``max |y_nl - y_nl(0)|``) and ``error_rel`` (their ratio; module docstring).  ``nl``: the
+    nonlinear run on ``t``, ``u``, if already simulated."""
     t = np.asarray(t, float)
     u = np.asarray(u, float).reshape(t.size, -1)
-    nl = simulate(sys, t, u, x0, rtol=rtol, atol=rtol)
+    if nl is None:
+        nl = simulate(sys, t, u, x0, method=method, rtol=rtol, atol=rtol)
     lin, y0 = affine(sys, x0, u0)
     du = np.hstack([u - np.asarray(u0, float)[None, :], np.ones((t.size, 1))])
     ls = simulate(lin, t, du, np.zeros(lin.nstates))

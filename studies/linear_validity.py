@@ -208,14 +208,14 @@ def soc_excursion_rows(parts, s: dict, soc0: float) -> tuple[list[dict], tuple]:
     horizon = 1.25 * sizes[-1] / 100.0 * p.battery.Qnom / op["ia0"]
     for _ in range(4):
         t = np.concatenate([[0.0], np.geomspace(horizon * 1e-4, horizon, int(s["soc_samples"]) - 1)])
-        nl = model.simulate(plant, t, np.zeros((t.size, 1)), x0, rtol=lv.RTOL_SLOW, atol=lv.RTOL_SLOW)
+        nl = model.simulate(plant, t, np.zeros((t.size, 1)), x0, method=lv.METHOD, rtol=lv.RTOL, atol=lv.RTOL)
         if nl["SOC"][-1] <= soc0 - sizes[-1] / 100.0:
             break
         horizon *= 1.5
     else:
         raise RuntimeError(f"the SOC did not fall by {sizes[-1]} % from {soc0} within {horizon:g} s")
     ends = [int(np.argmax(nl["SOC"] <= soc0 - d / 100.0)) for d in sizes]
-    res, nl, ylin = lv.compare(plant, x0, u0, t, np.zeros((t.size, 1)), ends=ends, nl=nl, rtol=lv.RTOL_SLOW)
+    res, nl, ylin = lv.compare(plant, x0, u0, t, np.zeros((t.size, 1)), ends=ends, nl=nl)
     rows = []
     k = len(lv.SIGNALS)
     for i, r in enumerate(res):              # ends x signals, in that order
