@@ -28,14 +28,18 @@ motor, ``Qnom`` the pack's).
 - ``other_poles_max_shift_rel``: the largest ``|lambda_real - lambda_flat| / |lambda_flat|`` of the
   other three poles (matched in order of magnitude).
 
-``tables/linear_validity.csv``, at ``validity_speed_km_h`` and ``validity_soc``, one row per vehicle,
-experiment, size and signal (``ia``, ``wm``, ``Vterm``, ``SOC``, ``Vc``):
+``tables/linear_validity.csv``, at ``validity_speed_km_h``, one row per vehicle, experiment, start
+SOC ``soc0``, size and signal (``ia``, ``wm``, ``Vterm``, ``SOC``, ``Vc``):
 
-- ``experiment = load_step``: the extra shaft torque steps from 0 to ``size_pct`` % of ``T_max``
-  at t = 0 and is held for ``step_horizon_s``;
-- ``experiment = soc_excursion``: no step; the plant drives on at the point until the nonlinear
-  SOC has fallen by ``size_pct`` % (``horizon_s``: when it has), the linear model with the OCV
-  slope at the start (its SOC pole) against the nonlinear OCV curve;
+- ``experiment = load_step`` (at ``step_soc``): the extra shaft torque steps from 0 to ``size_pct``
+  % of ``T_max`` (``size_value`` N m) at t = 0 and is held for ``step_horizon_s``;
+- ``experiment = soc_excursion`` (from each of ``excursion_soc``): no step; the plant drives on at
+  the point until the nonlinear SOC has fallen by ``size_pct`` % (``size_value``: the fall at the
+  first sample that reaches it, on a geometric time grid; ``horizon_s``: its time), the linear
+  model with the OCV slope at the start (its SOC pole) against the nonlinear OCV curve;
+- ``min_speed_km_h``: the nonlinear response's lowest speed; ``stall_torque_pct``: the motor's
+  standstill torque at the point's voltage, ``Kt Voc0 / (Ra + Rs + Rth)``, in % of ``T_max`` (a
+  step above it drives the vehicle backwards);
 - ``max_abs_error`` (signal unit), ``excursion`` (``max |y_nl - y_nl(0)|``), ``error_rel`` (their
   ratio: the error definition of :mod:`model.linear_validity`);
 - ``first_above_1pct``, ``first_above_5pct``: per vehicle, experiment and signal, the smallest
@@ -75,7 +79,10 @@ def _never_above(level):
 
 def report_section(t: dict, ctx: dict) -> list[str]:
     lin, val = t["linearisation"], t["linear_validity"]
+    v0 = ctx.get("config", {}).get("studies", {}).get("linear_validity", {}).get("validity_speed_km_h", 50.0)
     at = lin[(lin["load_pct"] == lin["load_pct"].min())]
+    if (at["speed_km_h"] == v0).any():
+        at = at[at["speed_km_h"] == v0]
     cols = ["vehicle", "speed_km_h", "soc", "Voc_V", "A_max_abs_diff_flat", "B_max_abs_diff_flat",
             "dVoc_dSOC_V", "soc_pole_real_1_s", "soc_pole_quasi_static_1_s", "soc_time_constant_h",
             "other_poles_max_shift_rel"]
@@ -86,7 +93,8 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             "The nonlinear vehicle plant in the paper's topology (`Va = Vterm`; battery with the Chen2020 pack OCV "
             "curve scaled to the voltage that holds each point, the vehicle's road load), linearised by complex step "
             "(`model.linear_validity`). With a flat OCV the Jacobian is the paper's A and B with the mapped `Jeq`, "
-            "`Beq`; the real curve's `dVoc/dSOC` moves the SOC pole off zero (no load beyond the road load):", "",
+            "`Beq`; the real curve's `dVoc/dSOC` moves the SOC pole off zero (here: no load beyond the road load; "
+            "every point in `tables/linearisation.csv`):", "",
             md_table(at[cols]), "",
             "Where the linear model stops being accurate (`tables/linear_validity.csv`: error = max |linear - "
             "nonlinear| over the response / the nonlinear excursion; sizes in % of the motor's peak torque for the "
