@@ -23,11 +23,11 @@ import numpy as np
 
 from .ocv import OCVCurve
 from .parameters import Parameters
-from .plant import DriverLimits, closed_loop, cycle_inputs
+from .plant import CycleGrade, DriverLimits, closed_loop, cycle_inputs
 from .simulate import Simulation, simulate
 from .vehicle import Vehicle
 
-__all__ = ["Setup", "setup", "plant_parts", "cells_in_series", "run", "metrics", "energy_balance", "RTOL", "ATOL", "DT_OUT"]
+__all__ = ["Setup", "setup", "plant_parts", "graded_system", "cells_in_series", "run", "metrics", "energy_balance", "RTOL", "ATOL", "DT_OUT"]
 
 RTOL = 1e-3
 #: absolute tolerances per state ``[Vc, SOC, ia, wm, v_ref, xi_w, xi_i]`` at :data:`RTOL`
@@ -51,6 +51,7 @@ class Setup:
     soc0: float
     P_aux: float
     system: Any
+    formulation: str = "thevenin"
 
 
 def plant_parts(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None):
@@ -81,17 +82,30 @@ def setup(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None, 
     p, veh, ocv, lim = plant_parts(name, doc, cell, base)
     pack = doc["pack"]
     return Setup(name, p, veh, ocv, lim, float(pack["max_soc"]), float(pack.get("P_aux", 0.0)),
-                 closed_loop(p, veh, ocv, lim, formulation))
+                 closed_loop(p, veh, ocv, lim, formulation), formulation)
 
 
-def run(s: Setup, t_cycle, v_cycle, dt_out: float | None = DT_OUT, rtol: float = RTOL, atol=ATOL) -> Simulation:
-    """The closed loop on the speed trace ``(t_cycle, v_cycle)`` [s, m/s] from rest at ``s.soc0``."""
+def graded_system(s: Setup, t_cycle, grade_cycle):
+    """``s``'s closed loop on a road whose grade [1] is ``grade_cycle`` at the samples ``t_cycle``
+    [s], linear between them like the speed (:class:`model.plant.CycleGrade`)."""
+    return closed_loop(s.p, s.vehicle, s.ocv, s.limits, s.formulation, grade=CycleGrade(t_cycle, grade_cycle))
+
+
+def run(s: Setup, t_cycle, v_cycle, dt_out: float | None = DT_OUT, rtol: float = RTOL, atol=ATOL,
+        grade=None, x0=None) -> Simulation:
+    """The closed loop on the speed trace ``(t_cycle, v_cycle)`` [s, m/s] from rest at ``s.soc0``.
+
+    ``grade``: ``None`` (the vehicle's constant grade: ``s.system``) or the road grade [1] at the
+    samples (:func:`graded_system`; the simulation then has an output ``grade``).  ``x0``: another
+    start state (:data:`model.plant.CLOSED_LOOP_STATES`)."""
     t, u = cycle_inputs(t_cycle, v_cycle, dt_out)
-    x0 = np.zeros(7)
-    x0[1] = s.soc0
-    x0[4] = float(v_cycle[0])
-    x0[3] = float(s.vehicle.motor_speed(v_cycle[0]))
-    return simulate(s.system, t, u, x0, meta={"vehicle": s.name}, rtol=rtol, atol=np.asarray(atol, float))
+    if x0 is None:
+        x0 = np.zeros(7)
+        x0[1] = s.soc0
+        x0[4] = float(v_cycle[0])
+        x0[3] = float(s.vehicle.motor_speed(v_cycle[0]))
+    system = s.system if grade is None else graded_system(s, t_cycle, grade)
+    return simulate(system, t, u, x0, meta={"vehicle": s.name}, rtol=rtol, atol=np.asarray(atol, float))
 
 
 def _trapz(y, t):
@@ -134,7 +148,8 @@ def metrics(s: Setup, sim: Simulation) -> dict[str, float]:
     J = float(veh.Jeq)
     # wheel (tractive) power, FASTSim's definition on the simulated motion: (m + n Jw/r^2) a v + F(v) v
     a = veh.vehicle_speed((sim["Te"] - sim["T_road"] - sim["T_brake"]) / J)
-    P_w = veh.equivalent_mass * a * v + np.asarray(veh.road_load_force(v), float) * v
+    grade = sim["grade"] if "grade" in sim.outputs else None        # a graded run: the grade it drove on
+    P_w = veh.equivalent_mass * a * v + np.asarray(veh.road_load_force(v, grade), float) * v
     E_w_pos, E_w_neg = _trapz(_pos(P_w), t), -_trapz(_pos(-P_w), t)
     E_out, E_in = _trapz(_pos(P_b), t), _trapz(_pos(-P_b), t)
     E_brake = _trapz(sim["T_brake"] * sim["wm"], t)

@@ -67,7 +67,7 @@ from .compose import compose
 from .physics import Physics, Term
 from .subsystems import nonlinear_battery, vehicle_drivetrain
 
-__all__ = ["inverter", "driver", "DriverLimits", "tuning", "SmoothedRoad", "closed_loop", "cycle_inputs",
+__all__ = ["inverter", "driver", "DriverLimits", "tuning", "SmoothedRoad", "closed_loop", "cycle_inputs", "CycleGrade",
            "CLOSED_LOOP_STATES", "CLOSED_LOOP_OUTPUTS"]
 
 CLOSED_LOOP_STATES = ["Vc", "SOC", "ia", "wm", "v_ref", "xi_w", "xi_i"]
@@ -195,10 +195,17 @@ class SmoothedRoad:
         return getattr(self._v, name)
 
     def road_load_force(self, v, grade=None):
-        if grade is None and np.ndim(v) == 0:
+        if np.ndim(v) == 0 and np.ndim(grade) == 0:
             vr = v.real
             tanh = math.tanh(vr / self.v_eps) if isinstance(v, float) else np.tanh(v / self.v_eps)
-            return self._c * v * v * (-1.0 if vr < 0 else 1.0) + self._rr * tanh + self._gr
+            if grade is None:
+                rr, gr = self._rr, self._gr
+            else:                                   # the same expressions as __init__'s, at this grade
+                trig = math if isinstance(grade, float) else np
+                theta = trig.atan(grade) if trig is math else np.arctan(grade)
+                mg = self._v.mass * self._v.gravity
+                rr, gr = self._v.rr_coef * mg * trig.cos(theta), mg * trig.sin(theta)
+            return self._c * v * v * (-1.0 if vr < 0 else 1.0) + rr * tanh + gr
         t = self._v.road_load_terms(v, grade)
         s = np.where(np.real(v) < 0, -1.0, 1.0)
         return t["drag"] + t["rolling"] * s * np.tanh(v / self.v_eps) + t["grade"]
@@ -258,28 +265,58 @@ CONNECTIONS = [("battery.iL", "inverter.idc"), ("inverter.duty_cmd", "driver.dut
 
 
 def closed_loop_parts(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
-                      gains: dict[str, float] | None = None, v_eps: float = 0.02) -> list:
-    """The four parts: battery (with ``ocv``), inverter, driver, drivetrain on the :class:`SmoothedRoad`."""
+                      gains: dict[str, float] | None = None, v_eps: float = 0.02, graded: bool = False) -> list:
+    """The four parts: battery (with ``ocv``), inverter, driver, drivetrain on the :class:`SmoothedRoad`
+    (``graded``: with the road grade as the drivetrain's input ``grade``)."""
     ocv = ocv if isinstance(ocv, ScalarOCV) else ScalarOCV(ocv)
     return [nonlinear_battery(p, formulation, ocv=ocv), inverter(), driver(p, vehicle, limits, gains),
-            vehicle_drivetrain(p, SmoothedRoad(vehicle, v_eps))]
+            vehicle_drivetrain(p, SmoothedRoad(vehicle, v_eps), grade_input=graded)]
 
 
 def closed_loop_composed(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
-                         gains: dict[str, float] | None = None, v_eps: float = 0.02):
+                         gains: dict[str, float] | None = None, v_eps: float = 0.02, graded: bool = False):
     """:func:`closed_loop` composed by :func:`model.compose` (its general evaluator: the reference
-    :func:`closed_loop` is checked against, with the merged ``physics`` and ``probe``)."""
-    parts = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps)
-    sys = compose(parts, CONNECTIONS, {"a_ref": "driver.a_ref"}, CLOSED_LOOP_OUTPUTS, states=CLOSED_LOOP_STATES,
-                  name="closed_loop")
+    :func:`closed_loop` is checked against, with the merged ``physics`` and ``probe``).  ``graded``:
+    a second input ``grade`` (the drivetrain's) and a last output ``grade``."""
+    parts = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps, graded)
+    inputs = {"a_ref": "driver.a_ref", **({"grade": "drivetrain.grade"} if graded else {})}
+    outputs = dict(CLOSED_LOOP_OUTPUTS, **({"grade": "drivetrain.grade"} if graded else {}))
+    sys = compose(parts, CONNECTIONS, inputs, outputs, states=CLOSED_LOOP_STATES, name="closed_loop")
     sys.gains, sys.limits = parts[2].gains, limits
     return sys
 
 
+class CycleGrade:
+    """A road grade [1] over time, linear between the samples ``(t_cycle, g_cycle)`` like the speed
+    (:func:`cycle_inputs`), constant beyond the ends; a callable of ``t`` [s] for :func:`closed_loop`."""
+
+    def __init__(self, t_cycle, g_cycle):
+        self.t = [float(x) for x in np.asarray(t_cycle, float)]
+        self.g = [float(x) for x in np.asarray(g_cycle, float)]
+        if len(self.t) != len(self.g) or len(self.t) < 2:
+            raise ValueError(f"t_cycle and g_cycle: equal lengths >= 2, got {len(self.t)} and {len(self.g)}")
+
+    def __call__(self, t: float) -> float:
+        ts, gs = self.t, self.g
+        if t <= ts[0]:
+            return gs[0]
+        if t >= ts[-1]:
+            return gs[-1]
+        k = bisect.bisect_right(ts, t) - 1
+        w = (t - ts[k]) / (ts[k + 1] - ts[k])
+        return gs[k] + w * (gs[k + 1] - gs[k])
+
+
 def closed_loop(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
-                gains: dict[str, float] | None = None, v_eps: float = 0.02):
+                gains: dict[str, float] | None = None, v_eps: float = 0.02, grade=None):
     """Battery (``ocv`` curve) + inverter + driver + vehicle drivetrain, one ``NonlinearIOSystem``:
     input ``a_ref``, states :data:`CLOSED_LOOP_STATES`, outputs :data:`CLOSED_LOOP_OUTPUTS`.
+
+    ``grade``: ``None`` (the vehicle's constant ``grade``: the system below, unchanged) or a
+    callable ``grade(t)`` [1] of time [s] (e.g. :class:`CycleGrade`): the road grade the drivetrain's
+    road load sees at time ``t``, and a last output ``grade``.  Evaluated inside the right-hand side,
+    so the grade is linear between a cycle's samples like the speed, with no state and no input of
+    its own; with ``grade(t) = 0`` the arithmetic is the level road's, float for float.
 
     The same parts and connections as :func:`closed_loop_composed` (``tests/test_plant.py`` checks
     the two agree to rounding), evaluated in the one order the loop has (OCV and the states feed
@@ -287,8 +324,9 @@ def closed_loop(p, vehicle, ocv, limits: DriverLimits, formulation: str = "theve
     the armature): each part's own output and update functions called once per evaluation, with
     none of the general evaluator's sweeps (about 20x faster).  ``physics`` and ``probe`` are
     the composed system's."""
-    ref = closed_loop_composed(p, vehicle, ocv, limits, formulation, gains, v_eps)
-    bat, inv, drv, dtr = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps)
+    graded = grade is not None
+    ref = closed_loop_composed(p, vehicle, ocv, limits, formulation, gains, v_eps, graded)
+    bat, inv, drv, dtr = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps, graded)
     fb, hb = bat.updfcn, bat.outfcn
     hi, fd, hd = inv.outfcn, drv.updfcn, drv.outfcn
     ft, ht = dtr.updfcn, dtr.outfcn
@@ -306,23 +344,42 @@ def closed_loop(p, vehicle, ocv, limits: DriverLimits, formulation: str = "theve
         Va = duty * yb[2]
         return xb, xt, xd, ud, yd, duty, idc, yb, Va
 
-    def rhs(t, x, u, params=None):
-        xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
-        return np.concatenate([fb(t, xb, [idc], None), ft(t, xt, [Va, yd[3]], None), fd(t, xd, ud, None)])
+    if not graded:
+        def rhs(t, x, u, params=None):
+            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
+            return np.concatenate([fb(t, xb, [idc], None), ft(t, xt, [Va, yd[3]], None), fd(t, xd, ud, None)])
 
-    def out(t, x, u, params=None):
-        xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
-        yt = ht(t, xt, [Va, yd[3]], None)        # ia, wm, Te, T_road
-        return np.array([yd[5], x[3], x[2], yt[2], yt[3], yd[1], yd[2], yd[3], yd[7], yd[8], yd[6], duty, Va,
-                         idc, yb[2], yb[3], yb[0], yb[1]])
+        def out(t, x, u, params=None):
+            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
+            yt = ht(t, xt, [Va, yd[3]], None)        # ia, wm, Te, T_road
+            return np.array([yd[5], x[3], x[2], yt[2], yt[3], yd[1], yd[2], yd[3], yd[7], yd[8], yd[6], duty, Va,
+                             idc, yb[2], yb[3], yb[0], yb[1]])
+    else:
+        def rhs(t, x, u, params=None):
+            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
+            return np.concatenate([fb(t, xb, [idc], None), ft(t, xt, [Va, yd[3], grade(t)], None),
+                                   fd(t, xd, ud, None)])
 
-    sys = ct.nlsys(rhs, out, states=CLOSED_LOOP_STATES, inputs=["a_ref"], outputs=list(CLOSED_LOOP_OUTPUTS),
-                   name="closed_loop")
-    sys.physics, sys.probe, sys.signals = ref.physics, ref.probe, ref.signals
+        def out(t, x, u, params=None):
+            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
+            g = grade(t)
+            yt = ht(t, xt, [Va, yd[3], g], None)     # ia, wm, Te, T_road
+            return np.array([yd[5], x[3], x[2], yt[2], yt[3], yd[1], yd[2], yd[3], yd[7], yd[8], yd[6], duty, Va,
+                             idc, yb[2], yb[3], yb[0], yb[1], g])
+
+    outputs = list(CLOSED_LOOP_OUTPUTS) + (["grade"] if graded else [])
+    sys = ct.nlsys(rhs, out, states=CLOSED_LOOP_STATES, inputs=["a_ref"], outputs=outputs, name="closed_loop")
+    if graded:
+        def probe(t, x, u):                      # the composed system takes the grade as an input
+            return ref.probe(t, x, np.array([u[0], grade(t)]))
+    else:
+        probe = ref.probe
+    sys.physics, sys.probe, sys.signals = ref.physics, probe, ref.signals
     sys.composed = ref
     sys.gains, sys.limits = drv.gains, limits
     sys.road = dtr
     sys.ocv = ocv_f
+    sys.grade = grade
     return sys
 
 

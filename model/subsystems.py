@@ -212,7 +212,7 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
     return sys
 
 
-def vehicle_drivetrain(p: Parameters, vehicle) -> ct.NonlinearIOSystem:
+def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> ct.NonlinearIOSystem:
     """The drivetrain driving a road vehicle (:class:`model.vehicle.Vehicle`): nonlinear road load.
 
     States ``[ia, wm]``, inputs ``[Va, T_load]``, outputs ``[ia, wm, Te, T_road]``::
@@ -228,10 +228,16 @@ def vehicle_drivetrain(p: Parameters, vehicle) -> ct.NonlinearIOSystem:
     speed ``wm0`` it is the paper's drivetrain with ``Jeq = vehicle.Jeq`` and ``Beq + dT_road/dwm``
     (:meth:`model.vehicle.Vehicle.shaft`): ``tests/test_vehicle_plant.py``.  The road load is
     written without ``abs``, so the complex-step linearisation is exact.
+
+    ``grade_input=True``: a third input ``grade`` [1] (rise over run, + uphill) replaces the
+    vehicle's constant ``grade`` in the road load (a road whose grade changes along a drive cycle:
+    :func:`model.plant.closed_loop`); the default is the two-input system above, unchanged.
     """
     d = p.drivetrain
     J = float(vehicle.Jeq)
     k = vehicle.wheel_radius / vehicle.gear_ratio
+    if grade_input:
+        return _graded_drivetrain(p, vehicle, J, k)
 
     def road(wm):
         return vehicle.load_torque(k * wm)
@@ -246,5 +252,26 @@ def vehicle_drivetrain(p: Parameters, vehicle) -> ct.NonlinearIOSystem:
 
     sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=["Va", "T_load"], outputs=["ia", "wm", "Te", "T_road"],
                    name="drivetrain")
+    sys.physics = _drivetrain_physics(d, J, road=True)
+    return sys
+
+
+def _graded_drivetrain(p: Parameters, vehicle, J: float, k: float) -> ct.NonlinearIOSystem:
+    """:func:`vehicle_drivetrain` with the road grade as its third input (the same equations)."""
+    d = p.drivetrain
+
+    def road(wm, grade):
+        return vehicle.load_torque(k * wm, grade)
+
+    def rhs(t, x, u, params=None):
+        ia, wm = x[0], x[1]
+        return np.array([(u[0] - d.Ra * ia - d.Kv * wm) / d.La,
+                         (d.Kt * ia - d.Beq * wm - road(wm, u[2]) - u[1]) / J])
+
+    def out(t, x, u, params=None):
+        return np.array([x[0], x[1], d.Kt * x[0], road(x[1], u[2])])
+
+    sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=["Va", "T_load", "grade"],
+                   outputs=["ia", "wm", "Te", "T_road"], name="drivetrain")
     sys.physics = _drivetrain_physics(d, J, road=True)
     return sys

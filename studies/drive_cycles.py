@@ -8,7 +8,9 @@ and the logs ``logs/drive_cycle_udds_bolt.mcap`` / ``.rrd`` (the Bolt on UDDS, s
 cycle's 1 s samples).
 
 Config ``studies.drive_cycles``: ``vehicles`` (files ``config/vehicles/<name>.yaml``) and
-``cycles`` (``data/cycles/<name>.csv``); every combination runs.  The default is the Bolt on
+``cycles`` (``data/cycles/<name>.csv``: ``t_s``, ``v_m_s`` and an optional ``grade``, rise over
+run, linear between samples like the speed; without it the road is the vehicle's own constant
+``grade``, level for the shipped cycles); every combination runs.  The default is the Bolt on
 UDDS only (about 6 s here; all four combinations take about 17 s, over the default pipeline's
 budget): ``--config`` or a config file with ``vehicles: [bolt, model3]``, ``cycles: [udds, hwfet]``
 runs the rest.  The figure and logs are always of the Bolt on UDDS.
@@ -82,6 +84,22 @@ def load_cycle(name: str) -> tuple[np.ndarray, np.ndarray]:
     return df["t_s"].to_numpy(float), df["v_m_s"].to_numpy(float)
 
 
+def load_grade(name: str) -> np.ndarray | None:
+    """The cycle's optional ``grade`` column (rise over run, + uphill; linear between samples like
+    the speed), or ``None`` when it has none (a level road: the vehicle's own ``grade``)."""
+    path = CYCLES / f"{name}.csv"
+    df = pd.read_csv(path)
+    if "grade" not in df.columns:
+        return None
+    g = pd.to_numeric(df["grade"], errors="coerce").to_numpy(float)
+    bad = np.nonzero(~np.isfinite(g) | (np.abs(g) > 1.0))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"{path}: column grade, row {i + 1}: {df['grade'].iloc[i]!r}: must be a finite number "
+                         "within [-1, 1] (rise over run)")
+    return g
+
+
 def vehicle_setup(name: str) -> dc.Setup:
     from studies.settings import load_ocv
 
@@ -96,7 +114,7 @@ def compute(p, s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     for v, c in combos:
         st = vehicle_setup(v)
         t, vel = load_cycle(c)
-        sim = dc.run(st, t, vel)
+        sim = dc.run(st, t, vel, grade=load_grade(c))
         runs[(v, c)] = (st, sim)
         rows.append({"vehicle": v, "cycle": c, "cells_series": st.ocv.cells_series, "rtol": dc.RTOL,
                      **dc.metrics(st, sim)})
@@ -211,7 +229,7 @@ def _simulate_all(s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     if LOGGED not in runs:
         st = vehicle_setup(LOGGED[0])
         t, vel = load_cycle(LOGGED[1])
-        runs[LOGGED] = (st, dc.run(st, t, vel))
+        runs[LOGGED] = (st, dc.run(st, t, vel, grade=load_grade(LOGGED[1])))
     sim = runs[LOGGED][1]
     plain = Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
                        outputs=sim.outputs, meta=dict(sim.meta), system=None)

@@ -111,3 +111,53 @@ def test_fastsim_table_wheel_energy_within_half_a_percent():
     assert (big["explanation"].str.len() > 20).all() and not big["explanation"].eq("within 2 %").any()
     assert (table["speed_error_max_m_s"] < 0.5).all() and (table["friction_brake_energy_J"] >= 0).all()
     assert (table["energy_balance_residual_rel"].abs() < 5e-3).all()
+
+
+# ------------------------------------------------------------------------------ road grade (issue 12)
+def test_zero_grade_is_bit_identical_to_the_level_road(bolt):
+    """The graded loop on a zero grade does the level road's arithmetic, float for float."""
+    t, v = study.load_cycle("udds")
+    t, v = t[:121], v[:121]
+    level = dc.run(bolt, t, v)
+    flat = dc.run(bolt, t, v, grade=np.zeros_like(t))
+    assert "grade" in flat.outputs and "grade" not in level.outputs
+    assert np.array_equal(flat.x, level.x)
+    assert np.array_equal(flat.y[:, :level.y.shape[1]], level.y)
+    assert dc.metrics(bolt, flat) == dc.metrics(bolt, level)
+
+
+def test_a_constant_grade_climb_costs_m_g_h_at_the_wheels(bolt):
+    """At a constant 50 km/h, a 5 % grade adds the potential energy m g h at the wheels (plus the
+    rolling resistance's cos(theta) - 1), and the battery pays at least that much more."""
+    v0, g, T = 50 / 3.6, 0.05, 120.0
+    t = np.arange(0.0, T + 1.0, 1.0)
+    v = np.full_like(t, v0)
+    level = dc.run(bolt, t, v)
+    climb = dc.run(bolt, t, v, grade=np.full_like(t, g))
+    ml, mc = dc.metrics(bolt, level), dc.metrics(bolt, climb)
+    veh = bolt.vehicle
+    theta = np.arctan(g)
+    mg = veh.mass * veh.gravity
+    h = mc["distance_m"] * np.sin(theta)                              # the rise of the climb
+    expected = mg * h + veh.rr_coef * mg * (np.cos(theta) - 1.0) * mc["distance_m"]
+    extra = mc["wheel_energy_positive_J"] - ml["wheel_energy_positive_J"]
+    assert extra == pytest.approx(expected, rel=2e-3)
+    assert mc["battery_energy_out_J"] - ml["battery_energy_out_J"] > mg * h      # no free lunch: losses on top
+    assert abs(mc["energy_balance_residual_rel"]) < 1e-3                         # the balance still closes
+    assert mc["speed_error_max_m_s"] < 0.5 and abs(climb["v_ref"][-1] - veh.vehicle_speed(climb["wm"][-1])) < 1e-3
+
+
+def test_graded_fast_loop_equals_the_composed_one(bolt):
+    grade = plant.CycleGrade([0.0, 10.0, 20.0], [0.0, 0.08, -0.03])
+    fast = dc.graded_system(bolt, [0.0, 10.0, 20.0], [0.0, 0.08, -0.03])
+    ref = fast.composed
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        tk = rng.uniform(-1, 21)
+        x = np.array([rng.uniform(-2, 2), rng.uniform(0.1, 1.0), rng.uniform(-300, 300), rng.uniform(0, 900),
+                      rng.uniform(0, 30), rng.uniform(-300, 300), rng.uniform(-50, 50)])
+        u = np.array([rng.uniform(-3, 3)])
+        ug = np.array([u[0], grade(tk)])
+        np.testing.assert_allclose(fast.dynamics(tk, x, u), ref.dynamics(tk, x, ug), rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(fast.output(tk, x, u), ref.output(tk, x, ug), rtol=1e-13, atol=1e-12)
+    assert grade(5.0) == pytest.approx(0.04) and grade(15.0) == pytest.approx(0.025) and grade(30.0) == -0.03
