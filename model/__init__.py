@@ -13,6 +13,8 @@ Start here:
 - :mod:`model.energy`      power, energy and the energy balance
 - :mod:`model.ocv`         open-circuit-voltage curves Voc(SOC) for the nonlinear battery
 - :mod:`model.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
+- :mod:`model.linear_validity`  the nonlinear vehicle plant in the paper's topology, its linearisation
+                           and the linear model's validity (issue 12)
 """
 
 from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS

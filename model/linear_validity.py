@@ -113,8 +113,8 @@ def vehicle_plant(p: Parameters, vehicle: Vehicle, ocv=None, formulation: str = 
                   v_eps: float | None = V_EPS) -> ct.NonlinearIOSystem:
     """The plant of the module docstring, one ``NonlinearIOSystem``: the two parts' own update and
     output functions called in the loop's one order (the battery's terminal voltage from its
-    states and ``iL = ia``, then the drivetrain with ``Va = Vterm``), about 35x faster per call than
-    the general evaluator of :func:`vehicle_plant_composed`, which ``tests/test_linear_validity.py``
+    states and ``iL = ia``, then the drivetrain with ``Va = Vterm``), tens of times faster per call
+    than the general evaluator of :func:`vehicle_plant_composed`, which ``tests/test_linear_validity.py``
     checks it against.  ``ocv``: ``None`` (input ``Voc``) or a curve (:class:`model.OCVCurve`).
     ``v_eps``: the road load of :class:`model.plant.SmoothedRoad` (the drive cycles' plant: the
     rolling resistance's sign is ``tanh(v / v_eps)``, identical to the step in floating point above

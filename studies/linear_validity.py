@@ -45,8 +45,8 @@ SOC ``soc0``, size and signal (``ia``, ``wm``, ``Vterm``, ``SOC``, ``Vc``):
 - ``first_above_1pct``, ``first_above_5pct``: per vehicle, experiment and signal, the smallest
   ``size_pct`` with ``error_rel`` above 1 % (5 %); blank when no tested size reaches it.
 
-``figures/linear_validity.png``: ``error_rel`` against the size, per signal, both experiments,
-with the 1 % and 5 % lines.
+``figures/linear_validity.png``: ``error_rel`` against the size, one panel per experiment and start
+SOC, per signal and vehicle, with the 1 % and 5 % lines.
 
 Config ``studies.linear_validity`` (every key has a default, ``config/schema.yaml``).
 """
@@ -262,26 +262,32 @@ def compute(p, s: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 
 def figure(val: pd.DataFrame):
-    fig, axes = new_figure(1, 2, size=(11, 4.6), layout=None)
-    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.12, top=0.9, wspace=0.22)
+    """One panel per experiment and start SOC: ``error_rel`` against the size, a colour per signal,
+    a line style per vehicle, with the 1 % and 5 % lines."""
+    panels = list(dict.fromkeys(zip(val["experiment"], val["soc0"])))
+    fig, axes = new_figure(1, len(panels), size=(4.6 * len(panels), 4.6), layout=None, sharey=True)
+    fig.subplots_adjust(left=0.06, right=0.995, bottom=0.12, top=0.9, wspace=0.08)
     styles = ["-", "--", ":", "-."]
-    for ax, (exp, xlabel) in zip(axes[0], [("load_step", "load step [% of the motor's peak torque]"),
-                                           ("soc_excursion", "SOC discharged [%]")]):
-        sub = val[val["experiment"] == exp]
-        for i, veh in enumerate(sub["vehicle"].unique()):
+    vehicles = list(dict.fromkeys(val["vehicle"]))
+    for ax, (exp, soc0) in zip(axes[0], panels):
+        sub = val[(val["experiment"] == exp) & (val["soc0"] == soc0)]
+        for i, veh in enumerate(vehicles):
             for j, sig in enumerate(lv.SIGNALS):
-                g = sub[(sub["vehicle"] == veh) & (sub["signal"] == sig)]
+                g = sub[(sub["vehicle"] == veh) & (sub["signal"] == sig)].sort_values("size_pct")
                 ax.loglog(g["size_pct"], g["error_rel"], styles[i % len(styles)], color=f"C{j}", marker="o", ms=3,
                           lw=1.1, label=f"{sig} ({veh})")
         for level, ls in ((0.01, ":"), (0.05, "--")):
             ax.axhline(level, color="k", ls=ls, lw=0.8)
-            ax.text(sub["size_pct"].min(), level * 1.08, f"{level:.0%}", fontsize=8)
-        ax.set_xlabel(xlabel)
+            ax.text(sub["size_pct"].min(), level * 1.1, f"{level:.0%}", fontsize=8)
+        if exp == "load_step":
+            ax.set_xlabel("load step [% of the motor's peak torque]")
+            ax.set_title(f"load steps (SOC {soc0:g})", fontsize=10)
+        else:
+            ax.set_xlabel("SOC discharged [%]")
+            ax.set_title(f"SOC excursions from SOC {soc0:g} (linear: the start's OCV slope)", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
     axes[0, 0].set_ylabel("error: max |linear - nonlinear| / nonlinear excursion")
-    axes[0, 0].set_title("load steps at the operating point", fontsize=10)
-    axes[0, 1].set_title("SOC excursions (linear: the OCV slope at the start)", fontsize=10)
-    axes[0, 1].legend(fontsize=7, ncol=2)
+    axes[0, 0].legend(fontsize=7, ncol=2, loc="lower right")
     return fig
 
 
