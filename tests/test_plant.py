@@ -161,3 +161,14 @@ def test_graded_fast_loop_equals_the_composed_one(bolt):
         np.testing.assert_allclose(fast.dynamics(tk, x, u), ref.dynamics(tk, x, ug), rtol=1e-13, atol=1e-12)
         np.testing.assert_allclose(fast.output(tk, x, u), ref.output(tk, x, ug), rtol=1e-13, atol=1e-12)
     assert grade(5.0) == pytest.approx(0.04) and grade(15.0) == pytest.approx(0.025) and grade(30.0) == -0.03
+
+
+def test_a_cycle_grade_column_is_read_and_checked(tmp_path, monkeypatch):
+    monkeypatch.setattr(study, "CYCLES", tmp_path)
+    (tmp_path / "hill.csv").write_text("t_s,v_m_s,grade\n0,0,0.0\n1,1,0.02\n2,2,-0.01\n")
+    np.testing.assert_array_equal(study.load_grade("hill"), [0.0, 0.02, -0.01])
+    (tmp_path / "flat.csv").write_text("t_s,v_m_s\n0,0\n1,1\n")
+    assert study.load_grade("flat") is None                       # no column: the level road
+    (tmp_path / "bad.csv").write_text("t_s,v_m_s,grade\n0,0,0.0\n1,1,steep\n")
+    with pytest.raises(ValueError, match=r"bad\.csv: column grade, row 2: 'steep': must be a finite number"):
+        study.load_grade("bad")
