@@ -16,8 +16,9 @@ motor, ``Qnom`` the pack's).
 - ``A_max_abs_diff_flat``, ``B_max_abs_diff_flat``: ``max |A - A_paper|``, ``max |B - B_paper|`` of
   the flat-OCV plant's Jacobian against :func:`model.unified` with the mapped parameters (absolute,
   in the matrices' SI units; rounding level, ~1e-12 against entries up to ~4e5);
-- ``A_max_abs_diff_real_other``: the same for the real-OCV plant, off the SOC column (rounding
-  level: the curve changes nothing else); ``coupling_entry``: the one new entry, ``dVc/dt`` on
+- ``A_max_abs_diff_real_other``, ``B_max_abs_diff_real``: the same for the real-OCV plant, ``A`` off
+  the SOC column and ``B``'s ``T_load`` column (rounding level: the curve changes nothing else);
+  ``ia_A``, ``wm_rad_s``, ``T_load_Nm``: the point's current, speed and extra torque; ``coupling_entry``: the one new entry, ``dVc/dt`` on
   ``SOC`` (paper formulation, ``dVoc/dSOC / (Rth Cth)`` [V/s]) or ``dia/dt`` on ``SOC`` (thevenin,
   ``dVoc/dSOC / La`` [A/s]);
 - ``dVoc_dSOC_V``: the (scaled) curve's slope at the point;
