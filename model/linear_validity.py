@@ -6,7 +6,9 @@ The plant (:func:`vehicle_plant`) is the paper's Fig. 3 with its two parts made 
 rolling resistance, grade, transmission efficiency), joined as the paper joins them:
 ``Va = Vterm``, ``iL = ia`` (no inverter).  States ``[Vc, ia, wm, SOC]`` (the paper's), input
 ``T_load`` [N m] (a torque at the shaft beyond the road load) and, with ``ocv=None``, ``Voc`` [V]
-first; outputs ``Vc, ia, wm, SOC, Vterm, Te`` (SI units: V, A, rad/s, 1, V, N m).
+first; outputs ``Vc, ia, wm, SOC, Vterm, Te`` (SI units: V, A, rad/s, 1, V, N m).  The road load is
+the drive cycles' (:class:`model.plant.SmoothedRoad`, :data:`V_EPS`): the vehicle's, with the
+rolling resistance's sign smoothed through a standstill.
 
 Operating points (:func:`operating_point`).  With ``Va = Vterm`` the speed is set by the battery
 voltage: holding a speed ``v0`` under a load needs ``Voc0 = Kv wm0 + (Ra + Rs + Rth) ia0`` with
@@ -25,11 +27,12 @@ Linearisation.  :func:`model.linearize` (complex step) at the operating point.  
 (``ocv=None``) the Jacobian is the paper's ``A``, ``B`` (:func:`model.unified`) with the mapped
 lumped parameters :func:`lumped` (``Jeq = vehicle.Jeq``, ``Beq = Beq + dT_road/dwm``; the
 constant part of the road load is the ``T_load`` input's offset).  With the real curve the one new
-entry is ``dVc/dt`` against ``SOC``: ``(dVoc/dSOC) / (Rth Cth)`` (paper formulation) or ``Vterm``'s
-``dVoc/dSOC`` (thevenin, through ``Va``): the coupling that moves the SOC pole off zero.
+entry is in the SOC column: ``dVc/dt`` against ``SOC``, ``(dVoc/dSOC) / (Rth Cth)`` (paper
+formulation), or ``dia/dt`` against ``SOC``, ``(dVoc/dSOC) / La`` (thevenin: ``Voc`` reaches ``Va``
+through ``Vterm``): the coupling that moves the SOC pole off zero.
 
-Quasi-static SOC pole (:func:`quasi_static_soc_pole`).  The SOC mode is ~1e4 times slower than the
-next (the ``Rth Cth`` pole), so the other states sit at their equilibrium for the current ``Voc``:
+Quasi-static SOC pole (:func:`quasi_static_soc_pole`).  The SOC mode is 50 to 2500 times slower than
+the next (the ``Rth Cth`` pole, 1/200 s) at the study's points, so the other states sit at their equilibrium for the current ``Voc``:
 in steady state ``Voc = (Rs + Rth + Ra) i + Kv wm`` and ``Kt i = B wm + T_0`` (``B`` = the load
 torque's slope ``Beq + dT_road/dwm``), hence ``di/dVoc = 1 / R_dc`` with the DC resistance the
 battery's EMF sees::
