@@ -226,3 +226,18 @@ def test_bad_linear_validity_config_is_refused():
 def test_first_above():
     assert lv.first_above([1, 2, 5, 10], [0.001, 0.02, 0.005, 0.2], 0.01) == 2
     assert np.isnan(lv.first_above([1, 2], [0.001, 0.002], 0.01))
+
+
+def test_a_linear_plant_has_no_linearisation_error(bolt):
+    """No drag and a flat OCV: the road load is a constant torque and the plant is linear, so the
+    linear and nonlinear responses agree to the integrator's tolerance at every step size: the
+    errors the study reports measure the nonlinearity, not the machinery."""
+    p, veh, pack, lim = bolt
+    veh = veh.replace(drag_coef=0.0)
+    op = lv.operating_point(p, veh, pack, kmh(50.0), 0.5, 0.0)
+    t = np.linspace(0.0, 10.0, 201)
+    for size in (1.0, 100.0):
+        u = np.tile([op["u_flat"][0], size / 100 * lim.T_max], (t.size, 1))
+        rows, _, _ = lv.compare(op["flat"], op["x0"], op["u_flat"], t, u)
+        for r in rows:
+            assert r["error_rel"] < 1e-7, r                          # with the drag: 1.4e-5 at 1 %
