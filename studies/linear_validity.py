@@ -286,7 +286,7 @@ def figure(val: pd.DataFrame):
         else:
             ax.set_xlabel("SOC discharged [%]")
             ax.set_title(f"SOC excursions from SOC {soc0:g} (linear: the start's OCV slope)", fontsize=10)
-        ax.grid(True, which="both", alpha=0.3)
+        ax.grid(True, alpha=0.3)
     axes[0, 0].set_ylabel("error: max |linear - nonlinear| / nonlinear excursion")
     axes[0, 0].legend(fontsize=7, ncol=2, loc="lower right")
     return fig
