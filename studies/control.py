@@ -1,0 +1,244 @@
+"""Closed-loop speed control (beyond the paper, issue 13): two controllers, each designed on the
+drivetrain-only model and on the unified model with the battery, each evaluated on both.
+
+Model: :mod:`model.control` (battery or ideal DC link -> inverter with its voltage limit ->
+drivetrain; the duty rule; the cascaded PI and the LQR with integral action, their design rules).
+Method and judgement calls: ``docs/control.md``.
+
+``tables/control.csv``: one row per design (``pi``, ``lqr``) x designed-on x evaluated-on
+(``drivetrain_only``, ``unified``) x duty rule (``nominal``: ``duty = Va_cmd / Voc``;
+``measured``: ``duty = Va_cmd / Vf``, the filtered DC-link voltage), at the operating point
+``(wm_ref_rad_s, T_load_Nm)``:
+
+- closed-loop poles of the linearised loop (:func:`model.control.analyse`): ``stable``,
+  ``slowest_decay_1_s`` (over every dynamic pole: on the unified plant the battery's RC pole),
+  ``slowest_drive_decay_1_s`` (over the poles whose battery participation is below one half),
+  ``min_damping_ratio``, ``poles`` (all, as text);
+- loop at the plant input (the duty cycle) by ``control.stability_margins``:
+  ``gain_margin`` (factor; ``< 1`` a gain reduction; blank = infinite: no phase crossover),
+  ``gain_margin_db``, ``phase_margin_deg``, ``gain_crossover_rad_s``, ``delay_margin_s``,
+  ``stability_margin`` (``min |1 + L|``);
+- ``speed_error_per_load_rad_s_per_Nm`` the closed loop's DC gain ``T_load -> wm`` (0: integral action);
+- step-load rejection, ``T_load -> T_load + T_load_step_Nm`` at ``t_step_s``, on the linearised closed
+  loop (exact): ``speed_dip_rad_s``, ``recovery_time_2pct_s`` (``|wm - wm_ref|`` back within 2 % of
+  the dip for good), ``peak_current_A``, ``vterm_sag_V``, ``max_duty``.
+
+``tables/control_saturation.csv``: designed on the drivetrain-only model, evaluated on the unified
+plant (nominal duty rule), the nonlinear loop with the inverter's limit acting, under a load pulse
+``T_load_Nm -> saturation.T_load_Nm`` from ``t_step_s`` to ``saturation.t_release_s`` at
+``saturation.wm_ref_rad_s`` (beyond what the DC link can drive at that speed), with and without
+back-calculation anti-windup: dip, overshoot and recovery after the release, time at the voltage
+limit, ``max_va_over_vterm`` (<= 1), peak current.
+
+Figures: ``figures/control_step.png`` (the load step, every designed-on/evaluated-on pair, nominal
+rule), ``figures/control_saturation.png`` (the pulse, anti-windup on and off).  Logs:
+``logs/control_step.{mcap,rrd}`` (the PI designed on the drivetrain-only model on the unified plant,
+nominal rule: the linearised loop's load step in absolute values) and
+``logs/control_saturation.{mcap,rrd}`` (the nonlinear PI run with anti-windup).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+import model
+from model import control as mc
+from studies import registry
+from studies.output import new_figure, save_figure, write_csv
+from studies.output.markdown import md_table
+
+TABLE_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "wm_ref_rad_s", "T_load_Nm", "stable",
+                 "slowest_decay_1_s", "slowest_drive_decay_1_s", "min_damping_ratio", "gain_margin", "gain_margin_db",
+                 "phase_margin_deg", "gain_crossover_rad_s", "delay_margin_s", "stability_margin",
+                 "speed_error_per_load_rad_s_per_Nm", "T_load_step_Nm", "speed_dip_rad_s", "recovery_time_2pct_s",
+                 "peak_current_A", "vterm_sag_V", "max_duty", "poles"]
+SATURATION_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "anti_windup", "wm_ref_rad_s",
+                      "T_load_before_Nm", "T_load_pulse_Nm", "t_step_s", "t_release_s", "speed_dip_rad_s",
+                      "overshoot_rad_s", "recovery_time_2pct_s", "time_at_voltage_limit_s", "max_va_over_vterm",
+                      "peak_current_A"]
+#: the logged and plotted step run (design, designed on, evaluated on, rule)
+LOGGED = ("pi", "drivetrain_only", "unified", "nominal")
+
+
+def _infinite(col):
+    return lambda df: ~np.isfinite(df[col].astype(float)) if col in df else False
+
+
+def report_section(t: dict, ctx: dict) -> list[str]:
+    c, s = t["control"], t["control_saturation"]
+    cols = ["design", "designed_on", "evaluated_on", "duty_rule", "slowest_drive_decay_1_s", "gain_margin_db",
+            "phase_margin_deg", "delay_margin_s", "stability_margin", "speed_dip_rad_s", "recovery_time_2pct_s",
+            "peak_current_A", "vterm_sag_V"]
+    return ["## 12. Closed-loop speed control (beyond the paper, issue 13)", "",
+            "A cascaded PI and an LQR with integral action, each designed on the drivetrain-only model (ideal DC "
+            "link) and on the unified model (battery -> inverter -> drivetrain), each evaluated on both; margins at "
+            "the plant input (the duty cycle), `control.stability_margins`; the load step on the linearised loop "
+            "(`model.control`, method in `docs/control.md`). A blank gain margin is infinite (no phase crossover).",
+            "", md_table(c[cols]), "",
+            "Saturation: a load pulse beyond what the DC link can drive, with and without back-calculation "
+            "anti-windup (nonlinear loop, the inverter's voltage limit acting):", "",
+            md_table(s[["design", "anti_windup", "speed_dip_rad_s", "overshoot_rad_s", "recovery_time_2pct_s",
+                        "time_at_voltage_limit_s", "max_va_over_vterm"]]), "",
+            "![control step](figures/control_step.png)", "", "![saturation](figures/control_saturation.png)", ""]
+
+
+STUDY = registry.Study(
+    name="control", order=120, category="12. Closed-loop control", reads=("control",),
+    outputs={
+        "table": registry.table("tables/control.csv", "control_table", columns=TABLE_COLUMNS,
+                                blanks={"gain_margin": _infinite("gain_margin_db"),
+                                        "gain_margin_db": _infinite("gain_margin_db")}),
+        "saturation": registry.table("tables/control_saturation.csv", "control_saturation_table",
+                                     columns=SATURATION_COLUMNS),
+        "fig": registry.figure("figures/control_step.png", "control_step"),
+        "fig_saturation": registry.figure("figures/control_saturation.png", "control_saturation"),
+        "mcap": registry.log("logs/control_step.mcap"),
+        "rrd": registry.log("logs/control_step.rrd"),
+        "mcap_saturation": registry.log("logs/control_saturation.mcap"),
+        "rrd_saturation": registry.log("logs/control_saturation.rrd"),
+    },
+    report=report_section,
+)
+
+
+def check_settings(s: dict) -> None:
+    """The cross-field rules of ``studies.control`` (ranges are in ``config/schema.yaml``): the step
+    inside the horizon, the release after the step and inside the saturation horizon, ``dt`` below
+    the step time."""
+    from studies.settings import ConfigError
+
+    if not s["dt_s"] < s["t_step_s"] < s["horizon_s"]:
+        raise ConfigError("studies.control.t_step_s", s["t_step_s"],
+                          f"must lie in (dt_s = {s['dt_s']}, horizon_s = {s['horizon_s']}) so the pre-step state is "
+                          "sampled and the step happens inside the horizon")
+    sat = s["saturation"]
+    if not s["t_step_s"] < sat["t_release_s"] < sat["horizon_s"]:
+        raise ConfigError("studies.control.saturation.t_release_s", sat["t_release_s"],
+                          f"must lie in (t_step_s = {s['t_step_s']}, saturation.horizon_s = {sat['horizon_s']})")
+
+
+def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
+    """``(control table, saturation table, runs)``; ``runs`` holds the step simulations by
+    ``(design, designed_on, evaluated_on, rule)`` and the saturation runs by ``("saturation", design,
+    anti_windup)``."""
+    s = mc.with_defaults(settings)
+    check_settings(s)
+    w0, T0, f = s["wm_ref_rad_s"], s["T_load_Nm"], s["formulation"]
+    rows, runs = [], {}
+    for kind in mc.DESIGNS:
+        for on in mc.PLANTS:
+            for rule in mc.DUTY_RULES:
+                d = mc.design(kind, p, on, rule, w0, T0, f, s)
+                for ev in mc.PLANTS:
+                    a = mc.analyse(p, d, ev, w0, T0)
+                    sim = mc.linear_step(a, s["T_load_step_Nm"], s["t_step_s"], s["horizon_s"], s["dt_s"])
+                    runs[(kind, on, ev, rule)] = sim
+                    m = a.margins
+                    rows.append({"design": kind, "designed_on": on, "evaluated_on": ev, "duty_rule": rule,
+                                 "wm_ref_rad_s": w0, "T_load_Nm": T0, "stable": a.stable,
+                                 "slowest_decay_1_s": a.slowest_decay, "slowest_drive_decay_1_s": a.slowest_drive_decay,
+                                 "min_damping_ratio": a.min_damping,
+                                 "gain_margin": m["gain_margin"] if math.isfinite(m["gain_margin_db"]) else math.nan,
+                                 "gain_margin_db": m["gain_margin_db"] if math.isfinite(m["gain_margin_db"]) else math.nan,
+                                 "phase_margin_deg": m["phase_margin_deg"], "gain_crossover_rad_s": m["gain_crossover_rad_s"],
+                                 "delay_margin_s": m["delay_margin_s"], "stability_margin": m["stability_margin"],
+                                 "speed_error_per_load_rad_s_per_Nm": a.speed_error_per_load + 0.0,
+                                 "T_load_step_Nm": s["T_load_step_Nm"],
+                                 **mc.rejection_metrics(sim, w0, s["t_step_s"]),
+                                 "poles": " ".join(f"{z.real:.6g}{z.imag:+.6g}j" for z in sorted(a.poles, key=lambda z: (z.real, z.imag)))})
+    table = pd.DataFrame(rows, columns=TABLE_COLUMNS)
+    sat = s["saturation"]
+    srows = []
+    for kind in mc.DESIGNS:
+        d = mc.design(kind, p, "drivetrain_only", "nominal", w0, T0, f, s)
+        for aw in (True, False):
+            sim = mc.load_pulse(p, d, "unified", sat["wm_ref_rad_s"], T0, sat["T_load_Nm"], s["t_step_s"],
+                                sat["t_release_s"], sat["horizon_s"], s["dt_s"], anti_windup=aw, rtol=sat["rtol"])
+            runs[("saturation", kind, aw)] = sim
+            srows.append({"design": kind, "designed_on": "drivetrain_only", "evaluated_on": "unified",
+                          "duty_rule": "nominal", "anti_windup": aw, "wm_ref_rad_s": sat["wm_ref_rad_s"],
+                          "T_load_before_Nm": T0, "T_load_pulse_Nm": sat["T_load_Nm"], "t_step_s": s["t_step_s"],
+                          "t_release_s": sat["t_release_s"],
+                          **{k: v for k, v in mc.saturation_metrics(sim, sat["wm_ref_rad_s"], s["t_step_s"],
+                                                                   sat["t_release_s"]).items()}})
+    return table, pd.DataFrame(srows, columns=SATURATION_COLUMNS), runs
+
+
+LABEL = {"drivetrain_only": "drivetrain-only", "unified": "unified"}
+
+
+def figure_step(runs: dict, s: dict):
+    """The load step: wm, ia, Vterm for every designed-on / evaluated-on pair (nominal rule), per design."""
+    fig, axes = new_figure(3, 2, size=(11, 8), layout=None, sharex=True)
+    fig.subplots_adjust(left=0.08, right=0.99, bottom=0.07, top=0.93, hspace=0.1, wspace=0.22)
+    styles = {("drivetrain_only", "drivetrain_only"): "C0-", ("drivetrain_only", "unified"): "C0--",
+              ("unified", "drivetrain_only"): "C1-", ("unified", "unified"): "C1--"}
+    for j, kind in enumerate(mc.DESIGNS):
+        for (on, ev), style in styles.items():
+            sim = runs[(kind, on, ev, "nominal")]
+            for i, name in enumerate(("wm", "ia", "Vterm")):
+                axes[i, j].plot(sim.t, sim[name], style, lw=1.1, label=f"designed on {LABEL[on]}, on {LABEL[ev]}")
+        axes[0, j].set_title(f"{kind.upper()}: T_load {s['T_load_Nm']:g} -> {s['T_load_Nm'] + s['T_load_step_Nm']:g} N m")
+        for i, lab in enumerate(("wm [rad/s]", "ia [A]", "Vterm [V]")):
+            axes[i, j].set_ylabel(lab)
+            axes[i, j].grid(True, alpha=0.3)
+        axes[-1, j].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Closed-loop load step (linearised loop, nominal duty rule Va_cmd / Voc)")
+    return fig
+
+
+def figure_saturation(runs: dict, s: dict):
+    """The load pulse beyond the voltage limit, anti-windup on and off: wm, duty, ia, per design."""
+    fig, axes = new_figure(3, 2, size=(11, 8), layout=None, sharex=True)
+    fig.subplots_adjust(left=0.08, right=0.99, bottom=0.07, top=0.93, hspace=0.1, wspace=0.22)
+    sat = s["saturation"]
+    for j, kind in enumerate(mc.DESIGNS):
+        for aw, style in ((True, "C2-"), (False, "C3--")):
+            sim = runs[("saturation", kind, aw)]
+            axes[0, j].plot(sim.t, sim["wm"], style, lw=1.1, label=f"anti-windup {'on' if aw else 'off'}")
+            axes[1, j].plot(sim.t, sim["duty"], style, lw=1.1)
+            axes[2, j].plot(sim.t, sim["ia"], style, lw=1.1)
+        axes[0, j].axhline(sat["wm_ref_rad_s"], color="k", lw=0.6, ls=":")
+        axes[0, j].set_title(f"{kind.upper()}: pulse {s['T_load_Nm']:g} -> {sat['T_load_Nm']:g} N m, "
+                             f"{s['t_step_s']:g}-{sat['t_release_s']:g} s")
+        for i, lab in enumerate(("wm [rad/s]", "duty = Va / Vterm [-]", "ia [A]")):
+            axes[i, j].set_ylabel(lab)
+            axes[i, j].grid(True, alpha=0.3)
+        axes[-1, j].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("Voltage-limit saturation (nonlinear loop, designed on drivetrain-only, on the unified plant)")
+    return fig
+
+
+def _plain(sim: model.Simulation) -> model.Simulation:
+    return model.Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
+                            outputs=sim.outputs, meta=dict(sim.meta), system=None)
+
+
+def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
+    from studies.output.logs import write_logs
+
+    p = model.Parameters.from_config(config)
+    s = mc.with_defaults(STUDY.settings(config))
+    table, sat, runs = compute(p, s)
+    write_csv(table, outputs["table"])
+    write_csv(sat, outputs["saturation"])
+    save_figure(figure_step(runs, s), outputs["fig"])
+    save_figure(figure_saturation(runs, s), outputs["fig_saturation"])
+    logged = {"design": LOGGED[0], "designed_on": LOGGED[1], "evaluated_on": LOGGED[2], "duty_rule": LOGGED[3]}
+    write_logs(_plain(runs[LOGGED]), p, None, "control_step", outputs["mcap"], outputs["rrd"],
+               settings={**s, **logged, "simulation": "linearised closed loop, absolute values"},
+               config_text=config_text)
+    write_logs(_plain(runs[("saturation", "pi", True)]), p, None, "control_saturation", outputs["mcap_saturation"],
+               outputs["rrd_saturation"],
+               settings={**s, **logged, "evaluated_on": "unified", "anti_windup": True,
+                         "simulation": "nonlinear closed loop (model.control.fast_closed_loop), Radau"},
+               config_text=config_text)
+
+
+if __name__ == "__main__":  # python -m studies.control --help
+    raise SystemExit(registry.cli(STUDY))
