@@ -61,3 +61,22 @@ studies:
   drive_cycles:                    # issue 12: closed loop on regulatory cycles (studies/drive_cycles.py)
     vehicles: [bolt]               # config/vehicles/<name>.yaml; also: model3
     cycles: [udds]                 # data/cycles/<name>.csv; also: hwfet (all four: ~17 s, over the default budget)
+  control:                         # issue 13: closed-loop speed control (studies/control.py, docs/control.md)
+    formulation: thevenin          # the unified plant's battery formulation (same closed loop at constant Voc)
+    wm_ref_rad_s: 300.0            # operating point of the designs and analyses: speed reference ...
+    T_load_Nm: 50.0                # ... and load (the paper's step-load torque)
+    T_load_step_Nm: 50.0           # load-step rejection: T_load -> T_load + this at t_step_s (linearised loop)
+    t_step_s: 0.1
+    horizon_s: 2.0
+    dt_s: 0.001
+    current_bandwidth_factor: 10.0 # wc_i = factor * Ra/La (model.plant.tuning)
+    speed_separation: 50.0         # wc_w = wc_i / separation
+    dc_filter_tau_s: 0.0002        # DC-link voltage sensor filter of the "measured" duty rule
+    lqr: {ia_max_A: 100.0, wm_max_rad_s: 1.0, xi_max_rad: 0.1, Va_max_V: 50.0}   # Bryson's rule
+    saturation:                    # a load pulse beyond the voltage limit, anti-windup on and off (nonlinear)
+      wm_ref_rad_s: 370.0
+      T_load_Nm: 800.0             # from t_step_s to t_release_s
+      t_release_s: 1.1
+      horizon_s: 4.0
+      dt_s: 0.002                  # output samples of the nonlinear runs
+      rtol: 1.0e-6                 # of the stiff integrator

@@ -168,3 +168,39 @@ properties:
             minItems: 1
             items: {enum: [udds, hwfet]}
             default: [udds]
+      control:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "closed-loop speed control (studies/control.py, model/control.py); every key has a default"
+        properties:
+          formulation: {enum: [paper, thevenin], default: thevenin}
+          wm_ref_rad_s: {$ref: "#/definitions/pos", default: 300.0}
+          T_load_Nm: {type: number, minimum: 0, default: 50.0}
+          T_load_step_Nm: {type: number, default: 50.0}
+          t_step_s: {$ref: "#/definitions/pos", default: 0.1}
+          horizon_s: {$ref: "#/definitions/pos", default: 2.0}
+          dt_s: {type: number, minimum: 1.0e-6, default: 0.001}
+          current_bandwidth_factor: {$ref: "#/definitions/pos", default: 10.0}
+          speed_separation: {type: number, exclusiveMinimum: 1, default: 50.0}
+          dc_filter_tau_s: {$ref: "#/definitions/pos", default: 0.0002}
+          lqr:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              ia_max_A: {$ref: "#/definitions/pos", default: 100.0}
+              wm_max_rad_s: {$ref: "#/definitions/pos", default: 1.0}
+              xi_max_rad: {$ref: "#/definitions/pos", default: 0.1}
+              Va_max_V: {$ref: "#/definitions/pos", default: 50.0}
+          saturation:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              wm_ref_rad_s: {$ref: "#/definitions/pos", default: 370.0}
+              T_load_Nm: {type: number, minimum: 0, default: 800.0}
+              t_release_s: {$ref: "#/definitions/pos", default: 1.1}
+              horizon_s: {$ref: "#/definitions/pos", default: 4.0}
+              dt_s: {type: number, minimum: 1.0e-6, default: 0.002}
+              rtol: {type: number, exclusiveMinimum: 0, maximum: 0.001, default: 1.0e-6}

@@ -514,7 +514,7 @@ def loop_transfer(p: Parameters, d: Design, plant: str, wm_ref: float, T_load: f
 
 
 #: samples per decade of the frequency grid of :func:`margins` and :func:`margins_sweep`
-POINTS_PER_DECADE = 60
+POINTS_PER_DECADE = 30
 
 
 def loop_response(L, omega: np.ndarray) -> np.ndarray:
@@ -683,7 +683,8 @@ DEFAULTS = {
     "formulation": "thevenin", "wm_ref_rad_s": 300.0, "T_load_Nm": 50.0, "T_load_step_Nm": 50.0, "t_step_s": 0.1,
     "horizon_s": 2.0, "dt_s": 0.001, "current_bandwidth_factor": 10.0, "speed_separation": 50.0,
     "dc_filter_tau_s": DC_FILTER_TAU, "lqr": dict(LQR_WEIGHTS),
-    "saturation": {"wm_ref_rad_s": 370.0, "T_load_Nm": 800.0, "t_release_s": 1.1, "horizon_s": 4.0, "rtol": 1e-6},
+    "saturation": {"wm_ref_rad_s": 370.0, "T_load_Nm": 800.0, "t_release_s": 1.1, "horizon_s": 4.0, "dt_s": 0.002,
+                   "rtol": 1e-6},
 }
 
 
@@ -704,9 +705,13 @@ def linear_step(a: Analysis, dT: float, t_step: float, horizon: float, dt: float
     t = time_grid(horizon, dt, [t_step])
     du = np.zeros((t.size, lin.ninputs))
     du[t >= t_step, list(lin.input_labels).index("T_load")] = dT
-    sim = simulate(lin, t, du, np.zeros(lin.nstates))
-    return Simulation(t=t, u=du + a.u0, x=sim.x + a.x0, y=sim.y + a.y0, inputs=sim.inputs, states=sim.states,
-                      outputs=sim.outputs, meta={"linear": True}, system=None)
+    n = lin.nstates
+    states_only = ct.ss(lin.A, lin.B, np.eye(n), np.zeros((n, lin.ninputs)))   # the states, then y = C x + D u
+    x = simulate(states_only, t, du, np.zeros(n)).x
+    y = x @ np.asarray(lin.C).T + du @ np.asarray(lin.D).T
+    return Simulation(t=t, u=du + a.u0, x=x + a.x0, y=y + a.y0, inputs=tuple(lin.input_labels),
+                      states=tuple(lin.state_labels), outputs=tuple(lin.output_labels), meta={"linear": True},
+                      system=None)
 
 
 def recovery_time(t: np.ndarray, wm: np.ndarray, wm_ref: float, t_event: float, band: float) -> float:
@@ -736,8 +741,8 @@ def rejection_metrics(sim: Simulation, wm_ref: float, t_step: float) -> dict:
     wm = sim["wm"]
     dip = float(wm_ref - wm[after].min())
     vt = sim["Vterm"]
-    return {"speed_dip_rad_s": dip,
-            "recovery_time_2pct_s": recovery_time(t, wm, wm_ref, t_step, RECOVERY_BAND * abs(dip)),
+    rec = recovery_time(t, wm, wm_ref, t_step, RECOVERY_BAND * abs(dip))
+    return {"speed_dip_rad_s": dip, "recovered": bool(np.isfinite(rec)), "recovery_time_2pct_s": rec,
             "peak_current_A": float(sim["ia"][after].max()),
             "vterm_sag_V": float(vt[k0] - vt[after].min()),
             "max_duty": float(np.max(np.abs(sim["duty"])))}
@@ -768,8 +773,9 @@ def saturation_metrics(sim: Simulation, wm_ref: float, t_step: float, t_release:
     after = t >= t_release
     dip = float(wm_ref - wm[during].min())
     dt = np.diff(t, append=t[-1])
+    rec = recovery_time(t, wm, wm_ref, t_release, RECOVERY_BAND * abs(dip))
     return {"speed_dip_rad_s": dip, "overshoot_rad_s": float(max(wm[after].max() - wm_ref, 0.0)),
-            "recovery_time_2pct_s": recovery_time(t, wm, wm_ref, t_release, RECOVERY_BAND * abs(dip)),
+            "recovered": bool(np.isfinite(rec)), "recovery_time_2pct_s": rec,
             "time_at_voltage_limit_s": float(np.sum(dt[np.abs(sim["duty_cmd"]) >= 1.0])),
             "max_va_over_vterm": float(np.max(np.abs(sim["Va"]) / sim["Vterm"])),
             "peak_current_A": float(sim["ia"].max())}

@@ -20,8 +20,8 @@ Method and judgement calls: ``docs/control.md``.
   ``stability_margin`` (``min |1 + L|``);
 - ``speed_error_per_load_rad_s_per_Nm`` the closed loop's DC gain ``T_load -> wm`` (0: integral action);
 - step-load rejection, ``T_load -> T_load + T_load_step_Nm`` at ``t_step_s``, on the linearised closed
-  loop (exact): ``speed_dip_rad_s``, ``recovery_time_2pct_s`` (``|wm - wm_ref|`` back within 2 % of
-  the dip for good), ``peak_current_A``, ``vterm_sag_V``, ``max_duty``.
+  loop (exact): ``speed_dip_rad_s``, ``recovered`` and ``recovery_time_2pct_s`` (``|wm - wm_ref|`` back
+  within 2 % of the dip for good; blank when not by the end of the horizon), ``peak_current_A``, ``vterm_sag_V``, ``max_duty``.
 
 ``tables/control_saturation.csv``: designed on the drivetrain-only model, evaluated on the unified
 plant (nominal duty rule), the nonlinear loop with the inverter's limit acting, under a load pulse
@@ -53,18 +53,24 @@ from studies.output.markdown import md_table
 TABLE_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "wm_ref_rad_s", "T_load_Nm", "stable",
                  "slowest_decay_1_s", "slowest_drive_decay_1_s", "min_damping_ratio", "gain_margin", "gain_margin_db",
                  "phase_margin_deg", "gain_crossover_rad_s", "delay_margin_s", "stability_margin",
-                 "speed_error_per_load_rad_s_per_Nm", "T_load_step_Nm", "speed_dip_rad_s", "recovery_time_2pct_s",
+                 "speed_error_per_load_rad_s_per_Nm", "T_load_step_Nm", "speed_dip_rad_s", "recovered", "recovery_time_2pct_s",
                  "peak_current_A", "vterm_sag_V", "max_duty", "poles"]
 SATURATION_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "anti_windup", "wm_ref_rad_s",
                       "T_load_before_Nm", "T_load_pulse_Nm", "t_step_s", "t_release_s", "speed_dip_rad_s",
-                      "overshoot_rad_s", "recovery_time_2pct_s", "time_at_voltage_limit_s", "max_va_over_vterm",
+                      "overshoot_rad_s", "recovered", "recovery_time_2pct_s", "time_at_voltage_limit_s", "max_va_over_vterm",
                       "peak_current_A"]
 #: the logged and plotted step run (design, designed on, evaluated on, rule)
 LOGGED = ("pi", "drivetrain_only", "unified", "nominal")
 
 
 def _infinite(col):
-    return lambda df: ~np.isfinite(df[col].astype(float)) if col in df else False
+    """Blank rule: the margin is infinite (no phase crossover), written as a blank."""
+    return lambda df: ~np.isfinite(df[col].astype(float))
+
+
+def _not_recovered(df):
+    """Blank rule: the speed is not back in its band by the end of the horizon."""
+    return ~df["recovered"].astype(bool)
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -80,7 +86,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             "", md_table(c[cols]), "",
             "Saturation: a load pulse beyond what the DC link can drive, with and without back-calculation "
             "anti-windup (nonlinear loop, the inverter's voltage limit acting):", "",
-            md_table(s[["design", "anti_windup", "speed_dip_rad_s", "overshoot_rad_s", "recovery_time_2pct_s",
+            md_table(s[["design", "anti_windup", "speed_dip_rad_s", "overshoot_rad_s", "recovered", "recovery_time_2pct_s",
                         "time_at_voltage_limit_s", "max_va_over_vterm"]]), "",
             "![control step](figures/control_step.png)", "", "![saturation](figures/control_saturation.png)", ""]
 
@@ -90,9 +96,10 @@ STUDY = registry.Study(
     outputs={
         "table": registry.table("tables/control.csv", "control_table", columns=TABLE_COLUMNS,
                                 blanks={"gain_margin": _infinite("gain_margin_db"),
-                                        "gain_margin_db": _infinite("gain_margin_db")}),
+                                        "gain_margin_db": _infinite("gain_margin_db"),
+                                        "recovery_time_2pct_s": _not_recovered}),
         "saturation": registry.table("tables/control_saturation.csv", "control_saturation_table",
-                                     columns=SATURATION_COLUMNS),
+                                     columns=SATURATION_COLUMNS, blanks={"recovery_time_2pct_s": _not_recovered}),
         "fig": registry.figure("figures/control_step.png", "control_step"),
         "fig_saturation": registry.figure("figures/control_saturation.png", "control_saturation"),
         "mcap": registry.log("logs/control_step.mcap"),
@@ -115,6 +122,9 @@ def check_settings(s: dict) -> None:
                           f"must lie in (dt_s = {s['dt_s']}, horizon_s = {s['horizon_s']}) so the pre-step state is "
                           "sampled and the step happens inside the horizon")
     sat = s["saturation"]
+    if not sat["dt_s"] < s["t_step_s"]:
+        raise ConfigError("studies.control.saturation.dt_s", sat["dt_s"],
+                          f"must be smaller than t_step_s = {s['t_step_s']} so the pre-step state is sampled")
     if not s["t_step_s"] < sat["t_release_s"] < sat["horizon_s"]:
         raise ConfigError("studies.control.saturation.t_release_s", sat["t_release_s"],
                           f"must lie in (t_step_s = {s['t_step_s']}, saturation.horizon_s = {sat['horizon_s']})")
@@ -156,7 +166,7 @@ def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, pd.DataF
         d = mc.design(kind, p, "drivetrain_only", "nominal", w0, T0, f, s)
         for aw in (True, False):
             sim = mc.load_pulse(p, d, "unified", sat["wm_ref_rad_s"], T0, sat["T_load_Nm"], s["t_step_s"],
-                                sat["t_release_s"], sat["horizon_s"], s["dt_s"], anti_windup=aw, rtol=sat["rtol"])
+                                sat["t_release_s"], sat["horizon_s"], sat["dt_s"], anti_windup=aw, rtol=sat["rtol"])
             runs[("saturation", kind, aw)] = sim
             srows.append({"design": kind, "designed_on": "drivetrain_only", "evaluated_on": "unified",
                           "duty_rule": "nominal", "anti_windup": aw, "wm_ref_rad_s": sat["wm_ref_rad_s"],

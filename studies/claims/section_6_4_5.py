@@ -1,20 +1,24 @@
-"""Claims audit, Section 6.4.5 (what ignoring the battery costs): 6.4.5-a to 6.4.5-c.
+"""Claims audit, Section 6.4.5 (what ignoring the battery costs): 6.4.5-a to 6.4.5-d.
 
 Decay rates and pair damping ratios of the drivetrain modes, with each battery element isolated:
 6.4.5-a the electrochemical dynamics (``drivetrain_only(include_Rs=True)`` against the unified
 model), 6.4.5-a2 the series resistance ``Rs`` (``drivetrain_only`` against
 ``drivetrain_only(include_Rs=True)``); 6.4.5-b the current stress of the same load step
 (:func:`model.transient.step_metrics` on both, the drivetrain-only step from
-:meth:`Context.drivetrain_step`).
+:meth:`Context.drivetrain_step`); 6.4.5-d the closed-loop margins of a speed controller designed on
+the drivetrain-only model, evaluated on the drivetrain-only and on the unified model
+(:func:`model.control.margin_comparison`, at the ``studies.control`` operating point; ``docs/control.md``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from model import control as mc
 from model.transient import step_metrics
 
-from .shared import (CONTRADICTED, MARGIN_REL, NOT_TESTABLE, PARTLY, REPRODUCED, STRESS_REL, Claim, Context, Modes, g)
+from .shared import (CONTRADICTED, CONTROL_MARGINS, CONTROL_OPTIMISTIC_SHARE, MARGIN_REL, NOT_TESTABLE, PARTLY,
+                     REPRODUCED, STRESS_REL, Claim, Context, Modes, g)
 
 SECTION = "6.4.5"
 
@@ -110,5 +114,64 @@ def claims(c: Context) -> list[Claim]:
         "controllers and battery management systems.",
         "not testable: a statement about usefulness for future design work, with no model quantity attached",
         None, None, NOT_TESTABLE, "both", "No model quantity decides it."))
+    rows.append(_control_row(c))
     return rows
+
+
+_MARGIN_TEXT = {"gain_margin_db": ("gain margin", "dB"), "phase_margin_deg": ("phase margin", "deg"),
+                "delay_margin_s": ("delay margin", "s"), "stability_margin": ("vector margin", "")}
+
+
+def _optimistic(a: float, b: float) -> bool:
+    """The drivetrain-only margin ``a`` larger than the unified one ``b`` by the factor 1 + MARGIN_REL."""
+    if np.isinf(a):
+        return not np.isinf(b)
+    return bool(a >= (1 + MARGIN_REL) * b)
+
+
+def _control_row(c: Context) -> Claim:
+    """6.4.5-d: a cascaded PI designed on the drivetrain-only model, its closed-loop margins on the
+    drivetrain-only against the unified model, for both duty rules."""
+    claim = "Ignoring electrochemical (battery) dynamics can lead to overly optimistic stability margins."
+    s = mc.with_defaults(c.settings.get("control"))
+    w0, T0 = s["wm_ref_rad_s"], s["T_load_Nm"]
+    test = (f"closed loop: a cascaded PI (model.control.design_pi, bandwidth separation wc_i = "
+            f"{g(s['current_bandwidth_factor'])} Ra/La, wc_w = wc_i/{g(s['speed_separation'])}) designed on the "
+            f"drivetrain-only model at wm_ref = {g(w0)} rad/s, T_load = {g(T0)} N m (studies.control), evaluated on the "
+            "drivetrain-only and on the unified model (battery -> inverter -> drivetrain), loop cut at the plant input "
+            "(the duty cycle), for both duty rules (nominal duty = Va_cmd/Voc; measured DC-link feed-forward "
+            "duty = Va_cmd/Vf); each of the gain margin [dB], phase margin, delay margin and vector margin "
+            f"min|1 + L| (control.stability_margins, model.control.margins) counts as optimistic when the "
+            f"drivetrain-only value is >= {1 + MARGIN_REL:g} x the unified one (an infinite gain margin against a finite "
+            "one counts; an unstable unified loop makes all margins of that rule optimistic); measured: the share of "
+            f"the {2 * len(CONTROL_MARGINS)} (rule, margin) pairs that are optimistic; all ({CONTROL_OPTIMISTIC_SHARE:g}): "
+            "reproduced; some: partly; none: contradicted")
+    m = mc.margin_comparison(c.p, s)
+    if not all(m[("stable", r, "drivetrain_only")] for r in mc.DUTY_RULES):
+        return Claim("6.4.5-d", SECTION, claim, test, None, None, NOT_TESTABLE, "both",
+                     "not testable: the controller does not stabilise its own design model, the drivetrain-only one.")
+    flags, parts = [], []
+    for rule in mc.DUTY_RULES:
+        a_m, b_m = m[(rule, "drivetrain_only")], m[(rule, "unified")]
+        unstable = not m[("stable", rule, "unified")]
+        words = []
+        for k in CONTROL_MARGINS:
+            a, b = a_m[k], b_m[k]
+            if k == "phase_margin_deg":
+                a, b = abs(a), abs(b)
+            opt = True if unstable else _optimistic(a, b)
+            flags.append(opt)
+            name, unit = _MARGIN_TEXT[k]
+            word = "optimistic" if opt else ("pessimistic" if _optimistic(b, a) else "the same")
+            words.append(f"{name} {g(a)} vs {g(b)}{' ' + unit if unit else ''} ({word})")
+        parts.append(f"{rule} duty rule{' (the unified closed loop is unstable)' if unstable else ''}: "
+                     + ", ".join(words))
+    share = float(np.mean(flags))
+    verdict = REPRODUCED if share >= CONTROL_OPTIMISTIC_SHARE else PARTLY if share > 0 else CONTRADICTED
+    gist = ("no margin is smaller on the unified model: ignoring the battery is not optimistic here" if share == 0 else
+            "every margin is smaller on the unified model: ignoring the battery is optimistic" if share >= 1 else
+            "some margins are smaller on the unified model, the others not")
+    return Claim("6.4.5-d", SECTION, claim, test, share, CONTROL_OPTIMISTIC_SHARE, verdict, "both",
+                 f"drivetrain-only vs unified: {'; '.join(parts)}; {g(share * len(flags))} of {len(flags)} optimistic "
+                 f"({gist}).")
 

@@ -310,3 +310,11 @@ class Context:
                 out.append(entry)
             self._sims[key] = out
         return self._sims[key]
+
+# ---------------------------------------------------------------------------- 6.4.5-d (closed-loop margins)
+#: the closed-loop margins 6.4.5-d compares (keys of model.control.margins): gain [dB], phase [deg], delay [s] and
+#: vector margin min |1 + L|; a margin of the drivetrain-only evaluation counts as optimistic when it is at least
+#: (1 + MARGIN_REL) times the unified one (an infinite gain margin against a finite one counts)
+CONTROL_MARGINS = ("gain_margin_db", "phase_margin_deg", "delay_margin_s", "stability_margin")
+#: 6.4.5-d is reproduced when this share of the (duty rule, margin) pairs is optimistic (all of them)
+CONTROL_OPTIMISTIC_SHARE = 1.0
