@@ -1,0 +1,312 @@
+"""Tests of model.control and studies.control (issue 13, closed-loop speed control).
+
+Oracles: the PI rule's closed-loop poles in closed form on the drivetrain-only model; the LQR gains
+against scipy's Riccati solver on matrices built here from ``model.drivetrain_only``; the margins of
+python-control against an independent frequency sweep (and against a loop with known margins); the
+composed closed loop against its fast evaluator; the linearised step against the nonlinear one;
+the final-value theorem for the integral action; the inverter's voltage limit and anti-windup on the
+nonlinear loop.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import control as ct
+import numpy as np
+import pytest
+import scipy.linalg
+
+import model
+from model import control as mc
+from studies import common
+from studies import control as study
+from studies.settings import ConfigError
+from conftest import PAPER_YAML
+
+CONFIG = common.load_config(PAPER_YAML)
+P = common.parameters(CONFIG)
+S = mc.with_defaults(CONFIG["studies"]["control"])
+W0, T0 = S["wm_ref_rad_s"], S["T_load_Nm"]
+#: the battery whose fast, large RC pair (corner ~110 rad/s) makes ignoring it optimistic (docs/control.md)
+FAST_RC = dict(Rs=0.014, Rth=1.75, Cth=0.005)
+
+
+@functools.lru_cache(maxsize=None)
+def _design(kind, on, rule, params=None):
+    p = P if params is None else P.replace(**dict(params))
+    return mc.design(kind, p, on, rule, W0, T0, S["formulation"], S)
+
+
+@functools.lru_cache(maxsize=None)
+def _study():
+    return study.compute(P, S)
+
+
+# ---------------------------------------------------------------------------- the design model
+@pytest.mark.parametrize("rule", mc.DUTY_RULES)
+def test_drivetrain_only_design_model_is_model_drivetrain_only(rule):
+    # the ideal DC link through the inverter and either duty rule: Va = Va_cmd, so the ia, wm block is
+    # exactly model.drivetrain_only with its input Voc read as the armature voltage
+    lin, op = mc.design_model(P, "drivetrain_only", rule, W0, T0)
+    ref = model.drivetrain_only(P)
+    names = list(lin.state_labels)
+    ix = [names.index("ia"), names.index("wm")]
+    np.testing.assert_allclose(np.asarray(lin.A)[np.ix_(ix, ix)], np.asarray(ref.A), rtol=1e-14, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(lin.B)[ix, 2], np.asarray(ref.B)[:, 0], rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(lin.B)[ix, 1], np.asarray(ref.B)[:, 1], rtol=1e-14)
+    assert op.Vterm == P.battery.Voc and op.duty == pytest.approx((P.drivetrain.Ra * op.ia + P.drivetrain.Kv * W0)
+                                                                   / P.battery.Voc, rel=1e-15)
+
+
+def test_operating_point_is_a_steady_state_of_the_unified_plant():
+    # the battery's steady state under idc = duty ia: Vterm = Voc - (Rs + Rth) idc and Va = duty Vterm
+    op = mc.operating_point(P, "unified", W0, T0)
+    b, d = P.battery, P.drivetrain
+    idc = op.duty * op.ia
+    assert op.Vterm == pytest.approx(b.Voc - (b.Rs + b.Rth) * idc, rel=1e-14)
+    assert op.duty * op.Vterm == pytest.approx(d.Ra * op.ia + d.Kv * W0, rel=1e-13)
+    assert op.Vc == pytest.approx(b.Rth * idc, rel=1e-14)          # thevenin: the RC-pair voltage
+    with pytest.raises(ValueError, match="duty"):
+        mc.operating_point(P, "drivetrain_only", 500.0, 0.0)        # needs Va > Voc
+
+
+# ---------------------------------------------------------------------------- PI rule
+def test_pi_gains_on_the_drivetrain_only_model_are_the_plant_tuning_rule():
+    d = P.drivetrain
+    g = _design("pi", "drivetrain_only", "nominal").gains
+    base = model.plant.tuning(d.La, d.Ra, d.Jeq)
+    assert g["Kp_i"] == pytest.approx(d.La * base["wc_i"], rel=1e-13)
+    assert g["Ki_i"] == pytest.approx(d.Ra * base["wc_i"], rel=1e-13)
+    assert g["Kff"] == pytest.approx(d.Kv, rel=1e-13)
+    assert g["Kp_w"] == pytest.approx(base["Kp_w"] / d.Kt, rel=1e-13)
+    assert g["Ki_w"] == pytest.approx(base["Ki_w"] / d.Kt, rel=1e-13)
+
+
+def test_pi_on_the_unified_model_cancels_the_loaded_armature_pole():
+    # the unified design model's armature sees Ra + Rs duty^2 and the gain (Vterm - Rs duty ia)/Voc
+    # (nominal rule, to first order): the rule's gains follow from them
+    op = mc.operating_point(P, "unified", W0, T0)
+    b, d = P.battery, P.drivetrain
+    g = _design("pi", "unified", "nominal").gains
+    gain = (op.Vterm - b.Rs * op.duty * op.ia) / b.Voc
+    assert g["Kp_i"] == pytest.approx(d.La * g["wc_i"] / gain, rel=1e-9)
+    assert g["Ki_i"] == pytest.approx((d.Ra + b.Rs * op.duty ** 2) * g["wc_i"] / gain, rel=1e-9)
+
+
+@pytest.mark.parametrize("rule", mc.DUTY_RULES)
+def test_pi_closed_loop_poles_are_the_ones_the_rule_places(rule):
+    # on its design model: -Ra/La (the cancelled armature pole), the roots of
+    # s (s + wc_i)(J s + B) + wc_i Kt (Kp_w s + Ki_w) = 0, and (measured rule) the sensor filter's -1/tau_f
+    d, g = P.drivetrain, _design("pi", "drivetrain_only", rule).gains
+    a = mc.analyse(P, _design("pi", "drivetrain_only", rule), "drivetrain_only", W0, T0)
+    cubic = np.polymul(np.polymul([1.0, 0.0], [1.0, g["wc_i"]]), [d.Jeq, d.Beq])
+    cubic = np.polyadd(cubic, g["wc_i"] * d.Kt * np.array([g["Kp_w"], g["Ki_w"]]))
+    expected = list(np.roots(cubic)) + [-d.Ra / d.La] + ([-1.0 / S["dc_filter_tau_s"]] if rule == "measured" else [])
+    got = sorted(a.poles, key=lambda z: (z.real, z.imag))
+    expected = sorted(expected, key=lambda z: (z.real, z.imag))
+    np.testing.assert_allclose(np.array(got), np.array(expected), rtol=1e-8)
+    # the rule's fast-current approximation: a double pole near -wc_w/2
+    slow = sorted(np.roots(cubic), key=lambda z: -z.real)[:2]
+    assert all(abs(z + g["wc_w"] / 2) < 0.15 * g["wc_w"] for z in slow)
+
+
+# ---------------------------------------------------------------------------- LQR
+def test_lqr_gains_solve_the_riccati_equation_of_an_independent_build():
+    dsg = _design("lqr", "drivetrain_only", "nominal")
+    ref = model.drivetrain_only(P)
+    A, b = np.asarray(ref.A), np.asarray(ref.B)[:, [0]]
+    Aa = np.block([[A, np.zeros((2, 1))], [np.array([[0.0, -1.0, 0.0]])]])
+    Ba = np.vstack([b, [[0.0]]])
+    w = mc.LQR_WEIGHTS
+    Q = np.diag([1 / w["ia_max_A"] ** 2, 1 / w["wm_max_rad_s"] ** 2, 1 / w["xi_max_rad"] ** 2])
+    R = np.array([[1 / w["Va_max_V"] ** 2]])
+    Sref = scipy.linalg.solve_continuous_are(Aa, Ba, Q, R)
+    Kref = np.linalg.solve(R, Ba.T @ Sref).ravel()
+    g = dsg.gains
+    np.testing.assert_allclose([g["K"]["ia"], g["K"]["wm"], -g["kI"]], Kref, rtol=1e-8)
+    S_ = dsg.extra["S"]
+    res = Aa.T @ S_ + S_ @ Aa - S_ @ Ba @ np.linalg.solve(R, Ba.T @ S_) + Q
+    assert np.max(np.abs(res)) < 1e-10 * np.max(np.abs(Q))
+    # the integral gain of an LQR on a pure integrator error: sqrt(q_xi / r)
+    assert g["kI"] == pytest.approx(w["Va_max_V"] / w["xi_max_rad"], rel=1e-6)
+
+
+def test_lqr_composed_closed_loop_has_the_riccati_poles():
+    dsg = _design("lqr", "drivetrain_only", "nominal")
+    a = mc.analyse(P, dsg, "drivetrain_only", W0, T0)
+    Aa, Ba = dsg.extra["A_aug"], dsg.extra["B_aug"]
+    K = np.array([dsg.gains["K"]["ia"], dsg.gains["K"]["wm"], -dsg.gains["kI"]])
+    expected = np.linalg.eigvals(Aa - Ba @ K[None, :])
+    key = lambda z: (z.real, z.imag)   # noqa: E731
+    np.testing.assert_allclose(sorted(a.poles, key=key), sorted(expected, key=key), rtol=1e-8)
+    np.testing.assert_allclose(sorted(expected, key=key), sorted(dsg.extra["E"], key=key), rtol=1e-8)
+
+
+def test_unified_lqr_excludes_soc_and_feeds_back_only_what_the_plant_has():
+    dsg = _design("lqr", "unified", "measured")
+    assert dsg.extra["states"] == ["Vc", "ia", "wm", "Vf", "xi"]
+    sys = mc.closed_loop(P, dsg, "drivetrain_only")
+    assert set(sys.feedback) == {"ia", "wm", "Vf"}                 # no Vc on the ideal DC link
+    assert set(mc.closed_loop(P, dsg, "unified").feedback) == {"Vc", "ia", "wm", "Vf"}
+
+
+# ---------------------------------------------------------------------------- the composed loop
+@pytest.mark.parametrize("kind", mc.DESIGNS)
+@pytest.mark.parametrize("rule", mc.DUTY_RULES)
+@pytest.mark.parametrize("plant", mc.PLANTS)
+def test_fast_evaluator_equals_the_composition(kind, rule, plant):
+    rng = np.random.default_rng(7)
+    dsg = _design(kind, "unified", rule)
+    for broken in (False, True):
+        sys = mc.closed_loop(P, dsg, plant, break_loop=broken)
+        fast = mc.fast_closed_loop(sys)
+        x0, u0 = mc.equilibrium(P, fast, W0, T0)
+        for _ in range(3):
+            x = x0 * (1 + 0.05 * rng.standard_normal(x0.size))
+            u = u0 + 0.1 * rng.standard_normal(u0.size)
+            np.testing.assert_allclose(fast.dynamics(0, x, u), sys.dynamics(0, x, u), rtol=1e-12, atol=1e-9)
+            np.testing.assert_allclose(fast.output(0, x, u), sys.output(0, x, u), rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", mc.DESIGNS)
+def test_equilibrium_is_at_rest_except_soc(kind):
+    sys = mc.closed_loop(P, _design(kind, "drivetrain_only", "measured"), "unified")
+    x, u = mc.equilibrium(P, sys, W0, T0)
+    f = np.asarray(sys.dynamics(0, x, u))
+    names = list(sys.state_labels)
+    soc = names.index("SOC")
+    y = dict(zip(sys.output_labels, sys.output(0, x, u)))
+    assert np.max(np.abs(np.delete(f, soc) / np.maximum(np.abs(np.delete(x, soc)), 1.0))) < 1e-10
+    assert f[soc] == pytest.approx(-y["iL"] / P.battery.Qnom, rel=1e-12)      # the coulomb count drifts
+    assert x[names.index("wm")] == pytest.approx(W0, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------- margins
+def test_margins_of_a_loop_with_known_margins():
+    # L = k / (s (s + 1)(s + 2)): phase crossover at sqrt(2), gain margin 6/k
+    k = 2.0
+    L = ct.ss(ct.tf([k], [1.0, 3.0, 2.0, 0.0]))
+    real = (np.asarray(L.A), np.asarray(L.B), np.asarray(L.C), np.asarray(L.D))
+    m = mc.margins(real)
+    assert m["gain_margin"] == pytest.approx(6.0 / k, rel=1e-6)
+    assert m["phase_crossover_rad_s"] == pytest.approx(math.sqrt(2.0), rel=1e-6)
+    wc = m["gain_crossover_rad_s"]
+    assert abs(k / (1j * wc * (1j * wc + 1) * (1j * wc + 2))) == pytest.approx(1.0, rel=1e-5)   # FRD interpolation
+    assert m["phase_margin_deg"] == pytest.approx(180 - 90 - math.degrees(math.atan(wc) + math.atan(wc / 2)), abs=1e-3)
+    assert m["delay_margin_s"] == pytest.approx(math.radians(m["phase_margin_deg"]) / wc, rel=1e-9)
+
+
+@pytest.mark.parametrize("params", [None, tuple(FAST_RC.items()), (("Rth", 1.0), ("Cth", 0.002))])
+@pytest.mark.parametrize("rule", mc.DUTY_RULES)
+def test_margins_two_ways_agree(params, rule):
+    # python-control's stability_margins on the exact response vs the sweep of |L| and arg L refined by Brent
+    p = P if params is None else P.replace(**dict(params))
+    for plant in mc.PLANTS:
+        L = mc.loop_transfer(p, _design("pi", "drivetrain_only", rule, params), plant, W0, T0)
+        a, b = mc.margins(L), mc.margins_sweep(L, mc.frequency_grid(L, 200))
+        for k in ("gain_margin_db", "phase_margin_deg", "delay_margin_s", "gain_crossover_rad_s"):
+            if math.isinf(a[k]) or math.isnan(a[k]):
+                assert a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])), k
+            else:
+                assert a[k] == pytest.approx(b[k], rel=1e-4), (k, plant)   # spline interpolation, 30 per decade
+        assert a["stability_margin"] == pytest.approx(b["stability_margin"], rel=2e-3)
+        assert L[3][0, 0] == 0 and b["stability_margin"] <= 1.0 + 1e-9     # strictly proper: |1 + L| -> 1
+
+
+def test_loop_transfer_has_no_soc_state_and_its_closed_loop_matches_the_poles():
+    # the cut is at the plant input: closing L with unit negative feedback gives back the closed-loop poles
+    # (those L can see: SOC, and on the ideal DC link the sensor filter, are removed exactly)
+    dsg = _design("pi", "drivetrain_only", "nominal")
+    A, b, c, d = mc.loop_transfer(P, dsg, "unified", W0, T0)
+    a = mc.analyse(P, dsg, "unified", W0, T0)
+    assert A.shape[0] == a.linear.nstates - 1                       # all but SOC
+    closed = np.linalg.eigvals(A - b @ c / (1.0 + d[0, 0]))
+    key = lambda z: (z.real, z.imag)   # noqa: E731
+    np.testing.assert_allclose(sorted(closed, key=key), sorted(a.dynamic_poles, key=key), rtol=1e-7)
+
+
+@pytest.mark.parametrize("kind", mc.DESIGNS)
+def test_duty_rules_coincide_on_the_ideal_dc_link(kind):
+    a = [mc.analyse(P, _design(kind, "drivetrain_only", r), "drivetrain_only", W0, T0).margins for r in mc.DUTY_RULES]
+    for k in ("phase_margin_deg", "delay_margin_s", "stability_margin"):
+        assert a[0][k] == pytest.approx(a[1][k], rel=1e-9)
+
+
+# ---------------------------------------------------------------------------- step load
+def test_integral_action_gives_zero_steady_state_speed_error():
+    # final value: the closed loop's DC gain T_load -> wm is 0 with integral action, while the plant alone
+    # loses speed under load
+    for kind in mc.DESIGNS:
+        for plant in mc.PLANTS:
+            a = mc.analyse(P, _design(kind, "drivetrain_only", "nominal"), plant, W0, T0)
+            assert abs(a.speed_error_per_load) < 1e-10
+    assert model.dc_gain(model.drivetrain_only(P), "T_load", "wm") < -0.01
+    table, _, _ = _study()
+    assert np.all(np.abs(table["speed_error_per_load_rad_s_per_Nm"]) < 1e-10)
+
+
+def test_linearised_step_matches_the_nonlinear_loop():
+    dsg = _design("pi", "drivetrain_only", "nominal")
+    a = mc.analyse(P, dsg, "unified", W0, T0)
+    lin = mc.linear_step(a, S["T_load_step_Nm"], S["t_step_s"], 1.0, S["dt_s"])
+    nl = mc.load_pulse(P, dsg, "unified", W0, T0, T0 + S["T_load_step_Nm"], S["t_step_s"], 10.0, 1.0, S["dt_s"],
+                       rtol=1e-9)
+    ml, mn = mc.rejection_metrics(lin, W0, S["t_step_s"]), mc.rejection_metrics(nl, W0, S["t_step_s"])
+    assert ml["speed_dip_rad_s"] == pytest.approx(mn["speed_dip_rad_s"], rel=1e-3)
+    assert ml["peak_current_A"] == pytest.approx(mn["peak_current_A"], rel=1e-3)
+    assert ml["vterm_sag_V"] == pytest.approx(mn["vterm_sag_V"], rel=1e-2)
+
+
+def test_study_table_contract_and_numbers():
+    table, sat, _ = _study()
+    assert list(table.columns) == study.TABLE_COLUMNS and list(sat.columns) == study.SATURATION_COLUMNS
+    assert len(table) == len(mc.DESIGNS) * len(mc.PLANTS) ** 2 * len(mc.DUTY_RULES)
+    assert not table.duplicated(["design", "designed_on", "evaluated_on", "duty_rule"]).any()
+    assert table["stable"].all()
+    on_ideal = table["evaluated_on"] == "drivetrain_only"
+    assert (table.loc[on_ideal, "vterm_sag_V"] == 0).all() and (table.loc[~on_ideal, "vterm_sag_V"] > 0).all()
+    # on the unified plant the slowest pole is the battery's RC pole -1/(Rth Cth), not the controller's
+    rc = 1.0 / (P.battery.Rth * P.battery.Cth)
+    assert np.allclose(table.loc[~on_ideal, "slowest_decay_1_s"], rc, rtol=0.01)
+    assert (table.loc[~on_ideal, "slowest_drive_decay_1_s"] > 100 * rc).all()
+    assert (table["recovery_time_2pct_s"] > 0).all() and table["recovered"].all()
+    # the speed dip is at least the one the load torque alone could cause before any feedback acts
+    assert (table["speed_dip_rad_s"] > 0).all()
+
+
+def test_bad_settings_are_refused_with_the_key():
+    with pytest.raises(ConfigError, match="studies.control.t_step_s"):
+        study.check_settings({**S, "t_step_s": 5.0})
+    with pytest.raises(ConfigError, match="studies.control.saturation.t_release_s"):
+        study.check_settings({**S, "saturation": {**S["saturation"], "t_release_s": 0.05}})
+
+
+# ---------------------------------------------------------------------------- saturation
+def test_voltage_limit_is_respected_and_anti_windup_helps():
+    _, sat, runs = _study()
+    assert (sat["max_va_over_vterm"] <= 1.0 + 1e-12).all()
+    assert (sat["time_at_voltage_limit_s"] > 0.5).all()             # the pulse does drive the limit
+    for kind in mc.DESIGNS:
+        on = sat[(sat["design"] == kind) & sat["anti_windup"]].iloc[0]
+        off = sat[(sat["design"] == kind) & ~sat["anti_windup"]].iloc[0]
+        rec_on = on["recovery_time_2pct_s"] if on["recovered"] else math.inf
+        rec_off = off["recovery_time_2pct_s"] if off["recovered"] else math.inf
+        assert on["recovered"] and rec_on < 0.8 * rec_off, kind
+        assert on["time_at_voltage_limit_s"] < 0.8 * off["time_at_voltage_limit_s"], kind
+        assert on["overshoot_rad_s"] <= off["overshoot_rad_s"], kind
+        # the same dip: during the pulse the loop sits at the limit whatever its integrators do
+        assert on["speed_dip_rad_s"] == pytest.approx(off["speed_dip_rad_s"], rel=1e-3)
+        sim = runs[("saturation", kind, True)]
+        assert np.all(np.abs(sim["Va"]) <= sim["Vterm"] * (1 + 1e-12))
+    lqr_on = sat[(sat["design"] == "lqr") & sat["anti_windup"]].iloc[0]
+    lqr_off = sat[(sat["design"] == "lqr") & ~sat["anti_windup"]].iloc[0]
+    assert lqr_on["overshoot_rad_s"] < 0.5 * lqr_off["overshoot_rad_s"]
+
+
+def test_without_the_limit_the_pulse_needs_more_than_the_dc_link():
+    # the saturation scenario is beyond the drive: its steady state at wm_ref under the pulse needs duty > 1
+    sat = S["saturation"]
+    with pytest.raises(ValueError):
+        mc.operating_point(P, "unified", sat["wm_ref_rad_s"], sat["T_load_Nm"])
