@@ -563,7 +563,8 @@ def margins(L, omega: np.ndarray | None = None) -> dict:
     *reduction* that destabilises a conditionally stable loop; ``inf``: no phase crossover),
     ``gain_margin_db`` its ``|20 log10|``; ``phase_margin_deg`` the smallest over the gain crossovers;
     ``delay_margin_s`` min over the gain crossovers of ``PM / w_gc`` (the phase margin in [0, 360)
-    deg); ``stability_margin`` ``min |1 + L(jw)|`` (vector margin).
+    deg); ``stability_margin`` ``min |1 + L(jw)|`` (vector margin) over the grid and the limit
+    ``w -> inf`` (``|1 + d|``: 1 for a strictly proper loop).
 
     The polynomial method (``stability_margins`` on the system itself converts it to a transfer
     function) was tried and rejected: on these loops, whose poles span 1e-3 to 1e4 rad/s, it found
@@ -573,7 +574,7 @@ def margins(L, omega: np.ndarray | None = None) -> dict:
     gm, pm, sm, wpc, wgc, wms = ct.stability_margins((np.abs(Lw), np.degrees(np.angle(Lw)), omega), returnall=True)
     # the vector margin from the exact grid response: python-control's FRD value (its smoothed
     # interpolation) came out above 1 here, which no strictly proper loop can have
-    return _summary(gm, pm, wpc, wgc, np.min(np.abs(1.0 + Lw)))
+    return _summary(gm, pm, wpc, wgc, min(float(np.min(np.abs(1.0 + Lw))), abs(1.0 + L[3][0, 0])))
 
 
 def margins_sweep(L, omega: np.ndarray | None = None) -> dict:
@@ -601,7 +602,7 @@ def margins_sweep(L, omega: np.ndarray | None = None) -> dict:
         res = scipy.optimize.minimize_scalar(lambda x: abs(1.0 + at(10 ** x)), bounds=(lw[k - 1], lw[k + 1]),
                                              method="bounded", options={"xatol": 1e-12})
         sm = min(sm, float(res.fun))
-    return _summary(gm, pm, wpc, wgc, sm)
+    return _summary(gm, pm, wpc, wgc, min(sm, abs(1.0 + L[3][0, 0])))
 
 
 @dataclass(frozen=True)
