@@ -785,14 +785,16 @@ def saturation_metrics(sim: Simulation, wm_ref: float, t_step: float, t_release:
 def margin_comparison(p: Parameters, s: dict | None = None, kind: str = "pi") -> dict:
     """The margins (:func:`margins`) of a ``kind`` controller designed on the drivetrain-only model,
     evaluated on the drivetrain-only and on the unified model, per duty rule, at the settings'
-    operating point: ``{(rule, plant): margins}`` plus ``{("poles", rule, plant): poles}``."""
+    operating point: ``{(rule, plant): margins}`` plus ``{("stable", rule, plant): bool}``."""
     s = with_defaults(s)
     w0, T0 = s["wm_ref_rad_s"], s["T_load_Nm"]
     out = {}
     for rule in DUTY_RULES:
         d = design(kind, p, "drivetrain_only", rule, w0, T0, s["formulation"], s)
         for plant in PLANTS:
-            a = analyse(p, d, plant, w0, T0)
-            out[(rule, plant)] = a.margins
-            out[("stable", rule, plant)] = a.stable
+            A, b, c, dd = L = loop_transfer(p, d, plant, w0, T0)
+            out[(rule, plant)] = margins(L)
+            # closing the loop at the cut gives the closed-loop poles L can see (all but SOC and, on the ideal
+            # DC link, the undriven sensor filter; tests/test_control.py): stable when all are in the left half-plane
+            out[("stable", rule, plant)] = bool(np.all(np.linalg.eigvals(A - b @ c / (1.0 + dd[0, 0])).real < 0))
     return out

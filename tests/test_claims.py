@@ -34,6 +34,7 @@ REQUIRED_IDS = {
     "6.2-a", "6.2-b", "6.2-c", "6.2-d", "6.2-e", "6.2-f", "6.3-a", "6.3-b", "6.4.1-a", "6.4.1-b",
     "6.4.2-a", "6.4.2-b", "6.4.2-c", "6.4.3-a", "6.4.3-b", "6.4.3-b2", "6.4.3-c", "6.4.3-d", "6.4.3-e",
     "6.4.4-a", "6.4.4-b", "6.4.4-c", "6.4.5-a", "6.4.5-a2", "6.4.5-b", "8.1-a",
+    "6.4.5-d",
 }
 #: claims whose reading depends on Vc's meaning or on Voc as an input: one row per formulation
 #: (6.3-b also has a "both" row: do the two formulations agree on the bandwidth?)
@@ -56,6 +57,7 @@ PAPER_VERDICTS = {
     ("6.4.4-c", "both"): PARTLY,
     ("6.4.5-a", "both"): X, ("6.4.5-a2", "both"): PARTLY, ("6.4.5-b", "both"): X, ("6.4.5-c", "both"): NT,
     ("8.1-a", "both"): X,
+    ("6.4.5-d", "both"): X,
 }
 
 #: parameter sets that make the opposite of a paper-parameter verdict true
@@ -88,6 +90,12 @@ SETS = {
     # Thevenin Voc -> wm channel resonates (0.73 dB) and wm overshoots 12.6 % after a Voc step, while the old
     # "bandwidth x t63 within [0.5, 2]" test still passed (1.92)
     "la_resonant": dict(La=0.01),
+    # a large, fast RC pair (Rth = 1.75 Ohm, Rth Cth = 8.75 ms: its corner near the current loop's crossover):
+    # every closed-loop margin of the drivetrain-only PI is smaller on the unified model (6.4.5-d)
+    "fast_large_rc": dict(Rs=0.014, Rth=1.75, Cth=0.005),
+    # Rth = 1 Ohm, Rth Cth = 2 ms: the unified loop gets a finite gain margin, and with the measured duty rule
+    # smaller phase and vector margins, but larger delay margins (6.4.5-d partly)
+    "fast_rc_1ohm": dict(Rth=1.0, Cth=0.002),
 }
 
 FLIPS = [
@@ -130,6 +138,8 @@ FLIPS = [
     ("underdamped", "8.1-a", "both", R),
     ("la_resonant", "8.1-a", "both", R),
     ("rc_near_drivetrain", "8.1-a", "both", PARTLY),
+    ("fast_large_rc", "6.4.5-d", "both", R),
+    ("fast_rc_1ohm", "6.4.5-d", "both", PARTLY),
 ]
 
 
@@ -779,3 +789,31 @@ def test_claim_record_enforces_the_contract():
                 {"formulation": "other"}, {"section": "6.3"}, {"verdict": NT}):
         with pytest.raises(ValueError):
             Claim(**{**ok, **bad})
+
+
+# ---------------------------------------------------------------------------- 6.4.5-d (closed loop)
+@pytest.mark.parametrize("name", ["paper", "fast_large_rc", "fast_rc_1ohm"])
+def test_closed_loop_margin_row_counts_the_optimistic_margins(name):
+    # 6.4.5-d recomputed from model.control: per duty rule, each margin of the drivetrain-only evaluation
+    # against the unified one; measured = the share of (rule, margin) pairs where it is larger by 1 %
+    from model import control as mc
+    from studies.claims.shared import CONTROL_MARGINS, MARGIN_REL
+
+    row = _row(_table(name), "6.4.5-d")
+    m = mc.margin_comparison(_params(name), SETTINGS.get("control"))
+    flags = []
+    for rule in mc.DUTY_RULES:
+        assert m[("stable", rule, "drivetrain_only")] and m[("stable", rule, "unified")]
+        for k in CONTROL_MARGINS:
+            a, b = (abs(m[(rule, plant)][k]) for plant in mc.PLANTS)
+            flags.append(not math.isinf(b) if math.isinf(a) else a >= (1 + MARGIN_REL) * b)
+    assert row["measured"] == pytest.approx(np.mean(flags), abs=1e-15)
+    assert row["threshold"] == 1.0
+    assert f"{sum(flags)} of {len(flags)} optimistic" in row["evidence"]
+    if name == "paper":
+        # the battery's series resistance and sag lower the loop gain: the unified loop crosses over lower,
+        # with more phase and delay margin, so ignoring the battery is pessimistic, not optimistic
+        for rule in mc.DUTY_RULES:
+            dt, uni = m[(rule, "drivetrain_only")], m[(rule, "unified")]
+            assert uni["phase_margin_deg"] > dt["phase_margin_deg"] and uni["delay_margin_s"] > dt["delay_margin_s"]
+            assert math.isinf(dt["gain_margin_db"]) and math.isinf(uni["gain_margin_db"])

@@ -146,7 +146,10 @@ def _control_row(c: Context) -> Claim:
             "one counts; an unstable unified loop makes all margins of that rule optimistic); measured: the share of "
             f"the {2 * len(CONTROL_MARGINS)} (rule, margin) pairs that are optimistic; all ({CONTROL_OPTIMISTIC_SHARE:g}): "
             "reproduced; some: partly; none: contradicted")
-    m = mc.margin_comparison(c.p, s)
+    try:
+        m = mc.margin_comparison(c.p, s)
+    except ValueError as e:                     # no operating point: the drive cannot run at wm_ref under T_load
+        return Claim("6.4.5-d", SECTION, claim, test, None, None, NOT_TESTABLE, "both", f"not testable: {e}.")
     if not all(m[("stable", r, "drivetrain_only")] for r in mc.DUTY_RULES):
         return Claim("6.4.5-d", SECTION, claim, test, None, None, NOT_TESTABLE, "both",
                      "not testable: the controller does not stabilise its own design model, the drivetrain-only one.")
