@@ -549,6 +549,7 @@ def _summary(gm, pm, wpc, wgc, sm) -> dict:
            "phase_margin_deg": float(pm[np.argmin(np.abs(pm))]) if pm.size else math.inf,
            "gain_crossover_rad_s": float(wgc[np.argmin(np.abs(pm))]) if pm.size else math.nan,
            "gain_crossovers": int(pm.size),
+           "phase_crossings": int(gm.size),
            "delay_margin_s": float(np.min(np.radians(np.mod(pm, 360.0)) / wgc)) if pm.size else math.inf,
            "stability_margin": float(np.min(sm))}
     return out

@@ -15,7 +15,8 @@ Method and judgement calls: ``docs/control.md``.
   ``slowest_drive_decay_1_s`` (over the poles whose battery participation is below one half),
   ``min_damping_ratio``, ``poles`` (all, as text);
 - loop at the plant input (the duty cycle) by ``control.stability_margins``:
-  ``gain_margin`` (factor; ``< 1`` a gain reduction; blank = infinite: no phase crossover),
+  ``phase_crossings`` (of -180 deg), ``gain_margin`` (factor; ``< 1`` a gain reduction; blank =
+  infinite: no phase crossing),
   ``gain_margin_db``, ``phase_margin_deg``, ``gain_crossover_rad_s``, ``delay_margin_s``,
   ``stability_margin`` (``min |1 + L|``);
 - ``speed_error_per_load_rad_s_per_Nm`` the closed loop's DC gain ``T_load -> wm`` (0: integral action);
@@ -51,7 +52,7 @@ from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
 
 TABLE_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "wm_ref_rad_s", "T_load_Nm", "stable",
-                 "slowest_decay_1_s", "slowest_drive_decay_1_s", "min_damping_ratio", "gain_margin", "gain_margin_db",
+                 "slowest_decay_1_s", "slowest_drive_decay_1_s", "min_damping_ratio", "phase_crossings", "gain_margin", "gain_margin_db",
                  "phase_margin_deg", "gain_crossover_rad_s", "delay_margin_s", "stability_margin",
                  "speed_error_per_load_rad_s_per_Nm", "T_load_step_Nm", "speed_dip_rad_s", "recovered", "recovery_time_2pct_s",
                  "peak_current_A", "vterm_sag_V", "max_duty", "poles"]
@@ -63,9 +64,9 @@ SATURATION_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "ant
 LOGGED = ("pi", "drivetrain_only", "unified", "nominal")
 
 
-def _infinite(col):
-    """Blank rule: the margin is infinite (no phase crossover), written as a blank."""
-    return lambda df: ~np.isfinite(df[col].astype(float))
+def _no_phase_crossing(df):
+    """Blank rule: the gain margin is infinite (the phase never crosses -180 deg), written as a blank."""
+    return df["phase_crossings"] == 0
 
 
 def _not_recovered(df):
@@ -95,8 +96,7 @@ STUDY = registry.Study(
     name="control", order=120, category="12. Closed-loop control", reads=("control",),
     outputs={
         "table": registry.table("tables/control.csv", "control_table", columns=TABLE_COLUMNS,
-                                blanks={"gain_margin": _infinite("gain_margin_db"),
-                                        "gain_margin_db": _infinite("gain_margin_db"),
+                                blanks={"gain_margin": _no_phase_crossing, "gain_margin_db": _no_phase_crossing,
                                         "recovery_time_2pct_s": _not_recovered}),
         "saturation": registry.table("tables/control_saturation.csv", "control_saturation_table",
                                      columns=SATURATION_COLUMNS, blanks={"recovery_time_2pct_s": _not_recovered}),
@@ -150,7 +150,7 @@ def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, pd.DataF
                     rows.append({"design": kind, "designed_on": on, "evaluated_on": ev, "duty_rule": rule,
                                  "wm_ref_rad_s": w0, "T_load_Nm": T0, "stable": a.stable,
                                  "slowest_decay_1_s": a.slowest_decay, "slowest_drive_decay_1_s": a.slowest_drive_decay,
-                                 "min_damping_ratio": a.min_damping,
+                                 "min_damping_ratio": a.min_damping, "phase_crossings": m["phase_crossings"],
                                  "gain_margin": m["gain_margin"] if math.isfinite(m["gain_margin_db"]) else math.nan,
                                  "gain_margin_db": m["gain_margin_db"] if math.isfinite(m["gain_margin_db"]) else math.nan,
                                  "phase_margin_deg": m["phase_margin_deg"], "gain_crossover_rad_s": m["gain_crossover_rad_s"],

@@ -272,6 +272,8 @@ def test_study_table_contract_and_numbers():
     assert np.allclose(table.loc[~on_ideal, "slowest_decay_1_s"], rc, rtol=0.01)
     assert (table.loc[~on_ideal, "slowest_drive_decay_1_s"] > 100 * rc).all()
     assert (table["recovery_time_2pct_s"] > 0).all() and table["recovered"].all()
+    # a blank gain margin is exactly an infinite one: no phase crossing of -180 deg
+    assert (table["gain_margin"].isna() == (table["phase_crossings"] == 0)).all()
     # the speed dip is at least the one the load torque alone could cause before any feedback acts
     assert (table["speed_dip_rad_s"] > 0).all()
 
