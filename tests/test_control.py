@@ -144,6 +144,22 @@ def test_lqr_composed_closed_loop_has_the_riccati_poles():
     np.testing.assert_allclose(sorted(expected, key=key), sorted(dsg.extra["E"], key=key), rtol=1e-8)
 
 
+def test_lqr_with_soc_in_the_design_model_has_no_solution():
+    # why design_lqr leaves SOC out: its pole at the origin, unweighted, leaves the Riccati equation without
+    # a stabilising solution
+    lin, _ = mc.design_model(P, "unified", "nominal", W0, T0)
+    names = list(lin.state_labels)
+    n = len(names)
+    Aa = np.zeros((n + 1, n + 1))
+    Aa[:n, :n] = np.asarray(lin.A)
+    Aa[n, names.index("wm")] = -1.0
+    Ba = np.vstack([np.asarray(lin.B)[:, 2:3], [[0.0]]])
+    q = np.zeros(n + 1)
+    q[names.index("ia")], q[names.index("wm")], q[n] = 1e-4, 1.0, 100.0
+    with pytest.raises(np.linalg.LinAlgError):
+        ct.lqr(Aa, Ba, np.diag(q), np.array([[1 / 2500.0]]))
+
+
 def test_unified_lqr_excludes_soc_and_feeds_back_only_what_the_plant_has():
     dsg = _design("lqr", "unified", "measured")
     assert dsg.extra["states"] == ["Vc", "ia", "wm", "Vf", "xi"]
