@@ -32,7 +32,9 @@ back-calculation anti-windup: dip, overshoot and recovery after the release, tim
 limit, ``max_va_over_vterm`` (<= 1), peak current.
 
 Figures: ``figures/control_step.png`` (the load step, every designed-on/evaluated-on pair, nominal
-rule), ``figures/control_saturation.png`` (the pulse, anti-windup on and off).  Logs:
+rule), ``figures/control_saturation.png`` (the pulse, anti-windup on and off),
+``figures/control_loop.png`` (Bode plot of the loop at the plant input of the designs on the
+drivetrain-only model, on both plants).  Logs:
 ``logs/control_step.{mcap,rrd}`` (the PI designed on the drivetrain-only model on the unified plant,
 nominal rule: the linearised loop's load step in absolute values) and
 ``logs/control_saturation.{mcap,rrd}`` (the nonlinear PI run with anti-windup).
@@ -89,7 +91,8 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             "anti-windup (nonlinear loop, the inverter's voltage limit acting):", "",
             md_table(s[["design", "anti_windup", "speed_dip_rad_s", "overshoot_rad_s", "recovered", "recovery_time_2pct_s",
                         "time_at_voltage_limit_s", "max_va_over_vterm"]]), "",
-            "![control step](figures/control_step.png)", "", "![saturation](figures/control_saturation.png)", ""]
+            "![control step](figures/control_step.png)", "", "![saturation](figures/control_saturation.png)", "",
+            "![loop](figures/control_loop.png)", ""]
 
 
 STUDY = registry.Study(
@@ -102,6 +105,7 @@ STUDY = registry.Study(
                                      columns=SATURATION_COLUMNS, blanks={"recovery_time_2pct_s": _not_recovered}),
         "fig": registry.figure("figures/control_step.png", "control_step"),
         "fig_saturation": registry.figure("figures/control_saturation.png", "control_saturation"),
+        "fig_loop": registry.figure("figures/control_loop.png", "control_loop"),
         "mcap": registry.log("logs/control_step.mcap"),
         "rrd": registry.log("logs/control_step.rrd"),
         "mcap_saturation": registry.log("logs/control_saturation.mcap"),
@@ -144,6 +148,7 @@ def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, pd.DataF
                 d = mc.design(kind, p, on, rule, w0, T0, f, s)
                 for ev in mc.PLANTS:
                     a = mc.analyse(p, d, ev, w0, T0)
+                    runs[("loop", kind, on, ev, rule)] = a.loop
                     sim = mc.linear_step(a, s["T_load_step_Nm"], s["t_step_s"], s["horizon_s"], s["dt_s"])
                     runs[(kind, on, ev, rule)] = sim
                     m = a.margins
@@ -224,6 +229,33 @@ def figure_saturation(runs: dict, s: dict):
     return fig
 
 
+def figure_loop(runs: dict, s: dict):
+    """Bode plot of the loop at the plant input, L(jw), of the PI and the LQR designed on the drivetrain-only
+    model, evaluated on both models, both duty rules (the margins of the table and of claim 6.4.5-d)."""
+    fig, axes = new_figure(2, 2, size=(11, 7), layout=None, sharex=True)
+    fig.subplots_adjust(left=0.08, right=0.99, bottom=0.08, top=0.92, hspace=0.08, wspace=0.22)
+    styles = {("drivetrain_only", "nominal"): "k-", ("unified", "nominal"): "C0--", ("unified", "measured"): "C3:"}
+    for j, kind in enumerate(mc.DESIGNS):
+        for (ev, rule), style in styles.items():
+            L = runs[("loop", kind, "drivetrain_only", ev, rule)]
+            w = np.logspace(-2, 5, 700)
+            Lw = mc.loop_response(L, w)
+            label = "on drivetrain-only" if ev == "drivetrain_only" else f"on unified, {rule} rule"
+            axes[0, j].semilogx(w, 20 * np.log10(np.abs(Lw)), style, lw=1.1, label=label)
+            axes[1, j].semilogx(w, np.degrees(np.unwrap(np.angle(Lw))), style, lw=1.1)
+        axes[0, j].axhline(0, color="grey", lw=0.6)
+        axes[1, j].axhline(-180, color="grey", lw=0.6)
+        axes[0, j].set_title(f"{kind.upper()}, designed on the drivetrain-only model")
+        axes[0, j].set_ylabel("|L| [dB]")
+        axes[1, j].set_ylabel("arg L [deg]")
+        axes[1, j].set_xlabel("omega [rad/s]")
+        for i in range(2):
+            axes[i, j].grid(True, alpha=0.3, which="both")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"Loop transfer function at wm_ref = {s['wm_ref_rad_s']:g} rad/s, T_load = {s['T_load_Nm']:g} N m")
+    return fig
+
+
 def _plain(sim: model.Simulation) -> model.Simulation:
     return model.Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
                             outputs=sim.outputs, meta=dict(sim.meta), system=None)
@@ -239,6 +271,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     write_csv(sat, outputs["saturation"])
     save_figure(figure_step(runs, s), outputs["fig"])
     save_figure(figure_saturation(runs, s), outputs["fig_saturation"])
+    save_figure(figure_loop(runs, s), outputs["fig_loop"])
     logged = {"design": LOGGED[0], "designed_on": LOGGED[1], "evaluated_on": LOGGED[2], "duty_rule": LOGGED[3]}
     write_logs(_plain(runs[LOGGED]), p, None, "control_step", outputs["mcap"], outputs["rrd"],
                settings={**s, **logged, "simulation": "linearised closed loop, absolute values"},

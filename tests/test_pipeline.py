@@ -53,7 +53,7 @@ def test_every_table_declares_its_contract_columns():
 
 
 def test_every_figure_and_log_exists(pipeline_results):
-    assert len(FIGURES) == 13 and len(LOGS) == 12
+    assert len(FIGURES) == 14 and len(LOGS) == 12
     for f in FIGURES:
         data = (pipeline_results / "figures" / f"{f}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, f

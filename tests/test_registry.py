@@ -68,7 +68,7 @@ def test_settings_are_what_the_declaration_reads(paper_config):
 
 def test_declarations_are_consistent():
     paths = registry.outputs()
-    assert len(paths) == len(set(paths)) == 17 + 13 + 12     # tables, figures, logs
+    assert len(paths) == len(set(paths)) == 17 + 14 + 12     # tables, figures, logs
     for study in registry.studies():
         for key, o in study.outputs.items():
             assert key.isidentifier()
