@@ -250,7 +250,8 @@ def figure_loop(runs: dict, s: dict):
         axes[1, j].set_ylabel("arg L [deg]")
         axes[1, j].set_xlabel("omega [rad/s]")
         for i in range(2):
-            axes[i, j].grid(True, alpha=0.3, which="both")
+            axes[i, j].grid(True, alpha=0.3)
+            axes[i, j].minorticks_off()                 # log-axis minor ticks are most of the drawing time
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"Loop transfer function at wm_ref = {s['wm_ref_rad_s']:g} rad/s, T_load = {s['T_load_Nm']:g} N m")
     return fig
