@@ -149,6 +149,14 @@ class Study:
     def load(self) -> ModuleType:
         return importlib.import_module(self.module or f"studies.{self.name}")
 
+    def check(self, config: Mapping[str, Any]) -> None:
+        """The study's own cross-field rules on its settings, if its module defines
+        ``check_settings(settings)`` (raising :class:`studies.settings.ConfigError`): called by
+        :func:`studies.settings.check_config`, so a bad value stops the pipeline before any job runs."""
+        rule = getattr(self.load(), "check_settings", None)
+        if rule is not None:
+            rule(self.settings(config))
+
     def main(self, config: Mapping[str, Any], outputs: Mapping[str, str], config_text: str | None = None,
              shards: list[str] | None = None) -> None:
         """Run the study's ``main`` with only its declared outputs (and, for a sharded study run by

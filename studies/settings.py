@@ -194,6 +194,10 @@ def check_config(config: dict) -> model.Parameters:
             if soc0 - deepest < 0.0:
                 raise ConfigError(f"studies.linear_validity.excursion_soc[{i}]", soc0,
                                   f"must be >= the largest soc_excursion_pct / 100 = {deepest:g} (SOC cannot fall below 0)")
+    from studies import registry
+
+    for study in registry.studies():                 # each study's own rules (STUDY.check: check_settings)
+        study.check(config)
     return p
 
 
@@ -300,4 +304,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # run as the importable module, so that ConfigError is one class for this file and for the
+    # studies' own rules (STUDY.check), which import it from studies.settings
+    from studies.settings import main as _main
+
+    raise SystemExit(_main())

@@ -190,6 +190,11 @@ CASES = [
          ),
     Case("horizon beyond int64 ns", "studies: {startup: {horizon_s: 1.0e+12, dt_s: 1.0e+7}}",
          "studies.startup.horizon_s", "1000000000000.0"),
+    # --- a study's own cross-field rules (STUDY.check -> check_settings), at pipeline start ------------------
+    Case("control step outside its horizon", "studies: {control: {t_step_s: 5.0}}", "studies.control.t_step_s",
+         "5.0"),
+    Case("control release before the step", "studies: {control: {saturation: {t_release_s: 0.05}}}",
+         "studies.control.saturation.t_release_s", "0.05"),
 ]
 
 
