@@ -1,0 +1,265 @@
+"""Nonlinear least-squares parameter identification with Jacobian-based intervals and an identifiability verdict.
+
+:func:`fit` takes a residual function ``residuals(theta) -> r`` (``theta`` in physical units, ``r`` a 1-D
+vector the caller has already weighted, e.g. ``(y_measured - y_model) / sigma_signal``) and returns a
+:class:`Fit`: the estimate, standard errors, confidence intervals at ``level`` and, per parameter, whether the
+data determine it at all.  No file I/O here; :mod:`studies.identify` is the command-line front end.
+
+Method (judgement calls, also in docs/identification.md)
+---------------------------------------------------------
+* **Search coordinates.**  A parameter with ``log_scale`` true (default: all; the physical parameters are
+  positive) is searched as ``z = ln(theta)``: the solver's steps are relative, bounds ``lower >= 0`` map to
+  ``ln(lower)`` (``-inf`` for 0), and the interval ``exp(z +- q s_z)`` stays positive.  ``log_scale`` may be a
+  sequence of bools (one per parameter) for parameters that can be zero or negative (OCV coefficients, offsets).
+  The solver is ``scipy.optimize.least_squares`` (defaults ``method="trf"``, 2-point Jacobian; every keyword
+  the caller passes is forwarded).
+* **Jacobian at the solution.**  Recomputed by central differences in the search coordinates (step
+  ``eps**(1/3) * max(|z|, 1)`` for log parameters -- i.e. a relative step of about 6e-6 -- and
+  ``eps**(1/3) * max(|z|, |z0|)`` (1 if both are 0) for linear ones): more accurate than the solver's
+  forward-difference Jacobian, at ``2 n`` extra residual evaluations.
+* **Covariance.**  ``C_z = s^2 (J^T J)^+`` with ``s^2 = sum(r^2) / dof`` (``dof = len(r) - n``) when
+  ``sigma`` is None, else ``s^2 = sigma**2`` (the residuals' known standard deviation, 1 if the caller
+  already divided by each sensor's sigma).  The pseudo-inverse is taken on the column-normalised Jacobian with
+  the directions below the rank tolerance dropped (below).  Physical covariance by the delta method,
+  ``C = D C_z D`` with ``D = diag(theta)`` for log parameters (1 for linear ones); ``std = sqrt(diag(C))``.
+* **Intervals.**  Quantile ``q`` of Student's t with ``dof`` degrees of freedom when ``s^2`` is estimated
+  (``sigma`` None), of the normal distribution when ``sigma`` is given; ``theta +- q std`` for linear
+  parameters (the textbook regression interval), ``exp(z +- q s_z)`` for log parameters.
+* **Identifiability** (a parameter is reported identifiable only if all of these hold; ``reason`` says which
+  failed, and ``std``, ``ci_low``, ``ci_high`` and its covariance row/column are NaN otherwise):
+
+  1. *structural / collinearity rule*: normalise each Jacobian column to unit length (this makes the test
+     independent of units and of log/linear coordinates); singular values ``s_k`` of that matrix with
+     ``s_k <= rank_rtol * s_max`` (default ``1e-6``) span the unidentifiable directions.  A parameter whose unit
+     vector has a component of norm above ``null_tol`` (default 0.01) in that null space is not identifiable
+     (e.g. two parameters of which only the product matters: each has component ``1/sqrt 2``).  A column that
+     is exactly zero (the residuals do not depend on the parameter) is in the null space;
+  2. *practical rule*: the relative half-width of its interval, ``(ci_high - ci_low) / (2 |estimate|)``, is at
+     most ``max_rel_halfwidth`` (default 0.5, i.e. the data pin the parameter to within +-50 % at ``level``);
+     ``None`` switches this rule off (for a linear parameter whose true value may be 0);
+  3. the solver converged (``success``) and the parameter is not at an active bound (the Jacobian interval
+     assumes an interior minimum).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+import scipy.optimize
+import scipy.stats
+
+__all__ = ["Fit", "fit", "RANK_RTOL", "NULL_TOL", "MAX_REL_HALFWIDTH"]
+
+#: Defaults of the identifiability rule (see the module docstring).
+RANK_RTOL, NULL_TOL, MAX_REL_HALFWIDTH = 1e-6, 0.01, 0.5
+
+
+@dataclass(frozen=True)
+class Fit:
+    """Result of :func:`fit`; arrays are per parameter in the order of ``names``, physical units."""
+
+    names: tuple[str, ...]
+    estimate: np.ndarray      # physical units
+    std: np.ndarray           # standard errors (nan where not identifiable)
+    ci_low: np.ndarray        # confidence interval at `level` (nan where not identifiable)
+    ci_high: np.ndarray
+    identifiable: np.ndarray  # bool
+    covariance: np.ndarray    # physical units; nan rows/columns where not identifiable
+    residual_rms: float       # RMS of the (weighted) residuals at the estimate
+    dof: int                  # residuals minus fitted parameters
+    level: float
+    success: bool
+    message: str
+    nfev: int
+    #: relative half-width of the interval before the identifiability verdict (inf where structurally not)
+    rel_halfwidth: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: why a parameter is not identifiable ("" where it is)
+    reason: tuple[str, ...] = ()
+    #: singular values of the column-normalised Jacobian, largest first
+    singular_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the (weighted) residual vector at the estimate
+    residuals: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    def __getitem__(self, name: str) -> float:
+        """The estimate of one parameter by name."""
+        return float(self.estimate[self.names.index(name)])
+
+    def table(self) -> pd.DataFrame:
+        """One row per parameter: ``parameter, estimate, ci_low, ci_high, identifiable, std, rel_halfwidth,
+        reason``."""
+        n = len(self.names)
+        return pd.DataFrame({
+            "parameter": list(self.names),
+            "estimate": np.asarray(self.estimate, float),
+            "ci_low": np.asarray(self.ci_low, float),
+            "ci_high": np.asarray(self.ci_high, float),
+            "identifiable": np.asarray(self.identifiable, bool),
+            "std": np.asarray(self.std, float),
+            "rel_halfwidth": (np.asarray(self.rel_halfwidth, float) if len(self.rel_halfwidth) == n
+                              else np.full(n, np.nan)),
+            "reason": list(self.reason) if len(self.reason) == n else [""] * n,
+        })
+
+
+def _as_vector(value, n: int, what: str, default: float) -> np.ndarray:
+    if value is None:
+        return np.full(n, default, dtype=float)
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{what}: expected {n} values (one per parameter), got shape {arr.shape}")
+    return arr.astype(float)
+
+
+def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0, lower=None, upper=None, *,
+        level: float = 0.95, sigma: float | None = None, log_scale=True,
+        rank_rtol: float = RANK_RTOL, null_tol: float = NULL_TOL,
+        max_rel_halfwidth: float | None = MAX_REL_HALFWIDTH,
+        **least_squares_kwargs) -> Fit:
+    """Least-squares estimate of ``names`` from ``residuals(theta)`` with intervals and identifiability.
+
+    ``residuals(theta: ndarray in physical units) -> 1-D residual vector (already weighted by the caller)``.
+    ``x0``, ``lower``, ``upper``: start and bounds in physical units (defaults: 0 for log parameters, else
+    ``-inf``; ``+inf``).  ``sigma``: the known standard deviation of the residuals (None: estimated from them).
+    ``log_scale``: bool or one bool per parameter.  Other keywords go to ``scipy.optimize.least_squares``.
+    Method, interval and identifiability rule: see the module docstring.
+    """
+    names = tuple(str(n) for n in names)
+    n = len(names)
+    if n == 0:
+        raise ValueError("names: at least one parameter to fit")
+    if len(set(names)) != n:
+        raise ValueError(f"names: duplicated parameter names in {names}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level={level}: must be in (0, 1)")
+    if sigma is not None and not (np.isfinite(sigma) and sigma > 0):
+        raise ValueError(f"sigma={sigma}: must be a positive finite number or None")
+    x0 = _as_vector(x0, n, "x0", np.nan)
+    logs = np.broadcast_to(np.asarray(log_scale, dtype=bool), (n,)).copy()
+    lo = _as_vector(lower, n, "lower", np.nan)
+    lo = np.where(np.isnan(lo), np.where(logs, 0.0, -np.inf), lo)
+    hi = _as_vector(upper, n, "upper", np.inf)
+    for i, name in enumerate(names):
+        if not np.isfinite(x0[i]):
+            raise ValueError(f"x0[{name}]={x0[i]}: must be finite")
+        if logs[i] and (x0[i] <= 0 or lo[i] < 0):
+            raise ValueError(f"{name}: log_scale needs a positive start and lower >= 0 (x0={x0[i]}, "
+                             f"lower={lo[i]}); pass log_scale=False for this parameter")
+        if not lo[i] <= x0[i] <= hi[i] or lo[i] >= hi[i]:
+            raise ValueError(f"{name}: start {x0[i]} not within bounds [{lo[i]}, {hi[i]}]")
+
+    def to_theta(z):
+        return np.where(logs, np.exp(np.where(logs, z, 0.0)), z)
+
+    with np.errstate(divide="ignore"):
+        z0 = np.where(logs, np.log(np.where(logs, x0, 1.0)), x0)
+        zlo = np.where(logs, np.log(np.where(logs, lo, 1.0)), lo)
+        zhi = np.where(logs, np.log(np.where(logs, hi, 1.0)), hi)
+    # least_squares wants a strictly feasible start
+    z0 = np.clip(z0, np.nextafter(zlo, np.inf), np.nextafter(zhi, -np.inf))
+
+    nfev = 0
+
+    def fun(z):
+        nonlocal nfev
+        nfev += 1
+        r = np.asarray(residuals(to_theta(z)), dtype=float)
+        if r.ndim != 1:
+            raise ValueError(f"residuals must return a 1-D vector, got shape {r.shape}")
+        return r
+
+    r0 = fun(z0)
+    if not np.all(np.isfinite(r0)):
+        raise ValueError(f"residuals at the start x0={dict(zip(names, x0))} are not all finite")
+    m = r0.size
+    dof = m - n
+    if sigma is None and dof < 1:
+        raise ValueError(f"{m} residuals for {n} parameters: need more residuals than parameters to estimate "
+                         "the residual variance (or pass sigma)")
+
+    res = scipy.optimize.least_squares(fun, z0, bounds=(zlo, zhi), **least_squares_kwargs)
+    z = np.asarray(res.x, dtype=float)
+    theta = to_theta(z)
+    r = fun(z)
+
+    # central-difference Jacobian in the search coordinates
+    h = np.cbrt(np.finfo(float).eps) * np.where(logs, np.maximum(np.abs(z), 1.0),
+                                                 np.maximum(np.abs(z), np.abs(z0)))
+    h = np.where(h == 0.0, np.cbrt(np.finfo(float).eps), h)
+    J = np.empty((m, n))
+    for i in range(n):
+        zp, zm = z.copy(), z.copy()
+        # stay within the bounds (one-sided at an active bound)
+        up = min(z[i] + h[i], zhi[i])
+        dn = max(z[i] - h[i], zlo[i])
+        zp[i], zm[i] = up, dn
+        J[:, i] = (fun(zp) - fun(zm)) / (up - dn)
+
+    s2 = float(sigma) ** 2 if sigma is not None else float(r @ r) / dof
+    q = (scipy.stats.t.ppf(0.5 + level / 2, dof) if sigma is None else scipy.stats.norm.ppf(0.5 + level / 2))
+
+    # rule 1: collinearity on the column-normalised Jacobian
+    norms = np.linalg.norm(J, axis=0)
+    finite_cols = np.all(np.isfinite(J), axis=0)
+    zero = (norms == 0.0) | ~finite_cols
+    Jn = np.where(zero, 0.0, J / np.where(zero, 1.0, norms))
+    U, sv, Vt = np.linalg.svd(Jn, full_matrices=True)
+    sv_full = np.zeros(n)
+    sv_full[:sv.size] = sv
+    smax = sv_full.max() if sv_full.size else 0.0
+    keep = sv_full > rank_rtol * smax if smax > 0 else np.zeros(n, bool)
+    V = Vt.T                                     # columns: right singular vectors
+    null_comp = np.sqrt(np.sum(V[:, ~keep] ** 2, axis=1))
+    structural = (null_comp > null_tol) | zero
+    # covariance from the kept directions: Cz = s2 * Dn^-1 V_k S_k^-2 V_k^T Dn^-1
+    Vk, Sk = V[:, keep], sv_full[keep]
+    Cn = (Vk / Sk ** 2) @ Vk.T
+    inv_norm = np.where(zero, 0.0, 1.0 / np.where(zero, 1.0, norms))
+    Cz = s2 * Cn * np.outer(inv_norm, inv_norm)
+    sz = np.sqrt(np.clip(np.diag(Cz), 0.0, None))
+    sz = np.where(structural, np.inf, sz)
+
+    scale = np.where(logs, theta, 1.0)           # delta method d theta / d z
+    with np.errstate(invalid="ignore", over="ignore"):
+        cov = Cz * np.outer(scale, scale)
+        std = np.where(structural, np.inf, np.abs(scale) * sz)
+        ci_low = np.where(logs, theta * np.exp(-q * sz), theta - q * sz)
+        ci_high = np.where(logs, theta * np.exp(q * sz), theta + q * sz)
+        rel_hw = np.where(structural, np.inf, (ci_high - ci_low) / (2.0 * np.abs(theta)))
+    rel_hw = np.where(np.isnan(rel_hw), np.inf, rel_hw)
+
+    active = np.asarray(res.active_mask, dtype=int) != 0
+    reasons = []
+    for i in range(n):
+        why = []
+        if zero[i]:
+            why.append("residuals do not depend on it")
+        elif structural[i]:
+            partners = [names[j] for j in range(n) if j != i and structural[j]
+                        and np.any(np.abs(V[i, ~keep] * V[j, ~keep]) > null_tol ** 2)]
+            why.append("only a combination with " + ", ".join(partners) + " is determined" if partners
+                       else "collinear with other parameters")
+        elif max_rel_halfwidth is not None and not rel_hw[i] <= max_rel_halfwidth:
+            why.append(f"interval half-width {rel_hw[i]:.3g} of the estimate > {max_rel_halfwidth:g}")
+        if active[i]:
+            why.append("at a bound")
+        if not res.success:
+            why.append("solver did not converge")
+        reasons.append("; ".join(why))
+    ident = np.array([w == "" for w in reasons], dtype=bool)
+
+    nanmask = ~ident
+    std = np.where(nanmask, np.nan, std)
+    ci_low = np.where(nanmask, np.nan, ci_low)
+    ci_high = np.where(nanmask, np.nan, ci_high)
+    cov = cov.copy()
+    cov[nanmask, :] = np.nan
+    cov[:, nanmask] = np.nan
+    return Fit(names=names, estimate=theta, std=std, ci_low=ci_low, ci_high=ci_high, identifiable=ident,
+               covariance=cov, residual_rms=float(np.sqrt(np.mean(r ** 2))), dof=int(dof), level=float(level),
+               success=bool(res.success), message=str(res.message), nfev=int(nfev),
+               rel_halfwidth=rel_hw, reason=tuple(reasons), singular_values=sv_full, residuals=r)

@@ -1,0 +1,148 @@
+"""model.identify: intervals equal the textbook formulas on problems with known answers; the identifiability
+rule flags what the data cannot determine; intervals cover the truth at their stated rate."""
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from model.identify import Fit, fit
+
+
+def _regression(seed=0, n=40, beta=(2.0, -0.7), noise=0.3):
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, 5.0, n)
+    X = np.column_stack([np.ones(n), x])
+    y = X @ np.asarray(beta) + noise * rng.standard_normal(n)
+    return X, y
+
+
+def _textbook(X, y, level=0.95, sigma=None):
+    n, p = X.shape
+    XtX_inv = np.linalg.inv(X.T @ X)
+    b = XtX_inv @ X.T @ y
+    rss = float(np.sum((y - X @ b) ** 2))
+    s2 = rss / (n - p) if sigma is None else sigma ** 2
+    se = np.sqrt(np.diag(s2 * XtX_inv))
+    q = scipy.stats.t.ppf(0.5 + level / 2, n - p) if sigma is None else scipy.stats.norm.ppf(0.5 + level / 2)
+    return b, se, b - q * se, b + q * se, s2 * XtX_inv
+
+
+@pytest.mark.parametrize("sigma", [None, 0.3])
+def test_linear_regression_matches_textbook(sigma):
+    X, y = _regression()
+    b, se, lo, hi, cov = _textbook(X, y, sigma=sigma)
+    f = fit(lambda th: y - X @ th, ["a", "b"], [1.0, 1.0], sigma=sigma, log_scale=False)
+    assert isinstance(f, Fit) and f.success and f.identifiable.all()
+    np.testing.assert_allclose(f.estimate, b, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(f.std, se, rtol=1e-6)
+    np.testing.assert_allclose(f.ci_low, lo, rtol=1e-6)
+    np.testing.assert_allclose(f.ci_high, hi, rtol=1e-6)
+    np.testing.assert_allclose(f.covariance, cov, rtol=1e-6, atol=1e-12)
+    assert f.dof == X.shape[0] - 2
+    np.testing.assert_allclose(f.residual_rms, np.sqrt(np.mean((y - X @ b) ** 2)), rtol=1e-7)
+    t = f.table()
+    assert list(t.columns[:5]) == ["parameter", "estimate", "ci_low", "ci_high", "identifiable"]
+    assert list(t["parameter"]) == ["a", "b"] and t["identifiable"].all()
+
+
+def test_log_scale_interval_is_textbook_in_log_coordinates():
+    # y = ln(p) + ln(q) x: linear in z = ln(theta), so the log-scale interval is exp(textbook interval of z)
+    X, y = _regression(seed=3, beta=(np.log(2.0), np.log(0.5)), noise=0.05)
+    b, se, lo, hi, _ = _textbook(X, y)
+    f = fit(lambda th: y - X @ np.log(th), ["p", "q"], [1.0, 1.0])
+    np.testing.assert_allclose(np.log(f.estimate), b, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(f.ci_low, np.exp(lo), rtol=1e-6)
+    np.testing.assert_allclose(f.ci_high, np.exp(hi), rtol=1e-6)
+    np.testing.assert_allclose(f.std, f.estimate * se, rtol=1e-6)   # delta method
+    assert np.all(f.ci_low > 0)
+
+
+@pytest.mark.parametrize("log_scale", [True, False])
+def test_product_only_both_flagged(log_scale):
+    rng = np.random.default_rng(1)
+    x = np.linspace(0.0, 1.0, 50)
+    y = 3.0 * x + 0.01 * rng.standard_normal(x.size)          # a * b = 3
+    f = fit(lambda th: y - th[0] * th[1] * x, ["a", "b"], [1.0, 2.0], log_scale=log_scale)
+    assert not f.identifiable.any()
+    assert np.isnan(f.std).all() and np.isnan(f.ci_low).all() and np.isnan(f.ci_high).all()
+    assert np.isnan(f.covariance).all()
+    assert all("only a combination" in r for r in f.reason)
+    # the product itself is determined
+    assert abs(f.estimate[0] * f.estimate[1] - 3.0) < 0.01
+    assert f.singular_values[-1] < 1e-6 * f.singular_values[0]
+
+
+def test_product_flagged_but_independent_parameter_kept():
+    rng = np.random.default_rng(2)
+    x = np.linspace(0.0, 1.0, 60)
+    y = 3.0 * x + 0.5 + 0.01 * rng.standard_normal(x.size)
+    f = fit(lambda th: y - th[0] * th[1] * x - th[2], ["a", "b", "c"], [1.0, 2.0, 1.0])
+    assert list(f.identifiable) == [False, False, True]
+    assert f.ci_low[2] < 0.5 < f.ci_high[2]
+
+
+def test_residuals_not_depending_on_a_parameter():
+    x = np.linspace(0.0, 1.0, 30)
+    y = 2.0 * x + 0.01 * np.random.default_rng(4).standard_normal(x.size)
+    f = fit(lambda th: y - th[0] * x, ["k", "unused"], [1.0, 5.0])
+    assert list(f.identifiable) == [True, False]
+    assert "do not depend" in f.reason[1]
+    assert np.isfinite(f.std[0]) and np.isnan(f.std[1])
+
+
+def test_practical_unidentifiability_by_interval_width():
+    # y = A (1 - exp(-t/tau)) seen over t << tau: only the initial slope A/tau is well determined
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 0.05, 40)
+    A, tau = 1.0, 2.0
+    y = A * (1 - np.exp(-t / tau)) + 1e-3 * rng.standard_normal(t.size)
+    f = fit(lambda th: y - th[0] * (1 - np.exp(-t / th[1])), ["A", "tau"], [0.8, 1.5])
+    assert not f.identifiable.any()
+    assert all("half-width" in r or "combination" in r for r in f.reason)
+    # the same model over t ~ 3 tau with the same noise is identified, and the interval covers the truth
+    t2 = np.linspace(0.0, 6.0, 40)
+    y2 = A * (1 - np.exp(-t2 / tau)) + 1e-3 * rng.standard_normal(t2.size)
+    f2 = fit(lambda th: y2 - th[0] * (1 - np.exp(-t2 / th[1])), ["A", "tau"], [0.8, 1.5])
+    assert f2.identifiable.all()
+    assert np.all(f2.rel_halfwidth < 0.01)
+
+
+def test_active_bound_not_identifiable():
+    X, y = _regression(beta=(2.0, 0.7))
+    f = fit(lambda th: y - X @ th, ["a", "b"], [1.0, 0.1], lower=[0.0, 0.0], upper=[1.5, 5.0])
+    assert abs(f.estimate[0] - 1.5) < 1e-9
+    assert not f.identifiable[0] and "bound" in f.reason[0]
+
+
+def test_bad_arguments():
+    X, y = _regression(n=5)
+    with pytest.raises(ValueError, match="log_scale"):
+        fit(lambda th: y - X @ th, ["a", "b"], [-1.0, 1.0])
+    with pytest.raises(ValueError, match="more residuals than parameters"):
+        fit(lambda th: y[:2] - X[:2] @ th, ["a", "b"], [1.0, 1.0], log_scale=False)
+    with pytest.raises(ValueError, match="duplicated"):
+        fit(lambda th: y - X @ th, ["a", "a"], [1.0, 1.0])
+    with pytest.raises(ValueError, match="not all finite"):
+        fit(lambda th: np.full(5, np.nan), ["a"], [1.0])
+
+
+def _coverage_count(n_seeds, level=0.95):
+    """Covers of the truth by the intervals of a nonlinear exponential-decay fit, over n_seeds noise draws."""
+    t = np.linspace(0.0, 3.0, 30)
+    A, k = 2.0, 1.3
+    covers = np.zeros(2, int)
+    for seed in range(n_seeds):
+        rng = np.random.default_rng(100 + seed)
+        y = A * np.exp(-k * t) + 0.05 * rng.standard_normal(t.size)
+        f = fit(lambda th: y - th[0] * np.exp(-th[1] * t), ["A", "k"], [1.0, 1.0], level=level)
+        assert f.identifiable.all()
+        covers += (f.ci_low <= [A, k]) & ([A, k] <= f.ci_high)
+    return covers
+
+
+def test_coverage_at_stated_rate():
+    n = 200
+    covers = _coverage_count(n)
+    # two-sided 99.9 % binomial acceptance band for p = 0.95
+    lo, hi = scipy.stats.binom.ppf([0.0005, 0.9995], n, 0.95)
+    assert np.all((covers >= lo) & (covers <= hi)), (covers, lo, hi)
