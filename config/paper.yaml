@@ -61,3 +61,9 @@ studies:
   drive_cycles:                    # issue 12: closed loop on regulatory cycles (studies/drive_cycles.py)
     vehicles: [bolt]               # config/vehicles/<name>.yaml; also: model3
     cycles: [udds]                 # data/cycles/<name>.csv; also: hwfet (all four: ~17 s, over the default budget)
+  battery_fit:                     # issue 13: the Thevenin cell fitted to PyBaMM's Chen2020 cell (studies/battery_fit.py)
+    peers: [dfn, spme]             # data/pybamm/<cycle>_<peer>.csv (tools/generate_pybamm_cell.py); the figure shows the first
+    fit_cycle: udds                # fitted on this cycle ...
+    held_out_cycle: hwfet          # ... and run unchanged on this one
+    rc_pairs: [1, 2]               # RC pairs of the fitted cells (model.cell); the gain rows compare n with n - 1
+    level: 0.95                    # confidence level of the intervals

@@ -168,3 +168,24 @@ properties:
             minItems: 1
             items: {enum: [udds, hwfet]}
             default: [udds]
+      battery_fit:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "Thevenin cell fitted to PyBaMM's Chen2020 cell (studies/battery_fit.py, data/pybamm/)"
+        properties:
+          peers:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {enum: [spme, dfn]}
+            default: [dfn, spme]
+          fit_cycle: {enum: [udds, hwfet], default: udds}
+          held_out_cycle: {enum: [udds, hwfet], default: hwfet}
+          rc_pairs:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {type: integer, minimum: 1, maximum: 4}
+            default: [1, 2]
+          level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}

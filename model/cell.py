@@ -1,0 +1,226 @@
+"""An n-RC equivalent-circuit cell driven by its current: simulated exactly under zero-order hold, and fitted.
+
+The cell is the series Thevenin battery of :func:`model.subsystems.battery` (``"thevenin"``
+formulation) with ``n`` RC pairs instead of one and an open-circuit-voltage function of SOC
+(SI units: V, A, Ohm, F, s, C)::
+
+    C_j dv_j/dt = i - v_j / R_j              j = 1 .. n   (v_j: voltage across pair j)
+    dSOC/dt     = -i / Qnom                                (i positive discharging, Qnom [C])
+    Vterm       = OCV(SOC) - sum_j v_j - Rs i
+
+With ``n = 1`` (``R_1 = Rth``, ``C_1 = Cth``, ``v_1 = Vc``) these are the equations of
+:func:`model.subsystems.battery` / :func:`model.subsystems.nonlinear_battery`
+(``tests/test_battery_fit.py`` checks both to rounding).
+
+**Exact zero-order hold.**  With ``i = i_k`` on ``[t_k, t_k+1)``, step ``h_k`` and
+``a_jk = exp(-h_k / (R_j C_j))``, the solution at the samples is, in closed form,
+
+    v_j[k+1] = a_jk v_j[k] + R_j (1 - a_jk) i_k,      SOC[k+1] = SOC[k] - i_k h_k / Qnom,
+
+and the output at sample ``k`` is ``Vterm[k] = OCV(SOC[k]) - sum_j v_j[k] - Rs i_k`` (the
+right-hand limit, with ``i_k`` already applied: the convention of :func:`model.simulate`, whose
+``y[k]`` uses ``u[k]``).  On a uniform grid the recurrence is one ``scipy.signal.lfilter`` per pair
+(C speed: a 1370-sample cycle in ~20 us); on a non-uniform grid a loop over the samples.  The
+last sample's output uses ``i[-1]`` (the current from then on).
+
+**Fit** (:func:`fit_cell`): the terminal-voltage residual ``Vterm_model - V_measured`` [V],
+unweighted, minimised by :func:`model.identify.fit` over ``E0, E1, Rs, R_1, C_1, ..., R_n, C_n``
+with the OCV affine in SOC, ``OCV = E0 + E1 (SOC - SOC0)``; all parameters log-scaled (positive:
+an OCV that rises with SOC).  Why affine: a drive cycle of a few hundred seconds at under 1 C moves
+SOC by 1-3 %, over which the OCV's curvature is invisible (Chen2020's slope changes by a few
+percent over 3 % of SOC); a second-order term would be set by the data's noise, not by the OCV.
+``E1`` is per unit of the SOC counted with the ``Qnom`` given (only ``E1 / Qnom``, the OCV's slope
+per coulomb, is determined; ``Qnom`` is not fitted).  The RC pairs start at rest (``v_j = 0``).
+Starts: ``E0`` the first measured voltage, ``E1`` 1 V per unit SOC, ``Rs`` the median ratio
+``-dV/di`` over the largest current steps, ``R_j`` equal to ``Rs`` and time constants
+``TAU_STARTS`` (10 s, 100 s, ...); the ``n``-pair fit also starts from the ``n-1``-pair solution
+with a new slow pair of small resistance, and the better of the two starts is kept.  Pairs are
+reported in increasing time constant.  Search bounds :data:`BOUNDS` (wide: resistances 1 uOhm to
+1 Ohm, capacitances 0.01 F to 1e8 F); a parameter that ends at one is flagged by
+:func:`model.identify.fit` as not identifiable ("at a bound").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.signal
+
+from .identify import Fit, fit
+
+__all__ = ["CellResponse", "simulate_cell", "affine_ocv", "CellFit", "fit_cell", "parameter_names", "TAU_STARTS",
+           "BOUNDS"]
+
+#: starting time constants [s] of the pairs of :func:`fit_cell` (pair j starts at TAU_STARTS[j-1])
+TAU_STARTS = (10.0, 200.0, 2000.0, 20000.0)
+
+
+@dataclass(frozen=True)
+class CellResponse:
+    """Samples of a simulated cell; arrays of length ``len(t)`` (``v``: shape ``(len(t), n)``)."""
+
+    t: np.ndarray        # [s]
+    i: np.ndarray        # [A], i[k] held on [t[k], t[k+1])
+    v: np.ndarray        # [V], RC-pair voltages
+    SOC: np.ndarray      # [1]
+    OCV: np.ndarray      # [V]
+    Vterm: np.ndarray    # [V]
+
+
+def _check(Rs, R, C, Qnom, t, i):
+    R, C = np.atleast_1d(np.asarray(R, float)), np.atleast_1d(np.asarray(C, float))
+    t, i = np.asarray(t, float).reshape(-1), np.asarray(i, float).reshape(-1)
+    if R.shape != C.shape or R.ndim != 1:
+        raise ValueError(f"R and C: one value each per RC pair (got shapes {R.shape} and {C.shape})")
+    for name, val in (("Rs", np.atleast_1d(Rs)), ("R", R), ("C", C), ("Qnom", np.atleast_1d(Qnom))):
+        if not np.all(np.isfinite(val)) or np.any(val <= 0) and name != "Rs" or np.any(val < 0):
+            raise ValueError(f"{name} = {val.tolist()}: must be finite and > 0 (Rs >= 0)")
+    if t.size < 2 or t.size != i.size:
+        raise ValueError(f"t and i: equal lengths >= 2 (got {t.size} and {i.size})")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.nonzero(np.diff(t) <= 0)[0][0]) + 1
+        raise ValueError(f"t: must be strictly increasing (row {k}: {t[k]!r} after {t[k - 1]!r})")
+    return R, C, t, i
+
+
+def simulate_cell(Rs: float, R, C, Qnom: float, t, i, ocv: Callable, soc0: float, v0=None) -> CellResponse:
+    """The n-RC cell (module docstring) under the zero-order-hold current ``i`` on the grid ``t``.
+
+    ``R``, ``C``: one value per pair (``n = len(R)``); ``Qnom`` [C]; ``ocv(SOC) -> V`` (vectorised);
+    ``soc0`` the SOC at ``t[0]``; ``v0`` the pair voltages at ``t[0]`` (default 0: at rest)."""
+    R, C, t, i = _check(Rs, R, C, Qnom, t, i)
+    n, N = R.size, t.size
+    v0 = np.zeros(n) if v0 is None else np.asarray(v0, float).reshape(n)
+    h = np.diff(t)
+    tau = R * C
+    v = np.empty((N, n))
+    if h.max() - h.min() <= 1e-12 * h.max():
+        a = np.exp(-h.mean() / tau)
+        for j in range(n):
+            # y[k] = a y[k-1] + R (1 - a) x[k-1], y[0] = zi = v0
+            v[:, j], _ = scipy.signal.lfilter([0.0, R[j] * (1.0 - a[j])], [1.0, -a[j]], i, zi=[v0[j]])
+    else:
+        a = np.exp(-h[:, None] / tau[None, :])
+        b = R[None, :] * (1.0 - a)
+        v[0] = v0
+        for k in range(N - 1):
+            v[k + 1] = a[k] * v[k] + b[k] * i[k]
+    soc = soc0 - np.concatenate([[0.0], np.cumsum(i[:-1] * h)]) / Qnom
+    E = np.asarray(ocv(soc), float)
+    return CellResponse(t=t, i=i, v=v, SOC=soc, OCV=E, Vterm=E - v.sum(axis=1) - Rs * i)
+
+
+def affine_ocv(E0: float, E1: float, soc0: float) -> Callable[[np.ndarray], np.ndarray]:
+    """``OCV(SOC) = E0 + E1 (SOC - soc0)`` [V]: the fit's open-circuit voltage (module docstring)."""
+    return lambda soc: E0 + E1 * (np.asarray(soc) - soc0)
+
+
+def parameter_names(n: int) -> tuple[str, ...]:
+    """``E0, E1, Rs`` then ``Rth, Cth`` (n = 1, the paper's symbols) or ``R1, C1, ..., Rn, Cn``."""
+    pairs = ("Rth", "Cth") if n == 1 else tuple(x for j in range(1, n + 1) for x in (f"R{j}", f"C{j}"))
+    return ("E0", "E1", "Rs") + pairs
+
+
+@dataclass(frozen=True)
+class CellFit:
+    """:func:`fit_cell`'s result: the :class:`model.identify.Fit` (parameters in :func:`parameter_names`
+    order, pairs in increasing time constant), the setting it was fitted in, and its response."""
+
+    n: int
+    fit: Fit
+    soc0: float
+    Qnom: float
+    response: CellResponse
+
+    def params(self) -> dict[str, float]:
+        return dict(zip(self.fit.names, self.fit.estimate.tolist()))
+
+    def simulate(self, t, i, soc0: float | None = None) -> CellResponse:
+        """The fitted cell on another current (from rest, at ``soc0``, default the fit's; the OCV line is
+        the fitted one, ``E0 + E1 (SOC - fit.soc0)``)."""
+        return _simulate_theta(self.fit.estimate, self.n, self.Qnom, t, i, self.soc0,
+                               self.soc0 if soc0 is None else soc0)
+
+
+def _simulate_theta(theta, n, Qnom, t, i, soc_ref, soc0) -> CellResponse:
+    E0, E1, Rs = theta[:3]
+    return simulate_cell(Rs, theta[3::2][:n], theta[4::2][:n], Qnom, t, i, affine_ocv(E0, E1, soc_ref), soc0)
+
+
+#: search bounds of :func:`fit_cell` (a parameter that ends at one is reported not identifiable, "at a bound")
+BOUNDS = {"E0": (1.0, 6.0), "E1": (1e-3, 100.0), "R": (1e-6, 1.0), "C": (1e-2, 1e8)}
+
+
+def _bounds(n: int) -> tuple[np.ndarray, np.ndarray]:
+    keys = ["E0", "E1", "R"] + ["R", "C"] * n
+    return np.array([BOUNDS[k][0] for k in keys]), np.array([BOUNDS[k][1] for k in keys])
+
+
+def _rs_start(i: np.ndarray, V: np.ndarray) -> float:
+    di, dV = np.diff(i), np.diff(V)
+    big = np.abs(di) >= np.quantile(np.abs(di), 0.9)
+    big &= np.abs(di) > 0
+    r = -dV[big] / di[big]
+    r = r[r > 0]
+    return float(np.median(r)) if r.size else 1e-2
+
+
+def _order(theta: np.ndarray, n: int) -> np.ndarray:
+    """Permutation of the parameters that puts the pairs in increasing time constant."""
+    tau = theta[3::2][:n] * theta[4::2][:n]
+    perm = [0, 1, 2]
+    for j in np.argsort(tau, kind="stable"):
+        perm += [3 + 2 * int(j), 4 + 2 * int(j)]
+    return np.array(perm)
+
+
+def fit_cell(t, i, V, n: int, Qnom: float, soc0: float, *, level: float = 0.95, start: "CellFit | None" = None,
+             **fit_kwargs) -> CellFit:
+    """Fit the n-RC cell with the affine OCV to the terminal voltage ``V`` [V] under the current ``i``
+    (module docstring: residual, parametrisation, starts).  ``start``: a fit with ``n - 1`` pairs to
+    start from as well.  Keywords go to :func:`model.identify.fit` (and on to ``least_squares``)."""
+    t, i, V = (np.asarray(x, float).reshape(-1) for x in (t, i, V))
+    if not (t.size == i.size == V.size):
+        raise ValueError(f"t, i, V: equal lengths (got {t.size}, {i.size}, {V.size})")
+    if n < 1 or n > len(TAU_STARTS):
+        raise ValueError(f"n = {n}: between 1 and {len(TAU_STARTS)} RC pairs")
+    names = parameter_names(n)
+
+    def residuals(theta):
+        return _simulate_theta(theta, n, Qnom, t, i, soc0, soc0).Vterm - V
+
+    rs = _rs_start(i, V)
+    starts = [np.array([V[0], 1.0, rs] + [x for tau in TAU_STARTS[:n] for x in (rs, tau / rs)])]
+    if start is not None:
+        if start.n != n - 1:
+            raise ValueError(f"start: a fit with {n - 1} pairs (got {start.n})")
+        s = start.fit.estimate
+        tau_new = 10.0 * max(s[3::2] * s[4::2]) if n > 1 else TAU_STARTS[0]
+        r_new = 0.05 * s[2]
+        starts.append(np.concatenate([s, [r_new, tau_new / r_new]]))
+    kw = {"x_scale": "jac", "xtol": 1e-12, "ftol": 1e-12, "gtol": 1e-12, "max_nfev": 2000} | fit_kwargs
+    lo, hi = _bounds(n)
+    best = None
+    for x0 in starts:
+        f = fit(residuals, names, np.clip(x0, lo * 1.01, hi * 0.99), lower=lo, upper=hi, level=level, **kw)
+        if best is None or f.residual_rms < best.residual_rms:
+            best = f
+    perm = _order(best.estimate, n)
+    if np.any(perm != np.arange(perm.size)):
+        best = _permute(best, perm)
+    return CellFit(n=n, fit=best, soc0=soc0, Qnom=Qnom,
+                   response=_simulate_theta(best.estimate, n, Qnom, t, i, soc0, soc0))
+
+
+def _permute(f: Fit, perm: np.ndarray) -> Fit:
+    """The same fit with the pair parameters' values moved to the pair order ``perm`` (names stay)."""
+    take = lambda a: np.asarray(a)[perm] if np.size(a) == perm.size else a
+    reason = tuple(f.reason[j] for j in perm) if len(f.reason) == perm.size else f.reason
+    cov = np.asarray(f.covariance)[np.ix_(perm, perm)]
+    return Fit(names=f.names, estimate=take(f.estimate), std=take(f.std), ci_low=take(f.ci_low),
+               ci_high=take(f.ci_high), identifiable=take(f.identifiable), covariance=cov,
+               residual_rms=f.residual_rms, dof=f.dof, level=f.level, success=f.success, message=f.message,
+               nfev=f.nfev, rel_halfwidth=take(f.rel_halfwidth), reason=reason, singular_values=f.singular_values,
+               residuals=f.residuals)
