@@ -1,0 +1,238 @@
+"""The n-RC cell (model.cell), its fit, and the battery_fit study against PyBaMM's shipped cell data.
+
+- n = 1: ``model.cell.simulate_cell`` is ``model.subsystems.battery(p, "thevenin")`` (exact ZOH through
+  ``model.simulate``, a different algorithm: the matrix exponential) to rounding, on a uniform and a
+  non-uniform grid, and ``model.subsystems.nonlinear_battery`` with the Chen2020 OCV curve (Radau at
+  1e-9) to the integrator's tolerance;
+- n = 2: the closed form against ``model.simulate`` of the same equations written as a ``StateSpace``;
+- the fit recovers known parameters from noise-free synthetic data of the same model to ~1e-6;
+- the study: the 2-RC fit is never worse than the 1-RC fit on the fitting cycle (nested models), and the
+  held-out errors in the table are recomputed independently (``model.simulate`` of a ``StateSpace`` from
+  the table's parameters);
+- bad data files and settings: errors naming the file, column and row;
+- (pybamm installed) regenerating ``data/pybamm/hwfet_spme.csv`` reproduces the committed file.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import control as ct
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+try:
+    import model
+except ImportError:  # running plain `pytest` without an installed project
+    sys.path.insert(0, str(ROOT))
+    import model
+from model.cell import affine_ocv, fit_cell, simulate_cell
+from model.subsystems import battery, nonlinear_battery
+from studies import battery_fit as bf
+from studies.settings import ConfigError, load_ocv, load_parameters
+
+CONFIG = ROOT / "config" / "paper.yaml"
+
+
+@pytest.fixture(scope="module")
+def p():
+    return load_parameters(CONFIG)
+
+
+def _profile(t: np.ndarray, seed: int = 1) -> np.ndarray:
+    """A piecewise-constant current with discharge, charge and rest [A]."""
+    rng = np.random.default_rng(seed)
+    i = np.repeat(rng.uniform(-60.0, 100.0, size=t.size // 10 + 1), 10)[:t.size]
+    i[rng.uniform(size=t.size) < 0.2] = 0.0
+    return i
+
+
+@pytest.mark.parametrize("grid", ["uniform", "nonuniform"])
+def test_one_pair_is_the_projects_battery(p, grid):
+    t = np.arange(0.0, 1500.0, 1.0)
+    if grid == "nonuniform":
+        t = np.cumsum(np.r_[0.0, np.random.default_rng(3).uniform(0.2, 3.0, 1499)])
+    i = _profile(t)
+    b = p.battery
+    Voc = float(p.battery.Voc)
+    sim = model.simulate(battery(p, "thevenin"), t, np.column_stack([np.full(t.size, Voc), i]), np.array([0.0, 0.9]))
+    r = simulate_cell(b.Rs, [b.Rth], [b.Cth], b.Qnom, t, i, lambda s: np.full(np.shape(s), Voc), 0.9)
+    assert np.max(np.abs(r.v[:, 0] - sim["Vc"])) <= 1e-12 * np.max(np.abs(sim["Vc"]))
+    assert np.max(np.abs(r.SOC - sim["SOC"])) <= 1e-13
+    assert np.max(np.abs(r.Vterm - sim["Vterm"])) <= 1e-12 * Voc
+
+
+def test_one_pair_with_ocv_curve_is_the_nonlinear_battery(p):
+    cell = load_ocv(bf.CELL_OCV)
+    b = p.battery
+    pc = p.replace(Rs=0.03, Rth=0.016, Cth=2000.0, Qnom_Ah=5.0)   # one Chen2020-sized cell, tau 32 s
+    t = np.arange(0.0, 600.0, 1.0)
+    i = _profile(t) / 40.0
+    sim = model.simulate(nonlinear_battery(pc, "thevenin", ocv=cell), t, i[:, None], np.array([0.0, 0.7]))
+    c = pc.battery
+    r = simulate_cell(c.Rs, [c.Rth], [c.Cth], c.Qnom, t, i, cell, 0.7)
+    assert b.Rs != c.Rs                                   # the replaced parameters are the ones simulated
+    assert np.max(np.abs(r.SOC - sim["SOC"])) <= 1e-9
+    assert np.max(np.abs(r.OCV - sim["OCV"])) <= 1e-8
+    assert np.max(np.abs(r.Vterm - sim["Vterm"])) <= 1e-7
+
+
+def _ss(Rs, R, C, Qnom, E0, E1, soc0):
+    """The n-RC cell as a StateSpace: states [v_1..v_n, SOC], inputs [i, 1], output Vterm."""
+    n = len(R)
+    A = np.zeros((n + 1, n + 1))
+    B = np.zeros((n + 1, 2))
+    for j in range(n):
+        A[j, j] = -1.0 / (R[j] * C[j])
+        B[j, 0] = 1.0 / C[j]
+    B[n, 0] = -1.0 / Qnom
+    Cm = np.r_[-np.ones(n), E1][None, :]
+    D = np.array([[-Rs, E0 - E1 * soc0]])
+    return ct.ss(A, B, Cm, D)
+
+
+def test_two_pairs_closed_form_is_the_exact_zoh(p):
+    t = np.arange(0.0, 1200.0, 1.0)
+    i = _profile(t, seed=7) / 40.0
+    Rs, R, C, Q, E0, E1 = 0.03, [0.008, 0.013], [2000.0, 8000.0], 5.0 * 3600, 3.95, 1.0
+    r = simulate_cell(Rs, R, C, Q, t, i, affine_ocv(E0, E1, 0.7), 0.7)
+    sim = model.simulate(_ss(Rs, R, C, Q, E0, E1, 0.7), t, np.column_stack([i, np.ones(t.size)]),
+                         np.r_[0.0, 0.0, 0.7])
+    assert np.max(np.abs(r.Vterm - sim.y[:, 0])) <= 1e-12
+
+
+@pytest.fixture(scope="module")
+def udds():
+    return bf.load_peer(bf.DATA / "udds_dfn.csv")
+
+
+@pytest.mark.parametrize("n,truth", [
+    (1, {"E0": 3.95, "E1": 1.0, "Rs": 0.03, "Rth": 0.016, "Cth": 2000.0}),
+    (2, {"E0": 3.95, "E1": 1.0, "Rs": 0.03, "R1": 0.008, "C1": 2000.0, "R2": 0.013, "C2": 8000.0}),
+])
+def test_fit_recovers_known_parameters_from_noise_free_data(udds, n, truth):
+    t, i = udds["t_s"].to_numpy(), udds["I_A"].to_numpy()
+    Q = 5.153 * 3600
+    th = list(truth.values())
+    V = simulate_cell(th[2], th[3::2], th[4::2], Q, t, i, affine_ocv(th[0], th[1], 0.7), 0.7).Vterm
+    prev = fit_cell(t, i, V, 1, Q, 0.7) if n == 2 else None
+    f = fit_cell(t, i, V, n, Q, 0.7, start=prev).fit
+    assert f.names == tuple(truth)
+    rel = np.abs(f.estimate / np.array(th) - 1.0)
+    assert np.max(rel) <= 1e-6, dict(zip(f.names, rel))
+    assert f.residual_rms <= 1e-9
+    assert np.all(f.identifiable)
+
+
+@pytest.fixture(scope="module")
+def study():
+    from studies.settings import merged_config, check_config
+
+    config = merged_config([CONFIG])
+    check_config(config)
+    s = dict(bf.STUDY.settings(config))
+    table, runs = bf.compute(None, s)
+    return s, table, runs
+
+
+def _rows(table, **kw):
+    m = np.ones(len(table), bool)
+    for k, v in kw.items():
+        m &= table[k].to_numpy() == v
+    return table[m]
+
+
+def test_second_pair_never_worse_on_the_fitting_cycle(study):
+    s, table, _ = study
+    for peer in s["peers"]:
+        err = _rows(table, peer=peer, kind="error", quantity="rms_error", cycle=s["fit_cycle"]).set_index("n_rc")["value"]
+        assert err[2] <= err[1]
+        gain = _rows(table, peer=peer, kind="gain", quantity="rms_error_reduction", cycle=s["fit_cycle"])
+        assert float(gain["value"].iloc[0]) == pytest.approx(100 * (1 - err[2] / err[1]), rel=1e-12)
+
+
+def test_held_out_errors_are_what_the_table_says(study):
+    """Recompute from the table's parameters with a different simulator (model.simulate of a StateSpace)."""
+    s, table, _ = study
+    hc, fc = s["held_out_cycle"], s["fit_cycle"]
+    for peer in s["peers"]:
+        fd = pd.read_csv(bf.DATA / f"{fc}_{peer}.csv")
+        hd = pd.read_csv(bf.DATA / f"{hc}_{peer}.csv")
+        Q = 3600 * (fd["Q_Ah"].iloc[-1] - fd["Q_Ah"].iloc[0]) / (fd["SOC"].iloc[0] - fd["SOC"].iloc[-1])
+        soc_ref = fd["SOC"].iloc[0]
+        for n in s["rc_pairs"]:
+            par = _rows(table, peer=peer, n_rc=n, kind="parameter").set_index("quantity")["value"]
+            R = [par["Rth"]] if n == 1 else [par[f"R{j}"] for j in range(1, n + 1)]
+            C = [par["Cth"]] if n == 1 else [par[f"C{j}"] for j in range(1, n + 1)]
+            t, i = hd["t_s"].to_numpy(), hd["I_A"].to_numpy()
+            sim = model.simulate(_ss(par["Rs"], R, C, Q, par["E0"], par["E1"], soc_ref), t,
+                                 np.column_stack([i, np.ones(t.size)]), np.r_[np.zeros(n), hd["SOC"].iloc[0]])
+            e = sim.y[:, 0] - hd["V_V"].to_numpy()
+            err = _rows(table, peer=peer, n_rc=n, kind="error", cycle=hc).set_index("quantity")["value"]
+            # the table's parameters are the fit's to 15 digits: the recomputed errors agree far below 1 nV
+            assert np.sqrt(np.mean(e ** 2)) == pytest.approx(err["rms_error"], rel=1e-6, abs=1e-10)
+            assert np.max(np.abs(e)) == pytest.approx(err["peak_error"], rel=1e-6, abs=1e-10)
+            # and the held-out cycle is a real test: its error exceeds the fitting cycle's
+            fit_err = _rows(table, peer=peer, n_rc=n, kind="error", cycle=fc, quantity="rms_error")["value"].iloc[0]
+            assert err["rms_error"] > fit_err
+
+
+def test_table_contract(study):
+    s, table, _ = study
+    par = table[table["kind"] == "parameter"]
+    assert par["identifiable"].map(bool).all()       # every fitted parameter is determined by this data
+    assert (par["ci_low"] < par["value"]).all() and (par["value"] < par["ci_high"]).all()
+    chen = load_ocv(bf.CELL_OCV)
+    e0 = par[par["quantity"] == "E0"]
+    assert np.allclose(e0["chen2020"], float(chen(0.7)), rtol=1e-12)
+    # the fitted OCV intercept is within 1 mV of PyBaMM's OCV at the start of the cycle
+    assert np.all(np.abs(e0["value"] - e0["chen2020"]) < 1e-3)
+
+
+def _write(tmp_path, df, name="bad.csv"):
+    path = tmp_path / name
+    df.to_csv(path, index=False)
+    return path
+
+
+def test_bad_data_files_name_the_column_and_row(tmp_path, udds):
+    df = udds.head(50).copy()
+    with pytest.raises(ConfigError, match="missing \\['OCV_V'\\]"):
+        bf.load_peer(_write(tmp_path, df.drop(columns="OCV_V")))
+    bad = df.copy()
+    bad.loc[7, "V_V"] = np.nan
+    with pytest.raises(ConfigError, match="column V_V, row 8"):
+        bf.load_peer(_write(tmp_path, bad))
+    bad = df.copy()
+    bad.loc[12, "t_s"] = bad.loc[11, "t_s"]
+    with pytest.raises(ConfigError, match="column t_s, row 13"):
+        bf.load_peer(_write(tmp_path, bad))
+    with pytest.raises(ConfigError, match="missing: regenerate"):
+        bf.load_peer(tmp_path / "nope.csv")
+
+
+def test_bad_settings():
+    s = {"peers": ["dfn"], "fit_cycle": "udds", "held_out_cycle": "udds", "rc_pairs": [1, 2], "level": 0.95}
+    with pytest.raises(ConfigError, match="held_out_cycle"):
+        bf.check_settings(s)
+
+
+def _tool():
+    spec = importlib.util.spec_from_file_location("generate_pybamm_cell", ROOT / "tools" / "generate_pybamm_cell.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_regenerated_pybamm_file_matches_the_committed_one():
+    os.environ.setdefault("PYBAMM_DISABLE_TELEMETRY", "true")
+    pytest.importorskip("pybamm")
+    tool = _tool()
+    files = tool.build(only=["hwfet_spme"])
+    assert list(files) == ["data/pybamm/hwfet_spme.csv"]
+    assert tool.compare(files, ROOT) == []
