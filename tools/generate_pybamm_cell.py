@@ -33,7 +33,11 @@ steps; a sum of 1369 Heavisides gives the same voltages to 5e-8 V but solves 10x
 
 Each file ``data/pybamm/<cycle>_<model>.csv`` has one row per sample ``k`` (the right-hand limit
 at ``t_k``: current ``I_k`` already applied, the zero-order-hold convention of
-:func:`model.simulate`): ``t_s``, ``I_A`` (cell current, positive discharging), ``V_V`` (terminal
+:func:`model.simulate`).  The values are read :data:`RIGHT_LIMIT_S` = 1e-9 s after ``t_k``: at the
+restart point ``t_k`` itself PyBaMM's DFN solution still holds the algebraic variables (potentials)
+of the previous current, so its voltage there is the left-hand limit (SPMe's is not: its voltage is
+explicit in the current); 1e-9 s later both are the consistent values (checked: the DFN voltage at
+``t_k`` + 1e-12, 1e-9 and 1e-6 s agrees to 1e-9 V), and the offset itself moves them by ~1e-12 V: ``t_s``, ``I_A`` (cell current, positive discharging), ``V_V`` (terminal
 voltage), ``OCV_V`` (PyBaMM's "Bulk open-circuit voltage [V]": the equilibrium voltage of the
 particles' average stoichiometries), ``SOC`` (PyBaMM's own: the negative electrode's average
 stoichiometry between its 0 and 100 % values, the SOC of ``data/ocv/chen2020_cell.csv``) and
@@ -63,6 +67,8 @@ MODELS = {"spme": "SPMe", "dfn": "DFN"}
 PARAMETER_SET = "Chen2020"
 INITIAL_SOC = 0.7
 RTOL = ATOL = 1e-8
+#: the samples are read this long after each t_k [s] (module docstring)
+RIGHT_LIMIT_S = 1e-9
 #: columns of every file, in order, with the PyBaMM variable behind each
 COLUMNS = {"t_s": "Time [s]", "I_A": "Current [A]", "V_V": "Voltage [V]", "OCV_V": "Bulk open-circuit voltage [V]",
            "SOC": "Average negative particle stoichiometry (scaled)", "Q_Ah": "Discharge capacity [A.h]"}
@@ -126,14 +132,17 @@ def run_pybamm(model_key: str, t_k: np.ndarray, I_k: np.ndarray) -> dict[str, np
     model = getattr(pybamm.lithium_ion, MODELS[model_key])()
     sim = pybamm.Simulation(model, parameter_values=pv, solver=pybamm.IDAKLUSolver(rtol=RTOL, atol=ATOL))
     t_eval = np.union1d(t_k, np.nextafter(t_k[1:], -np.inf))
-    sol = sim.solve(t_eval=t_eval, t_interp=t_k, initial_soc=INITIAL_SOC)
+    t_right = t_k[:-1] + RIGHT_LIMIT_S
+    sol = sim.solve(t_eval=t_eval, t_interp=np.union1d(t_k, t_right), initial_soc=INITIAL_SOC)
     if sol.termination != "final time":
         raise RuntimeError(f"{MODELS[model_key]}: PyBaMM stopped early ({sol.termination}) at t = {sol.t[-1]:g} s")
     t = sol.t
-    # the right-hand limit at t_k is the last solution point with time exactly t_k
-    idx = np.array([np.nonzero(t == tk)[0][-1] for tk in t_k[:-1]])
+    # the right-hand limit at t_k, read RIGHT_LIMIT_S after it (module docstring)
+    idx = np.searchsorted(t, t_right)
+    if not np.array_equal(t[np.minimum(idx, t.size - 1)], t_right):
+        raise RuntimeError(f"{MODELS[model_key]}: the solution lacks the sample times t_k + {RIGHT_LIMIT_S:g} s")
     x0, x100, _, _ = (float(v) for v in pybamm.lithium_ion.get_min_max_stoichiometries(pv))
-    out = {"t_s": t[idx], "I_A": sol["Current [A]"].entries[idx], "V_V": sol["Voltage [V]"].entries[idx],
+    out = {"t_s": t_k[:-1], "I_A": sol["Current [A]"].entries[idx], "V_V": sol["Voltage [V]"].entries[idx],
            "OCV_V": sol["Bulk open-circuit voltage [V]"].entries[idx],
            "SOC": (sol["Average negative particle stoichiometry"].entries[idx] - x0) / (x100 - x0),
            "Q_Ah": sol["Discharge capacity [A.h]"].entries[idx]}
@@ -188,7 +197,8 @@ charge (negative-electrode average stoichiometry between its 0 % and 100 % value
   cell capacity [A.h]"). Cells in series `Ns = model.drive_cycle.cells_in_series({layout['V_nominal']:g} V,
   Chen2020 OCV) = {layout['Ns']}` (recorded; the cell current does not depend on it).
 - The step current is `pybamm.Interpolant(t_k, I_k)(pybamm.Floor(t))` with every `t_k` and the float just
-  below it in `t_eval`, so IDAKLU stops and restarts at each jump.
+  below it in `t_eval`, so IDAKLU stops and restarts at each jump. Values are read 1e-9 s after `t_k`: at the
+  restart point itself the DFN's potentials (algebraic variables) are still those of the previous current.
 
 **Regenerate**: `python tools/generate_pybamm_cell.py` (about 20 s: two closed-loop drive cycles and four
 PyBaMM solves); `python tools/generate_pybamm_cell.py --check` regenerates in memory and compares with these
