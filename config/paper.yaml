@@ -66,4 +66,5 @@ studies:
     fit_cycle: udds                # fitted on this cycle ...
     held_out_cycle: hwfet          # ... and run unchanged on this one
     rc_pairs: [1, 2]               # RC pairs of the fitted cells (model.cell); the gain rows compare n with n - 1
+    ocv_models: [affine, quadratic]  # OCV polynomial in SOC - SOC0 (model.cell.OCV_MODELS); the first is the main fit
     level: 0.95                    # confidence level of the intervals

@@ -188,4 +188,10 @@ properties:
             uniqueItems: true
             items: {type: integer, minimum: 1, maximum: 4}
             default: [1, 2]
+          ocv_models:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {enum: [affine, quadratic]}
+            default: [affine, quadratic]
           level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}

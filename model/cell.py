@@ -20,20 +20,23 @@ With ``n = 1`` (``R_1 = Rth``, ``C_1 = Cth``, ``v_1 = Vc``) these are the equati
 and the output at sample ``k`` is ``Vterm[k] = OCV(SOC[k]) - sum_j v_j[k] - Rs i_k`` (the
 right-hand limit, with ``i_k`` already applied: the convention of :func:`model.simulate`, whose
 ``y[k]`` uses ``u[k]``).  On a uniform grid the recurrence is one ``scipy.signal.lfilter`` per pair
-(C speed: a 1370-sample cycle in ~20 us); on a non-uniform grid a loop over the samples.  The
+(C speed: a 1369-sample cycle with two pairs in ~0.1 ms); on a non-uniform grid a loop over the samples.  The
 last sample's output uses ``i[-1]`` (the current from then on).
 
 **Fit** (:func:`fit_cell`): the terminal-voltage residual ``Vterm_model - V_measured`` [V],
-unweighted, minimised by :func:`model.identify.fit` over ``E0, E1, Rs, R_1, C_1, ..., R_n, C_n``
-with the OCV affine in SOC, ``OCV = E0 + E1 (SOC - SOC0)``; all parameters log-scaled (positive:
-an OCV that rises with SOC).  Why affine: a drive cycle of a few hundred seconds at under 1 C moves
-SOC by 1-3 %, over which the OCV's curvature is invisible (Chen2020's slope changes by a few
-percent over 3 % of SOC); a second-order term would be set by the data's noise, not by the OCV.
-``E1`` is per unit of the SOC counted with the ``Qnom`` given (only ``E1 / Qnom``, the OCV's slope
-per coulomb, is determined; ``Qnom`` is not fitted).  The RC pairs start at rest (``v_j = 0``).
-Starts: ``E0`` the first measured voltage, ``E1`` 1 V per unit SOC, ``Rs`` the median ratio
+unweighted, minimised by :func:`model.identify.fit` over the OCV coefficients, ``Rs``,
+``R_1, C_1, ..., R_n, C_n``.  The OCV is a polynomial in ``SOC - SOC0`` (:data:`OCV_MODELS`):
+``affine`` (default) ``E0 + E1 (SOC - SOC0)``, or ``quadratic`` with a further ``E2 (SOC - SOC0)^2``.
+All parameters but ``E2`` are log-scaled (positive: an OCV that rises with SOC); ``E2`` may take
+either sign.  Why affine by default: a drive cycle of a few hundred seconds at under 1 C moves SOC by
+1-3 %; over such a window a curvature term is not pinned by the OCV but by whatever dynamics the RC
+pairs miss (studies/battery_fit.py computes that comparison: the quadratic fits the fitting cycle
+better and extrapolates worse).  ``E1`` is per unit of the SOC counted with the ``Qnom`` given (only
+``E1 / Qnom``, the OCV's slope per coulomb, is determined; ``Qnom`` is not fitted).  The RC pairs
+start at rest (``v_j = 0``).
+Starts: ``E0`` the first measured voltage, ``E1`` 1 V per unit SOC, ``E2`` 0, ``Rs`` the median ratio
 ``-dV/di`` over the largest current steps, ``R_j`` equal to ``Rs`` and time constants
-``TAU_STARTS`` (10 s, 100 s, ...); the ``n``-pair fit also starts from the ``n-1``-pair solution
+``TAU_STARTS`` (10 s, 200 s, ...); the ``n``-pair fit also starts from the ``n-1``-pair solution
 with a new slow pair of small resistance, and the better of the two starts is kept.  Pairs are
 reported in increasing time constant.  Search bounds :data:`BOUNDS` (wide: resistances 1 uOhm to
 1 Ohm, capacitances 0.01 F to 1e8 F); a parameter that ends at one is flagged by
@@ -50,8 +53,8 @@ import scipy.signal
 
 from .identify import Fit, fit
 
-__all__ = ["CellResponse", "simulate_cell", "affine_ocv", "CellFit", "fit_cell", "parameter_names", "TAU_STARTS",
-           "BOUNDS"]
+__all__ = ["CellResponse", "simulate_cell", "affine_ocv", "polynomial_ocv", "CellFit", "fit_cell", "parameter_names",
+           "TAU_STARTS", "BOUNDS", "OCV_MODELS"]
 
 #: starting time constants [s] of the pairs of :func:`fit_cell` (pair j starts at TAU_STARTS[j-1])
 TAU_STARTS = (10.0, 200.0, 2000.0, 20000.0)
@@ -91,9 +94,13 @@ def simulate_cell(Rs: float, R, C, Qnom: float, t, i, ocv: Callable, soc0: float
     ``R``, ``C``: one value per pair (``n = len(R)``); ``Qnom`` [C]; ``ocv(SOC) -> V`` (vectorised);
     ``soc0`` the SOC at ``t[0]``; ``v0`` the pair voltages at ``t[0]`` (default 0: at rest)."""
     R, C, t, i = _check(Rs, R, C, Qnom, t, i)
+    v0 = np.zeros(R.size) if v0 is None else np.asarray(v0, float).reshape(R.size)
+    return _simulate(float(Rs), R, C, float(Qnom), t, np.diff(t), i, ocv, float(soc0), v0)
+
+
+def _simulate(Rs, R, C, Qnom, t, h, i, ocv, soc0, v0) -> CellResponse:
+    """:func:`simulate_cell` without the argument checks (``h = diff(t)``): the fit's inner loop."""
     n, N = R.size, t.size
-    v0 = np.zeros(n) if v0 is None else np.asarray(v0, float).reshape(n)
-    h = np.diff(t)
     tau = R * C
     v = np.empty((N, n))
     if h.max() - h.min() <= 1e-12 * h.max():
@@ -117,10 +124,34 @@ def affine_ocv(E0: float, E1: float, soc0: float) -> Callable[[np.ndarray], np.n
     return lambda soc: E0 + E1 * (np.asarray(soc) - soc0)
 
 
-def parameter_names(n: int) -> tuple[str, ...]:
-    """``E0, E1, Rs`` then ``Rth, Cth`` (n = 1, the paper's symbols) or ``R1, C1, ..., Rn, Cn``."""
+#: OCV parametrisations of :func:`fit_cell`: name -> its coefficients (``OCV = sum_k E_k (SOC - SOC0)^k``)
+OCV_MODELS = {"affine": ("E0", "E1"), "quadratic": ("E0", "E1", "E2")}
+
+
+def _ocv_terms(ocv: str) -> tuple[str, ...]:
+    if ocv not in OCV_MODELS:
+        raise ValueError(f"ocv = {ocv!r}: must be one of {list(OCV_MODELS)}")
+    return OCV_MODELS[ocv]
+
+
+def parameter_names(n: int, ocv: str = "affine") -> tuple[str, ...]:
+    """The OCV coefficients (``E0, E1`` [, ``E2``]), ``Rs``, then ``Rth, Cth`` (n = 1, the paper's symbols)
+    or ``R1, C1, ..., Rn, Cn``."""
     pairs = ("Rth", "Cth") if n == 1 else tuple(x for j in range(1, n + 1) for x in (f"R{j}", f"C{j}"))
-    return ("E0", "E1", "Rs") + pairs
+    return _ocv_terms(ocv) + ("Rs",) + pairs
+
+
+def polynomial_ocv(coefs, soc0: float) -> Callable[[np.ndarray], np.ndarray]:
+    """``OCV(SOC) = sum_k coefs[k] (SOC - soc0)^k`` [V] (:func:`affine_ocv` for two coefficients)."""
+    c = [float(x) for x in coefs]
+
+    def ocv(soc):
+        x = np.asarray(soc) - soc0
+        out = np.zeros(np.shape(x)) + c[-1]
+        for ck in c[-2::-1]:
+            out = out * x + ck
+        return out
+    return ocv
 
 
 @dataclass(frozen=True)
@@ -133,28 +164,34 @@ class CellFit:
     soc0: float
     Qnom: float
     response: CellResponse
+    ocv: str = "affine"
 
     def params(self) -> dict[str, float]:
         return dict(zip(self.fit.names, self.fit.estimate.tolist()))
 
     def simulate(self, t, i, soc0: float | None = None) -> CellResponse:
-        """The fitted cell on another current (from rest, at ``soc0``, default the fit's; the OCV line is
-        the fitted one, ``E0 + E1 (SOC - fit.soc0)``)."""
-        return _simulate_theta(self.fit.estimate, self.n, self.Qnom, t, i, self.soc0,
+        """The fitted cell on another current (from rest, at ``soc0``, default the fit's; the OCV is the
+        fitted one, a polynomial in ``SOC - fit.soc0``)."""
+        return _simulate_theta(self.fit.estimate, self.n, len(_ocv_terms(self.ocv)), self.Qnom, t, i, self.soc0,
                                self.soc0 if soc0 is None else soc0)
 
 
-def _simulate_theta(theta, n, Qnom, t, i, soc_ref, soc0) -> CellResponse:
-    E0, E1, Rs = theta[:3]
-    return simulate_cell(Rs, theta[3::2][:n], theta[4::2][:n], Qnom, t, i, affine_ocv(E0, E1, soc_ref), soc0)
+def _simulate_theta(theta, n, m, Qnom, t, i, soc_ref, soc0, checked: bool = False) -> CellResponse:
+    """``theta`` = ``m`` OCV coefficients, ``Rs``, then ``(R_j, C_j)`` per pair.  ``checked``: ``t`` and
+    ``i`` are float arrays already validated (the fit's residuals), so the checks are skipped."""
+    R, C = np.asarray(theta[m + 1::2][:n], float), np.asarray(theta[m + 2::2][:n], float)
+    ocv = polynomial_ocv(theta[:m], soc_ref)
+    if not checked:
+        return simulate_cell(theta[m], R, C, Qnom, t, i, ocv, soc0)
+    return _simulate(float(theta[m]), R, C, float(Qnom), t, np.diff(t), i, ocv, float(soc0), np.zeros(n))
 
 
 #: search bounds of :func:`fit_cell` (a parameter that ends at one is reported not identifiable, "at a bound")
-BOUNDS = {"E0": (1.0, 6.0), "E1": (1e-3, 100.0), "R": (1e-6, 1.0), "C": (1e-2, 1e8)}
+BOUNDS = {"E0": (1.0, 6.0), "E1": (1e-3, 100.0), "E2": (-1e4, 1e4), "R": (1e-6, 1.0), "C": (1e-2, 1e8)}
 
 
-def _bounds(n: int) -> tuple[np.ndarray, np.ndarray]:
-    keys = ["E0", "E1", "R"] + ["R", "C"] * n
+def _bounds(n: int, ocv: str = "affine") -> tuple[np.ndarray, np.ndarray]:
+    keys = list(_ocv_terms(ocv)) + ["R"] + ["R", "C"] * n
     return np.array([BOUNDS[k][0] for k in keys]), np.array([BOUNDS[k][1] for k in keys])
 
 
@@ -167,51 +204,59 @@ def _rs_start(i: np.ndarray, V: np.ndarray) -> float:
     return float(np.median(r)) if r.size else 1e-2
 
 
-def _order(theta: np.ndarray, n: int) -> np.ndarray:
+def _order(theta: np.ndarray, n: int, m: int = 2) -> np.ndarray:
     """Permutation of the parameters that puts the pairs in increasing time constant."""
-    tau = theta[3::2][:n] * theta[4::2][:n]
-    perm = [0, 1, 2]
+    tau = theta[m + 1::2][:n] * theta[m + 2::2][:n]
+    perm = list(range(m + 1))
     for j in np.argsort(tau, kind="stable"):
-        perm += [3 + 2 * int(j), 4 + 2 * int(j)]
+        perm += [m + 1 + 2 * int(j), m + 2 + 2 * int(j)]
     return np.array(perm)
 
 
-def fit_cell(t, i, V, n: int, Qnom: float, soc0: float, *, level: float = 0.95, start: "CellFit | None" = None,
-             **fit_kwargs) -> CellFit:
-    """Fit the n-RC cell with the affine OCV to the terminal voltage ``V`` [V] under the current ``i``
-    (module docstring: residual, parametrisation, starts).  ``start``: a fit with ``n - 1`` pairs to
-    start from as well.  Keywords go to :func:`model.identify.fit` (and on to ``least_squares``)."""
+def fit_cell(t, i, V, n: int, Qnom: float, soc0: float, *, ocv: str = "affine", level: float = 0.95,
+             start: "CellFit | None" = None, **fit_kwargs) -> CellFit:
+    """Fit the n-RC cell with a polynomial OCV (``ocv``: :data:`OCV_MODELS`, default affine) to the terminal
+    voltage ``V`` [V] under the current ``i`` (module docstring: residual, parametrisation, starts).
+    ``start``: a fit with ``n - 1`` pairs and the same ``ocv`` to start from as well.  Keywords go to
+    :func:`model.identify.fit` (and on to ``least_squares``)."""
     t, i, V = (np.asarray(x, float).reshape(-1) for x in (t, i, V))
     if not (t.size == i.size == V.size):
         raise ValueError(f"t, i, V: equal lengths (got {t.size}, {i.size}, {V.size})")
     if n < 1 or n > len(TAU_STARTS):
         raise ValueError(f"n = {n}: between 1 and {len(TAU_STARTS)} RC pairs")
-    names = parameter_names(n)
+    names = parameter_names(n, ocv)
+    m = len(_ocv_terms(ocv))
+
+    _check(1.0, np.ones(n), np.ones(n), Qnom, t, i)
 
     def residuals(theta):
-        return _simulate_theta(theta, n, Qnom, t, i, soc0, soc0).Vterm - V
+        return _simulate_theta(theta, n, m, Qnom, t, i, soc0, soc0, checked=True).Vterm - V
 
     rs = _rs_start(i, V)
-    starts = [np.array([V[0], 1.0, rs] + [x for tau in TAU_STARTS[:n] for x in (rs, tau / rs)])]
+    starts = [np.array([V[0], 1.0] + [0.0] * (m - 2) + [rs] + [x for tau in TAU_STARTS[:n] for x in (rs, tau / rs)])]
     if start is not None:
-        if start.n != n - 1:
-            raise ValueError(f"start: a fit with {n - 1} pairs (got {start.n})")
+        if start.n != n - 1 or start.ocv != ocv:
+            raise ValueError(f"start: a fit with {n - 1} pairs and ocv {ocv!r} (got {start.n}, {start.ocv!r})")
         s = start.fit.estimate
-        tau_new = 10.0 * max(s[3::2] * s[4::2]) if n > 1 else TAU_STARTS[0]
-        r_new = 0.05 * s[2]
+        tau_new = 10.0 * max(s[m + 1::2] * s[m + 2::2]) if n > 1 else TAU_STARTS[0]
+        r_new = 0.05 * s[m]
         starts.append(np.concatenate([s, [r_new, tau_new / r_new]]))
     kw = {"x_scale": "jac", "xtol": 1e-12, "ftol": 1e-12, "gtol": 1e-12, "max_nfev": 2000} | fit_kwargs
-    lo, hi = _bounds(n)
+    lo, hi = _bounds(n, ocv)
+    inner_lo = np.where(lo > 0, lo * 1.01, lo + 0.01 * (hi - lo))
+    inner_hi = np.where(hi > 0, hi * 0.99, hi - 0.01 * (hi - lo))
+    logs = np.array([k != "E2" for k in names])      # E2 may be either sign: searched linearly
     best = None
     for x0 in starts:
-        f = fit(residuals, names, np.clip(x0, lo * 1.01, hi * 0.99), lower=lo, upper=hi, level=level, **kw)
+        f = fit(residuals, names, np.clip(x0, inner_lo, inner_hi), lower=lo, upper=hi, level=level,
+                log_scale=logs, **kw)
         if best is None or f.residual_rms < best.residual_rms:
             best = f
-    perm = _order(best.estimate, n)
+    perm = _order(best.estimate, n, m)
     if np.any(perm != np.arange(perm.size)):
         best = _permute(best, perm)
-    return CellFit(n=n, fit=best, soc0=soc0, Qnom=Qnom,
-                   response=_simulate_theta(best.estimate, n, Qnom, t, i, soc0, soc0))
+    return CellFit(n=n, fit=best, soc0=soc0, Qnom=Qnom, ocv=ocv,
+                   response=_simulate_theta(best.estimate, n, m, Qnom, t, i, soc0, soc0))
 
 
 def _permute(f: Fit, perm: np.ndarray) -> Fit:

@@ -11,10 +11,13 @@ also from rest at SOC 0.7) and its voltage error reported there.
 
 Choices (also in docs/battery_fit.md):
 
-- OCV: affine in SOC over the window the cycles visit, ``OCV = E0 + E1 (SOC - SOC0)`` (UDDS moves
-  SOC from 0.700 to 0.690, HWFET to 0.679: the curvature of the OCV is invisible over 1-2 %).
-  PyBaMM's own Chen2020 OCV (``data/ocv/chen2020_cell.csv``) is a comparison, not an input: its value
-  and slope at ``SOC0`` are in the ``chen2020`` column of the ``E0`` and ``E1`` rows.
+- OCV: a polynomial in ``SOC - SOC0`` (``ocv_models``; the first, ``affine``, is the main fit, the
+  figure's and the report's): ``OCV = E0 + E1 (SOC - SOC0)`` over the window the cycles visit (UDDS
+  moves SOC from 0.700 to 0.690, HWFET to 0.679).  ``quadratic`` adds ``E2 (SOC - SOC0)^2`` and is
+  reported beside it as the check of that choice: over 1 % of SOC the curvature is pinned by the
+  dynamics the RC pairs miss, not by the OCV, and the quadratic fits UDDS better but HWFET worse.
+  PyBaMM's own Chen2020 OCV (``data/ocv/chen2020_cell.csv``) is a comparison, not an input: its value,
+  slope and half-curvature at ``SOC0`` are in the ``chen2020`` column of the ``E0``, ``E1``, ``E2`` rows.
 - SOC is counted with the capacity the data file itself shows, ``Q = Q_Ah / (SOC0 - SOC)`` over the
   fitting cycle (5.153 Ah here, PyBaMM's window between its 0 % and 100 % stoichiometries, the SOC of
   ``data/ocv/chen2020_cell.csv``), so ``E1`` is comparable with that table's slope; a user would take
@@ -28,19 +31,19 @@ Choices (also in docs/battery_fit.md):
 - Errors: RMS and peak of ``Vterm_model - V_V`` over each cycle's samples.  ``gain`` rows: the
   reduction of each by the n-th pair, ``100 (1 - err_n / err_(n-1))`` [%].
 
-``tables/battery_fit.csv`` (long format, one row per peer, RC-pair count and quantity):
-``peer`` (spme | dfn), ``n_rc``, ``kind`` (``parameter`` | ``error`` | ``ocv`` | ``gain``),
+``tables/battery_fit.csv`` (long format, one row per peer, OCV model, RC-pair count and quantity):
+``peer`` (spme | dfn), ``ocv`` (affine | quadratic), ``n_rc``, ``kind`` (``parameter`` | ``error`` | ``ocv`` | ``gain``),
 ``quantity``, ``cycle`` (the cycle the row is about; parameters: the fitting cycle), ``unit``,
 ``value``, ``ci_low``, ``ci_high`` (95 % interval; parameters only, blank where not identifiable),
-``identifiable`` (parameters only), ``chen2020`` (PyBaMM's Chen2020 OCV table at ``SOC0``: ``E0`` and
-``E1`` rows only).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], ``Rs``, ``Rth`` /
+``identifiable`` (parameters only), ``chen2020`` (PyBaMM's Chen2020 OCV table at ``SOC0``: ``E0``, ``E1``,
+``E2`` rows only).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], ``E2`` [V per unit SOC^2], ``Rs``, ``Rth`` /
 ``R1``.. [Ohm], ``Cth`` / ``C1``.. [F] and the derived time constants ``tau_th`` / ``tau1``.. [s]
 (interval by the delta method on the log-parameters' covariance); errors ``rms_error``,
 ``peak_error`` [V] and ``residual_lag1_autocorrelation`` [1]; ``ocv`` row ``ocv_rms_vs_pybamm_bulk``
 [V], the RMS difference between the fitted OCV line and PyBaMM's bulk OCV (``OCV_V``) over the cycle;
 ``gain`` rows ``rms_error_reduction``, ``peak_error_reduction`` [%] (``n_rc`` = the pair count with the
-added pair).  ``figures/battery_fit.png``: PyBaMM's voltage and the fitted cells' on both cycles,
-and their errors (the first peer of ``peers``).
+added pair, within one OCV model).  ``figures/battery_fit.png``: PyBaMM's voltage and the fitted
+cells' on both cycles, and their errors (the first peer of ``peers``, the first of ``ocv_models``).
 
 Model functions: :func:`model.cell.fit_cell`, :func:`model.cell.simulate_cell`, :func:`model.identify.fit`.
 """
@@ -53,7 +56,7 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
-from model.cell import CellFit, fit_cell, parameter_names
+from model.cell import CellFit, fit_cell
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
@@ -66,7 +69,7 @@ CELL_OCV = ROOT / "data" / "ocv" / "chen2020_cell.csv"
 DATA_COLUMNS = ("t_s", "I_A", "V_V", "OCV_V", "SOC", "Q_Ah")
 MIN_ROWS = 20
 PEERS = {"spme": "SPMe", "dfn": "DFN"}
-TABLE_COLUMNS = ["peer", "n_rc", "kind", "quantity", "cycle", "unit", "value", "ci_low", "ci_high", "identifiable",
+TABLE_COLUMNS = ["peer", "ocv", "n_rc", "kind", "quantity", "cycle", "unit", "value", "ci_low", "ci_high", "identifiable",
                  "chen2020"]
 
 
@@ -79,7 +82,7 @@ def _no_interval(df):
 
 
 def _no_chen(df):
-    return ~df["quantity"].isin(["E0", "E1"])
+    return ~df["quantity"].isin(["E0", "E1", "E2"])
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -88,11 +91,13 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     err = d[d["kind"] == "error"]
     piv = err[err["quantity"] != "residual_lag1_autocorrelation"].copy()
     piv["value_mV"] = 1e3 * piv["value"]
-    piv = piv.pivot_table(index=["peer", "n_rc"], columns=["cycle", "quantity"], values="value_mV").reset_index()
+    piv = piv.pivot_table(index=["peer", "ocv", "n_rc"], columns=["cycle", "quantity"], values="value_mV",
+                          sort=False).reset_index()
     piv.columns = [c if isinstance(c, str) else (c[0] if not c[1] else f"{c[0]} {c[1]} [mV]") for c in piv.columns]
-    par = d[d["kind"] == "parameter"][["peer", "n_rc", "quantity", "unit", "value", "ci_low", "ci_high",
-                                       "identifiable", "chen2020"]]
-    gain = d[d["kind"] == "gain"][["peer", "n_rc", "quantity", "cycle", "value"]]
+    main_ocv = s["ocv_models"][0]
+    par = d[(d["kind"] == "parameter") & (d["ocv"] == main_ocv)][["peer", "n_rc", "quantity", "unit", "value", "ci_low",
+                                                                  "ci_high", "identifiable", "chen2020"]]
+    gain = d[d["kind"] == "gain"][["peer", "ocv", "n_rc", "quantity", "cycle", "value"]]
     return ["## 14. Battery fit against PyBaMM (beyond the paper, issue 13)", "",
             f"The Thevenin cell (`model.cell`, affine OCV over the visited SOC window) fitted by least squares "
             f"(`model.identify.fit`) to the terminal voltage of PyBaMM's Chen2020 cell (`data/pybamm/`, SPMe and DFN) "
@@ -100,8 +105,9 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             f"the held-out {s['held_out_cycle'].upper()} cycle. Voltage errors (RMS and peak):", "",
             md_table(piv), "",
             "What the added RC pair gains (% of the error with one pair fewer):", "", md_table(gain), "",
-            "Fitted values with 95 % Jacobian intervals (white-noise intervals on a misfit that is model error, "
-            "so narrower than any real uncertainty; `chen2020`: PyBaMM's OCV table at the initial SOC):", "",
+            f"Fitted values ({main_ocv} OCV) with 95 % Jacobian intervals (white-noise intervals on a misfit that "
+            "is model error, so narrower than any real uncertainty; `chen2020`: PyBaMM's OCV table at the initial "
+            "SOC):", "",
             md_table(par, digits=5), "", "![battery fit](figures/battery_fit.png)", ""]
 
 
@@ -161,9 +167,9 @@ def check_settings(s: dict) -> None:
                           f"must differ from fit_cycle = {s['fit_cycle']!r} (the held-out cycle is not fitted)")
     if len(set(s["peers"])) != len(s["peers"]):
         raise ConfigError("studies.battery_fit.peers", s["peers"], "peers must be distinct")
-    n = sorted(s["rc_pairs"])
-    if len(set(n)) != len(n):
-        raise ConfigError("studies.battery_fit.rc_pairs", s["rc_pairs"], "pair counts must be distinct")
+    for key in ("rc_pairs", "ocv_models"):
+        if len(set(s[key])) != len(s[key]):
+            raise ConfigError(f"studies.battery_fit.{key}", s[key], "entries must be distinct")
 
 
 # ------------------------------------------------------------------------------ compute
@@ -182,7 +188,8 @@ def _taus(cf: CellFit) -> list[tuple[str, float, float, float, bool]]:
     q = scipy.stats.t.ppf(0.5 + f.level / 2, f.dof)
     out = []
     for j in range(cf.n):
-        a, b = 3 + 2 * j, 4 + 2 * j
+        a = f.names.index("Rth" if cf.n == 1 else f"R{j + 1}")
+        b = f.names.index("Cth" if cf.n == 1 else f"C{j + 1}")
         R, C = f.estimate[a], f.estimate[b]
         ok = bool(f.identifiable[a] and f.identifiable[b])
         lo = hi = np.nan
@@ -195,7 +202,7 @@ def _taus(cf: CellFit) -> list[tuple[str, float, float, float, bool]]:
     return out
 
 
-UNITS = {"E0": "V", "E1": "V", "Rs": "Ohm", "Rth": "Ohm", "Cth": "F"}
+UNITS = {"E0": "V", "E1": "V", "E2": "V", "Rs": "Ohm", "Rth": "Ohm", "Cth": "F"}
 
 
 def _unit(name: str) -> str:
@@ -204,8 +211,63 @@ def _unit(name: str) -> str:
     return {"R": "Ohm", "C": "F", "t": "s"}[name[0]]
 
 
+def _chen_value(chen, name: str, soc0: float) -> float:
+    """PyBaMM's Chen2020 OCV table at ``soc0`` in the fit's coefficients: value, slope and half the
+    curvature (the slope's central difference over +-0.01 of SOC; the table's cubic has no continuous
+    second derivative at its knots)."""
+    if name == "E0":
+        return float(chen(soc0))
+    if name == "E1":
+        return float(chen.slope(soc0))
+    if name == "E2":
+        return float(chen.slope(soc0 + 0.01) - chen.slope(soc0 - 0.01)) / 0.02 / 2.0
+    return np.nan
+
+
+def _fits(fd, hd, Q, soc0, ocv, pairs, s, chen, out, peer) -> list[dict]:
+    """The rows of one peer and OCV model; ``out[(ocv, n)] = (fit, held-out response)``."""
+    fc, hc = s["fit_cycle"], s["held_out_cycle"]
+    rows, errs, prev = [], {}, None
+    for n in range(1, pairs[-1] + 1):
+        cf = fit_cell(fd["t_s"], fd["I_A"], fd["V_V"], n, Q, soc0, ocv=ocv, level=float(s["level"]), start=prev)
+        prev = cf
+        if n not in pairs:
+            continue
+        held = cf.simulate(hd["t_s"], hd["I_A"], soc0=float(hd["SOC"].iloc[0]))
+        out[(ocv, n)] = (cf, held)
+        base = {"peer": peer, "ocv": ocv, "n_rc": n}
+        f = cf.fit
+        for k, name in enumerate(f.names):
+            ident = bool(f.identifiable[k])
+            rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": _unit(name),
+                         "value": float(f.estimate[k]), "ci_low": float(f.ci_low[k]) if ident else np.nan,
+                         "ci_high": float(f.ci_high[k]) if ident else np.nan, "identifiable": ident,
+                         "chen2020": _chen_value(chen, name, soc0)})
+        for name, tau, lo, hi, ok in _taus(cf):
+            rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": "s", "value": tau,
+                         "ci_low": lo, "ci_high": hi, "identifiable": ok, "chen2020": np.nan})
+        for cyc, resp, df in ((fc, cf.response, fd), (hc, held, hd)):
+            e = resp.Vterm - df["V_V"].to_numpy()
+            errs[(n, cyc)] = _errors(e)
+            for q, v in errs[(n, cyc)].items():
+                rows.append({**base, "kind": "error", "quantity": q, "cycle": cyc, "unit": "V", "value": v})
+            rows.append({**base, "kind": "error", "quantity": "residual_lag1_autocorrelation", "cycle": cyc,
+                         "unit": "1", "value": _lag1(e)})
+            d_ocv = resp.OCV - df["OCV_V"].to_numpy()
+            rows.append({**base, "kind": "ocv", "quantity": "ocv_rms_vs_pybamm_bulk", "cycle": cyc, "unit": "V",
+                         "value": float(np.sqrt(np.mean(d_ocv ** 2)))})
+    for n in pairs:
+        if n - 1 in pairs:
+            for cyc in (fc, hc):
+                for q in ("rms_error", "peak_error"):
+                    rows.append({"peer": peer, "ocv": ocv, "n_rc": n, "kind": "gain",
+                                 "quantity": q.replace("error", "error_reduction"), "cycle": cyc, "unit": "%",
+                                 "value": 100.0 * (1.0 - errs[(n, cyc)][q] / errs[(n - 1, cyc)][q])})
+    return rows
+
+
 def compute(p, s: dict) -> tuple[pd.DataFrame, dict]:
-    """``(table, runs)``: ``runs[peer][n] = (fit, response on the held-out cycle)`` plus the data frames
+    """``(table, runs)``: ``runs[peer][(ocv, n)] = (fit, response on the held-out cycle)`` plus the data frames
     ``runs[peer]["fit_data"]``, ``runs[peer]["held_data"]``.  ``p`` is unused (the cell is not the paper's)."""
     from studies.settings import load_ocv
 
@@ -219,45 +281,8 @@ def compute(p, s: dict) -> tuple[pd.DataFrame, dict]:
         Q = capacity_C(fd, str(DATA / f"{fc}_{peer}.csv"))
         soc0 = float(fd["SOC"].iloc[0])
         runs[peer] = {"fit_data": fd, "held_data": hd}
-        prev = None
-        errs = {}
-        for n in range(1, pairs[-1] + 1):
-            cf = fit_cell(fd["t_s"], fd["I_A"], fd["V_V"], n, Q, soc0, level=float(s["level"]), start=prev)
-            prev = cf
-            if n not in pairs:
-                continue
-            held = cf.simulate(hd["t_s"], hd["I_A"], soc0=float(hd["SOC"].iloc[0]))
-            runs[peer][n] = (cf, held)
-            base = {"peer": peer, "n_rc": n}
-            f = cf.fit
-            for k, name in enumerate(f.names):
-                ident = bool(f.identifiable[k])
-                chen_val = (float(chen(soc0)) if name == "E0" else float(chen.slope(soc0)) if name == "E1"
-                            else np.nan)
-                rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": _unit(name),
-                             "value": float(f.estimate[k]), "ci_low": float(f.ci_low[k]) if ident else np.nan,
-                             "ci_high": float(f.ci_high[k]) if ident else np.nan, "identifiable": ident,
-                             "chen2020": chen_val})
-            for name, tau, lo, hi, ok in _taus(cf):
-                rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": "s", "value": tau,
-                             "ci_low": lo, "ci_high": hi, "identifiable": ok, "chen2020": np.nan})
-            for cyc, resp, df in ((fc, cf.response, fd), (hc, held, hd)):
-                e = resp.Vterm - df["V_V"].to_numpy()
-                errs[(n, cyc)] = _errors(e)
-                for q, v in errs[(n, cyc)].items():
-                    rows.append({**base, "kind": "error", "quantity": q, "cycle": cyc, "unit": "V", "value": v})
-                rows.append({**base, "kind": "error", "quantity": "residual_lag1_autocorrelation", "cycle": cyc,
-                             "unit": "1", "value": _lag1(e)})
-                d_ocv = resp.OCV - df["OCV_V"].to_numpy()
-                rows.append({**base, "kind": "ocv", "quantity": "ocv_rms_vs_pybamm_bulk", "cycle": cyc, "unit": "V",
-                             "value": float(np.sqrt(np.mean(d_ocv ** 2)))})
-        for n in pairs:
-            if n - 1 in pairs:
-                for cyc in (fc, hc):
-                    for q in ("rms_error", "peak_error"):
-                        rows.append({"peer": peer, "n_rc": n, "kind": "gain", "quantity": q.replace("error", "error_reduction"),
-                                     "cycle": cyc, "unit": "%",
-                                     "value": 100.0 * (1.0 - errs[(n, cyc)][q] / errs[(n - 1, cyc)][q])})
+        for ocv in s["ocv_models"]:
+            rows += _fits(fd, hd, Q, soc0, ocv, pairs, s, chen, runs[peer], peer)
     table = pd.DataFrame(rows)
     for c in TABLE_COLUMNS:
         if c not in table.columns:
@@ -271,7 +296,8 @@ def compute(p, s: dict) -> tuple[pd.DataFrame, dict]:
 def figure(runs: dict, s: dict):
     peer = s["peers"][0]
     r = runs[peer]
-    pairs = sorted(n for n in r if isinstance(n, int))
+    ocv = s["ocv_models"][0]
+    pairs = sorted(k[1] for k in r if isinstance(k, tuple) and k[0] == ocv)
     fig, axes = new_figure(2, 2, size=(13, 7.5), layout=None, sharex="col")
     fig.subplots_adjust(left=0.07, right=0.985, bottom=0.08, top=0.92, wspace=0.18, hspace=0.08)
     for col, (cyc, data_key) in enumerate(((s["fit_cycle"], "fit_data"), (s["held_out_cycle"], "held_data"))):
@@ -280,7 +306,7 @@ def figure(runs: dict, s: dict):
         ax_v, ax_e = axes[0, col], axes[1, col]
         ax_v.plot(t, df["V_V"], "k", lw=1.0, label=f"PyBaMM {PEERS[peer]}")
         for k, n in enumerate(pairs):
-            cf, held = r[n]
+            cf, held = r[(ocv, n)]
             resp = cf.response if data_key == "fit_data" else held
             e = resp.Vterm - df["V_V"].to_numpy()
             lab = f"{n} RC" + (" (fitted here)" if data_key == "fit_data" else " (held out)")
@@ -294,7 +320,7 @@ def figure(runs: dict, s: dict):
         for a in (ax_v, ax_e):
             a.grid(True, alpha=0.3)
             a.legend(fontsize=8, loc="lower left")
-    fig.suptitle(f"Thevenin cell fitted to PyBaMM's {PEERS[peer]} Chen2020 cell (one cell of the Bolt pack)")
+    fig.suptitle(f"Thevenin cell ({ocv} OCV) fitted to PyBaMM's {PEERS[peer]} Chen2020 cell (one cell of the Bolt pack)")
     return fig
 
 

@@ -31,7 +31,7 @@ try:
 except ImportError:  # running plain `pytest` without an installed project
     sys.path.insert(0, str(ROOT))
     import model
-from model.cell import affine_ocv, fit_cell, simulate_cell
+from model.cell import affine_ocv, fit_cell, polynomial_ocv, simulate_cell
 from model.subsystems import battery, nonlinear_battery
 from studies import battery_fit as bf
 from studies.settings import ConfigError, load_ocv, load_parameters
@@ -111,17 +111,19 @@ def udds():
     return bf.load_peer(bf.DATA / "udds_dfn.csv")
 
 
-@pytest.mark.parametrize("n,truth", [
-    (1, {"E0": 3.95, "E1": 1.0, "Rs": 0.03, "Rth": 0.016, "Cth": 2000.0}),
-    (2, {"E0": 3.95, "E1": 1.0, "Rs": 0.03, "R1": 0.008, "C1": 2000.0, "R2": 0.013, "C2": 8000.0}),
+@pytest.mark.parametrize("n,ocv,truth", [
+    (1, "affine", {"E0": 3.95, "E1": 1.0, "Rs": 0.03, "Rth": 0.016, "Cth": 2000.0}),
+    (2, "affine", {"E0": 3.95, "E1": 1.0, "Rs": 0.03, "R1": 0.008, "C1": 2000.0, "R2": 0.013, "C2": 8000.0}),
+    (1, "quadratic", {"E0": 3.95, "E1": 1.0, "E2": -3.0, "Rs": 0.03, "Rth": 0.016, "Cth": 2000.0}),
 ])
-def test_fit_recovers_known_parameters_from_noise_free_data(udds, n, truth):
+def test_fit_recovers_known_parameters_from_noise_free_data(udds, n, ocv, truth):
     t, i = udds["t_s"].to_numpy(), udds["I_A"].to_numpy()
     Q = 5.153 * 3600
+    m = 3 if ocv == "quadratic" else 2
     th = list(truth.values())
-    V = simulate_cell(th[2], th[3::2], th[4::2], Q, t, i, affine_ocv(th[0], th[1], 0.7), 0.7).Vterm
-    prev = fit_cell(t, i, V, 1, Q, 0.7) if n == 2 else None
-    f = fit_cell(t, i, V, n, Q, 0.7, start=prev).fit
+    V = simulate_cell(th[m], th[m + 1::2], th[m + 2::2], Q, t, i, polynomial_ocv(th[:m], 0.7), 0.7).Vterm
+    prev = fit_cell(t, i, V, 1, Q, 0.7, ocv=ocv) if n == 2 else None
+    f = fit_cell(t, i, V, n, Q, 0.7, ocv=ocv, start=prev).fit
     assert f.names == tuple(truth)
     rel = np.abs(f.estimate / np.array(th) - 1.0)
     assert np.max(rel) <= 1e-6, dict(zip(f.names, rel))
@@ -150,36 +152,54 @@ def _rows(table, **kw):
 def test_second_pair_never_worse_on_the_fitting_cycle(study):
     s, table, _ = study
     for peer in s["peers"]:
-        err = _rows(table, peer=peer, kind="error", quantity="rms_error", cycle=s["fit_cycle"]).set_index("n_rc")["value"]
-        assert err[2] <= err[1]
-        gain = _rows(table, peer=peer, kind="gain", quantity="rms_error_reduction", cycle=s["fit_cycle"])
-        assert float(gain["value"].iloc[0]) == pytest.approx(100 * (1 - err[2] / err[1]), rel=1e-12)
+        for ocv in s["ocv_models"]:
+            err = _rows(table, peer=peer, ocv=ocv, kind="error", quantity="rms_error",
+                        cycle=s["fit_cycle"]).set_index("n_rc")["value"]
+            assert err[2] <= err[1]
+            gain = _rows(table, peer=peer, ocv=ocv, kind="gain", quantity="rms_error_reduction", cycle=s["fit_cycle"])
+            assert float(gain["value"].iloc[0]) == pytest.approx(100 * (1 - err[2] / err[1]), rel=1e-12)
+
+
+def _rc_ss(R, C, Qnom):
+    """The cell's linear part as a StateSpace: states [v_1..v_n, SOC], input i, outputs [SOC, sum v]."""
+    n = len(R)
+    A = np.diag(np.r_[[-1.0 / (r * c) for r, c in zip(R, C)], 0.0])
+    B = np.r_[[1.0 / c for c in C], -1.0 / Qnom][:, None]
+    Cm = np.vstack([np.r_[np.zeros(n), 1.0], np.r_[np.ones(n), 0.0]])
+    return ct.ss(A, B, Cm, np.zeros((2, 1)))
 
 
 def test_held_out_errors_are_what_the_table_says(study):
-    """Recompute from the table's parameters with a different simulator (model.simulate of a StateSpace)."""
+    """Recompute from the table's parameters with a different simulator (model.simulate of the linear part,
+    the OCV polynomial applied to its SOC)."""
     s, table, _ = study
     hc, fc = s["held_out_cycle"], s["fit_cycle"]
+    checked = 0
     for peer in s["peers"]:
         fd = pd.read_csv(bf.DATA / f"{fc}_{peer}.csv")
         hd = pd.read_csv(bf.DATA / f"{hc}_{peer}.csv")
         Q = 3600 * (fd["Q_Ah"].iloc[-1] - fd["Q_Ah"].iloc[0]) / (fd["SOC"].iloc[0] - fd["SOC"].iloc[-1])
         soc_ref = fd["SOC"].iloc[0]
-        for n in s["rc_pairs"]:
-            par = _rows(table, peer=peer, n_rc=n, kind="parameter").set_index("quantity")["value"]
-            R = [par["Rth"]] if n == 1 else [par[f"R{j}"] for j in range(1, n + 1)]
-            C = [par["Cth"]] if n == 1 else [par[f"C{j}"] for j in range(1, n + 1)]
-            t, i = hd["t_s"].to_numpy(), hd["I_A"].to_numpy()
-            sim = model.simulate(_ss(par["Rs"], R, C, Q, par["E0"], par["E1"], soc_ref), t,
-                                 np.column_stack([i, np.ones(t.size)]), np.r_[np.zeros(n), hd["SOC"].iloc[0]])
-            e = sim.y[:, 0] - hd["V_V"].to_numpy()
-            err = _rows(table, peer=peer, n_rc=n, kind="error", cycle=hc).set_index("quantity")["value"]
-            # the table's parameters are the fit's to 15 digits: the recomputed errors agree far below 1 nV
-            assert np.sqrt(np.mean(e ** 2)) == pytest.approx(err["rms_error"], rel=1e-6, abs=1e-10)
-            assert np.max(np.abs(e)) == pytest.approx(err["peak_error"], rel=1e-6, abs=1e-10)
-            # and the held-out cycle is a real test: its error exceeds the fitting cycle's
-            fit_err = _rows(table, peer=peer, n_rc=n, kind="error", cycle=fc, quantity="rms_error")["value"].iloc[0]
-            assert err["rms_error"] > fit_err
+        for ocv in s["ocv_models"]:
+            for n in s["rc_pairs"]:
+                par = _rows(table, peer=peer, ocv=ocv, n_rc=n, kind="parameter").set_index("quantity")["value"]
+                R = [par["Rth"]] if n == 1 else [par[f"R{j}"] for j in range(1, n + 1)]
+                C = [par["Cth"]] if n == 1 else [par[f"C{j}"] for j in range(1, n + 1)]
+                t, i = hd["t_s"].to_numpy(), hd["I_A"].to_numpy()
+                sim = model.simulate(_rc_ss(R, C, Q), t, i[:, None], np.r_[np.zeros(n), hd["SOC"].iloc[0]])
+                x = sim.y[:, 0] - soc_ref
+                E = par["E0"] + par["E1"] * x + (par["E2"] * x ** 2 if "E2" in par else 0.0)
+                e = E - sim.y[:, 1] - par["Rs"] * i - hd["V_V"].to_numpy()
+                err = _rows(table, peer=peer, ocv=ocv, n_rc=n, kind="error", cycle=hc).set_index("quantity")["value"]
+                # the table's parameters are the fit's to 15 digits: the recomputed errors agree to ~1e-9
+                assert np.sqrt(np.mean(e ** 2)) == pytest.approx(err["rms_error"], rel=1e-6, abs=1e-10)
+                assert np.max(np.abs(e)) == pytest.approx(err["peak_error"], rel=1e-6, abs=1e-10)
+                # and the held-out cycle is a real test: its error exceeds the fitting cycle's
+                fit_err = _rows(table, peer=peer, ocv=ocv, n_rc=n, kind="error", cycle=fc,
+                                quantity="rms_error")["value"].iloc[0]
+                assert err["rms_error"] > fit_err
+                checked += 1
+    assert checked == len(s["peers"]) * len(s["ocv_models"]) * len(s["rc_pairs"])
 
 
 def test_table_contract(study):
@@ -190,8 +210,37 @@ def test_table_contract(study):
     chen = load_ocv(bf.CELL_OCV)
     e0 = par[par["quantity"] == "E0"]
     assert np.allclose(e0["chen2020"], float(chen(0.7)), rtol=1e-12)
+    assert np.allclose(par[par["quantity"] == "E1"]["chen2020"], float(chen.slope(0.7)), rtol=1e-12)
     # the fitted OCV intercept is within 1 mV of PyBaMM's OCV at the start of the cycle
     assert np.all(np.abs(e0["value"] - e0["chen2020"]) < 1e-3)
+
+
+def test_quadratic_ocv_fits_better_and_extrapolates_worse(study):
+    """The judgement call behind the affine OCV (docs/battery_fit.md): over UDDS's 1 % of SOC the quadratic
+    term is set by the dynamics the pairs miss -- the wrong sign against PyBaMM's own OCV curvature -- so it
+    lowers the fitting error and raises the held-out one."""
+    s, table, _ = study
+    fc, hc = s["fit_cycle"], s["held_out_cycle"]
+    for peer in s["peers"]:
+        for n in s["rc_pairs"]:
+            rms = {(o, c): _rows(table, peer=peer, ocv=o, n_rc=n, kind="error", quantity="rms_error",
+                                 cycle=c)["value"].iloc[0] for o in ("affine", "quadratic") for c in (fc, hc)}
+            assert rms[("quadratic", fc)] <= rms[("affine", fc)]
+            assert rms[("quadratic", hc)] > rms[("affine", hc)]
+            e2 = _rows(table, peer=peer, ocv="quadratic", n_rc=n, quantity="E2").iloc[0]
+            assert np.sign(e2["value"]) != np.sign(e2["chen2020"])
+
+
+def test_docs_results_table_is_the_computed_one(study):
+    s, table, _ = study
+    text = (ROOT / "docs" / "battery_fit.md").read_text()
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and ln.count("|") == 7 and "---" not in ln
+            and not ln.startswith("| peer")]
+    assert len(rows) == len(s["peers"]) * len(s["ocv_models"]) * len(s["rc_pairs"]) * 2
+    for ln in rows:
+        peer, ocv, n, cyc, rms, peak = [c.strip() for c in ln.strip("|").split("|")]
+        err = _rows(table, peer=peer, ocv=ocv, n_rc=int(n), kind="error", cycle=cyc).set_index("quantity")["value"]
+        assert rms == f"{1e3 * err['rms_error']:.2f}" and peak == f"{1e3 * err['peak_error']:.2f}", ln
 
 
 def _write(tmp_path, df, name="bad.csv"):
@@ -217,9 +266,12 @@ def test_bad_data_files_name_the_column_and_row(tmp_path, udds):
 
 
 def test_bad_settings():
-    s = {"peers": ["dfn"], "fit_cycle": "udds", "held_out_cycle": "udds", "rc_pairs": [1, 2], "level": 0.95}
+    s = {"peers": ["dfn"], "fit_cycle": "udds", "held_out_cycle": "udds", "rc_pairs": [1, 2],
+         "ocv_models": ["affine"], "level": 0.95}
     with pytest.raises(ConfigError, match="held_out_cycle"):
         bf.check_settings(s)
+    with pytest.raises(ConfigError, match="rc_pairs"):
+        bf.check_settings({**s, "held_out_cycle": "hwfet", "rc_pairs": [1, 1]})
 
 
 def _tool():
