@@ -102,13 +102,15 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             f"The Thevenin cell (`model.cell`, affine OCV over the visited SOC window) fitted by least squares "
             f"(`model.identify.fit`) to the terminal voltage of PyBaMM's Chen2020 cell (`data/pybamm/`, SPMe and DFN) "
             f"under the Bolt's {s['fit_cycle'].upper()} battery current scaled to one cell, then run unchanged on "
-            f"the held-out {s['held_out_cycle'].upper()} cycle. Voltage errors (RMS and peak):", "",
+            f"the held-out {s['held_out_cycle'].upper()} cycle. The `quadratic` rows are the check of the affine OCV: "
+            "a curvature term fitted to the cycle lowers its error and raises the held-out one "
+            "(`docs/battery_fit.md`). Voltage errors (RMS and peak):", "",
             md_table(piv), "",
             "What the added RC pair gains (% of the error with one pair fewer):", "", md_table(gain), "",
             f"Fitted values ({main_ocv} OCV) with 95 % Jacobian intervals (white-noise intervals on a misfit that "
             "is model error, so narrower than any real uncertainty; `chen2020`: PyBaMM's OCV table at the initial "
             "SOC):", "",
-            md_table(par, digits=5), "", "![battery fit](figures/battery_fit.png)", ""]
+            md_table(par, digits=6), "", "![battery fit](figures/battery_fit.png)", ""]
 
 
 STUDY = registry.Study(

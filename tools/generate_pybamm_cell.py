@@ -200,7 +200,7 @@ charge (negative-electrode average stoichiometry between its 0 % and 100 % value
   below it in `t_eval`, so IDAKLU stops and restarts at each jump. Values are read 1e-9 s after `t_k`: at the
   restart point itself the DFN's potentials (algebraic variables) are still those of the previous current.
 
-**Regenerate**: `python tools/generate_pybamm_cell.py` (about 20 s: two closed-loop drive cycles and four
+**Regenerate**: `python tools/generate_pybamm_cell.py` (20-40 s: two closed-loop drive cycles and four
 PyBaMM solves); `python tools/generate_pybamm_cell.py --check` regenerates in memory and compares with these
 files (the current to 1e-9 A, voltages to 2e-6 V); `tests/test_battery_fit.py` does that for `hwfet_spme.csv`
 when PyBaMM is installed.
