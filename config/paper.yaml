@@ -61,3 +61,20 @@ studies:
   drive_cycles:                    # issue 12: closed loop on regulatory cycles (studies/drive_cycles.py)
     vehicles: [bolt]               # config/vehicles/<name>.yaml; also: model3
     cycles: [udds]                 # data/cycles/<name>.csv; also: hwfet (all four: ~17 s, over the default budget)
+  identification:                  # issue 13: parameters back from synthetic measurements (studies/identification.py)
+    horizon_s: 120.0               # record length; dt_s 0.01 (100 Hz)
+    dt_s: 0.01
+    seed: 20261216
+    SOC0: 0.9
+    T_load_low_Nm: 20.0            # square wave (excites the 200 s RC mode) ...
+    T_load_high_Nm: 80.0
+    square_period_s: 60.0
+    prbs_amplitude_Nm: 20.0        # ... plus a PRBS (the 8 and 82 rad/s drivetrain modes)
+    prbs_clock_s: 0.2
+    noise: {Vterm_V: 0.1, ia_A: 0.5, wm_rad_s: 0.1, SOC: 1.0e-4}          # sensor noise, standard deviation
+    resolution: {Vterm_V: 0.01, ia_A: 0.01, wm_rad_s: 0.001, SOC: 1.0e-6}  # recorded to these steps
+    start_factor: 1.3              # the search starts 30 % off the truth
+    short_window_start_s: 45.0     # the short_wm case: wm only over this window
+    short_window_s: 10.0
+    level: 0.95
+    formulation: paper

@@ -168,3 +168,47 @@ properties:
             minItems: 1
             items: {enum: [udds, hwfet]}
             default: [udds]
+      identification:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "parameter identification from synthetic measurements (studies/identification.py); every key has a default"
+        properties:
+          horizon_s: {$ref: "#/definitions/pos", default: 120.0, description: "length of the synthetic record [s]"}
+          dt_s: {$ref: "#/definitions/pos", default: 0.01, description: "sample interval [s]"}
+          seed: {type: integer, minimum: 0, default: 20261216, description: "random stream: PRBS, then the noise"}
+          SOC0: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.9,
+                 description: "SOC at the start of the record (inside (0, 1): a bound would stop the interval)"}
+          T_load_low_Nm: {$ref: "#/definitions/num", default: 20.0}
+          T_load_high_Nm: {$ref: "#/definitions/num", default: 80.0}
+          square_period_s: {$ref: "#/definitions/pos", default: 60.0}
+          prbs_amplitude_Nm: {$ref: "#/definitions/nonneg", default: 20.0}
+          prbs_clock_s: {$ref: "#/definitions/pos", default: 0.2}
+          noise:
+            type: object
+            additionalProperties: false
+            default: {Vterm_V: 0.1, ia_A: 0.5, wm_rad_s: 0.1, SOC: 1.0e-4}
+            required: [Vterm_V, ia_A, wm_rad_s, SOC]
+            description: "standard deviation of each sensor's white noise, in the signal's unit"
+            properties:
+              Vterm_V: {$ref: "#/definitions/pos"}
+              ia_A: {$ref: "#/definitions/pos"}
+              wm_rad_s: {$ref: "#/definitions/pos"}
+              SOC: {$ref: "#/definitions/pos"}
+          resolution:
+            type: object
+            additionalProperties: false
+            default: {Vterm_V: 0.01, ia_A: 0.01, wm_rad_s: 0.001, SOC: 1.0e-6}
+            required: [Vterm_V, ia_A, wm_rad_s, SOC]
+            description: "rounding step of each recorded signal, in the signal's unit"
+            properties:
+              Vterm_V: {$ref: "#/definitions/pos"}
+              ia_A: {$ref: "#/definitions/pos"}
+              wm_rad_s: {$ref: "#/definitions/pos"}
+              SOC: {$ref: "#/definitions/pos"}
+          start_factor: {type: number, minimum: 1, default: 1.3,
+                         description: "the search starts at the true values times / divided by this"}
+          short_window_start_s: {$ref: "#/definitions/nonneg", default: 45.0}
+          short_window_s: {$ref: "#/definitions/pos", default: 10.0}
+          level: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}
+          formulation: {enum: [paper, thevenin], default: paper}

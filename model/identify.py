@@ -36,13 +36,23 @@ Method (judgement calls, also in docs/identification.md)
      is exactly zero (the residuals do not depend on the parameter) is in the null space;
   2. *practical rule*: the relative half-width of its interval, ``(ci_high - ci_low) / (2 |estimate|)``, is at
      most ``max_rel_halfwidth`` (default 0.5, i.e. the data pin the parameter to within +-50 % at ``level``);
-     ``None`` switches this rule off (for a linear parameter whose true value may be 0);
+     ``None`` switches this rule off, a sequence sets it per parameter (``None``/NaN entries: off), e.g. for
+     a linear parameter whose true value may be 0 or a nuisance parameter such as an initial state;
   3. the solver converged (``success``) and the parameter is not at an active bound (the Jacobian interval
-     assumes an interior minimum).
+     assumes an interior minimum);
+  4. *linearisation rule*: the Jacobian interval is only as good as the quadratic model of the cost over it.
+     Along the linearised profile direction of the parameter, ``d = q C_z e_i / sqrt(C_z,ii)`` (the parameter
+     moved to an end of its interval, the others to their conditional optimum), that model predicts a rise of
+     the sum of squares of exactly ``q^2 s^2``; the actual rise is computed at both ends (2 residual
+     evaluations per parameter) and their ratio to the prediction, ``linearity``, must lie within
+     ``[1/linearity_tol, linearity_tol]`` (default 2).  This catches a minimum on a curved valley where the
+     local Jacobian looks confident but the data do not determine the parameter (e.g. an RC time constant
+     fitted to noise in a window much shorter than it); ``check_linearity=False`` skips it.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -54,7 +64,7 @@ import scipy.stats
 __all__ = ["Fit", "fit", "RANK_RTOL", "NULL_TOL", "MAX_REL_HALFWIDTH"]
 
 #: Defaults of the identifiability rule (see the module docstring).
-RANK_RTOL, NULL_TOL, MAX_REL_HALFWIDTH = 1e-6, 0.01, 0.5
+RANK_RTOL, NULL_TOL, MAX_REL_HALFWIDTH, LINEARITY_TOL = 1e-6, 0.01, 0.5, 2.0
 
 
 @dataclass(frozen=True)
@@ -82,6 +92,8 @@ class Fit:
     singular_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: the (weighted) residual vector at the estimate
     residuals: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    #: rule 4: actual / predicted rise of the sum of squares at the worse interval end (NaN: not checked)
+    linearity: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __getitem__(self, name: str) -> float:
         """The estimate of one parameter by name."""
@@ -89,7 +101,7 @@ class Fit:
 
     def table(self) -> pd.DataFrame:
         """One row per parameter: ``parameter, estimate, ci_low, ci_high, identifiable, std, rel_halfwidth,
-        reason``."""
+        linearity, reason``."""
         n = len(self.names)
         return pd.DataFrame({
             "parameter": list(self.names),
@@ -100,6 +112,7 @@ class Fit:
             "std": np.asarray(self.std, float),
             "rel_halfwidth": (np.asarray(self.rel_halfwidth, float) if len(self.rel_halfwidth) == n
                               else np.full(n, np.nan)),
+            "linearity": np.asarray(self.linearity, float) if len(self.linearity) == n else np.full(n, np.nan),
             "reason": list(self.reason) if len(self.reason) == n else [""] * n,
         })
 
@@ -118,7 +131,7 @@ def _as_vector(value, n: int, what: str, default: float) -> np.ndarray:
 def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0, lower=None, upper=None, *,
         level: float = 0.95, sigma: float | None = None, log_scale=True,
         rank_rtol: float = RANK_RTOL, null_tol: float = NULL_TOL,
-        max_rel_halfwidth: float | None = MAX_REL_HALFWIDTH,
+        max_rel_halfwidth=MAX_REL_HALFWIDTH, check_linearity: bool = True, linearity_tol: float = LINEARITY_TOL,
         **least_squares_kwargs) -> Fit:
     """Least-squares estimate of ``names`` from ``residuals(theta)`` with intervals and identifiability.
 
@@ -207,9 +220,9 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
     finite_cols = np.all(np.isfinite(J), axis=0)
     zero = (norms == 0.0) | ~finite_cols
     Jn = np.where(zero, 0.0, J / np.where(zero, 1.0, norms))
-    U, sv, Vt = np.linalg.svd(Jn, full_matrices=True)
-    sv_full = np.zeros(n)
-    sv_full[:sv.size] = sv
+    if m < n:                                    # zero rows add no information and give n singular values
+        Jn = np.vstack([Jn, np.zeros((n - m, n))])
+    _, sv_full, Vt = np.linalg.svd(Jn, full_matrices=False)     # thin: never an m x m matrix
     smax = sv_full.max() if sv_full.size else 0.0
     keep = sv_full > rank_rtol * smax if smax > 0 else np.zeros(n, bool)
     V = Vt.T                                     # columns: right singular vectors
@@ -232,6 +245,11 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
         rel_hw = np.where(structural, np.inf, (ci_high - ci_low) / (2.0 * np.abs(theta)))
     rel_hw = np.where(np.isnan(rel_hw), np.inf, rel_hw)
 
+    if max_rel_halfwidth is None:
+        rel_limit = np.full(n, np.nan)
+    else:
+        rel_limit = np.array([np.nan if v is None else float(v) for v in
+                              np.broadcast_to(np.asarray(max_rel_halfwidth, dtype=object), (n,))])
     active = np.asarray(res.active_mask, dtype=int) != 0
     reasons = []
     for i in range(n):
@@ -243,13 +261,42 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
                         and np.any(np.abs(V[i, ~keep] * V[j, ~keep]) > null_tol ** 2)]
             why.append("only a combination with " + ", ".join(partners) + " is determined" if partners
                        else "collinear with other parameters")
-        elif max_rel_halfwidth is not None and not rel_hw[i] <= max_rel_halfwidth:
-            why.append(f"interval half-width {rel_hw[i]:.3g} of the estimate > {max_rel_halfwidth:g}")
+        elif np.isfinite(rel_limit[i]) and not rel_hw[i] <= rel_limit[i]:
+            why.append(f"interval half-width {rel_hw[i]:.3g} of the estimate > {rel_limit[i]:g}")
         if active[i]:
             why.append("at a bound")
         if not res.success:
             why.append("solver did not converge")
         reasons.append("; ".join(why))
+
+    # rule 4: the linearisation must hold over the interval.  Along the linearised profile direction of
+    # parameter i, d = q Cz e_i / sqrt(Cz_ii) (z_i moves to its interval end, the others to their conditional
+    # optimum), the quadratic model predicts a rise of the sum of squares of exactly q^2 s^2; the actual rise
+    # at both ends, divided by that, is `linearity` (1 for a model linear in z).
+    linearity = np.full(n, np.nan)
+    if check_linearity:
+        S0 = float(r @ r)
+        for i in range(n):
+            if reasons[i] or not Cz[i, i] > 0:
+                continue
+            d = q * Cz[:, i] / np.sqrt(Cz[i, i])
+            ratios = []
+            for sign in (1.0, -1.0):
+                step = sign * d
+                room = np.where(step > 0, (zhi - z) / np.where(step > 0, step, 1.0),
+                                np.where(step < 0, (zlo - z) / np.where(step < 0, step, 1.0), np.inf))
+                alpha = min(1.0, 0.999 * float(np.min(room)))
+                if not alpha > 0:
+                    continue
+                ri = fun(z + alpha * step)
+                rise = float(ri @ ri) - S0 if np.all(np.isfinite(ri)) else np.inf
+                ratios.append(rise / (alpha ** 2 * q ** 2 * s2))
+            if ratios:
+                worst = max(ratios, key=lambda v: abs(np.log(v)) if v > 0 else np.inf)
+                linearity[i] = worst
+                if not (1.0 / linearity_tol <= worst <= linearity_tol):
+                    reasons[i] = (f"nonlinear over its interval: the cost rises {worst:.3g} x the linear "
+                                  f"prediction at an end (allowed 1/{linearity_tol:g} to {linearity_tol:g})")
     ident = np.array([w == "" for w in reasons], dtype=bool)
 
     nanmask = ~ident
@@ -262,4 +309,226 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
     return Fit(names=names, estimate=theta, std=std, ci_low=ci_low, ci_high=ci_high, identifiable=ident,
                covariance=cov, residual_rms=float(np.sqrt(np.mean(r ** 2))), dof=int(dof), level=float(level),
                success=bool(res.success), message=str(res.message), nfev=int(nfev),
-               rel_halfwidth=rel_hw, reason=tuple(reasons), singular_values=sv_full, residuals=r)
+               rel_halfwidth=rel_hw, reason=tuple(reasons), singular_values=sv_full, residuals=r,
+               linearity=linearity)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The unified powertrain model as a residual function (used by studies.identify and studies.identification)
+
+#: Parameters of the unified model that :func:`fit_powertrain` can estimate (``Voc`` is an input, not estimated).
+PARAMETERS = ("Rs", "Rth", "Cth", "Ra", "La", "Kt", "Kv", "Jeq", "Beq", "Qnom_Ah")
+#: Measurable signals (outputs of ``model.unified(p, formulation, extended=True)``) and their CSV columns.
+SIGNALS = {"Vterm": "Vterm_V", "ia": "ia_A", "wm": "wm_rad_s", "SOC": "SOC"}
+#: Nuisance parameters estimated beside the physical ones: the initial SOC (when SOC is measured) and, with
+#: ``initial="free"``, the initial states ``Vc`` (in the formulation's convention), ``ia`` and ``wm``.
+SOC0 = "SOC0"
+FREE_STATES = {"Vc0": "Vc", "ia0": "ia", "wm0": "wm"}
+NUISANCE = (SOC0, *FREE_STATES)
+#: How the initial state is chosen (:func:`initial_state`).
+INITIAL = ("equilibrium", "free")
+#: The search box of :func:`fit_powertrain`: this many decades either side of the start.
+SEARCH_DECADES = 3.0
+#: The residual returned where the model cannot be evaluated (no equilibrium, overflow): the step is rejected.
+PENALTY = 1e8
+
+
+def default_parameters(signals) -> tuple[str, ...]:
+    """The default unknowns: every battery and drivetrain parameter but ``Voc``; ``Qnom_Ah`` only when SOC is
+    measured (nothing else depends on it)."""
+    return tuple(n for n in PARAMETERS if n != "Qnom_Ah" or "SOC" in signals)
+
+
+def noise_scale(y: np.ndarray) -> float:
+    """A model-free estimate of the white-noise standard deviation of a sampled signal: the median absolute
+    deviation of its second differences over ``0.6745 sqrt(6)`` (the second difference of white noise has
+    variance ``6 sigma^2``; the median ignores the samples at steps).  Only the first pass's weights
+    (:func:`fit_powertrain`)."""
+    y = np.asarray(y, float)
+    if y.size < 3:
+        return float("nan")
+    d2 = y[2:] - 2.0 * y[1:-1] + y[:-2]
+    return float(np.median(np.abs(d2 - np.median(d2))) / (0.6744897501960817 * np.sqrt(6.0)))
+
+
+#: The unified model's outputs, in the order of ``model.unified(p, formulation, extended=True)``.
+_OUTPUTS = ("Vc", "ia", "wm", "SOC", "Vterm", "Te")
+
+
+def _system(p, formulation: str):
+    """``model.unified(p, formulation, extended=True)`` as a plain ``StateSpace``, built by the subsystems'
+    matrix builders (:func:`model.modes.unified_batch` on a batch of one: the same equations and wiring,
+    ~10x faster than the composition, which matters at hundreds of evaluations per fit; equal to
+    ``model.unified`` to rounding, tested)."""
+    import control as ct
+
+    from .modes import unified_batch
+    from .statespace import INPUTS, STATES
+
+    values = {**p.battery.to_mapping(), **p.drivetrain.to_mapping()}
+    A, B, C, D = unified_batch({k: np.array([float(v)]) for k, v in values.items()}, formulation, _OUTPUTS)
+    return ct.ss(A[..., 0], B[..., 0], C[..., 0], D[..., 0], states=list(STATES), inputs=list(INPUTS),
+                 outputs=list(_OUTPUTS), name=f"unified_{formulation}")
+
+
+def initial_state(p, u0, formulation: str = "paper", soc0: float | None = None, free: dict | None = None,
+                  sys=None):
+    """The initial state ``[Vc, ia, wm, SOC]`` for the first inputs ``u0 = [Voc, T_load]``.
+
+    ``free`` None: the equilibrium at ``u0`` (:func:`model.equilibrium`: the drive settled at ``T_load[0]``,
+    the RC pair at rest for that current).  ``free = {"Vc0": .., "ia0": .., "wm0": ..}``: those values (a
+    window cut out of a longer record, where the states carry the history before it).  SOC at ``soc0``
+    (default ``p.initial_state.SOC``).  ``sys``: the system of ``p`` if the caller has it.
+    """
+    from .simulate import equilibrium
+
+    sys = _system(p, formulation) if sys is None else sys
+    soc = p.initial_state.SOC if soc0 is None else float(soc0)
+    if free is None:
+        x0, _ = equilibrium(sys, np.asarray(u0, float), {"SOC": soc})
+        return x0
+    names = list(sys.state_labels)
+    x = np.zeros(len(names))
+    for key, state in FREE_STATES.items():
+        x[names.index(state)] = float(free[key])
+    x[names.index("SOC")] = soc
+    return x
+
+
+def predict(p, t, Voc, T_load, signals, formulation: str = "paper", soc0: float | None = None,
+            free: dict | None = None) -> dict:
+    """The model's ``signals`` (names of :data:`SIGNALS`) at the samples ``t`` for the logged inputs.
+
+    Inputs are held constant from one sample to the next (``u[k]`` on ``[t[k], t[k+1])``: exact zero-order
+    hold, :func:`model.simulate`); initial state from :func:`initial_state`.
+    """
+    from .simulate import simulate
+
+    sys = _system(p, formulation)
+    u = np.column_stack([np.broadcast_to(np.asarray(Voc, float), np.shape(t)),
+                         np.broadcast_to(np.asarray(T_load, float), np.shape(t))])
+    sim = simulate(sys, t, u, initial_state(p, u[0], formulation, soc0, free, sys=sys))
+    return {s: np.asarray(sim[s]) for s in signals}
+
+
+@dataclass(frozen=True)
+class PowertrainFit:
+    """:func:`fit_powertrain`'s result: the :class:`Fit` (physical parameters, then the nuisance ones), the
+    fitted parameter set, the per-signal noise levels used as weights and the model's signals at the estimate."""
+
+    fit: Fit
+    parameters: object                 # model.Parameters at the estimate
+    sigma: dict                        # signal -> standard deviation used as its weight [signal unit]
+    sigma_source: str                  # "given" | "estimated"
+    predicted: dict                    # signal -> model output at the estimate
+    soc0: float
+    free: dict | None                  # the estimated initial states (initial="free"), else None
+    formulation: str
+    initial: str
+
+
+def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulation: str = "paper",
+                   initial: str = "equilibrium", sigma: dict | None = None, level: float = 0.95,
+                   reweight: bool = True, **kwargs) -> PowertrainFit:
+    """Estimate ``params`` (default :func:`default_parameters`) of the unified model from ``measured``
+    (``{signal: samples}``, signals of :data:`SIGNALS`) for the logged inputs ``Voc``, ``T_load`` at ``t``.
+
+    ``p0`` supplies the start of the search and every parameter not estimated.  Residuals are
+    ``(measured - model) / sigma_signal`` stacked over the signals, so signals of different units count by
+    their noise: with ``sigma`` given (``{signal: std}``, e.g. sensor specifications) those are the weights and
+    the intervals take them as known (normal quantile); otherwise a first fit weighs each signal by
+    :func:`noise_scale`, a second one (``reweight``) by the RMS of its own residuals at the first estimate,
+    and the intervals scale by the residual variance (Student t).  Nuisance parameters, estimated and reported
+    after the physical ones (no relative-width rule): ``SOC0`` when SOC is measured, ``Vc0``, ``ia0``, ``wm0``
+    when ``initial="free"`` (:func:`initial_state`).  Keywords go to :func:`fit`.
+    """
+    from .parameters import Parameters
+
+    if formulation not in ("paper", "thevenin"):
+        raise ValueError(f"formulation = {formulation!r}: must be 'paper' or 'thevenin'")
+    if initial not in INITIAL:
+        raise ValueError(f"initial = {initial!r}: must be one of {list(INITIAL)}")
+    signals = tuple(s for s in SIGNALS if s in measured)
+    unknown = [s for s in measured if s not in SIGNALS]
+    if unknown or not signals:
+        raise ValueError(f"measured signals {sorted(measured)}: need at least one of {list(SIGNALS)}"
+                         + (f"; unknown {unknown}" if unknown else ""))
+    params = tuple(default_parameters(signals) if params is None else params)
+    bad = [n for n in params if n not in PARAMETERS]
+    if bad:
+        raise ValueError(f"unknown parameter(s) {bad}: estimable are {list(PARAMETERS)}")
+    if not isinstance(p0, Parameters):
+        raise TypeError("p0: a model.Parameters")
+    t = np.asarray(t, float)
+    Voc = np.broadcast_to(np.asarray(Voc, float), t.shape)
+    T_load = np.broadcast_to(np.asarray(T_load, float), t.shape)
+    y = {s: np.asarray(measured[s], float) for s in signals}
+    flat = {**p0.battery.to_mapping(), **p0.drivetrain.to_mapping()}
+    names = list(params)
+    x0 = [flat[n] for n in params]
+    # the search box: SEARCH_DECADES decades either side of the start (a parameter driven further is not a fit;
+    # it ends at a bound and is reported as such)
+    lower = [v * 10.0 ** -SEARCH_DECADES for v in x0]
+    upper = [v * 10.0 ** SEARCH_DECADES for v in x0]
+    logs, rel = [True] * len(params), [MAX_REL_HALFWIDTH] * len(params)
+    if "SOC" in signals:
+        names.append(SOC0)
+        x0.append(float(np.clip(y["SOC"][0], 1e-9, 1.0 - 1e-9)))
+        lower.append(0.0), upper.append(1.0), logs.append(False), rel.append(None)
+    if initial == "free":                        # start: the equilibrium at the first inputs under p0
+        xeq = initial_state(p0, [Voc[0], T_load[0]], formulation)
+        for key, state in FREE_STATES.items():
+            names.append(key)
+            x0.append(float(xeq[("Vc", "ia", "wm", "SOC").index(state)]))
+            lower.append(-np.inf), upper.append(np.inf), logs.append(False), rel.append(None)
+    names = tuple(names)
+    kwargs.setdefault("max_rel_halfwidth", rel)
+
+    def split(theta):
+        v = dict(zip(names, np.asarray(theta, float)))
+        p = p0.replace(**{n: float(v[n]) for n in params}) if params else p0
+        free = {k: v[k] for k in FREE_STATES} if initial == "free" else None
+        return p, v.get(SOC0), free
+
+    def model_signals(theta):
+        p, soc0, free = split(theta)
+        return predict(p, t, Voc, T_load, signals, formulation, soc0, free)
+
+    m = sum(y[s].size for s in signals)
+
+    def make_residuals(weights):
+        def residuals(theta):
+            try:
+                yhat = model_signals(theta)
+                r = np.concatenate([(y[s] - yhat[s]) / weights[s] for s in signals])
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+                r = None                          # e.g. no equilibrium at an extreme trial point
+            if r is None or not np.all(np.isfinite(r)):
+                return np.full(m, PENALTY)        # a trial step the solver rejects
+            return r
+        return residuals
+
+    if sigma is not None:
+        missing = [s for s in signals if s not in sigma]
+        if missing:
+            raise ValueError(f"sigma: no noise level for the measured signal(s) {missing}")
+        w = {s: float(sigma[s]) for s in signals}
+        f = fit(make_residuals(w), names, x0, lower, upper, level=level, sigma=1.0, log_scale=logs, **kwargs)
+        source = "given"
+    else:
+        w = {s: noise_scale(y[s]) for s in signals}
+        for s in signals:
+            if not (np.isfinite(w[s]) and w[s] > 0):      # noise-free or quantised: 1e-6 of the signal's size
+                w[s] = 1e-6 * max(float(np.ptp(y[s])), float(np.max(np.abs(y[s]))), 1e-12)
+        first = dict(kwargs, check_linearity=False) if reweight else kwargs     # checked on the final fit
+        f = fit(make_residuals(w), names, x0, lower, upper, level=level, log_scale=logs, **first)
+        if reweight:
+            yhat = model_signals(f.estimate)
+            w = {s: max(float(np.sqrt(np.mean((y[s] - yhat[s]) ** 2))), 1e-12 * max(1.0, float(np.ptp(y[s]))))
+                 for s in signals}
+            f = fit(make_residuals(w), names, f.estimate, lower, upper, level=level, log_scale=logs, **kwargs)
+        source = "estimated"
+    p_hat, soc0, free = split(f.estimate)
+    return PowertrainFit(fit=f, parameters=p_hat, sigma=w, sigma_source=source, predicted=model_signals(f.estimate),
+                         soc0=p_hat.initial_state.SOC if soc0 is None else float(soc0), free=free,
+                         formulation=formulation, initial=initial)

@@ -172,6 +172,9 @@ def check_config(config: dict) -> model.Parameters:
         raise ConfigError("studies.monte_carlo.shards", mc["shards"],
                           f"more shards than blocks of {BLOCK} samples ({blocks(mc['samples'])} for samples = "
                           f"{mc['samples']}); use at most {blocks(mc['samples'])}")
+    from studies.identification import check_settings as check_identification
+
+    check_identification(s["identification"])
     for key, (symbol, _unit) in {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}.items():
         values = s["pole_migration"][key]
         for i, v in enumerate(values):
