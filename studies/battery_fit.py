@@ -36,7 +36,8 @@ Choices (also in docs/battery_fit.md):
 ``quantity``, ``cycle`` (the cycle the row is about; parameters: the fitting cycle), ``unit``,
 ``value``, ``ci_low``, ``ci_high`` (95 % interval; parameters only, blank where not identifiable),
 ``identifiable`` (parameters only), ``chen2020`` (PyBaMM's Chen2020 OCV table at ``SOC0``: ``E0``, ``E1``,
-``E2`` rows only).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], ``E2`` [V per unit SOC^2], ``Rs``, ``Rth`` /
+``E2`` rows only), ``reason`` (why a parameter is not identifiable, :func:`model.identify.fit`'s words;
+blank otherwise).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], ``E2`` [V per unit SOC^2], ``Rs``, ``Rth`` /
 ``R1``.. [Ohm], ``Cth`` / ``C1``.. [F] and the derived time constants ``tau_th`` / ``tau1``.. [s]
 (interval by the delta method on the log-parameters' covariance); errors ``rms_error``,
 ``peak_error`` [V] and ``residual_lag1_autocorrelation`` [1]; ``ocv`` row ``ocv_rms_vs_pybamm_bulk``
@@ -70,7 +71,7 @@ DATA_COLUMNS = ("t_s", "I_A", "V_V", "OCV_V", "SOC", "Q_Ah")
 MIN_ROWS = 20
 PEERS = {"spme": "SPMe", "dfn": "DFN"}
 TABLE_COLUMNS = ["peer", "ocv", "n_rc", "kind", "quantity", "cycle", "unit", "value", "ci_low", "ci_high", "identifiable",
-                 "chen2020"]
+                 "chen2020", "reason"]
 
 
 def _not_parameter(df):
@@ -79,6 +80,10 @@ def _not_parameter(df):
 
 def _no_interval(df):
     return (df["kind"] != "parameter") | (df["identifiable"].astype(str).str.lower() == "false")
+
+
+def _no_reason(df):
+    return (df["kind"] != "parameter") | (df["identifiable"].astype(str).str.lower() == "true")
 
 
 def _no_chen(df):
@@ -97,6 +102,10 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     main_ocv = s["ocv_models"][0]
     par = d[(d["kind"] == "parameter") & (d["ocv"] == main_ocv)][["peer", "n_rc", "quantity", "unit", "value", "ci_low",
                                                                   "ci_high", "identifiable", "chen2020"]]
+    flagged = d[(d["kind"] == "parameter") & (d["identifiable"].astype(str).str.lower() == "false")]
+    why = ([f"Not identifiable by `model.identify.fit`'s rules (no interval given): "
+            + "; ".join(f"{r.peer} {r.ocv} {r.n_rc} RC {r.quantity}: {r.reason}" for r in flagged.itertuples()), ""]
+           if len(flagged) else [])
     gain = d[d["kind"] == "gain"][["peer", "ocv", "n_rc", "quantity", "cycle", "value"]]
     return ["## 14. Battery fit against PyBaMM (beyond the paper, issue 13)", "",
             f"The Thevenin cell (`model.cell`, affine OCV over the visited SOC window) fitted by least squares "
@@ -110,7 +119,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             f"Fitted values ({main_ocv} OCV) with 95 % Jacobian intervals (white-noise intervals on a misfit that "
             "is model error, so narrower than any real uncertainty; `chen2020`: PyBaMM's OCV table at the initial "
             "SOC):", "",
-            md_table(par, digits=6), "", "![battery fit](figures/battery_fit.png)", ""]
+            md_table(par, digits=6), "", *why, "![battery fit](figures/battery_fit.png)", ""]
 
 
 STUDY = registry.Study(
@@ -119,7 +128,8 @@ STUDY = registry.Study(
     outputs={
         "table": registry.table("tables/battery_fit.csv", "battery_fit_table", columns=TABLE_COLUMNS,
                                 blanks={"ci_low": _no_interval, "ci_high": _no_interval,
-                                        "identifiable": _not_parameter, "chen2020": _no_chen}),
+                                        "identifiable": _not_parameter, "chen2020": _no_chen,
+                                        "reason": _no_reason}),
         "fig": registry.figure("figures/battery_fit.png", "battery_fit"),
     },
     report=report_section,
@@ -244,10 +254,12 @@ def _fits(fd, hd, Q, soc0, ocv, pairs, s, chen, out, peer) -> list[dict]:
             rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": _unit(name),
                          "value": float(f.estimate[k]), "ci_low": float(f.ci_low[k]) if ident else np.nan,
                          "ci_high": float(f.ci_high[k]) if ident else np.nan, "identifiable": ident,
-                         "chen2020": _chen_value(chen, name, soc0)})
+                         "chen2020": _chen_value(chen, name, soc0),
+                         "reason": "" if ident else (f.reason[k] if len(f.reason) > k else "not identifiable")})
         for name, tau, lo, hi, ok in _taus(cf):
             rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": "s", "value": tau,
-                         "ci_low": lo, "ci_high": hi, "identifiable": ok, "chen2020": np.nan})
+                         "ci_low": lo, "ci_high": hi, "identifiable": ok, "chen2020": np.nan,
+                         "reason": "" if ok else "its R or C is not identifiable"})
         for cyc, resp, df in ((fc, cf.response, fd), (hc, held, hd)):
             e = resp.Vterm - df["V_V"].to_numpy()
             errs[(n, cyc)] = _errors(e)
@@ -291,6 +303,7 @@ def compute(p, s: dict) -> tuple[pd.DataFrame, dict]:
             table[c] = np.nan
     table["identifiable"] = table["identifiable"].astype(object)
     table.loc[table["kind"] != "parameter", "identifiable"] = np.nan
+    table["reason"] = table["reason"].where(table["reason"].astype(str) != "", np.nan)
     return table[TABLE_COLUMNS], runs
 
 

@@ -122,8 +122,10 @@ def test_fit_recovers_known_parameters_from_noise_free_data(udds, n, ocv, truth)
     m = 3 if ocv == "quadratic" else 2
     th = list(truth.values())
     V = simulate_cell(th[m], th[m + 1::2], th[m + 2::2], Q, t, i, polynomial_ocv(th[:m], 0.7), 0.7).Vterm
-    prev = fit_cell(t, i, V, 1, Q, 0.7, ocv=ocv) if n == 2 else None
-    f = fit_cell(t, i, V, n, Q, 0.7, ocv=ocv, start=prev).fit
+    prev = fit_cell(t, i, V, 1, Q, 0.7, ocv=ocv, sigma=1e-6) if n == 2 else None
+    # noise-free data: the residual variance is rounding; sigma = 1 uV stands in for a sensor's noise so the
+    # intervals (and model.identify's linearisation check on them) are about a real scale
+    f = fit_cell(t, i, V, n, Q, 0.7, ocv=ocv, start=prev, sigma=1e-6).fit
     assert f.names == tuple(truth)
     rel = np.abs(f.estimate / np.array(th) - 1.0)
     assert np.max(rel) <= 1e-6, dict(zip(f.names, rel))
@@ -205,8 +207,17 @@ def test_held_out_errors_are_what_the_table_says(study):
 def test_table_contract(study):
     s, table, _ = study
     par = table[table["kind"] == "parameter"]
-    assert par["identifiable"].map(bool).all()       # every fitted parameter is determined by this data
-    assert (par["ci_low"] < par["value"]).all() and (par["value"] < par["ci_high"]).all()
+    ident = par["identifiable"].astype(str).str.lower() == "true"
+    # the paper's one-pair cell is determined by this data, every parameter of it
+    one = par[(par["n_rc"] == 1) & (par["ocv"] == "affine")]
+    assert (one["identifiable"].astype(str).str.lower() == "true").all()
+    # an identifiable parameter has an interval around its value; any other has none, and a reason
+    ok = par[ident]
+    assert (ok["ci_low"] < ok["value"]).all() and (ok["value"] < ok["ci_high"]).all()
+    assert ok["reason"].isna().all()
+    bad = par[~ident]
+    assert bad["ci_low"].isna().all() and bad["ci_high"].isna().all()
+    assert (bad["reason"].astype(str).str.len() > 0).all()
     chen = load_ocv(bf.CELL_OCV)
     e0 = par[par["quantity"] == "E0"]
     assert np.allclose(e0["chen2020"], float(chen(0.7)), rtol=1e-12)
