@@ -175,6 +175,9 @@ def check_config(config: dict) -> model.Parameters:
     from studies.identification import check_settings as check_identification
 
     check_identification(s["identification"])
+    from studies.battery_fit import check_settings as check_battery_fit
+
+    check_battery_fit(s["battery_fit"])
     for key, (symbol, _unit) in {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}.items():
         values = s["pole_migration"][key]
         for i, v in enumerate(values):

@@ -283,6 +283,17 @@ def test_bad_settings():
         bf.check_settings(s)
     with pytest.raises(ConfigError, match="rc_pairs"):
         bf.check_settings({**s, "held_out_cycle": "hwfet", "rc_pairs": [1, 1]})
+    # the pipeline's config check (studies.settings.check_config) applies the same rule, and the schema the rest
+    from studies.settings import check_config, merged_config
+
+    config = merged_config([CONFIG])
+    config["studies"]["battery_fit"]["held_out_cycle"] = "udds"
+    with pytest.raises(ConfigError, match="studies.battery_fit.held_out_cycle"):
+        check_config(config)
+    config = merged_config([CONFIG])
+    config["studies"]["battery_fit"]["peers"] = ["p2d"]
+    with pytest.raises(ConfigError, match="p2d"):
+        check_config(config)
 
 
 def _tool():
