@@ -267,7 +267,7 @@ def figure(data: pd.DataFrame, pf: ident.PowertrainFit, s: dict):
                 ax.set_ylabel(label)
     axes[1, 0].legend(fontsize=8, loc="lower right")
     axes[0, 0].set_title(f"full case: measured vs fitted ({s['horizon_s']:g} s at {s['dt_s']:g} s)")
-    axes[0, 1].set_title(f"zoom {z0:g}-{z0 + 2:g} s (a square-wave step)")
+    axes[0, 1].set_title(f"zoom {z0:g}-{z0 + 2:g} s (square-wave step)", fontsize=10)
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("t [s]")
     return fig

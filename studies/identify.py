@@ -49,7 +49,7 @@ import pandas as pd
 
 from model import identify as ident
 
-__all__ = ["MeasurementError", "REQUIRED", "MEASURED", "MIN_ROWS", "read_measurements", "parse_params",
+__all__ = ["MeasurementError", "OptionError", "REQUIRED", "MEASURED", "MIN_ROWS", "read_measurements", "parse_params",
            "parse_sigma", "estimate", "estimates_table", "main"]
 
 #: Input columns every file needs, and the measured signals' columns (at least one), by signal name.
@@ -75,6 +75,10 @@ class MeasurementError(ValueError):
         super().__init__((", ".join(where) + ": " if where else "") + message)
 
 
+class OptionError(MeasurementError):
+    """A bad command-line option (``--params``, ``--sigma``): its message names the option."""
+
+
 def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
     """The file's columns ``t_s, Voc_V, T_load_Nm`` and the measured ones it has, as floats, validated.
 
@@ -85,9 +89,9 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise MeasurementError(f"{path}: no such file") from None
+        raise MeasurementError("no such file") from None
     except (OSError, UnicodeDecodeError) as e:
-        raise MeasurementError(f"{path}: cannot be read ({e})") from None
+        raise MeasurementError(f"cannot be read ({e})") from None
     kept, lines = [], []                      # data lines and their 1-based line numbers in the file
     for i, line in enumerate(text.splitlines(), start=1):
         if line.strip() == "" or line.lstrip().startswith("#"):
@@ -95,11 +99,11 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
         kept.append(line)
         lines.append(i)
     if not kept:
-        raise MeasurementError(f"{path}: no header line (columns {', '.join(REQUIRED)}, ...)")
+        raise MeasurementError(f"no header line (columns {', '.join(REQUIRED)}, ...)")
     try:
         raw = pd.read_csv(io.StringIO("\n".join(kept)), dtype=str, keep_default_na=False, skipinitialspace=True)
     except (pd.errors.ParserError, ValueError) as e:
-        raise MeasurementError(f"{path}: not a CSV table ({' '.join(str(e).split())})") from None
+        raise MeasurementError(f"not a CSV table ({' '.join(str(e).split())})") from None
     raw.columns = [str(c).strip() for c in raw.columns]
     for col in REQUIRED:
         if col not in raw.columns:
@@ -147,15 +151,15 @@ def parse_params(text: str | None, signals) -> tuple[str, ...]:
         return ident.default_parameters(signals)
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
-        raise MeasurementError(f"--params {text!r}: no parameter names (estimable: {','.join(ident.PARAMETERS)})")
+        raise OptionError(f"--params {text!r}: no parameter names (estimable: {','.join(ident.PARAMETERS)})")
     for n in names:
         if n not in ident.PARAMETERS:
             close = difflib.get_close_matches(n, ident.PARAMETERS, n=1)
             hint = f"did you mean '{close[0]}'? " if close else ""
-            raise MeasurementError(f"--params: unknown parameter {n!r}; {hint}estimable: {','.join(ident.PARAMETERS)}"
+            raise OptionError(f"--params: unknown parameter {n!r}; {hint}estimable: {','.join(ident.PARAMETERS)}"
                                    + (" (Voc is an input: the Voc_V column)" if n == "Voc" else ""))
     if len(set(names)) != len(names):
-        raise MeasurementError(f"--params {text!r}: a parameter is named twice")
+        raise OptionError(f"--params {text!r}: a parameter is named twice")
     return tuple(names)
 
 
@@ -168,17 +172,17 @@ def parse_sigma(text: str | None, columns) -> dict | None:
         col, _, value = item.partition("=")
         col = col.strip()
         if col not in COLUMN_SIGNAL:
-            raise MeasurementError(f"--sigma: {col!r} is not a measured column ({', '.join(MEASURED.values())})")
+            raise OptionError(f"--sigma: {col!r} is not a measured column ({', '.join(MEASURED.values())})")
         try:
             v = float(value)
         except ValueError:
             v = float("nan")
         if not (np.isfinite(v) and v > 0):
-            raise MeasurementError(f"--sigma {col}={value!r}: must be a positive number", column=col)
+            raise OptionError(f"--sigma {col}={value!r}: must be a positive number")
         out[COLUMN_SIGNAL[col]] = v
     missing = [c for c in columns if COLUMN_SIGNAL[c] not in out]
     if missing:
-        raise MeasurementError(f"--sigma: give every measured column, missing {missing}")
+        raise OptionError(f"--sigma: give every measured column, missing {missing}")
     return out
 
 
@@ -209,7 +213,7 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python -m studies.identify",
         description="Estimate the unified model's parameters (Rs, Rth, Cth, Ra, La, Kt, Kv, Jeq, Beq, Qnom_Ah) from "
-                    "measurements by least squares on the simulation, with 95 %% intervals from the Jacobian; a "
+                    "measurements by least squares on the simulation, with 95 % intervals from the Jacobian; a "
                     "parameter the data cannot determine is reported as not identifiable (blank interval). "
                     "Input columns: t_s, Voc_V, T_load_Nm and any of Vterm_V, ia_A, wm_rad_s, SOC ('#' lines are "
                     "comments). Output columns: parameter, estimate, ci_low, ci_high, identifiable, std, "
@@ -262,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"note: ignoring the column(s) {ignored}", file=sys.stderr)
         pf = estimate(df, p0, params, formulation=args.formulation, initial=args.initial, sigma=sigma,
                       level=args.level)
+    except OptionError as err:
+        return _fail(str(err))
     except MeasurementError as err:
         return _fail(f"{args.measurements}: {err}")
     table = estimates_table(pf)

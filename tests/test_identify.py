@@ -146,3 +146,35 @@ def test_coverage_at_stated_rate():
     # two-sided 99.9 % binomial acceptance band for p = 0.95
     lo, hi = scipy.stats.binom.ppf([0.0005, 0.9995], n, 0.95)
     assert np.all((covers >= lo) & (covers <= hi)), (covers, lo, hi)
+
+
+def test_linearity_rule():
+    # y = theta^3 x (linear-scale theta, truth 1): with small noise the quadratic model holds over the interval
+    # (ratio ~1); with large noise the interval (relative half-width ~0.4, under the width rule's 0.5) spans a
+    # range where theta^3 is far from linear: flagged by rule 4 alone
+    x = np.linspace(0.5, 1.5, 40)
+    e = np.random.default_rng(7).standard_normal(x.size)
+    for noise, flagged in ((0.01, False), (6.0, True)):
+        y = x + noise * e
+        f = fit(lambda th: y - x * th[0] ** 3, ["theta"], [1.2], log_scale=False)
+        assert f.identifiable[0] != flagged, (noise, f.reason, f.linearity)
+        if flagged:
+            assert f.rel_halfwidth[0] < 0.5 and "nonlinear" in f.reason[0] and not 0.5 <= f.linearity[0] <= 2.0
+        else:
+            assert abs(f.linearity[0] - 1.0) < 0.05
+
+
+def test_linearity_is_one_for_a_linear_model():
+    X, y = _regression(seed=11)
+    f = fit(lambda th: y - X @ th, ["a", "b"], [1.0, 1.0], log_scale=False)
+    np.testing.assert_allclose(f.linearity, 1.0, atol=1e-6)
+
+
+def test_per_parameter_width_limit():
+    # a parameter whose truth is 0 (linear scale): the relative-width rule is switched off for it only
+    X, y = _regression(seed=12, beta=(0.0, 1.0))
+    f = fit(lambda th: y - X @ th, ["offset", "slope"], [0.5, 0.5], log_scale=False,
+            max_rel_halfwidth=[None, 0.5])
+    assert f.identifiable.all() and f.ci_low[0] < 0.0 < f.ci_high[0]
+    g = fit(lambda th: y - X @ th, ["offset", "slope"], [0.5, 0.5], log_scale=False)
+    assert not g.identifiable[0] and "half-width" in g.reason[0] and g.identifiable[1]
