@@ -132,6 +132,7 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
         level: float = 0.95, sigma: float | None = None, log_scale=True,
         rank_rtol: float = RANK_RTOL, null_tol: float = NULL_TOL,
         max_rel_halfwidth=MAX_REL_HALFWIDTH, check_linearity: bool = True, linearity_tol: float = LINEARITY_TOL,
+        jacobian: str = "central",
         **least_squares_kwargs) -> Fit:
     """Least-squares estimate of ``names`` from ``residuals(theta)`` with intervals and identifiability.
 
@@ -199,18 +200,24 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
     theta = to_theta(z)
     r = fun(z)
 
-    # central-difference Jacobian in the search coordinates
+    # central-difference Jacobian in the search coordinates (jacobian="solver": the solver's own, cheaper)
     h = np.cbrt(np.finfo(float).eps) * np.where(logs, np.maximum(np.abs(z), 1.0),
                                                  np.maximum(np.abs(z), np.abs(z0)))
     h = np.where(h == 0.0, np.cbrt(np.finfo(float).eps), h)
-    J = np.empty((m, n))
-    for i in range(n):
-        zp, zm = z.copy(), z.copy()
-        # stay within the bounds (one-sided at an active bound)
-        up = min(z[i] + h[i], zhi[i])
-        dn = max(z[i] - h[i], zlo[i])
-        zp[i], zm[i] = up, dn
-        J[:, i] = (fun(zp) - fun(zm)) / (up - dn)
+    if jacobian == "solver" and not callable(least_squares_kwargs.get("jac")) and \
+            least_squares_kwargs.get("loss", "linear") == "linear":
+        J = np.asarray(res.jac, dtype=float)
+    elif jacobian in ("central", "solver"):
+        J = np.empty((m, n))
+        for i in range(n):
+            zp, zm = z.copy(), z.copy()
+            # stay within the bounds (one-sided at an active bound)
+            up = min(z[i] + h[i], zhi[i])
+            dn = max(z[i] - h[i], zlo[i])
+            zp[i], zm[i] = up, dn
+            J[:, i] = (fun(zp) - fun(zm)) / (up - dn)
+    else:
+        raise ValueError(f"jacobian = {jacobian!r}: must be 'central' or 'solver'")
 
     s2 = float(sigma) ** 2 if sigma is not None else float(r @ r) / dof
     q = (scipy.stats.t.ppf(0.5 + level / 2, dof) if sigma is None else scipy.stats.norm.ppf(0.5 + level / 2))
@@ -355,6 +362,13 @@ def noise_scale(y: np.ndarray) -> float:
 _OUTPUTS = ("Vc", "ia", "wm", "SOC", "Vterm", "Te")
 
 
+def _values(p) -> dict:
+    """``{symbol: value}`` of the battery and drivetrain parameters of a ``model.Parameters`` (or such a mapping)."""
+    if isinstance(p, dict):
+        return p
+    return {**p.battery.to_mapping(), **p.drivetrain.to_mapping()}
+
+
 def _system(p, formulation: str):
     """``model.unified(p, formulation, extended=True)`` as a plain ``StateSpace``, built by the subsystems'
     matrix builders (:func:`model.modes.unified_batch` on a batch of one: the same equations and wiring,
@@ -365,8 +379,7 @@ def _system(p, formulation: str):
     from .modes import unified_batch
     from .statespace import INPUTS, STATES
 
-    values = {**p.battery.to_mapping(), **p.drivetrain.to_mapping()}
-    A, B, C, D = unified_batch({k: np.array([float(v)]) for k, v in values.items()}, formulation, _OUTPUTS)
+    A, B, C, D = unified_batch({k: np.array([float(v)]) for k, v in _values(p).items()}, formulation, _OUTPUTS)
     return ct.ss(A[..., 0], B[..., 0], C[..., 0], D[..., 0], states=list(STATES), inputs=list(INPUTS),
                  outputs=list(_OUTPUTS), name=f"unified_{formulation}")
 
@@ -383,6 +396,8 @@ def initial_state(p, u0, formulation: str = "paper", soc0: float | None = None, 
     from .simulate import equilibrium
 
     sys = _system(p, formulation) if sys is None else sys
+    if soc0 is None and isinstance(p, dict):
+        raise ValueError("soc0: needed when p is a mapping of values")
     soc = p.initial_state.SOC if soc0 is None else float(soc0)
     if free is None:
         x0, _ = equilibrium(sys, np.asarray(u0, float), {"SOC": soc})
@@ -484,11 +499,15 @@ def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulati
     names = tuple(names)
     kwargs.setdefault("max_rel_halfwidth", rel)
 
+    base = _values(p0)
+
     def split(theta):
+        # the model needs only the values (not a validated model.Parameters: they are positive by construction,
+        # and the final estimate is validated by p0.replace below)
         v = dict(zip(names, np.asarray(theta, float)))
-        p = p0.replace(**{n: float(v[n]) for n in params}) if params else p0
+        p = dict(base, **{n: float(v[n]) for n in params})
         free = {k: v[k] for k in FREE_STATES} if initial == "free" else None
-        return p, v.get(SOC0), free
+        return p, v.get(SOC0, p0.initial_state.SOC), free
 
     def model_signals(theta):
         p, soc0, free = split(theta)
@@ -520,7 +539,8 @@ def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulati
         for s in signals:
             if not (np.isfinite(w[s]) and w[s] > 0):      # noise-free or quantised: 1e-6 of the signal's size
                 w[s] = 1e-6 * max(float(np.ptp(y[s])), float(np.max(np.abs(y[s]))), 1e-12)
-        first = dict(kwargs, check_linearity=False) if reweight else kwargs     # checked on the final fit
+        # the first pass only sets the weights: the solver's Jacobian, no linearisation check
+        first = dict(kwargs, check_linearity=False, jacobian="solver") if reweight else kwargs
         f = fit(make_residuals(w), names, x0, lower, upper, level=level, log_scale=logs, **first)
         if reweight:
             yhat = model_signals(f.estimate)
@@ -528,7 +548,8 @@ def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulati
                  for s in signals}
             f = fit(make_residuals(w), names, f.estimate, lower, upper, level=level, log_scale=logs, **kwargs)
         source = "estimated"
-    p_hat, soc0, free = split(f.estimate)
+    _, soc0, free = split(f.estimate)
+    p_hat = p0.replace(**{n: float(v) for n, v in zip(names, f.estimate) if n in params}) if params else p0
     return PowertrainFit(fit=f, parameters=p_hat, sigma=w, sigma_source=source, predicted=model_signals(f.estimate),
-                         soc0=p_hat.initial_state.SOC if soc0 is None else float(soc0), free=free,
+                         soc0=float(soc0), free=free,
                          formulation=formulation, initial=initial)
