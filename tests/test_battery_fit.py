@@ -310,3 +310,19 @@ def test_regenerated_pybamm_file_matches_the_committed_one():
     files = tool.build(only=["hwfet_spme"])
     assert list(files) == ["data/pybamm/hwfet_spme.csv"]
     assert tool.compare(files, ROOT) == []
+
+
+def test_report_section_prints_the_tables_numbers(study):
+    from studies.settings import merged_config
+
+    s, table, _ = study
+    config = merged_config([CONFIG])
+    lines = bf.report_section({"battery_fit": table}, {"config": config})
+    text = "\n".join(lines)
+    assert lines[0].startswith("## 14. Battery fit")
+    row = _rows(table, peer=s["peers"][0], ocv="affine", n_rc=1, kind="error", quantity="rms_error",
+                cycle=s["held_out_cycle"])
+    assert f"{1e3 * float(row['value'].iloc[0]):.4g}" in text
+    flagged = table[(table["kind"] == "parameter") & (table["identifiable"].astype(str).str.lower() == "false")]
+    for r in flagged.itertuples():                        # every parameter without an interval is named, with why
+        assert f"{r.peer} {r.ocv} {r.n_rc} RC {r.quantity}: {r.reason}" in text
