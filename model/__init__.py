@@ -13,6 +13,8 @@ Start here:
 - :mod:`model.energy`      power, energy and the energy balance
 - :mod:`model.ocv`         open-circuit-voltage curves Voc(SOC) for the nonlinear battery
 - :mod:`model.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
+- :mod:`model.identify`    least-squares parameter identification: Jacobian intervals, identifiability rule,
+                           the unified model as a residual function (``fit_powertrain``)
 """
 
 from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS

@@ -269,7 +269,7 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
             why.append("only a combination with " + ", ".join(partners) + " is determined" if partners
                        else "collinear with other parameters")
         elif np.isfinite(rel_limit[i]) and not rel_hw[i] <= rel_limit[i]:
-            why.append(f"interval half-width {rel_hw[i]:.3g} of the estimate > {rel_limit[i]:g}")
+            why.append(f"interval half-width {rel_hw[i]:.3g} x the estimate > {rel_limit[i]:g}")
         if active[i]:
             why.append("at a bound")
         if not res.success:

@@ -83,10 +83,6 @@ def _identifiable(df):
     return df["identifiable"].astype(str) == "True"
 
 
-def _singular(df):
-    return _not_identifiable(df)
-
-
 def report_section(t: dict, ctx: dict) -> list[str]:
     d = t["identification"]
     s = ctx["config"]["studies"]["identification"]
@@ -112,8 +108,8 @@ STUDY = registry.Study(
                                 columns=["case", "parameter", "true", "estimate", "ci_low", "ci_high", "identifiable",
                                          "covers", "rel_error"],
                                 blanks={"ci_low": _not_identifiable, "ci_high": _not_identifiable,
-                                        "std": _not_identifiable, "rel_halfwidth": _singular,
-                                        "reason": _identifiable}),
+                                        "std": _not_identifiable, "rel_halfwidth": _not_identifiable,
+                                        "linearity": _not_identifiable, "reason": _identifiable}),
         "measurements": registry.table("tables/identification_measurements.csv", "identification_measurements",
                                        columns=["t_s", "Voc_V", "T_load_Nm", "Vterm_V", "ia_A", "wm_rad_s", "SOC"]),
         "fig": registry.figure("figures/identification.png", "identification"),
@@ -232,9 +228,15 @@ def _nuisance_start(pf, p_start, d, s):
     return out
 
 
-def compute(p: model.Parameters, s: dict, seed: int | None = None, cases=CASES):
+def compute(p: model.Parameters, s: dict):
+    """``(table, measurements, fits, sim)`` of the configured run (:func:`run` with the config's seed and every
+    case)."""
+    return run(p, s)
+
+
+def run(p: model.Parameters, s: dict, seed: int | None = None, cases=CASES):
     """``(table, measurements, fits, sim)``: the rows of every case, the measurement frame, the fits by case
-    and the noise-free simulation."""
+    and the noise-free simulation; ``seed`` replaces the config's (the coverage tests), ``cases`` a subset."""
     data, sim = synthesize(p, s, seed)
     parts, fits = [], {}
     for case in cases:

@@ -114,7 +114,7 @@ def test_table_has_no_inf_and_blanks_only_where_flagged(study):
 def _covers_over_seeds(p, s, seeds, cases):
     counts = None
     for seed in seeds:
-        table = st.compute(p, s, seed=seed, cases=cases)[0]
+        table = st.run(p, s, seed=seed, cases=cases)[0]
         assert table["identifiable"].all(), (seed, table[~table["identifiable"]][["parameter", "reason"]])
         c = table.set_index("parameter")["covers"].astype(bool).astype(int)
         counts = c if counts is None else counts + c
@@ -156,5 +156,5 @@ def test_short_wm_flagged_over_seeds(setup):
     would have reported a confident but wrong Rth: the linearisation rule)."""
     p, s = setup
     for seed in range(12):
-        table = st.compute(p, s, seed=seed, cases=st.CASES[2:])[0].set_index("parameter")
+        table = st.run(p, s, seed=seed, cases=st.CASES[2:])[0].set_index("parameter")
         assert not table.loc["Rth", "identifiable"] and not table.loc["Cth", "identifiable"], seed

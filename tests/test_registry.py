@@ -23,7 +23,7 @@ from conftest import REPO, snakemake_env
 from studies import registry
 
 EXPECTED = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "startup", "regen", "bode",
-            "energy_balance", "claims", "monte_carlo", "drive_cycles"]
+            "energy_balance", "claims", "monte_carlo", "drive_cycles", "identification"]
 
 
 def test_discovery_finds_every_study_in_declared_order():
@@ -68,7 +68,7 @@ def test_settings_are_what_the_declaration_reads(paper_config):
 
 def test_declarations_are_consistent():
     paths = registry.outputs()
-    assert len(paths) == len(set(paths)) == 15 + 11 + 8     # tables, figures, logs
+    assert len(paths) == len(set(paths)) == 17 + 12 + 8     # tables, figures, logs
     for study in registry.studies():
         for key, o in study.outputs.items():
             assert key.isidentifier()
@@ -185,7 +185,7 @@ def test_blanks_are_declared_by_the_tables_and_enforced_by_the_check():
     allowed = check.allowed_blanks()
     assert ("poles", "participation_SOC") in allowed and ("claims", "measured") in allowed
     assert {table for table, _ in allowed} == {"poles", "pole_migration", "drivetrain_comparison", "claims",
-                                               "monte_carlo", "monte_carlo_samples"}
+                                               "monte_carlo", "monte_carlo_samples", "identification"}
     c = check.Checker(echo=lambda line: None)
     df = pd.DataFrame({"natural_freq_rad_s": [0.0, 1.0], "damping_ratio": [math.nan, math.nan],
                        "time_constant_s": [math.nan, 1.0]})
