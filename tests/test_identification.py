@@ -158,3 +158,20 @@ def test_short_wm_flagged_over_seeds(setup):
     for seed in range(12):
         table = st.run(p, s, seed=seed, cases=st.CASES[2:])[0].set_index("parameter")
         assert not table.loc["Rth", "identifiable"] and not table.loc["Cth", "identifiable"], seed
+
+
+def test_linearisation_rule_catches_a_confident_wrong_rth(setup):
+    """Seed 5 of the short_wm case: the local Jacobian alone gives Rth a narrow interval that misses the truth
+    (a spurious 20 s time constant fitted in a 10 s window); rule 4 flags it."""
+    p, s = setup
+    data, _ = st.synthesize(p, s, seed=5)
+    t = data["t_s"].to_numpy()
+    a, b = np.searchsorted(t, s["short_window_start_s"] - 1e-9), np.searchsorted(t, s["short_window_start_s"]
+                                                                                  + s["short_window_s"] + 1e-9)
+    d = data.iloc[a:b]
+    args = (st.start_parameters(p, ("Rth", "Cth"), s["start_factor"]), d["t_s"].to_numpy(), d["Voc_V"].to_numpy(),
+            d["T_load_Nm"].to_numpy(), {"wm": d["wm_rad_s"].to_numpy()}, ("Rth", "Cth"))
+    local = ident.fit_powertrain(*args, initial="free", check_linearity=False).fit
+    assert local.identifiable[0] and not local.ci_low[0] <= p.battery.Rth <= local.ci_high[0]
+    checked = ident.fit_powertrain(*args, initial="free").fit
+    assert not checked.identifiable[0] and "nonlinear" in checked.reason[0] and checked.linearity[0] > 2.0
