@@ -23,7 +23,8 @@ from conftest import REPO, snakemake_env
 from studies import registry
 
 EXPECTED = ["poles", "drivetrain_comparison", "pole_migration", "step_load", "startup", "regen", "bode",
-            "energy_balance", "claims", "monte_carlo", "drive_cycles", "linear_validity", "control"]
+            "energy_balance", "claims", "monte_carlo", "drive_cycles", "linear_validity", "control",
+            "identification", "battery_fit"]
 
 
 def test_discovery_finds_every_study_in_declared_order():
@@ -68,7 +69,7 @@ def test_settings_are_what_the_declaration_reads(paper_config):
 
 def test_declarations_are_consistent():
     paths = registry.outputs()
-    assert len(paths) == len(set(paths)) == 19 + 15 + 12     # tables, figures, logs
+    assert len(paths) == len(set(paths)) == 22 + 17 + 12     # tables, figures, logs
     for study in registry.studies():
         for key, o in study.outputs.items():
             assert key.isidentifier()
@@ -186,7 +187,7 @@ def test_blanks_are_declared_by_the_tables_and_enforced_by_the_check():
     assert ("poles", "participation_SOC") in allowed and ("claims", "measured") in allowed
     assert {table for table, _ in allowed} == {"poles", "pole_migration", "drivetrain_comparison", "claims",
                                                "monte_carlo", "monte_carlo_samples", "linear_validity", "control",
-                                               "control_saturation"}
+                                               "control_saturation", "identification", "battery_fit"}
     c = check.Checker(echo=lambda line: None)
     df = pd.DataFrame({"natural_freq_rad_s": [0.0, 1.0], "damping_ratio": [math.nan, math.nan],
                        "time_constant_s": [math.nan, 1.0]})
