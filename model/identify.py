@@ -16,7 +16,8 @@ Method (judgement calls, also in docs/identification.md)
 * **Jacobian at the solution.**  Recomputed by central differences in the search coordinates (step
   ``eps**(1/3) * max(|z|, 1)`` for log parameters -- i.e. a relative step of about 6e-6 -- and
   ``eps**(1/3) * max(|z|, |z0|)`` (1 if both are 0) for linear ones): more accurate than the solver's
-  forward-difference Jacobian, at ``2 n`` extra residual evaluations.
+  forward-difference Jacobian, at ``2 n`` extra residual evaluations (``jacobian="solver"`` takes the solver's
+  own instead: a cheaper, less accurate first pass).
 * **Covariance.**  ``C_z = s^2 (J^T J)^+`` with ``s^2 = sum(r^2) / dof`` (``dof = len(r) - n``) when
   ``sigma`` is None, else ``s^2 = sigma**2`` (the residuals' known standard deviation, 1 if the caller
   already divided by each sensor's sigma).  The pseudo-inverse is taken on the column-normalised Jacobian with
@@ -48,6 +49,15 @@ Method (judgement calls, also in docs/identification.md)
      ``[1/linearity_tol, linearity_tol]`` (default 2).  This catches a minimum on a curved valley where the
      local Jacobian looks confident but the data do not determine the parameter (e.g. an RC time constant
      fitted to noise in a window much shorter than it); ``check_linearity=False`` skips it.
+
+These rules are local (one minimum and its neighbourhood): two separate minima of equal depth are not detected.
+
+The powertrain layer (:func:`fit_powertrain`, :func:`predict`, :func:`initial_state`) turns the unified model
+into such a residual function: ``model.unified`` simulated by ``model.simulate`` (exact zero-order hold of the
+logged inputs), each signal divided by its noise level, physical parameters searched within
+``SEARCH_DECADES`` = 3 decades either side of the start (a parameter that ends at that bound is reported as
+such), a trial point where the model cannot be evaluated (no equilibrium) answered with a large residual
+(``PENALTY``) so that the solver rejects it.
 """
 
 from __future__ import annotations
