@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import control as ct
 import numpy as np
+import scipy.linalg
 import pandas as pd
 import scipy.optimize
 
@@ -85,9 +86,14 @@ def evaluate(realisation, s: np.ndarray) -> np.ndarray:
 
 
 def dc_gain(sys: ct.StateSpace, input: str, output: str) -> float:
-    """Exact DC gain of a channel; ``ValueError`` if a pole at the origin survives."""
+    """Exact DC gain of a channel; ``ValueError`` if a pole at the origin survives.
+
+    The singularity test runs on the diagonally balanced ``A`` (``scipy.linalg.matrix_balance``, a
+    similarity: same eigenvalues): a stiff closed loop (entries ~1e9 beside a ~5e-6 1/s RC pole, e.g.
+    ``La = 1 uH`` with ``Cth = 1e7 F``) is full rank but falls below ``matrix_rank``'s tolerance
+    unbalanced, which would call a slow pole an integrator."""
     A, b, c, d = minimal_channel(sys, input, output)
-    if A.shape[0] and np.linalg.matrix_rank(A) < A.shape[0]:
+    if A.shape[0] and np.linalg.matrix_rank(scipy.linalg.matrix_balance(A, permute=False)[0]) < A.shape[0]:
         raise ValueError(f"{sys.name}: channel {input} -> {output} keeps an integrator; its DC gain is infinite")
     if A.shape[0] == 0:
         return float(d[0, 0])

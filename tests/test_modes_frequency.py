@@ -362,3 +362,28 @@ def test_batched_poles_handles_other_sizes_and_a_triple_root():
     np.testing.assert_allclose(model.batched_poles(A)[0], [-2, -2, -2], atol=1e-4)   # ~eps^(1/3): ill-conditioned
     B = np.diag([-1.0, -3.0])[None]
     np.testing.assert_array_equal(model.batched_poles(B)[0], [-3, -1])
+
+
+
+def test_dc_gain_of_a_stiff_but_regular_closed_loop_is_finite():
+    """The extreme-parameter run (La = 1 uH, Cth = 1e7 F) of the control study: its closed loop has
+    singular values from 7e9 down to 4e-6 (a 5e-6 1/s RC pole beside a 5e5 1/s current loop), below
+    matrix_rank's tolerance unbalanced, so dc_gain called the slow pole an integrator.  Balanced, it
+    is regular; the PI's integral action makes the load -> speed gain 0 (to rounding, against the
+    open plant's -0.11 rad/s per N m), and SOC's integrator is still found."""
+    import scipy.linalg
+
+    from model import control as mc
+    from model.frequency import dc_gain, minimal_channel
+
+    p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
+    s = mc.with_defaults({})
+    a = mc.analyse(p, mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", s), "unified",
+                   300.0, 50.0)
+    A = minimal_channel(a.linear, "T_load", "wm")[0]
+    assert np.linalg.matrix_rank(A) < A.shape[0]                       # what the unbalanced test saw
+    assert np.linalg.matrix_rank(scipy.linalg.matrix_balance(A, permute=False)[0]) == A.shape[0]
+    assert abs(dc_gain(a.linear, "T_load", "wm")) < 1e-9
+    assert dc_gain(model.unified(p), "T_load", "wm") < -1e-3          # the open plant has a speed droop
+    with pytest.raises(ValueError, match="keeps an integrator"):
+        dc_gain(model.unified(p), "T_load", "SOC")
