@@ -294,6 +294,27 @@ def test_study_table_contract_and_numbers():
     assert (table["speed_dip_rad_s"] > 0).all()
 
 
+def _schema_defaults(node: dict) -> dict:
+    out = {}
+    for key, sub in node.get("properties", {}).items():
+        if "properties" in sub:
+            out[key] = _schema_defaults(sub)
+        elif "default" in sub:
+            out[key] = sub["default"]
+    return out
+
+
+def test_model_defaults_are_the_schemas():
+    # the study's defaults live twice: model.control.DEFAULTS (for callers without a config: the claims audit,
+    # the tests) and config/schema.yaml (what the pipeline fills in); they must be the same values and keys
+    import yaml
+    from studies.settings import SCHEMA
+
+    schema = yaml.safe_load(SCHEMA.read_text())
+    control = schema["properties"]["studies"]["properties"]["control"]
+    assert _schema_defaults(control) == mc.DEFAULTS
+
+
 def test_bad_settings_are_refused_with_the_key():
     with pytest.raises(ConfigError, match="studies.control.t_step_s"):
         study.check_settings({**S, "t_step_s": 5.0})
