@@ -101,7 +101,7 @@ from .subsystems import battery, drivetrain, source
 __all__ = ["DUTY_RULES", "PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "OperatingPoint", "operating_point",
            "modulator", "cascade_pi", "lqr_controller", "plant_parts", "closed_loop", "design_model", "design_pi",
            "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "frequency_grid", "closed_loop_poles", "fast_closed_loop",
-           "analyse", "Analysis", "DEFAULTS", "with_defaults", "linear_step", "recovery_time", "rejection_metrics",
+           "analyse", "Analysis", "EQUILIBRIUM_TOL", "DEFAULTS", "with_defaults", "linear_step", "recovery_time", "rejection_metrics",
            "load_pulse", "saturation_metrics", "margin_comparison", "loop_response", "RECOVERY_BAND"]
 
 DUTY_RULES = ("nominal", "measured")
@@ -468,7 +468,8 @@ def fast_closed_loop(sys) -> ct.NonlinearIOSystem:
 def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, np.ndarray]:
     """``(x, u)`` of the closed loop ``sys`` (:func:`closed_loop`) at rest at ``wm = wm_ref`` under
     ``T_load``: the plant at its :func:`operating_point`, the controller's integrators where they hold
-    it there, refined by Newton on every state but SOC (which stays at the initial SOC)."""
+    it there, refined by Newton on every state but SOC (which stays at the initial SOC).  Raises
+    ``ValueError`` when the result is not at rest to :data:`EQUILIBRIUM_TOL`."""
     d, plant = sys.design, sys.plant
     op = operating_point(p, plant, wm_ref, T_load, d.formulation)
     Va_cmd = _va_cmd(op, d.rule, d.V_nominal)
@@ -493,7 +494,18 @@ def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.nd
     sol = scipy.optimize.root(lambda z: f(z * scale), x[free] / scale, method="hybr", options={"xtol": 1e-14})
     if sol.success:
         x[free] = sol.x * scale
+    # hybr often reports "not making good progress" from the analytic start, which is already at rest to
+    # rounding; but a start that is not, with Newton failing, must not be analysed as if it were an equilibrium
+    rest = float(np.max(np.abs(f(x[free])) / np.maximum(np.abs(x[free]), 1.0)))
+    if not rest <= EQUILIBRIUM_TOL:
+        raise ValueError(f"no closed-loop equilibrium of {sys.name} at wm_ref = {wm_ref} rad/s, T_load = {T_load} N m: "
+                         f"the states still move at {rest:.3g} (relative, 1/s) > {EQUILIBRIUM_TOL:g} after Newton "
+                         f"({sol.message.strip()})")
     return x, u
+
+
+#: the largest ``|dx/dt| / max(|x|, 1)`` [1/s] (SOC excepted) :func:`equilibrium` accepts as at rest
+EQUILIBRIUM_TOL = 1e-8
 
 
 def closed_loop_poles(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, ct.StateSpace]:

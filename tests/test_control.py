@@ -10,8 +10,10 @@ nonlinear loop.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+import types
 
 import control as ct
 import numpy as np
@@ -197,6 +199,23 @@ def test_equilibrium_is_at_rest_except_soc(kind):
     assert np.max(np.abs(np.delete(f, soc) / np.maximum(np.abs(np.delete(x, soc)), 1.0))) < 1e-10
     assert f[soc] == pytest.approx(-y["iL"] / P.battery.Qnom, rel=1e-12)      # the coulomb count drifts
     assert x[names.index("wm")] == pytest.approx(W0, rel=1e-12)
+
+
+def test_equilibrium_refuses_a_point_that_is_not_at_rest(monkeypatch):
+    # a start Newton cannot repair (here: a wrong operating point, and Newton not converging from it) must be an
+    # error, not a silently returned non-equilibrium whose poles and margins would then be reported
+    sys = mc.closed_loop(P, _design("pi", "drivetrain_only", "nominal"), "unified")
+    x_ok, _ = mc.equilibrium(P, sys, W0, T0)
+    real_op = mc.operating_point
+    monkeypatch.setattr(mc, "operating_point",
+                        lambda *a, **k: dataclasses.replace(real_op(*a, **k), ia=1.2 * real_op(*a, **k).ia))
+    monkeypatch.setattr(mc.scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
+        success=False, x=z0, message="did not converge"))
+    with pytest.raises(ValueError, match=r"no closed-loop equilibrium .* wm_ref = 300.0 rad/s, T_load = 50.0 N m"):
+        mc.equilibrium(P, sys, W0, T0)
+    monkeypatch.setattr(mc, "operating_point", real_op)
+    x, _ = mc.equilibrium(P, sys, W0, T0)                  # the analytic start itself is at rest: accepted
+    np.testing.assert_allclose(x, x_ok, rtol=1e-9)
 
 
 # ---------------------------------------------------------------------------- margins
