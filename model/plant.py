@@ -184,12 +184,16 @@ class SmoothedRoad:
     def __init__(self, vehicle, v_eps: float = 0.02):
         self._v = vehicle
         self.v_eps = float(v_eps)
-        theta = math.atan(vehicle.grade)
-        mg = vehicle.mass * vehicle.gravity
         self._c = 0.5 * vehicle.air_density * vehicle.drag_coef * vehicle.frontal_area
-        self._rr = vehicle.rr_coef * mg * math.cos(theta)
-        self._gr = mg * math.sin(theta)
+        self._rr, self._gr = self._grade_forces(float(vehicle.grade))
         self._k = vehicle.wheel_radius / vehicle.gear_ratio
+
+    def _grade_forces(self, grade):
+        """``(rolling, grade)`` forces [N] at a scalar ``grade`` [1]: ``Crr m g cos(theta)``, ``m g sin(theta)``."""
+        trig = math if isinstance(grade, float) else np
+        theta = math.atan(grade) if trig is math else np.arctan(grade)
+        mg = self._v.mass * self._v.gravity
+        return self._v.rr_coef * mg * trig.cos(theta), mg * trig.sin(theta)
 
     def __getattr__(self, name):
         return getattr(self._v, name)
@@ -198,13 +202,7 @@ class SmoothedRoad:
         if np.ndim(v) == 0 and np.ndim(grade) == 0:
             vr = v.real
             tanh = math.tanh(vr / self.v_eps) if isinstance(v, float) else np.tanh(v / self.v_eps)
-            if grade is None:
-                rr, gr = self._rr, self._gr
-            else:                                   # the same expressions as __init__'s, at this grade
-                trig = math if isinstance(grade, float) else np
-                theta = trig.atan(grade) if trig is math else np.arctan(grade)
-                mg = self._v.mass * self._v.gravity
-                rr, gr = self._v.rr_coef * mg * trig.cos(theta), mg * trig.sin(theta)
+            rr, gr = (self._rr, self._gr) if grade is None else self._grade_forces(grade)
             return self._c * v * v * (-1.0 if vr < 0 else 1.0) + rr * tanh + gr
         t = self._v.road_load_terms(v, grade)
         s = np.where(np.real(v) < 0, -1.0, 1.0)

@@ -236,42 +236,23 @@ def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> ct.
     d = p.drivetrain
     J = float(vehicle.Jeq)
     k = vehicle.wheel_radius / vehicle.gear_ratio
-    if grade_input:
-        return _graded_drivetrain(p, vehicle, J, k)
-
-    def road(wm):
-        return vehicle.load_torque(k * wm)
+    if grade_input:                              # the road load at the input grade
+        def road(wm, u):
+            return vehicle.load_torque(k * wm, u[2])
+    else:                                        # at the vehicle's own grade
+        def road(wm, u):
+            return vehicle.load_torque(k * wm)
 
     def rhs(t, x, u, params=None):
         ia, wm = x[0], x[1]
         return np.array([(u[0] - d.Ra * ia - d.Kv * wm) / d.La,
-                         (d.Kt * ia - d.Beq * wm - road(wm) - u[1]) / J])
+                         (d.Kt * ia - d.Beq * wm - road(wm, u) - u[1]) / J])
 
     def out(t, x, u, params=None):
-        return np.array([x[0], x[1], d.Kt * x[0], road(x[1])])
+        return np.array([x[0], x[1], d.Kt * x[0], road(x[1], u)])
 
-    sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=["Va", "T_load"], outputs=["ia", "wm", "Te", "T_road"],
+    inputs = ["Va", "T_load"] + (["grade"] if grade_input else [])
+    sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=inputs, outputs=["ia", "wm", "Te", "T_road"],
                    name="drivetrain")
-    sys.physics = _drivetrain_physics(d, J, road=True)
-    return sys
-
-
-def _graded_drivetrain(p: Parameters, vehicle, J: float, k: float) -> ct.NonlinearIOSystem:
-    """:func:`vehicle_drivetrain` with the road grade as its third input (the same equations)."""
-    d = p.drivetrain
-
-    def road(wm, grade):
-        return vehicle.load_torque(k * wm, grade)
-
-    def rhs(t, x, u, params=None):
-        ia, wm = x[0], x[1]
-        return np.array([(u[0] - d.Ra * ia - d.Kv * wm) / d.La,
-                         (d.Kt * ia - d.Beq * wm - road(wm, u[2]) - u[1]) / J])
-
-    def out(t, x, u, params=None):
-        return np.array([x[0], x[1], d.Kt * x[0], road(x[1], u[2])])
-
-    sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=["Va", "T_load", "grade"],
-                   outputs=["ia", "wm", "Te", "T_road"], name="drivetrain")
     sys.physics = _drivetrain_physics(d, J, road=True)
     return sys
