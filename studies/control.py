@@ -136,12 +136,32 @@ def check_settings(s: dict) -> None:
                           f"must lie in (t_step_s = {s['t_step_s']}, saturation.horizon_s = {sat['horizon_s']})")
 
 
+def check_operating_points(p: model.Parameters, s: dict) -> None:
+    """The rules that need the parameters (so :func:`check_settings` cannot run them): the drive holds
+    ``wm_ref_rad_s`` and ``saturation.wm_ref_rad_s`` under ``T_load_Nm`` on both plants
+    (:func:`model.control.operating_point`: duty within the inverter's limit, power within the
+    battery's).  Run by :func:`compute` before anything is computed or written."""
+    from studies.settings import ConfigError
+
+    s = mc.with_defaults(s)
+    sat = s["saturation"]
+    for key, w in (("studies.control.wm_ref_rad_s", s["wm_ref_rad_s"]),
+                   ("studies.control.saturation.wm_ref_rad_s", sat["wm_ref_rad_s"])):
+        for plant in mc.PLANTS:
+            try:
+                mc.operating_point(p, plant, w, s["T_load_Nm"], s["formulation"])
+            except ValueError as e:
+                raise ConfigError(key, w, f"the drive must hold this speed under studies.control.T_load_Nm = "
+                                          f"{s['T_load_Nm']} N m on the {plant} plant; {e}") from None
+
+
 def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """``(control table, saturation table, runs)``; ``runs`` holds the step simulations by
     ``(design, designed_on, evaluated_on, rule)`` and the saturation runs by ``("saturation", design,
     anti_windup)``."""
     s = mc.with_defaults(settings)
     check_settings(s)
+    check_operating_points(p, s)
     w0, T0, f = s["wm_ref_rad_s"], s["T_load_Nm"], s["formulation"]
     rows, runs = [], {}
     for kind in mc.DESIGNS:

@@ -341,6 +341,14 @@ def test_bad_settings_are_refused_with_the_key():
         study.check_settings({**S, "saturation": {**S["saturation"], "t_release_s": 0.05}})
 
 
+def test_an_unreachable_operating_point_is_refused_with_the_key():
+    # 500 rad/s needs Va > Voc = 400 V (Kv = 1): named by its config key, before any design is attempted
+    with pytest.raises(ConfigError, match=r"studies\.control\.wm_ref_rad_s = 500\.0: .*duty"):
+        study.compute(P, {**S, "wm_ref_rad_s": 500.0})
+    with pytest.raises(ConfigError, match=r"studies\.control\.saturation\.wm_ref_rad_s = 450\.0"):
+        study.compute(P, {**S, "saturation": {**S["saturation"], "wm_ref_rad_s": 450.0}})
+
+
 # ---------------------------------------------------------------------------- saturation
 def test_voltage_limit_is_respected_and_anti_windup_helps():
     _, sat, runs = _study()
