@@ -309,7 +309,8 @@ def test_study_table_contract_and_numbers():
     assert (table["recovery_time_2pct_s"] > 0).all() and table["recovered"].all()
     # a blank gain margin is exactly an infinite one: no phase crossing of -180 deg
     assert (table["gain_margin"].isna() == (table["phase_crossings"] == 0)).all()
-    # the speed dip is at least the one the load torque alone could cause before any feedback acts
+    # the load step slows the drive on every loop (a sign check only; the dip's value is checked against the
+    # nonlinear loop in test_linearised_step_matches_the_nonlinear_loop)
     assert (table["speed_dip_rad_s"] > 0).all()
 
 
@@ -352,7 +353,8 @@ def test_an_unreachable_operating_point_is_refused_with_the_key():
 # ---------------------------------------------------------------------------- saturation
 def test_voltage_limit_is_respected_and_anti_windup_helps():
     _, sat, runs = _study()
-    assert (sat["max_va_over_vterm"] <= 1.0 + 1e-12).all()
+    # |Va| <= Vterm holds by construction (Va = clip(duty) Vterm); what the run must show is that the limit is reached
+    np.testing.assert_allclose(sat["max_va_over_vterm"], 1.0, rtol=0, atol=1e-12)
     assert (sat["time_at_voltage_limit_s"] > 0.5).all()             # the pulse does drive the limit
     for kind in mc.DESIGNS:
         on = sat[(sat["design"] == kind) & sat["anti_windup"]].iloc[0]
