@@ -100,7 +100,7 @@ from .subsystems import battery, drivetrain, source
 
 __all__ = ["DUTY_RULES", "PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "OperatingPoint", "operating_point",
            "modulator", "cascade_pi", "lqr_controller", "plant_parts", "closed_loop", "design_model", "design_pi",
-           "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "frequency_grid", "closed_loop_poles", "fast_closed_loop",
+           "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "closes_stable", "frequency_grid", "closed_loop_poles", "fast_closed_loop",
            "analyse", "Analysis", "EQUILIBRIUM_TOL", "DEFAULTS", "with_defaults", "linear_step", "recovery_time", "rejection_metrics",
            "load_pulse", "saturation_metrics", "margin_comparison", "loop_response", "RECOVERY_BAND"]
 
@@ -549,7 +549,18 @@ def frequency_grid(L, points_per_decade: int = POINTS_PER_DECADE) -> np.ndarray:
     return np.logspace(lo, hi, int(np.ceil((hi - lo) * points_per_decade)) + 1)
 
 
-def _summary(gm, pm, wpc, wgc, sm) -> dict:
+def closes_stable(L) -> bool:
+    """Whether unit negative feedback around ``L = (A, b, c, d)`` is stable: every eigenvalue of
+    ``A - b c / (1 + d)`` (the closed-loop poles ``L`` can see) in the open left half-plane."""
+    A, b, c, d = (np.asarray(m, float) for m in L)
+    if A.shape[0] == 0:
+        return abs(1.0 + d[0, 0]) > 0
+    if 1.0 + d[0, 0] == 0:
+        return False
+    return bool(np.all(np.linalg.eigvals(A - b @ c / (1.0 + d[0, 0])).real < 0))
+
+
+def _summary(gm, pm, wpc, wgc, sm, stable: bool = True) -> dict:
     gm, pm, wpc, wgc = (np.atleast_1d(np.asarray(v, float)) for v in (gm, pm, wpc, wgc))
     ok = np.isfinite(gm) & (gm > 0)
     gm, wpc = gm[ok], wpc[ok]
@@ -562,7 +573,9 @@ def _summary(gm, pm, wpc, wgc, sm) -> dict:
            "gain_crossover_rad_s": float(wgc[np.argmin(np.abs(pm))]) if pm.size else math.nan,
            "gain_crossovers": int(pm.size),
            "phase_crossings": int(gm.size),
-           "delay_margin_s": float(np.min(np.radians(np.mod(pm, 360.0)) / wgc)) if pm.size else math.inf,
+           # an unstable closed loop tolerates no delay: 0 (the formula would give the delay to the *next* crossing)
+           "delay_margin_s": (0.0 if not stable else
+                              float(np.min(np.radians(np.mod(pm, 360.0)) / wgc)) if pm.size else math.inf),
            "stability_margin": float(np.min(sm))}
     return out
 
@@ -576,7 +589,7 @@ def margins(L, omega: np.ndarray | None = None) -> dict:
     *reduction* that destabilises a conditionally stable loop; ``inf``: no phase crossover),
     ``gain_margin_db`` its ``|20 log10|``; ``phase_margin_deg`` the smallest over the gain crossovers;
     ``delay_margin_s`` min over the gain crossovers of ``PM / w_gc`` (the phase margin in [0, 360)
-    deg); ``stability_margin`` ``min |1 + L(jw)|`` (vector margin) over the grid and the limit
+    deg), 0 when the loop closes unstable (:func:`closes_stable`); ``stability_margin`` ``min |1 + L(jw)|`` (vector margin) over the grid and the limit
     ``w -> inf`` (``|1 + d|``: 1 for a strictly proper loop).
 
     The polynomial method (``stability_margins`` on the system itself converts it to a transfer
@@ -587,7 +600,7 @@ def margins(L, omega: np.ndarray | None = None) -> dict:
     gm, pm, sm, wpc, wgc, wms = ct.stability_margins((np.abs(Lw), np.degrees(np.angle(Lw)), omega), returnall=True)
     # the vector margin from the exact grid response: python-control's FRD value (its smoothed
     # interpolation) came out above 1 here, which no strictly proper loop can have
-    return _summary(gm, pm, wpc, wgc, min(float(np.min(np.abs(1.0 + Lw))), abs(1.0 + L[3][0, 0])))
+    return _summary(gm, pm, wpc, wgc, min(float(np.min(np.abs(1.0 + Lw))), abs(1.0 + L[3][0, 0])), closes_stable(L))
 
 
 def margins_sweep(L, omega: np.ndarray | None = None) -> dict:
@@ -615,7 +628,7 @@ def margins_sweep(L, omega: np.ndarray | None = None) -> dict:
         res = scipy.optimize.minimize_scalar(lambda x: abs(1.0 + at(10 ** x)), bounds=(lw[k - 1], lw[k + 1]),
                                              method="bounded", options={"xatol": 1e-12})
         sm = min(sm, float(res.fun))
-    return _summary(gm, pm, wpc, wgc, min(sm, abs(1.0 + L[3][0, 0])))
+    return _summary(gm, pm, wpc, wgc, min(sm, abs(1.0 + L[3][0, 0])), closes_stable(L))
 
 
 @dataclass(frozen=True)
@@ -809,5 +822,5 @@ def margin_comparison(p: Parameters, s: dict | None = None, kind: str = "pi") ->
             out[(rule, plant)] = margins(L)
             # closing the loop at the cut gives the closed-loop poles L can see (all but SOC and, on the ideal
             # DC link, the undriven sensor filter; tests/test_control.py): stable when all are in the left half-plane
-            out[("stable", rule, plant)] = bool(np.all(np.linalg.eigvals(A - b @ c / (1.0 + dd[0, 0])).real < 0))
+            out[("stable", rule, plant)] = closes_stable(L)
     return out

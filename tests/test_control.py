@@ -233,6 +233,17 @@ def test_margins_of_a_loop_with_known_margins():
     assert m["delay_margin_s"] == pytest.approx(math.radians(m["phase_margin_deg"]) / wc, rel=1e-9)
 
 
+def test_an_unstable_loop_has_no_delay_margin():
+    # L = 8 / (s (s + 1)(s + 2)): beyond the gain margin of 6, the closed loop is unstable and the phase margin
+    # negative; PM/w_gc taken modulo 360 would report the delay to the next crossing as a positive margin
+    L = ct.ss(ct.tf([8.0], [1.0, 3.0, 2.0, 0.0]))
+    real = (np.asarray(L.A), np.asarray(L.B), np.asarray(L.C), np.asarray(L.D))
+    assert not mc.closes_stable(real) and mc.closes_stable((real[0], real[1], real[2] / 4, real[3]))
+    for m in (mc.margins(real), mc.margins_sweep(real)):
+        assert m["phase_margin_deg"] < 0 and m["gain_margin"] == pytest.approx(6.0 / 8.0, rel=1e-6)
+        assert m["delay_margin_s"] == 0.0
+
+
 @pytest.mark.parametrize("params", [None, tuple(FAST_RC.items()), (("Rth", 1.0), ("Cth", 0.002))])
 @pytest.mark.parametrize("rule", mc.DUTY_RULES)
 def test_margins_two_ways_agree(params, rule):
