@@ -351,11 +351,11 @@ def design(kind: str, p: Parameters, designed_on: str, rule: str, wm: float, T_l
     _check("design", kind, DESIGNS)
     s = settings or {}
     tau_f = s.get("dc_filter_tau_s", DC_FILTER_TAU)
+    factor = s.get("current_bandwidth_factor", DEFAULTS["current_bandwidth_factor"])
+    separation = s.get("speed_separation", DEFAULTS["speed_separation"])
     if kind == "pi":
-        return design_pi(p, designed_on, rule, wm, T_load, formulation, s.get("current_bandwidth_factor", 10.0),
-                         s.get("speed_separation", 50.0), tau_f)
-    Tt = 1.0 / tuning(p.drivetrain.La, p.drivetrain.Ra, p.drivetrain.Jeq, s.get("current_bandwidth_factor", 10.0),
-                      s.get("speed_separation", 50.0))["wc_w"]
+        return design_pi(p, designed_on, rule, wm, T_load, formulation, factor, separation, tau_f)
+    Tt = 1.0 / tuning(p.drivetrain.La, p.drivetrain.Ra, p.drivetrain.Jeq, factor, separation)["wc_w"]
     return design_lqr(p, designed_on, rule, wm, T_load, formulation, s.get("lqr"), tau_f, Tt)
 
 
