@@ -273,6 +273,29 @@ def test_loop_transfer_has_no_soc_state_and_its_closed_loop_matches_the_poles():
     np.testing.assert_allclose(sorted(closed, key=key), sorted(a.dynamic_poles, key=key), rtol=1e-7)
 
 
+@pytest.mark.parametrize("params", [None, tuple(FAST_RC.items())])
+def test_loop_at_the_duty_is_the_hand_derived_one(params):
+    # an oracle for the break point itself (closing L at any cut gives the same poles): the nominal-rule PI on the
+    # unified plant (thevenin), linearised by hand at the operating point. With Z(s) = Rs + Rth/(1 + s Rth Cth),
+    # dVterm = -Z didc, didc = ia0 dd + d0 dia, dVa = Vterm0 dd + d0 dVterm, the armature
+    # (La s + Ra + d0^2 Z + Kv Kt/(J s + B)) dia = (Vterm0 - d0 Z ia0) dd, dwm = Kt/(J s + B) dia, and the controller
+    # duty_cmd = [Ci (-Cw dwm - dia) + Kff dwm] / Voc; L = -duty_cmd/dd
+    p = P if params is None else P.replace(**dict(params))
+    d, b = p.drivetrain, p.battery
+    g = _design("pi", "drivetrain_only", "nominal", params).gains
+    op = mc.operating_point(p, "unified", W0, T0)
+    L = mc.loop_transfer(p, _design("pi", "drivetrain_only", "nominal", params), "unified", W0, T0)
+    w = np.logspace(-3, 5, 81)
+    s = 1j * w
+    Z = b.Rs + b.Rth / (1 + s * b.Rth * b.Cth)
+    mech = d.Jeq * s + d.Beq
+    Pi = (op.Vterm - op.duty * Z * op.ia) / (d.La * s + d.Ra + op.duty ** 2 * Z + d.Kv * d.Kt / mech)
+    Pw = d.Kt / mech * Pi
+    Ci, Cw = g["Kp_i"] + g["Ki_i"] / s, g["Kp_w"] + g["Ki_w"] / s
+    expected = -(Ci * (-Cw * Pw - Pi) + g["Kff"] * Pw) / b.Voc
+    np.testing.assert_allclose(mc.loop_response(L, w), expected, rtol=1e-8)
+
+
 @pytest.mark.parametrize("kind", mc.DESIGNS)
 def test_duty_rules_coincide_on_the_ideal_dc_link(kind):
     a = [mc.analyse(P, _design(kind, "drivetrain_only", r), "drivetrain_only", W0, T0).margins for r in mc.DUTY_RULES]
