@@ -100,8 +100,8 @@ from .subsystems import battery, drivetrain, source
 
 __all__ = ["DUTY_RULES", "PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "OperatingPoint", "operating_point",
            "modulator", "cascade_pi", "lqr_controller", "plant_parts", "closed_loop", "design_model", "design_pi",
-           "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "frequency_grid", "closed_loop_poles", "fast_closed_loop",
-           "analyse", "Analysis", "DEFAULTS", "with_defaults", "linear_step", "recovery_time", "rejection_metrics",
+           "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "closes_stable", "frequency_grid", "closed_loop_poles", "fast_closed_loop",
+           "analyse", "Analysis", "EQUILIBRIUM_TOL", "DEFAULTS", "with_defaults", "linear_step", "recovery_time", "rejection_metrics",
            "load_pulse", "saturation_metrics", "margin_comparison", "loop_response", "RECOVERY_BAND"]
 
 DUTY_RULES = ("nominal", "measured")
@@ -351,11 +351,11 @@ def design(kind: str, p: Parameters, designed_on: str, rule: str, wm: float, T_l
     _check("design", kind, DESIGNS)
     s = settings or {}
     tau_f = s.get("dc_filter_tau_s", DC_FILTER_TAU)
+    factor = s.get("current_bandwidth_factor", DEFAULTS["current_bandwidth_factor"])
+    separation = s.get("speed_separation", DEFAULTS["speed_separation"])
     if kind == "pi":
-        return design_pi(p, designed_on, rule, wm, T_load, formulation, s.get("current_bandwidth_factor", 10.0),
-                         s.get("speed_separation", 50.0), tau_f)
-    Tt = 1.0 / tuning(p.drivetrain.La, p.drivetrain.Ra, p.drivetrain.Jeq, s.get("current_bandwidth_factor", 10.0),
-                      s.get("speed_separation", 50.0))["wc_w"]
+        return design_pi(p, designed_on, rule, wm, T_load, formulation, factor, separation, tau_f)
+    Tt = 1.0 / tuning(p.drivetrain.La, p.drivetrain.Ra, p.drivetrain.Jeq, factor, separation)["wc_w"]
     return design_lqr(p, designed_on, rule, wm, T_load, formulation, s.get("lqr"), tau_f, Tt)
 
 
@@ -468,7 +468,8 @@ def fast_closed_loop(sys) -> ct.NonlinearIOSystem:
 def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, np.ndarray]:
     """``(x, u)`` of the closed loop ``sys`` (:func:`closed_loop`) at rest at ``wm = wm_ref`` under
     ``T_load``: the plant at its :func:`operating_point`, the controller's integrators where they hold
-    it there, refined by Newton on every state but SOC (which stays at the initial SOC)."""
+    it there, refined by Newton on every state but SOC (which stays at the initial SOC).  Raises
+    ``ValueError`` when the result is not at rest to :data:`EQUILIBRIUM_TOL`."""
     d, plant = sys.design, sys.plant
     op = operating_point(p, plant, wm_ref, T_load, d.formulation)
     Va_cmd = _va_cmd(op, d.rule, d.V_nominal)
@@ -493,7 +494,18 @@ def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.nd
     sol = scipy.optimize.root(lambda z: f(z * scale), x[free] / scale, method="hybr", options={"xtol": 1e-14})
     if sol.success:
         x[free] = sol.x * scale
+    # hybr often reports "not making good progress" from the analytic start, which is already at rest to
+    # rounding; but a start that is not, with Newton failing, must not be analysed as if it were an equilibrium
+    rest = float(np.max(np.abs(f(x[free])) / np.maximum(np.abs(x[free]), 1.0)))
+    if not rest <= EQUILIBRIUM_TOL:
+        raise ValueError(f"no closed-loop equilibrium of {sys.name} at wm_ref = {wm_ref} rad/s, T_load = {T_load} N m: "
+                         f"the states still move at {rest:.3g} (relative, 1/s) > {EQUILIBRIUM_TOL:g} after Newton "
+                         f"({sol.message.strip()})")
     return x, u
+
+
+#: the largest ``|dx/dt| / max(|x|, 1)`` [1/s] (SOC excepted) :func:`equilibrium` accepts as at rest
+EQUILIBRIUM_TOL = 1e-8
 
 
 def closed_loop_poles(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, ct.StateSpace]:
@@ -537,7 +549,18 @@ def frequency_grid(L, points_per_decade: int = POINTS_PER_DECADE) -> np.ndarray:
     return np.logspace(lo, hi, int(np.ceil((hi - lo) * points_per_decade)) + 1)
 
 
-def _summary(gm, pm, wpc, wgc, sm) -> dict:
+def closes_stable(L) -> bool:
+    """Whether unit negative feedback around ``L = (A, b, c, d)`` is stable: every eigenvalue of
+    ``A - b c / (1 + d)`` (the closed-loop poles ``L`` can see) in the open left half-plane."""
+    A, b, c, d = (np.asarray(m, float) for m in L)
+    if A.shape[0] == 0:
+        return abs(1.0 + d[0, 0]) > 0
+    if 1.0 + d[0, 0] == 0:
+        return False
+    return bool(np.all(np.linalg.eigvals(A - b @ c / (1.0 + d[0, 0])).real < 0))
+
+
+def _summary(gm, pm, wpc, wgc, sm, stable: bool = True) -> dict:
     gm, pm, wpc, wgc = (np.atleast_1d(np.asarray(v, float)) for v in (gm, pm, wpc, wgc))
     ok = np.isfinite(gm) & (gm > 0)
     gm, wpc = gm[ok], wpc[ok]
@@ -550,7 +573,9 @@ def _summary(gm, pm, wpc, wgc, sm) -> dict:
            "gain_crossover_rad_s": float(wgc[np.argmin(np.abs(pm))]) if pm.size else math.nan,
            "gain_crossovers": int(pm.size),
            "phase_crossings": int(gm.size),
-           "delay_margin_s": float(np.min(np.radians(np.mod(pm, 360.0)) / wgc)) if pm.size else math.inf,
+           # an unstable closed loop tolerates no delay: 0 (the formula would give the delay to the *next* crossing)
+           "delay_margin_s": (0.0 if not stable else
+                              float(np.min(np.radians(np.mod(pm, 360.0)) / wgc)) if pm.size else math.inf),
            "stability_margin": float(np.min(sm))}
     return out
 
@@ -564,7 +589,7 @@ def margins(L, omega: np.ndarray | None = None) -> dict:
     *reduction* that destabilises a conditionally stable loop; ``inf``: no phase crossover),
     ``gain_margin_db`` its ``|20 log10|``; ``phase_margin_deg`` the smallest over the gain crossovers;
     ``delay_margin_s`` min over the gain crossovers of ``PM / w_gc`` (the phase margin in [0, 360)
-    deg); ``stability_margin`` ``min |1 + L(jw)|`` (vector margin) over the grid and the limit
+    deg), 0 when the loop closes unstable (:func:`closes_stable`); ``stability_margin`` ``min |1 + L(jw)|`` (vector margin) over the grid and the limit
     ``w -> inf`` (``|1 + d|``: 1 for a strictly proper loop).
 
     The polynomial method (``stability_margins`` on the system itself converts it to a transfer
@@ -575,7 +600,7 @@ def margins(L, omega: np.ndarray | None = None) -> dict:
     gm, pm, sm, wpc, wgc, wms = ct.stability_margins((np.abs(Lw), np.degrees(np.angle(Lw)), omega), returnall=True)
     # the vector margin from the exact grid response: python-control's FRD value (its smoothed
     # interpolation) came out above 1 here, which no strictly proper loop can have
-    return _summary(gm, pm, wpc, wgc, min(float(np.min(np.abs(1.0 + Lw))), abs(1.0 + L[3][0, 0])))
+    return _summary(gm, pm, wpc, wgc, min(float(np.min(np.abs(1.0 + Lw))), abs(1.0 + L[3][0, 0])), closes_stable(L))
 
 
 def margins_sweep(L, omega: np.ndarray | None = None) -> dict:
@@ -603,7 +628,7 @@ def margins_sweep(L, omega: np.ndarray | None = None) -> dict:
         res = scipy.optimize.minimize_scalar(lambda x: abs(1.0 + at(10 ** x)), bounds=(lw[k - 1], lw[k + 1]),
                                              method="bounded", options={"xatol": 1e-12})
         sm = min(sm, float(res.fun))
-    return _summary(gm, pm, wpc, wgc, min(sm, abs(1.0 + L[3][0, 0])))
+    return _summary(gm, pm, wpc, wgc, min(sm, abs(1.0 + L[3][0, 0])), closes_stable(L))
 
 
 @dataclass(frozen=True)
@@ -797,5 +822,5 @@ def margin_comparison(p: Parameters, s: dict | None = None, kind: str = "pi") ->
             out[(rule, plant)] = margins(L)
             # closing the loop at the cut gives the closed-loop poles L can see (all but SOC and, on the ideal
             # DC link, the undriven sensor filter; tests/test_control.py): stable when all are in the left half-plane
-            out[("stable", rule, plant)] = bool(np.all(np.linalg.eigvals(A - b @ c / (1.0 + dd[0, 0])).real < 0))
+            out[("stable", rule, plant)] = closes_stable(L)
     return out

@@ -10,8 +10,10 @@ nonlinear loop.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+import types
 
 import control as ct
 import numpy as np
@@ -199,6 +201,23 @@ def test_equilibrium_is_at_rest_except_soc(kind):
     assert x[names.index("wm")] == pytest.approx(W0, rel=1e-12)
 
 
+def test_equilibrium_refuses_a_point_that_is_not_at_rest(monkeypatch):
+    # a start Newton cannot repair (here: a wrong operating point, and Newton not converging from it) must be an
+    # error, not a silently returned non-equilibrium whose poles and margins would then be reported
+    sys = mc.closed_loop(P, _design("pi", "drivetrain_only", "nominal"), "unified")
+    x_ok, _ = mc.equilibrium(P, sys, W0, T0)
+    real_op = mc.operating_point
+    monkeypatch.setattr(mc, "operating_point",
+                        lambda *a, **k: dataclasses.replace(real_op(*a, **k), ia=1.2 * real_op(*a, **k).ia))
+    monkeypatch.setattr(mc.scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
+        success=False, x=z0, message="did not converge"))
+    with pytest.raises(ValueError, match=r"no closed-loop equilibrium .* wm_ref = 300.0 rad/s, T_load = 50.0 N m"):
+        mc.equilibrium(P, sys, W0, T0)
+    monkeypatch.setattr(mc, "operating_point", real_op)
+    x, _ = mc.equilibrium(P, sys, W0, T0)                  # the analytic start itself is at rest: accepted
+    np.testing.assert_allclose(x, x_ok, rtol=1e-9)
+
+
 # ---------------------------------------------------------------------------- margins
 def test_margins_of_a_loop_with_known_margins():
     # L = k / (s (s + 1)(s + 2)): phase crossover at sqrt(2), gain margin 6/k
@@ -212,6 +231,17 @@ def test_margins_of_a_loop_with_known_margins():
     assert abs(k / (1j * wc * (1j * wc + 1) * (1j * wc + 2))) == pytest.approx(1.0, rel=1e-5)   # FRD interpolation
     assert m["phase_margin_deg"] == pytest.approx(180 - 90 - math.degrees(math.atan(wc) + math.atan(wc / 2)), abs=1e-3)
     assert m["delay_margin_s"] == pytest.approx(math.radians(m["phase_margin_deg"]) / wc, rel=1e-9)
+
+
+def test_an_unstable_loop_has_no_delay_margin():
+    # L = 8 / (s (s + 1)(s + 2)): beyond the gain margin of 6, the closed loop is unstable and the phase margin
+    # negative; PM/w_gc taken modulo 360 would report the delay to the next crossing as a positive margin
+    L = ct.ss(ct.tf([8.0], [1.0, 3.0, 2.0, 0.0]))
+    real = (np.asarray(L.A), np.asarray(L.B), np.asarray(L.C), np.asarray(L.D))
+    assert not mc.closes_stable(real) and mc.closes_stable((real[0], real[1], real[2] / 4, real[3]))
+    for m in (mc.margins(real), mc.margins_sweep(real)):
+        assert m["phase_margin_deg"] < 0 and m["gain_margin"] == pytest.approx(6.0 / 8.0, rel=1e-6)
+        assert m["delay_margin_s"] == 0.0
 
 
 @pytest.mark.parametrize("params", [None, tuple(FAST_RC.items()), (("Rth", 1.0), ("Cth", 0.002))])
@@ -241,6 +271,29 @@ def test_loop_transfer_has_no_soc_state_and_its_closed_loop_matches_the_poles():
     closed = np.linalg.eigvals(A - b @ c / (1.0 + d[0, 0]))
     key = lambda z: (z.real, z.imag)   # noqa: E731
     np.testing.assert_allclose(sorted(closed, key=key), sorted(a.dynamic_poles, key=key), rtol=1e-7)
+
+
+@pytest.mark.parametrize("params", [None, tuple(FAST_RC.items())])
+def test_loop_at_the_duty_is_the_hand_derived_one(params):
+    # an oracle for the break point itself (closing L at any cut gives the same poles): the nominal-rule PI on the
+    # unified plant (thevenin), linearised by hand at the operating point. With Z(s) = Rs + Rth/(1 + s Rth Cth),
+    # dVterm = -Z didc, didc = ia0 dd + d0 dia, dVa = Vterm0 dd + d0 dVterm, the armature
+    # (La s + Ra + d0^2 Z + Kv Kt/(J s + B)) dia = (Vterm0 - d0 Z ia0) dd, dwm = Kt/(J s + B) dia, and the controller
+    # duty_cmd = [Ci (-Cw dwm - dia) + Kff dwm] / Voc; L = -duty_cmd/dd
+    p = P if params is None else P.replace(**dict(params))
+    d, b = p.drivetrain, p.battery
+    g = _design("pi", "drivetrain_only", "nominal", params).gains
+    op = mc.operating_point(p, "unified", W0, T0)
+    L = mc.loop_transfer(p, _design("pi", "drivetrain_only", "nominal", params), "unified", W0, T0)
+    w = np.logspace(-3, 5, 81)
+    s = 1j * w
+    Z = b.Rs + b.Rth / (1 + s * b.Rth * b.Cth)
+    mech = d.Jeq * s + d.Beq
+    Pi = (op.Vterm - op.duty * Z * op.ia) / (d.La * s + d.Ra + op.duty ** 2 * Z + d.Kv * d.Kt / mech)
+    Pw = d.Kt / mech * Pi
+    Ci, Cw = g["Kp_i"] + g["Ki_i"] / s, g["Kp_w"] + g["Ki_w"] / s
+    expected = -(Ci * (-Cw * Pw - Pi) + g["Kff"] * Pw) / b.Voc
+    np.testing.assert_allclose(mc.loop_response(L, w), expected, rtol=1e-8)
 
 
 @pytest.mark.parametrize("kind", mc.DESIGNS)
@@ -290,8 +343,30 @@ def test_study_table_contract_and_numbers():
     assert (table["recovery_time_2pct_s"] > 0).all() and table["recovered"].all()
     # a blank gain margin is exactly an infinite one: no phase crossing of -180 deg
     assert (table["gain_margin"].isna() == (table["phase_crossings"] == 0)).all()
-    # the speed dip is at least the one the load torque alone could cause before any feedback acts
+    # the load step slows the drive on every loop (a sign check only; the dip's value is checked against the
+    # nonlinear loop in test_linearised_step_matches_the_nonlinear_loop)
     assert (table["speed_dip_rad_s"] > 0).all()
+
+
+def _schema_defaults(node: dict) -> dict:
+    out = {}
+    for key, sub in node.get("properties", {}).items():
+        if "properties" in sub:
+            out[key] = _schema_defaults(sub)
+        elif "default" in sub:
+            out[key] = sub["default"]
+    return out
+
+
+def test_model_defaults_are_the_schemas():
+    # the study's defaults live twice: model.control.DEFAULTS (for callers without a config: the claims audit,
+    # the tests) and config/schema.yaml (what the pipeline fills in); they must be the same values and keys
+    import yaml
+    from studies.settings import SCHEMA
+
+    schema = yaml.safe_load(SCHEMA.read_text())
+    control = schema["properties"]["studies"]["properties"]["control"]
+    assert _schema_defaults(control) == mc.DEFAULTS
 
 
 def test_bad_settings_are_refused_with_the_key():
@@ -301,10 +376,19 @@ def test_bad_settings_are_refused_with_the_key():
         study.check_settings({**S, "saturation": {**S["saturation"], "t_release_s": 0.05}})
 
 
+def test_an_unreachable_operating_point_is_refused_with_the_key():
+    # 500 rad/s needs Va > Voc = 400 V (Kv = 1): named by its config key, before any design is attempted
+    with pytest.raises(ConfigError, match=r"studies\.control\.wm_ref_rad_s = 500\.0: .*duty"):
+        study.compute(P, {**S, "wm_ref_rad_s": 500.0})
+    with pytest.raises(ConfigError, match=r"studies\.control\.saturation\.wm_ref_rad_s = 450\.0"):
+        study.compute(P, {**S, "saturation": {**S["saturation"], "wm_ref_rad_s": 450.0}})
+
+
 # ---------------------------------------------------------------------------- saturation
 def test_voltage_limit_is_respected_and_anti_windup_helps():
     _, sat, runs = _study()
-    assert (sat["max_va_over_vterm"] <= 1.0 + 1e-12).all()
+    # |Va| <= Vterm holds by construction (Va = clip(duty) Vterm); what the run must show is that the limit is reached
+    np.testing.assert_allclose(sat["max_va_over_vterm"], 1.0, rtol=0, atol=1e-12)
     assert (sat["time_at_voltage_limit_s"] > 0.5).all()             # the pulse does drive the limit
     for kind in mc.DESIGNS:
         on = sat[(sat["design"] == kind) & sat["anti_windup"]].iloc[0]
