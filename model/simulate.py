@@ -14,6 +14,9 @@ relative to its size (SOC near 1) keeps its precision.  Tolerances: ``rtol = 1e-
 ``atol = 1e-9`` in each state's unit, on the deviation (both settable: ``simulate(..., rtol=,
 atol=)``, ``atol`` also per state); the error at the samples is then about ``rtol`` times the
 size of the excursion.
+A stretch on which the default ``Radau`` fails (its Newton iteration can overflow on a very stiff,
+strongly driven loop) is solved again by ``BDF`` at the same tolerances; the simulation's ``meta``
+then lists it under ``BDF_fallback`` (start, end, Radau's reason).  Any other failure raises.
 
 Inputs are piecewise constant: ``u[k]`` is held on ``[t[k], t[k+1])`` (zero-order hold).  For
 such inputs the zero-order-hold discretisation ``x[k+1] = Ad x[k] + Bd u[k]``, with
@@ -225,6 +228,23 @@ def _state_prefix(C: np.ndarray, D: np.ndarray) -> int:
     return k
 
 
+#: the solver a stretch falls back to when the default (``Radau``) fails on it
+FALLBACK = "BDF"
+
+
+def _solve(f, span, dx0, method, t_eval, rtol, atol):
+    """``(solution, None)``, or ``(None, reason)`` when ``solve_ivp`` fails or meets a non-finite value."""
+    try:
+        sol = scipy.integrate.solve_ivp(f, span, dx0, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
+    except (ValueError, np.linalg.LinAlgError, FloatingPointError) as e:   # e.g. "array must not contain infs or NaNs"
+        return None, f"{type(e).__name__}: {e}"
+    if not sol.success:
+        return None, sol.message
+    if not np.all(np.isfinite(sol.y)):
+        return None, "non-finite state"
+    return sol, None
+
+
 def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
     if not (np.isfinite(rtol) and rtol > 0):
         raise ValueError(f"rtol = {rtol!r}: must be finite and > 0")
@@ -240,6 +260,7 @@ def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
     ends = np.concatenate([change, [t.size - 1]])
     nfev = steps = 0
     dx0 = np.zeros(n)
+    fallbacks: list[dict] = []
     for a, b in zip(starts, ends):
         if b <= a:
             continue
@@ -248,16 +269,26 @@ def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
         def f(tt, dx, uk=uk):
             return np.asarray(sys.dynamics(tt, x0 + dx, uk), float)
 
-        sol = scipy.integrate.solve_ivp(f, (t[a], t[b]), dx0, method=method, t_eval=t[a:b + 1], rtol=rtol,
-                                        atol=atol)
-        if not sol.success:
-            raise RuntimeError(f"{sys.name}: {method} failed on [{t[a]}, {t[b]}] s: {sol.message}")
+        sol, why = _solve(f, (t[a], t[b]), dx0, method, t[a:b + 1], rtol, atol)
+        if sol is None and method == METHOD:
+            # Radau's Newton iteration can overflow on a very stiff, strongly driven loop (a 5e5 rad/s
+            # current loop, studies/control.py at La = 1 uH): the stretch is solved again by BDF,
+            # at the same tolerances, and the fallback is recorded in the simulation's meta
+            sol, why2 = _solve(f, (t[a], t[b]), dx0, FALLBACK, t[a:b + 1], rtol, atol)
+            if sol is not None:
+                fallbacks.append({"t_start_s": float(t[a]), "t_end_s": float(t[b]), "reason": why})
+            else:
+                why = f"{why}; {FALLBACK}: {why2}"
+        if sol is None:
+            raise RuntimeError(f"{sys.name}: {method} failed on [{t[a]}, {t[b]}] s: {why}")
         x[a + 1:b + 1] = x0 + sol.y.T[1:]
         dx0 = sol.y[:, -1]
         nfev += sol.nfev
         steps += sol.t.size
     y = np.array([np.asarray(sys.output(tk, xk, uk), float) for tk, xk, uk in zip(t, x, u)]).reshape(t.size, -1)
     info = {"solver": method, "rtol": rtol, "atol": atol.tolist(), "nfev": int(nfev)}
+    if fallbacks:
+        info[f"{FALLBACK}_fallback"] = fallbacks
     return Simulation(t=t, u=u, x=x, y=y, inputs=tuple(sys.input_labels), states=tuple(sys.state_labels),
                       outputs=tuple(sys.output_labels), meta={**info, **dict(meta or {})}, system=sys)
 
