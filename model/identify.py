@@ -279,7 +279,8 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
             why.append("only a combination with " + ", ".join(partners) + " is determined" if partners
                        else "collinear with other parameters")
         elif np.isfinite(rel_limit[i]) and not rel_hw[i] <= rel_limit[i]:
-            why.append(f"interval half-width {rel_hw[i]:.3g} x the estimate > {rel_limit[i]:g}")
+            why.append(f"interval half-width {rel_hw[i]:.3g} x the estimate > {rel_limit[i]:g}" if np.isfinite(rel_hw[i])
+                       else f"interval unbounded (its half-width overflows; the limit is {rel_limit[i]:g} x the estimate)")
         if active[i]:
             why.append("at a bound")
         if not res.success:
@@ -312,7 +313,8 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
                 worst = max(ratios, key=lambda v: abs(np.log(v)) if v > 0 else np.inf)
                 linearity[i] = worst
                 if not (1.0 / linearity_tol <= worst <= linearity_tol):
-                    reasons[i] = (f"nonlinear over its interval: the cost rises {worst:.3g} x the linear "
+                    rise = f"{worst:.3g} x" if np.isfinite(worst) else "without bound over"
+                    reasons[i] = (f"nonlinear over its interval: the cost rises {rise} the linear "
                                   f"prediction at an end (allowed 1/{linearity_tol:g} to {linearity_tol:g})")
     ident = np.array([w == "" for w in reasons], dtype=bool)
 

@@ -178,3 +178,16 @@ def test_per_parameter_width_limit():
     assert f.identifiable.all() and f.ci_low[0] < 0.0 < f.ci_high[0]
     g = fit(lambda th: y - X @ th, ["offset", "slope"], [0.5, 0.5], log_scale=False)
     assert not g.identifiable[0] and "half-width" in g.reason[0] and g.identifiable[1]
+
+
+def test_an_unbounded_interval_is_named_so_not_printed_as_inf():
+    """A positive parameter the data barely see (log-scaled: the interval exp(z +- q s_z) overflows):
+    flagged, and its reason says the interval is unbounded (reports must never print inf)."""
+    rng = np.random.default_rng(3)
+    noise = rng.normal(size=200)
+
+    res = fit(lambda th: noise + 1e-9 * np.log(th[0]) + (th[1] - 2.0) * np.linspace(0, 1, 200), ["hidden", "seen"],
+              [1.0, 1.0], max_nfev=50)
+    i = res.names.index("hidden")
+    assert not res.identifiable[i]
+    assert "unbounded" in res.reason[i] and not any("inf" in r for r in res.reason)
