@@ -59,8 +59,9 @@ studies:
     samples_table_max: 1000000     # rows of tables/monte_carlo_samples.csv (the first samples)
     sensitivity_max: 1000000       # samples the rank correlations use (the first ones)
   drive_cycles:                    # issue 12: closed loop on regulatory cycles (studies/drive_cycles.py)
-    vehicles: [bolt]               # config/vehicles/<name>.yaml; also: model3
-    cycles: [udds]                 # data/cycles/<name>.csv; also: hwfet (all four: ~17 s, over the default budget)
+    vehicles: [bolt, model3]       # config/vehicles/<name>.yaml
+    cycles: [udds, hwfet]          # data/cycles/<name>.csv
+    shards: 2                      # Snakemake jobs (rule drive_cycles_shard), at most one per vehicle x cycle
   linear_validity:                 # issue 12: linearisation of the nonlinear vehicle plant, linear validity (studies/linear_validity.py)
     vehicles: [bolt, model3]       # config/vehicles/<name>.yaml
     formulation: paper             # paper | thevenin (the topology is the paper's: Va = Vterm)

@@ -161,13 +161,16 @@ properties:
           vehicles:
             type: array
             minItems: 1
+            uniqueItems: true
             items: {enum: [bolt, model3]}
-            default: [bolt]
+            default: [bolt, model3]
           cycles:
             type: array
             minItems: 1
+            uniqueItems: true
             items: {enum: [udds, hwfet]}
-            default: [udds]
+            default: [udds, hwfet]
+          shards: {type: integer, minimum: 1, default: 2, description: "Snakemake jobs (rule drive_cycles_shard)"}
       linear_validity:
         type: object
         additionalProperties: false

@@ -10,10 +10,16 @@ cycle's 1 s samples).
 Config ``studies.drive_cycles``: ``vehicles`` (files ``config/vehicles/<name>.yaml``) and
 ``cycles`` (``data/cycles/<name>.csv``: ``t_s``, ``v_m_s`` and an optional ``grade``, rise over
 run, linear between samples like the speed; without it the road is the vehicle's own constant
-``grade``, level for the shipped cycles); every combination runs.  The default is the Bolt on
-UDDS only (about 6 s here; all four combinations take about 17 s, over the default pipeline's
-budget): ``--config`` or a config file with ``vehicles: [bolt, model3]``, ``cycles: [udds, hwfet]``
-runs the rest.  The figure and logs are always of the Bolt on UDDS.
+``grade``, level for the shipped cycles); every combination runs (default: both vehicles on
+both cycles, the issue's comparison).  The figure and logs are always of the Bolt on UDDS.
+
+In the pipeline the runs are ``shards`` Snakemake jobs (rule ``drive_cycles_shard``, default 2):
+the combinations are dealt out by cycle duration (:func:`shard_combinations`; with the defaults:
+the Bolt on UDDS and the Model 3 on HWFET, then the Model 3 on UDDS and the Bolt on HWFET), so two
+cores run them side by side; the shard files (under ``{results}/.pipeline/shards/``, :func:`save_shard`: each run's
+table row, and the Bolt-on-UDDS simulation for the figure and logs) are merged by the rule
+``drive_cycles``.  The tables are identical whatever the shard count (a test), and equal to
+:func:`compute` in one process (``python -m studies.drive_cycles``).
 
 Model functions behind it: :func:`model.drive_cycle.setup`, :func:`model.drive_cycle.run`,
 :func:`model.drive_cycle.metrics` (:mod:`model.plant`: the closed loop).
@@ -55,7 +61,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="drive_cycles", order=110, category="11. Drive cycles", reads=("drive_cycles",),
+    name="drive_cycles", order=110, category="11. Drive cycles", reads=("drive_cycles",), shards="shards",
     data=("config/vehicles/*.yaml", "data/cycles/*.csv", "data/ocv/*.csv", "tests/reference/fastsim_reference.csv"),
     outputs={
         "table": registry.table("tables/drive_cycles.csv", "drive_cycles_table",
@@ -106,20 +112,134 @@ def vehicle_setup(name: str) -> dc.Setup:
     return dc.setup(name, load_vehicle(name), load_ocv(CELL_OCV))
 
 
+def combinations(s: dict) -> list[tuple[str, str]]:
+    """Every ``(vehicle, cycle)`` of the settings, vehicle-major: the order of the table's rows."""
+    return [(v, c) for v in s["vehicles"] for c in s["cycles"]]
+
+
+def check_settings(s: dict) -> None:
+    """At most one shard per combination (``STUDY.check``, at pipeline start)."""
+    from studies.settings import ConfigError
+
+    n = len(combinations(s))
+    if int(s["shards"]) > n:
+        raise ConfigError("studies.drive_cycles.shards", s["shards"],
+                          f"more shards than vehicle x cycle combinations ({n}); use at most {n}")
+
+
+def _run_one(v: str, c: str) -> tuple[dict, dc.Setup, Simulation]:
+    """One vehicle on one cycle: ``(table row, setup, simulation)``."""
+    st = vehicle_setup(v)
+    t, vel = load_cycle(c)
+    sim = dc.run(st, t, vel, grade=load_grade(c))
+    row = {"vehicle": v, "cycle": c, "cells_series": st.ocv.cells_series, "rtol": dc.RTOL, **dc.metrics(st, sim)}
+    return row, st, sim
+
+
 def compute(p, s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """``(drive_cycles table, fastsim comparison, {(vehicle, cycle): (setup, simulation)})``.
     ``p`` is unused: each vehicle builds its own parameter set from its file (:func:`model.drive_cycle.setup`)."""
     rows, runs = [], {}
-    combos = [(v, c) for v in s["vehicles"] for c in s["cycles"]]
-    for v, c in combos:
-        st = vehicle_setup(v)
-        t, vel = load_cycle(c)
-        sim = dc.run(st, t, vel, grade=load_grade(c))
+    for v, c in combinations(s):
+        row, st, sim = _run_one(v, c)
         runs[(v, c)] = (st, sim)
-        rows.append({"vehicle": v, "cycle": c, "cells_series": st.ocv.cells_series, "rtol": dc.RTOL,
-                     **dc.metrics(st, sim)})
+        rows.append(row)
     table = pd.DataFrame(rows)
     return table, fastsim_comparison(table, runs), runs
+
+
+# ------------------------------------------------------------------------------ shards (pipeline jobs)
+_SIM_ARRAYS = ("t", "u", "x", "y")
+_SIM_NAMES = ("inputs", "states", "outputs")
+
+
+def _plain_sim(sim: Simulation) -> Simulation:
+    """The simulation without its (unpicklable) system: what a worker process sends back."""
+    return Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
+                      outputs=sim.outputs, meta=dict(sim.meta), system=None)
+
+
+def shard_combinations(s: dict, index: int, count: int) -> list[tuple[str, str]]:
+    """The combinations of shard ``index`` of ``count``, balanced by cycle duration (the cost of a
+    run): longest cycle first, dealt out back and forth (shard 0, 1, ..., n-1, n-1, ..., 0, 0, ...).
+    With the defaults: the Bolt on UDDS and the Model 3 on HWFET, then the Model 3 on UDDS and the
+    Bolt on HWFET."""
+    durations = {c: float(load_cycle(c)[0][-1] - load_cycle(c)[0][0]) for c in s["cycles"]}
+    ordered = sorted(combinations(s), key=lambda vc: -durations[vc[1]])          # stable: vehicle order kept
+    lap = list(range(count)) + list(range(count - 1, -1, -1))
+    return [vc for k, vc in enumerate(ordered) if lap[k % len(lap)] == index]
+
+
+def compute_shard(s: dict, index: int, count: int) -> tuple[list[dict], Simulation | None]:
+    """Shard ``index`` of ``count``: the table rows of its combinations (:func:`shard_combinations`)
+    and, if it holds the logged run (:data:`LOGGED`), that simulation."""
+    rows, logged = [], None
+    for v, c in shard_combinations(s, index, count):
+        row, _, sim = _run_one(v, c)
+        rows.append(row)
+        if (v, c) == LOGGED:
+            logged = _plain_sim(sim)
+    return rows, logged
+
+
+def save_shard(rows: list[dict], logged: Simulation | None, path: str) -> None:
+    """One shard as a NumPy zip archive (no pickles; written to the ``.npy`` path the Snakefile
+    names): per row its column names, vehicle and cycle and the values of its numeric columns
+    (exact binary floats; which of them are integers), and the logged simulation's arrays, signal names and metadata (JSON)."""
+    import json
+
+    from studies.output.files import atomic_write
+
+    arrays: dict[str, np.ndarray] = {"rows": np.array(len(rows))}
+    for i, row in enumerate(rows):
+        arrays[f"row{i}_keys"] = np.array(list(row), dtype=str)
+        arrays[f"row{i}_text"] = np.array([row["vehicle"], row["cycle"]], dtype=str)
+        arrays[f"row{i}_values"] = np.array([np.nan if k in ("vehicle", "cycle") else float(row[k]) for k in row])
+        arrays[f"row{i}_ints"] = np.array([isinstance(row[k], (int, np.integer)) and not isinstance(row[k], bool)
+                                           for k in row])
+    if logged is not None:
+        for k in _SIM_ARRAYS:
+            arrays[f"sim_{k}"] = np.asarray(getattr(logged, k))
+        for k in _SIM_NAMES:
+            arrays[f"sim_{k}"] = np.array(list(getattr(logged, k)), dtype=str)
+        arrays["sim_meta"] = np.array(json.dumps(logged.meta, sort_keys=True, default=float))
+
+    def write(tmp):
+        with open(tmp, "wb") as f:              # a file object: np.savez would append ".npz" to a name
+            np.savez(f, **arrays)
+
+    atomic_write(path, write)
+
+
+def load_shards(paths: list[str], s: dict) -> tuple[pd.DataFrame, Simulation | None]:
+    """The shards' rows, in the table's order, and the logged simulation (``None`` if no shard has it)."""
+    import json
+
+    by_combo, logged = {}, None
+    for path in paths:
+        with np.load(path, allow_pickle=False) as z:
+            for i in range(int(z["rows"])):
+                keys, (v, c), values = list(z[f"row{i}_keys"]), list(z[f"row{i}_text"]), z[f"row{i}_values"]
+                ints = z[f"row{i}_ints"]
+                row = {k: (str(v) if k == "vehicle" else str(c) if k == "cycle" else int(x) if is_int else float(x))
+                       for k, x, is_int in zip(map(str, keys), values, ints)}
+                by_combo[(str(v), str(c))] = row
+            if "sim_t" in z:
+                logged = Simulation(**{k: z[f"sim_{k}"] for k in _SIM_ARRAYS},
+                                    **{k: tuple(str(n) for n in z[f"sim_{k}"]) for k in _SIM_NAMES},
+                                    meta=json.loads(str(z["sim_meta"])), system=None)
+    want = combinations(s)
+    if sorted(by_combo) != sorted(want):
+        raise ValueError(f"drive_cycles: the shards hold {sorted(by_combo)}, expected {want} (stale shard files?)")
+    return pd.DataFrame([by_combo[k] for k in want]), logged
+
+
+def run_shard(config: dict, index: int, count: int, path: str) -> None:
+    """The pipeline's shard job: simulate shard ``index`` of ``count`` and save it to ``path``."""
+    s = dict(STUDY.settings(config))
+    if count != int(s["shards"]):
+        raise ValueError(f"shard count {count} != studies.drive_cycles.shards = {s['shards']}")
+    save_shard(*compute_shard(s, index, count), path)
 
 
 # ------------------------------------------------------------------------------ FASTSim comparison
@@ -222,28 +342,29 @@ def _on_cycle_samples(sim: Simulation, t_cycle: np.ndarray) -> Simulation:
                       outputs=sim.outputs, meta=dict(sim.meta), system=sim.system)
 
 
-def _simulate_all(s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
-    """:func:`compute` plus the logged run, with the simulations stripped of their (unpicklable)
-    systems: what the worker process sends back."""
-    table, comp, runs = compute(None, s)
-    if LOGGED not in runs:
-        st = vehicle_setup(LOGGED[0])
-        t, vel = load_cycle(LOGGED[1])
-        runs[LOGGED] = (st, dc.run(st, t, vel, grade=load_grade(LOGGED[1])))
-    sim = runs[LOGGED][1]
-    plain = Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
-                       outputs=sim.outputs, meta=dict(sim.meta), system=None)
-    return table, comp, plain
+def _simulate_all(s: dict, shards: list[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame, Simulation]:
+    """The table, the comparison and the logged run (its system stripped): from the pipeline's shard
+    files, or (``shards`` None) :func:`compute` here.  The logged run is simulated here if the
+    settings do not include it."""
+    if shards is None:
+        table, comp, runs = compute(None, s)
+        logged = _plain_sim(runs[LOGGED][1]) if LOGGED in runs else None
+    else:
+        table, logged = load_shards(shards, s)
+        comp = fastsim_comparison(table)
+    if logged is None:
+        logged = _plain_sim(_run_one(*LOGGED)[2])
+    return table, comp, logged
 
 
-def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
-    """Simulate, then write the tables, figure and logs.  In the pipeline the job already runs in
-    its own worker process (:mod:`studies.output.worker`), so the pure-Python simulation does not
-    hold the GIL against the other jobs."""
+def main(config: dict, outputs: dict, config_text: str | None = None, shards: list[str] | None = None) -> None:
+    """Simulate (or merge the pipeline's shards), then write the tables, figure and logs.  In the
+    pipeline the jobs run in worker processes (:mod:`studies.output.worker`), so the pure-Python
+    simulations do not hold the GIL against the other jobs."""
     from studies.output.logs import write_logs
 
     s = dict(STUDY.settings(config))
-    table, comp, sim = _simulate_all(s)
+    table, comp, sim = _simulate_all(s, shards)
     write_csv(table, outputs["table"])
     write_csv(comp, outputs["fastsim"])
     st = vehicle_setup(LOGGED[0])

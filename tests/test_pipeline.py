@@ -214,8 +214,9 @@ def test_snakefile_targets_are_the_registrys_declared_outputs(tmp_path):
     got = sorted((line.split("\t")[0].removeprefix(root), line.split("\t")[2]) for line in summary[1:]
                  if not line.startswith(root + ".pipeline/shards/"))          # a sharded study's parts
     shards = [line.split("\t")[0].removeprefix(root) for line in summary[1:] if line.startswith(root + ".pipeline/")]
-    assert shards == [f".pipeline/shards/monte_carlo/{n}/{i}.npy" for n in [yaml.safe_load(
-        (REPO / "config" / "paper.yaml").read_text())["studies"]["monte_carlo"]["shards"]] for i in range(n)]
+    paper = yaml.safe_load((REPO / "config" / "paper.yaml").read_text())["studies"]
+    assert sorted(shards) == sorted(f".pipeline/shards/{name}/{n}/{i}.npy" for name in ("monte_carlo", "drive_cycles")
+                                    for n in [paper[name]["shards"]] for i in range(n))
     want = sorted([(o.path, s.name) for s in registry.studies() for o in s.outputs.values()]
                   + [(registry.REPORT, "report_md"), ("manifest.json", "manifest"), ("check.txt", "check")])
     assert got == want

@@ -172,3 +172,47 @@ def test_a_cycle_grade_column_is_read_and_checked(tmp_path, monkeypatch):
     (tmp_path / "bad.csv").write_text("t_s,v_m_s,grade\n0,0,0.0\n1,1,steep\n")
     with pytest.raises(ValueError, match=r"bad\.csv: column grade, row 2: 'steep': must be a finite number"):
         study.load_grade("bad")
+
+
+def test_drive_cycle_shards_merge_to_the_one_process_tables(tmp_path, monkeypatch):
+    """The pipeline's shard jobs (studies.drive_cycles.run_shard, rule drive_cycles_shard) merge to
+    exactly the tables of one process, whatever the shard count (the combinations are split, each
+    run is the same call), and the logged Bolt-on-UDDS run comes back from the shard file bit for
+    bit.  On the first 120 s of each cycle, so it stays fast."""
+    import pandas as pd
+
+    from studies.output.files import write_csv
+
+    cycles = tmp_path / "cycles"
+    cycles.mkdir()
+    for name in ("udds", "hwfet"):
+        df = pd.read_csv(study.CYCLES / f"{name}.csv")
+        df[df["t_s"] <= df["t_s"].iloc[0] + 120.0].to_csv(cycles / f"{name}.csv", index=False)
+    monkeypatch.setattr(study, "CYCLES", cycles)
+    s = {"vehicles": ["bolt", "model3"], "cycles": ["udds", "hwfet"], "shards": 1}
+    table, comp, runs = study.compute(None, s)
+    write_csv(table, tmp_path / "one.csv")
+    write_csv(comp, tmp_path / "one_fastsim.csv")
+    logged = runs[study.LOGGED][1]
+    for count in (2, 3):
+        paths = []
+        for i in range(count):
+            paths.append(str(tmp_path / f"{count}_{i}.npy"))
+            study.save_shard(*study.compute_shard({**s, "shards": count}, i, count), paths[-1])
+        merged, sim = study.load_shards(paths, s)
+        write_csv(merged, tmp_path / f"merged{count}.csv")
+        write_csv(study.fastsim_comparison(merged), tmp_path / f"merged{count}_fastsim.csv")
+        assert (tmp_path / f"merged{count}.csv").read_bytes() == (tmp_path / "one.csv").read_bytes(), count
+        assert (tmp_path / f"merged{count}_fastsim.csv").read_bytes() == (tmp_path / "one_fastsim.csv").read_bytes()
+        for k in ("t", "u", "x", "y"):
+            np.testing.assert_array_equal(getattr(sim, k), getattr(logged, k))
+        assert sim.outputs == logged.outputs and sim.states == logged.states and sim.meta["solver"] == "Radau"
+    for count in range(1, 5):                                        # every combination in exactly one shard
+        parts = [study.shard_combinations(s, i, count) for i in range(count)]
+        assert sorted(vc for part in parts for vc in part) == sorted(study.combinations(s)) and all(parts)
+    with pytest.raises(ValueError, match="stale shard files"):       # a shard missing: refused, not half a table
+        study.load_shards(paths[:-1], s)
+    from studies.settings import ConfigError
+
+    with pytest.raises(ConfigError, match="studies.drive_cycles.shards"):
+        study.check_settings({**s, "shards": 5})
