@@ -86,8 +86,26 @@ def load_vehicle(name: str) -> dict:
 
 
 def load_cycle(name: str) -> tuple[np.ndarray, np.ndarray]:
-    df = pd.read_csv(CYCLES / f"{name}.csv")
-    return df["t_s"].to_numpy(float), df["v_m_s"].to_numpy(float)
+    """``(t_s, v_m_s)`` of ``data/cycles/<name>.csv``, checked: both columns present, finite numbers,
+    time strictly increasing, speed >= 0 (a ``ValueError`` naming the file, the column and the row)."""
+    path = CYCLES / f"{name}.csv"
+    df = pd.read_csv(path)
+    out = []
+    for col in ("t_s", "v_m_s"):
+        if col not in df.columns:
+            raise ValueError(f"{path}: no column {col} (columns: {list(df.columns)})")
+        x = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
+        bad = ~np.isfinite(x) | ((x < 0) if col == "v_m_s" else np.zeros(x.shape, bool))
+        if col == "t_s" and x.size > 1:
+            bad[1:] |= ~(np.diff(x) > 0)
+        if bad.any():
+            i = int(np.argmax(bad))
+            rule = "a finite speed >= 0" if col == "v_m_s" else "a finite time after the previous row's"
+            raise ValueError(f"{path}: column {col}, row {i + 1}: {df[col].iloc[i]!r}: must be {rule}")
+        out.append(x)
+    if out[0].size < 2:
+        raise ValueError(f"{path}: {out[0].size} rows; a cycle needs at least 2")
+    return out[0], out[1]
 
 
 def load_grade(name: str) -> np.ndarray | None:
@@ -118,13 +136,20 @@ def combinations(s: dict) -> list[tuple[str, str]]:
 
 
 def check_settings(s: dict) -> None:
-    """At most one shard per combination (``STUDY.check``, at pipeline start)."""
+    """At most one shard per combination, and every cycle file readable (``STUDY.check``, at
+    pipeline start: a bad data file stops the run before any job, naming the file, column and row)."""
     from studies.settings import ConfigError
 
     n = len(combinations(s))
     if int(s["shards"]) > n:
         raise ConfigError("studies.drive_cycles.shards", s["shards"],
                           f"more shards than vehicle x cycle combinations ({n}); use at most {n}")
+    for i, c in enumerate(s["cycles"]):              # the data files too, before any job runs
+        try:
+            load_cycle(c)
+            load_grade(c)
+        except (OSError, ValueError) as e:
+            raise ConfigError(f"studies.drive_cycles.cycles[{i}]", c, f"its file is unusable: {e}") from None
 
 
 def _run_one(v: str, c: str) -> tuple[dict, dc.Setup, Simulation]:

@@ -216,3 +216,23 @@ def test_drive_cycle_shards_merge_to_the_one_process_tables(tmp_path, monkeypatc
 
     with pytest.raises(ConfigError, match="studies.drive_cycles.shards"):
         study.check_settings({**s, "shards": 5})
+
+
+@pytest.mark.parametrize("text,named", [
+    ("t_s,speed\n0,0\n1,1\n", "no column v_m_s"),
+    ("t_s,v_m_s\n0,0\n1,nan\n2,1\n", "column v_m_s, row 2"),
+    ("t_s,v_m_s\n0,0\n1,-0.5\n", "column v_m_s, row 2"),
+    ("t_s,v_m_s\n0,0\n2,1\n1,1\n", "column t_s, row 3"),
+    ("t_s,v_m_s\n0,0\n", "at least 2"),
+])
+def test_a_bad_cycle_file_is_refused_naming_column_and_row(tmp_path, monkeypatch, text, named):
+    """A cycle file with a missing column, a NaN or negative speed, time going back or one row:
+    refused by load_cycle, and at pipeline start (check_settings) as a config error naming the key."""
+    from studies.settings import ConfigError
+
+    (tmp_path / "udds.csv").write_text(text)
+    monkeypatch.setattr(study, "CYCLES", tmp_path)
+    with pytest.raises(ValueError, match=named):
+        study.load_cycle("udds")
+    with pytest.raises(ConfigError, match=r"studies\.drive_cycles\.cycles\[0\].*" + named):
+        study.check_settings({"vehicles": ["bolt"], "cycles": ["udds"], "shards": 1})
