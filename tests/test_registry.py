@@ -135,7 +135,7 @@ def toy_workflow(tmp_path_factory) -> Path:
     dest.mkdir()
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copy2(REPO / "Snakefile", dest / "Snakefile")
-    for d in ("config", "model", "studies", "profiles"):
+    for d in ("config", "model", "studies", "profiles", "data"):
         shutil.copytree(REPO / d, dest / d, ignore=ignore)
     (dest / "studies" / "toy.py").write_text(textwrap.dedent(TOY))
     (dest / "studies" / "captions" / "toy.rst").write_text("A toy table.\n")
