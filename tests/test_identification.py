@@ -2,6 +2,7 @@
 within their intervals at the stated rate over seeds; the unidentifiable cases are flagged."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import scipy.stats
 
@@ -111,14 +112,28 @@ def test_table_has_no_inf_and_blanks_only_where_flagged(study):
         assert (t[col].isna() == flagged).all(), col
 
 
-def _covers_over_seeds(p, s, seeds, cases):
-    counts = None
+def _covers_over_seeds(p, s, seeds, cases, inner=0.5):
+    """Per parameter: how many seeds' intervals cover the truth at ``s["level"]``, and at the ``inner`` level.
+
+    The inner interval is the same interval shrunk to ``inner`` (log parameters: ``exp(z +- k q s_z)``, linear
+    ones ``theta +- k q std``, ``k = q_inner / q_level`` of the normal distribution: the fits have thousands of
+    residuals, so Student's t differs by < 1e-3).  Checking a 95 % interval's coverage alone cannot see one that
+    is too wide (at 40 seeds its band is [32, 40]: intervals 3x too wide always pass); at 50 % the band is
+    two-sided, [10, 30], and an interval 2x too wide covers ~82 %."""
+    counts = inner_counts = None
+    k = scipy.stats.norm.ppf(0.5 + inner / 2) / scipy.stats.norm.ppf(0.5 + s["level"] / 2)
     for seed in seeds:
         table = st.run(p, s, seed=seed, cases=cases)[0]
         assert table["identifiable"].all(), (seed, table[~table["identifiable"]][["parameter", "reason"]])
-        c = table.set_index("parameter")["covers"].astype(bool).astype(int)
+        t = table.set_index("parameter")
+        c = t["covers"].astype(bool).astype(int)
+        lin = t["kind"] == "nuisance"                      # searched linearly; the physical ones in ln(theta)
+        err = np.where(lin, np.abs(t["true"] - t["estimate"]), np.abs(np.log(t["true"] / t["estimate"])))
+        half = np.where(lin, t["ci_high"] - t["estimate"], np.log(t["ci_high"] / t["estimate"]))
+        ci = pd.Series((err <= k * half).astype(int), index=t.index)
         counts = c if counts is None else counts + c
-    return counts
+        inner_counts = ci if inner_counts is None else inner_counts + ci
+    return counts, inner_counts
 
 
 def _band(n, level):
@@ -126,28 +141,34 @@ def _band(n, level):
     return scipy.stats.binom.ppf([0.0005, 0.9995], n, level)
 
 
+def _assert_in_band(counts, n, level):
+    lo, hi = _band(n, level)
+    assert ((counts >= lo) & (counts <= hi)).all(), (level, counts.to_dict(), lo, hi)
+    lo_all, hi_all = _band(n * len(counts), level)
+    assert lo_all <= int(counts.sum()) <= hi_all, (level, int(counts.sum()), n * len(counts))
+
+
 def test_coverage_battery_fast(setup):
-    """Battery parameters from Vterm and ia on a shorter, coarser record (60 s at 0.05 s): 40 seeds, fast."""
+    """Battery parameters from Vterm and ia on a shorter, coarser record (60 s at 0.05 s): 40 seeds, fast.
+    Coverage at the stated 95 % and at 50 % (the check that the intervals are not too wide)."""
     p, s = setup
     s = dict(s, horizon_s=60.0, dt_s=0.05)
     case = (("battery", ("Vterm", "ia"), ("Rs", "Rth", "Cth"), "equilibrium", False),)
     n = 40
-    counts = _covers_over_seeds(p, s, range(1000, 1000 + n), case)
-    lo, hi = _band(n, s["level"])
-    assert ((counts >= lo) & (counts <= hi)).all(), (counts.to_dict(), lo, hi)
+    counts, inner = _covers_over_seeds(p, s, range(1000, 1000 + n), case)
+    _assert_in_band(counts, n, s["level"])
+    _assert_in_band(inner, n, 0.5)
 
 
 @pytest.mark.pipeline
 def test_coverage_full_case_over_seeds(setup):
-    """The full case over 40 seeds: each parameter's count of covers within the binomial band."""
+    """The full case over 40 seeds: each parameter's count of covers (and the pooled count) within the
+    binomial band, at 95 % and at 50 %."""
     p, s = setup
     n = 40
-    counts = _covers_over_seeds(p, s, range(n), st.CASES[:1])
-    lo, hi = _band(n, s["level"])
-    assert ((counts >= lo) & (counts <= hi)).all(), (counts.to_dict(), lo, hi)
-    total, k = int(counts.sum()), len(counts)
-    lo_all, hi_all = _band(n * k, s["level"])
-    assert lo_all <= total <= hi_all, (total, n * k)
+    counts, inner = _covers_over_seeds(p, s, range(n), st.CASES[:1])
+    _assert_in_band(counts, n, s["level"])
+    _assert_in_band(inner, n, 0.5)
 
 
 @pytest.mark.pipeline
