@@ -260,12 +260,13 @@ def fit_cell(t, i, V, n: int, Qnom: float, soc0: float, *, ocv: str = "affine", 
 
 
 def _permute(f: Fit, perm: np.ndarray) -> Fit:
-    """The same fit with the pair parameters' values moved to the pair order ``perm`` (names stay)."""
+    """The same fit with the pair parameters' values moved to the pair order ``perm`` (names stay): every
+    per-parameter field of the :class:`model.identify.Fit` (a field left out would keep its default)."""
+    import dataclasses
+
     take = lambda a: np.asarray(a)[perm] if np.size(a) == perm.size else a
     reason = tuple(f.reason[j] for j in perm) if len(f.reason) == perm.size else f.reason
     cov = np.asarray(f.covariance)[np.ix_(perm, perm)]
-    return Fit(names=f.names, estimate=take(f.estimate), std=take(f.std), ci_low=take(f.ci_low),
-               ci_high=take(f.ci_high), identifiable=take(f.identifiable), covariance=cov,
-               residual_rms=f.residual_rms, dof=f.dof, level=f.level, success=f.success, message=f.message,
-               nfev=f.nfev, rel_halfwidth=take(f.rel_halfwidth), reason=reason, singular_values=f.singular_values,
-               residuals=f.residuals)
+    return dataclasses.replace(f, estimate=take(f.estimate), std=take(f.std), ci_low=take(f.ci_low),
+                               ci_high=take(f.ci_high), identifiable=take(f.identifiable), covariance=cov,
+                               rel_halfwidth=take(f.rel_halfwidth), reason=reason, linearity=take(f.linearity))

@@ -326,3 +326,30 @@ def test_report_section_prints_the_tables_numbers(study):
     flagged = table[(table["kind"] == "parameter") & (table["identifiable"].astype(str).str.lower() == "false")]
     for r in flagged.itertuples():                        # every parameter without an interval is named, with why
         assert f"{r.peer} {r.ocv} {r.n_rc} RC {r.quantity}: {r.reason}" in text
+
+
+def test_permuting_the_pairs_moves_every_per_parameter_field():
+    """model.cell._permute (pairs put in increasing time constant) must move every per-parameter array of the
+    Fit, not drop or leave any (linearity was dropped: an empty array after the permutation)."""
+    import dataclasses
+
+    from model.cell import _permute
+    from model.identify import fit
+
+    x = np.linspace(0.0, 1.0, 50)
+    y = 1.0 + 2.0 * x + 3.0 * x ** 2 + 4.0 * x ** 3 + 0.01 * np.random.default_rng(0).standard_normal(x.size)
+    f = fit(lambda th: y - (th[0] + th[1] * x + th[2] * x ** 2 + th[3] * x ** 3), ["a", "b", "c", "d"],
+            [1.0, 1.0, 1.0, 1.0], log_scale=False, max_rel_halfwidth=None)
+    perm = np.array([0, 1, 3, 2])
+    g = _permute(f, perm)
+    for fld in dataclasses.fields(f):
+        a, b = getattr(f, fld.name), getattr(g, fld.name)
+        if fld.name == "names":
+            assert b == a
+        elif fld.name == "covariance":
+            np.testing.assert_array_equal(b, np.asarray(a)[np.ix_(perm, perm)])
+        elif fld.name in ("singular_values", "residuals"):
+            np.testing.assert_array_equal(b, a)
+        elif isinstance(a, (np.ndarray, tuple)) and len(a) == len(f.names):
+            assert len(b) == len(a), fld.name
+            assert list(np.asarray(b)) == list(np.asarray(a)[perm]), fld.name
