@@ -31,7 +31,7 @@ window cut out of a longer drive, whose states carry the history before it); eac
 from the data); the parameters not estimated, and the start of the search, come from the config
 (``--config``, merged over ``config/paper.yaml`` and validated as a pipeline config is).
 
-Bad input (a missing column, a non-number, NaN or empty cell, a time that does not increase, an unknown
+Bad input (a missing or duplicated column, a non-number, NaN or empty cell, a time that does not increase, an unknown
 ``--params`` name, too few rows, a bad config) prints one ``error:`` line naming the column and the row
 (data row, 1-based, and the file's line) and exits with status 2; nothing is written.
 """
@@ -39,6 +39,7 @@ Bad input (a missing column, a non-number, NaN or empty cell, a time that does n
 from __future__ import annotations
 
 import argparse
+import csv
 import difflib
 import io
 import sys
@@ -105,6 +106,11 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
     except (pd.errors.ParserError, ValueError) as e:
         raise MeasurementError(f"not a CSV table ({' '.join(str(e).split())})") from None
     raw.columns = [str(c).strip() for c in raw.columns]
+    header = [c.strip() for c in next(csv.reader([kept[0]]))]
+    for col in [*REQUIRED, *MEASURED.values()]:
+        if header.count(col) > 1:         # pandas would rename the second one "col.1" and use the first silently
+            raise MeasurementError(f"appears {header.count(col)} times in the header line (line {lines[0]}): "
+                                   "which one is meant is ambiguous", column=col)
     for col in REQUIRED:
         if col not in raw.columns:
             close = difflib.get_close_matches(col, list(raw.columns), n=1)

@@ -125,6 +125,8 @@ def _rows(n=12, t=None, wm=None):
      "not percent"),
     ("t_s,Voc_V,T_load_Nm,wm_rad_s\n" + "".join(f"{k * 0.01},{0 if k == 3 else 400},20,395\n" for k in range(12)),
      "Voc_V", 4, "> 0"),
+    ("t_s,Voc_V,T_load_Nm,wm_rad_s,wm_rad_s\n" + "".join(f"{k * 0.01},400,20,395,1\n" for k in range(12)),
+     "wm_rad_s", None, "appears 2 times"),
 ])
 def test_bad_files(tmp_path, capsys, text, column, row, words):
     path = _bad(tmp_path, text)
