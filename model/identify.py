@@ -14,7 +14,7 @@ Method (judgement calls, also in docs/identification.md)
   The solver is ``scipy.optimize.least_squares`` (defaults ``method="trf"``, 2-point Jacobian; every keyword
   the caller passes is forwarded).
 * **Jacobian at the solution.**  Recomputed by central differences in the search coordinates (step
-  ``eps**(1/3) * max(|z|, 1)`` for log parameters -- i.e. a relative step of about 6e-6 -- and
+  ``eps**(1/3) * max(|z|, 1)`` for log parameters -- i.e. a relative step of 6e-6 to 6e-5 at the paper's values -- and
   ``eps**(1/3) * max(|z|, |z0|)`` (1 if both are 0) for linear ones): more accurate than the solver's
   forward-difference Jacobian, at ``2 n`` extra residual evaluations (``jacobian="solver"`` takes the solver's
   own instead: a cheaper, less accurate first pass).
