@@ -49,6 +49,13 @@ Method (judgement calls, also in docs/identification.md)
      ``[1/linearity_tol, linearity_tol]`` (default 2).  This catches a minimum on a curved valley where the
      local Jacobian looks confident but the data do not determine the parameter (e.g. an RC time constant
      fitted to noise in a window much shorter than it); ``check_linearity=False`` skips it.
+     A ratio *below* ``1/linearity_tol`` at an end that the bounds do not cut short means the cost rises
+     less than predicted there: the interval is wider on that side, not undetermined.  That end is then
+     moved out along the same direction to where the actual rise reaches ``q^2 s^2`` (bracketed by doubling
+     up to :data:`WIDEN_MAX` times the Jacobian step, then Brent's method), and rule 2 is applied to the
+     widened interval; only if the rise stays below ``q^2 s^2`` that far (or a bound comes first) is the
+     parameter flagged.  (The two-pair battery fit has such parameters: ratio ~0.4, a 5 % Jacobian
+     half-width widened to ~8 %.)  A ratio above ``linearity_tol`` is always flagged.
 
 These rules are local (one minimum and its neighbourhood): two separate minima of equal depth are not detected.
 
@@ -73,6 +80,8 @@ import scipy.stats
 
 __all__ = ["Fit", "fit", "RANK_RTOL", "NULL_TOL", "MAX_REL_HALFWIDTH"]
 
+#: Rule 4: how far (in Jacobian interval steps) an end is moved out where the cost rises less than predicted.
+WIDEN_MAX = 16.0
 #: Defaults of the identifiability rule (see the module docstring).
 RANK_RTOL, NULL_TOL, MAX_REL_HALFWIDTH, LINEARITY_TOL = 1e-6, 0.01, 0.5, 2.0
 
@@ -294,21 +303,41 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
     linearity = np.full(n, np.nan)
     if check_linearity:
         S0 = float(r @ r)
+        target = q ** 2 * s2
+
+        def rise_at(step, alpha):
+            ri = fun(z + alpha * step)
+            return float(ri @ ri) - S0 if np.all(np.isfinite(ri)) else np.inf
+
         for i in range(n):
             if reasons[i] or not Cz[i, i] > 0:
                 continue
             d = q * Cz[:, i] / np.sqrt(Cz[i, i])
-            ratios = []
+            ratios, ends = [], {}
             for sign in (1.0, -1.0):
                 step = sign * d
                 room = np.where(step > 0, (zhi - z) / np.where(step > 0, step, 1.0),
                                 np.where(step < 0, (zlo - z) / np.where(step < 0, step, 1.0), np.inf))
-                alpha = min(1.0, 0.999 * float(np.min(room)))
+                reach = 0.999 * float(np.min(room))
+                alpha = min(1.0, reach)
                 if not alpha > 0:
                     continue
-                ri = fun(z + alpha * step)
-                rise = float(ri @ ri) - S0 if np.all(np.isfinite(ri)) else np.inf
-                ratios.append(rise / (alpha ** 2 * q ** 2 * s2))
+                rise = rise_at(step, alpha)
+                ratio = rise / (alpha ** 2 * target)
+                if alpha == 1.0 and 0 <= ratio < 1.0 / linearity_tol:
+                    # the cost rises too little: the interval is wider on this side; find its end
+                    lo_a, hi_a = 1.0, None
+                    while lo_a < min(WIDEN_MAX, reach):
+                        a = min(2.0 * lo_a, WIDEN_MAX, reach)
+                        if rise_at(step, a) >= target:
+                            hi_a = a
+                            break
+                        lo_a = a
+                    if hi_a is not None:
+                        a_end = scipy.optimize.brentq(lambda a: rise_at(step, a) - target, lo_a, hi_a, xtol=1e-6)
+                        ends[sign] = float(z[i] + a_end * step[i])
+                        continue                         # this side is settled: its ratio does not count
+                ratios.append(ratio)
             if ratios:
                 worst = max(ratios, key=lambda v: abs(np.log(v)) if v > 0 else np.inf)
                 linearity[i] = worst
@@ -316,6 +345,15 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
                     rise = f"{worst:.3g} x" if np.isfinite(worst) else "without bound over"
                     reasons[i] = (f"nonlinear over its interval: the cost rises {rise} the linear "
                                   f"prediction at an end (allowed 1/{linearity_tol:g} to {linearity_tol:g})")
+                    continue
+            if ends:                                     # widened interval: rule 2 on it
+                zl = min(ends.get(-1.0, z[i] - q * sz[i]), ends.get(1.0, z[i] + q * sz[i]))
+                zh = max(ends.get(-1.0, z[i] - q * sz[i]), ends.get(1.0, z[i] + q * sz[i]))
+                ci_low[i], ci_high[i] = (np.exp(zl), np.exp(zh)) if logs[i] else (zl, zh)
+                rel_hw[i] = (ci_high[i] - ci_low[i]) / (2.0 * abs(theta[i]))
+                if np.isfinite(rel_limit[i]) and not rel_hw[i] <= rel_limit[i]:
+                    reasons[i] = (f"interval half-width {rel_hw[i]:.3g} x the estimate > {rel_limit[i]:g} "
+                                  "(widened along its profile, where the cost rises less than predicted)")
     ident = np.array([w == "" for w in reasons], dtype=bool)
 
     nanmask = ~ident

@@ -191,3 +191,34 @@ def test_an_unbounded_interval_is_named_so_not_printed_as_inf():
     i = res.names.index("hidden")
     assert not res.identifiable[i]
     assert "unbounded" in res.reason[i] and not any("inf" in r for r in res.reason)
+
+
+def test_an_end_where_the_cost_rises_too_little_is_widened_not_flagged():
+    """Rule 4: where the cost rises less than the quadratic model predicts (here the model saturates
+    below its optimum), the interval is wider on that side, not undetermined: that end moves out to
+    where the actual rise is q^2 s^2 (checked by evaluating the cost there), the other end stays the
+    Jacobian one, and the parameter stays identifiable.  Where it never rises that far, it is flagged."""
+    rng = np.random.default_rng(11)
+    e = rng.normal(size=100)
+
+    def residuals(k):
+        def r(th):
+            u = th[0] - 1.0
+            g = u if u >= 0 else u / (1.0 - k * u)
+            return e + g
+        return r
+
+    sigma = 1.0
+    for k, widened in ((3.0, True), (12.0, False)):
+        res = fit(residuals(k), ["theta"], [1.0], log_scale=False, sigma=sigma, max_rel_halfwidth=None)
+        th, q = res.estimate[0], 1.959963984540054
+        s = np.sqrt(res.covariance[0, 0]) if res.identifiable[0] else None
+        if widened:
+            assert res.identifiable[0], res.reason
+            S0 = float(residuals(k)(res.estimate) @ residuals(k)(res.estimate))
+            rise = float(residuals(k)([res.ci_low[0]]) @ residuals(k)([res.ci_low[0]])) - S0
+            assert rise == pytest.approx(q ** 2 * sigma ** 2, rel=1e-4)          # the widened end: the target rise
+            assert th - res.ci_low[0] > 1.5 * q * s                               # well beyond the Jacobian end
+            assert res.ci_high[0] - th == pytest.approx(q * s, rel=1e-9)          # the other end unchanged
+        else:
+            assert not res.identifiable[0] and "nonlinear" in res.reason[0]       # saturates below the target
