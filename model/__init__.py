@@ -16,6 +16,7 @@ Start here:
 - :mod:`model.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
 - :mod:`model.linear_validity`  the nonlinear vehicle plant in the paper's topology, its linearisation
                            and the linear model's validity (issue 12)
+- :mod:`model.margins`     gain, phase, delay and vector margins of a loop (closed-loop control)
 - :mod:`model.identify`    least-squares parameter identification: Jacobian intervals, identifiability rule,
                            the unified model as a residual function (``fit_powertrain``)
 """
