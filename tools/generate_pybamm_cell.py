@@ -271,18 +271,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=REPO, help="root directory to write under (default: the repository)")
     args = ap.parse_args(argv)
     files = build([s for s in args.only.split(",") if s] or None, verbose=True)
-    if args.check:
-        problems = compare(files, args.out)
-        for p in problems:
-            print(p)
-        print(f"{len(files)} files checked: " + ("all agree" if not problems else f"{len(problems)} differ"))
-        return 1 if problems else 0
-    from studies.output.files import write_text
+    from studies.output.files import write_or_check
 
-    for rel, text in files.items():
-        write_text(args.out / rel, text)
-        print(f"wrote {rel}")
-    return 0
+    return write_or_check(files, args.out, args.check, compare)
 
 
 if __name__ == "__main__":

@@ -473,18 +473,9 @@ def main(argv=None) -> int:
                                               f"{r.fastsim_committed}" for r in bad.itertuples()))
         return 1 if len(bad) else 0
     files = build(verbose=True)
-    if args.check:
-        problems = compare(files, args.out)
-        for p in problems:
-            print(p)
-        print(f"{len(files)} files checked: " + ("all agree" if not problems else f"{len(problems)} differ"))
-        return 1 if problems else 0
-    from studies.output.files import write_text
+    from studies.output.files import write_or_check
 
-    for rel, text in files.items():
-        write_text(args.out / rel, text)
-        print(f"wrote {rel}")
-    return 0
+    return write_or_check(files, args.out, args.check, compare)
 
 
 if __name__ == "__main__":

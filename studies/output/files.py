@@ -154,3 +154,21 @@ def write_csv(df, path: str | os.PathLike) -> None:
 def save_figure(fig, path: str | os.PathLike) -> None:
     """PNG with fixed metadata (no timestamps, so reruns give the same bytes)."""
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None}))
+
+
+def write_or_check(files, root, check: bool, compare) -> int:
+    """The tools' last step (``tools/import_fastsim.py``, ``tools/generate_pybamm_cell.py``): ``files``
+    (``{path relative to root: text}``) written under ``root`` through :func:`write_text`, or with
+    ``check`` compared instead by ``compare(files, root) -> [problem, ...]``, each problem printed; the
+    exit status (1 if any file differs)."""
+    root = Path(root)
+    if check:
+        problems = compare(files, root)
+        for problem in problems:
+            print(problem)
+        print(f"{len(files)} files checked: " + ("all agree" if not problems else f"{len(problems)} differ"))
+        return 1 if problems else 0
+    for rel, text in files.items():
+        write_text(root / rel, text)
+        print(f"wrote {rel}")
+    return 0
