@@ -219,13 +219,18 @@ def figure_step(runs: dict, s: dict):
             for i, name in enumerate(("wm", "ia", "Vterm")):
                 axes[i, j].plot(sim.t, sim[name], style, lw=1.1, label=f"designed on {LABEL[on]}, on {LABEL[ev]}")
         axes[0, j].set_title(f"{kind.upper()}: T_load {s['T_load_Nm']:g} -> {s['T_load_Nm'] + s['T_load_step_Nm']:g} N m")
-        for i, lab in enumerate(("wm [rad/s]", "ia [A]", "Vterm [V]")):
-            axes[i, j].set_ylabel(lab)
-            axes[i, j].grid(True, alpha=0.3)
-        axes[-1, j].set_xlabel("t [s]")
+        _label_column(axes[:, j], ("wm [rad/s]", "ia [A]", "Vterm [V]"))
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Closed-loop load step (linearised loop, nominal duty rule Va_cmd / Voc)")
     return fig
+
+
+def _label_column(column, ylabels) -> None:
+    """A column of time-series axes: y labels top to bottom, grids, time on the bottom one."""
+    for ax, lab in zip(column, ylabels):
+        ax.set_ylabel(lab)
+        ax.grid(True, alpha=0.3)
+    column[-1].set_xlabel("t [s]")
 
 
 def figure_saturation(runs: dict, s: dict):
@@ -242,10 +247,7 @@ def figure_saturation(runs: dict, s: dict):
         axes[0, j].axhline(sat["wm_ref_rad_s"], color="k", lw=0.6, ls=":")
         axes[0, j].set_title(f"{kind.upper()}: pulse {s['T_load_Nm']:g} -> {sat['T_load_Nm']:g} N m, "
                              f"{s['t_step_s']:g}-{sat['t_release_s']:g} s")
-        for i, lab in enumerate(("wm [rad/s]", "duty = Va / Vterm [-]", "ia [A]")):
-            axes[i, j].set_ylabel(lab)
-            axes[i, j].grid(True, alpha=0.3)
-        axes[-1, j].set_xlabel("t [s]")
+        _label_column(axes[:, j], ("wm [rad/s]", "duty = Va / Vterm [-]", "ia [A]"))
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("Voltage-limit saturation (nonlinear loop, designed on drivetrain-only, on the unified plant)")
     return fig
