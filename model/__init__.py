@@ -18,7 +18,7 @@ Start here:
                            and the linear model's validity (issue 12)
 - :mod:`model.margins`     gain, phase, delay and vector margins of a loop (closed-loop control)
 - :mod:`model.identify`    least-squares parameter identification: Jacobian intervals, identifiability rule,
-                           the unified model as a residual function (``fit_powertrain``)
+                           (the unified model as a residual function: :mod:`model.powertrain_fit`)
 """
 
 from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS
