@@ -189,7 +189,7 @@ def shard_combinations(s: dict, index: int, count: int) -> list[tuple[str, str]]
     run): longest cycle first, dealt out back and forth (shard 0, 1, ..., n-1, n-1, ..., 0, 0, ...).
     With the defaults: the Bolt on UDDS and the Model 3 on HWFET, then the Model 3 on UDDS and the
     Bolt on HWFET."""
-    durations = {c: float(load_cycle(c)[0][-1] - load_cycle(c)[0][0]) for c in s["cycles"]}
+    durations = {c: float(np.ptp(load_cycle(c)[0])) for c in s["cycles"]}          # time increases: last - first
     ordered = sorted(combinations(s), key=lambda vc: -durations[vc[1]])          # stable: vehicle order kept
     lap = list(range(count)) + list(range(count - 1, -1, -1))
     return [vc for k, vc in enumerate(ordered) if lap[k % len(lap)] == index]
