@@ -146,9 +146,11 @@ def test_lqr_composed_closed_loop_has_the_riccati_poles():
     np.testing.assert_allclose(sorted(expected, key=key), sorted(dsg.extra["E"], key=key), rtol=1e-8)
 
 
-def test_lqr_with_soc_in_the_design_model_has_no_solution():
-    # why design_lqr leaves SOC out: its pole at the origin, unweighted, leaves the Riccati equation without
-    # a stabilising solution
+def test_lqr_with_soc_in_the_design_model_cannot_move_the_soc_pole():
+    # why design_lqr leaves SOC out: SOC feeds nothing back (its column of A is zero) and carries no weight, so
+    # its mode at the origin is undetectable from the weights (PBH) and no state feedback moves it: the Riccati
+    # equation has no stabilising solution. Whether a Riccati solver then raises or returns a "solution" with a
+    # pole at ~1e-21 depends on the LAPACK kernel the CPU selects; the property below does not.
     lin, _ = mc.design_model(P, "unified", "nominal", W0, T0)
     names = list(lin.state_labels)
     n = len(names)
@@ -158,8 +160,27 @@ def test_lqr_with_soc_in_the_design_model_has_no_solution():
     Ba = np.vstack([np.asarray(lin.B)[:, 2:3], [[0.0]]])
     q = np.zeros(n + 1)
     q[names.index("ia")], q[names.index("wm")], q[n] = 1e-4, 1.0, 100.0
-    with pytest.raises(np.linalg.LinAlgError):
-        ct.lqr(Aa, Ba, np.diag(q), np.array([[1 / 2500.0]]))
+    soc = names.index("SOC")
+    assert np.all(Aa[:, soc] == 0.0)                              # SOC feeds no state, itself included
+    # PBH: the SOC unit vector is an eigenvector of Aa at 0 that the weight cannot see, so (Aa, Q^1/2) is not
+    # detectable at an eigenvalue on the imaginary axis
+    v = np.zeros(n + 1)
+    v[soc] = 1.0
+    pbh = np.vstack([Aa, np.diag(np.sqrt(q))])
+    assert np.linalg.norm(pbh @ v) == 0.0
+    assert np.linalg.svd(pbh, compute_uv=False)[-1] <= 1e-12 * np.linalg.norm(pbh, 2)
+    # any state feedback keeps the pole at the origin: the SOC column of Aa - Ba K stays zero whatever K is
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        Acl = Aa - Ba @ (rng.standard_normal((1, n + 1)) * 100.0)
+        assert np.min(np.abs(np.linalg.eigvals(Acl))) <= 1e-12 * np.linalg.norm(Acl, 2)
+    # so a Riccati solver either refuses or returns a closed loop that keeps a pole at the origin
+    try:
+        _, _, E = ct.lqr(Aa, Ba, np.diag(q), np.array([[1 / 2500.0]]))
+    except np.linalg.LinAlgError:
+        return
+    E = np.asarray(E)
+    assert np.min(np.abs(E)) <= 1e-9 * np.max(np.abs(E))
 
 
 def test_unified_lqr_excludes_soc_and_feeds_back_only_what_the_plant_has():

@@ -104,9 +104,14 @@ PARENT = textwrap.dedent("""
 """)
 
 
+#: the slow job's length: far longer than a worker takes to notice its parent is gone, so a worker that outlives
+#: its parent is caught by the file it writes at the end, not by a stopwatch
+SLOW_JOB_S = 30.0
+
+
 def _job_slow(started: str, finished: str) -> None:
     Path(started).write_text(str(os.getpid()))
-    time.sleep(2.0)
+    time.sleep(SLOW_JOB_S)
     Path(finished).write_text("a worker wrote after its parent was killed")
 
 
@@ -120,7 +125,8 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
 def test_a_worker_exits_when_its_parent_is_killed(tmp_path):
-    """kill -9 of the parent (Snakemake's stand-in): its worker exits at once and writes nothing more."""
+    """kill -9 of the parent (Snakemake's stand-in): its worker exits long before its job would end (a
+    timeout, not a measured duration: a busy machine may take longer to schedule it) and writes nothing more."""
     started, finished = tmp_path / "started", tmp_path / "finished"
     script = tmp_path / "parent.py"
     script.write_text(PARENT.format(repo=str(REPO), tests=str(Path(__file__).parent), log=str(tmp_path / "slow.log"),
@@ -136,16 +142,17 @@ def test_a_worker_exits_when_its_parent_is_killed(tmp_path):
         assert child != parent.pid and _alive(child)
         parent.send_signal(signal.SIGKILL)
         parent.wait()
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + SLOW_JOB_S / 2
         while _alive(child) and time.monotonic() < deadline:
             time.sleep(0.01)
         assert not _alive(child), "the worker outlived its parent"
-        time.sleep(2.5)
         assert not finished.exists()
     finally:
         if parent.poll() is None:
             parent.kill()
             parent.wait()
+        if "child" in locals() and _alive(child):
+            os.kill(child, signal.SIGKILL)
 
 
 RERUN_PARENT = textwrap.dedent("""
