@@ -41,6 +41,7 @@ import time
 
 import numpy as np
 import pandas as pd
+import scipy.stats
 
 import model
 from model import ensemble
@@ -224,14 +225,13 @@ def load_shards(paths: list[str], head: int | None = None) -> dict[str, np.ndarr
 
 
 # ------------------------------------------------------------------------------ statistics
-def _wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+def _wilson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of ``k`` events in ``n`` samples at ``level`` (``scipy.stats.binomtest``;
+    NaN for ``n = 0``)."""
     if n == 0:
         return float("nan"), float("nan")
-    ph = k / n
-    den = 1 + z * z / n
-    mid = (ph + z * z / (2 * n)) / den
-    half = z * np.sqrt(ph * (1 - ph) / n + z * z / (4 * n * n)) / den
-    return float(max(0.0, mid - half)), float(min(1.0, mid + half))
+    ci = scipy.stats.binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def summary(samples: dict[str, np.ndarray], nominal: dict[str, float], settings: dict) -> pd.DataFrame:

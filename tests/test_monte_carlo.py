@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import scipy.stats
 
 import model
 from model import ensemble, transient
@@ -206,6 +207,20 @@ def test_wilson_interval_known_values():
     assert lo == pytest.approx(0.0, abs=1e-15) and hi == pytest.approx(0.036994, abs=1e-6)
     lo, hi = mc._wilson(50, 100)
     assert (lo, hi) == (pytest.approx(0.403832, abs=1e-6), pytest.approx(0.596168, abs=1e-6))
+    assert all(np.isnan(mc._wilson(0, 0)))
+
+
+@pytest.mark.parametrize("k,n", [(0, 1), (1, 1), (3, 7), (0, 4096), (17, 4096), (4095, 4096), (2048, 4096)])
+def test_wilson_interval_is_the_score_formula(k, n):
+    """The library's interval (scipy.stats.binomtest) against Wilson's closed form written out here."""
+    z = scipy.stats.norm.ppf(0.975)
+    ph = k / n
+    mid = (ph + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(ph * (1 - ph) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    lo, hi = mc._wilson(k, n)
+    assert lo == pytest.approx(max(0.0, mid - half), abs=1e-14) and hi == pytest.approx(min(1.0, mid + half), abs=1e-14)
+    lo90, hi90 = mc._wilson(k, n, level=0.90)
+    assert lo90 >= lo and hi90 <= hi                      # a lower level gives a nested, narrower interval
 
 
 @pytest.mark.parametrize("change,key", [
