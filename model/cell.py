@@ -269,4 +269,7 @@ def _permute(f: Fit, perm: np.ndarray) -> Fit:
     cov = np.asarray(f.covariance)[np.ix_(perm, perm)]
     return dataclasses.replace(f, estimate=take(f.estimate), std=take(f.std), ci_low=take(f.ci_low),
                                ci_high=take(f.ci_high), identifiable=take(f.identifiable), covariance=cov,
-                               rel_halfwidth=take(f.rel_halfwidth), reason=reason, linearity=take(f.linearity))
+                               rel_halfwidth=take(f.rel_halfwidth), reason=reason, linearity=take(f.linearity),
+                               log_scale=take(f.log_scale),
+                               jacobian=(np.asarray(f.jacobian)[:, perm] if np.shape(f.jacobian)[1:] == perm.shape
+                                         else f.jacobian))

@@ -113,6 +113,11 @@ class Fit:
     residuals: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     #: rule 4: actual / predicted rise of the sum of squares at the worse interval end (NaN: not checked)
     linearity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the central-difference Jacobian at the estimate in the search coordinates (``ln theta`` where
+    #: ``log_scale``), residuals x parameters (model.correlated builds its sandwich intervals from it)
+    jacobian: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    #: per parameter: searched as ``ln theta`` (True) or linearly
+    log_scale: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
     def __getitem__(self, name: str) -> float:
         """The estimate of one parameter by name."""
@@ -367,7 +372,7 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
                covariance=cov, residual_rms=float(np.sqrt(np.mean(r ** 2))), dof=int(dof), level=float(level),
                success=bool(res.success), message=str(res.message), nfev=int(nfev),
                rel_halfwidth=rel_hw, reason=tuple(reasons), singular_values=sv_full, residuals=r,
-               linearity=linearity)
+               linearity=linearity, jacobian=J, log_scale=logs)
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -350,6 +350,8 @@ def test_permuting_the_pairs_moves_every_per_parameter_field():
             np.testing.assert_array_equal(b, np.asarray(a)[np.ix_(perm, perm)])
         elif fld.name in ("singular_values", "residuals"):
             np.testing.assert_array_equal(b, a)
+        elif fld.name == "jacobian":                      # residuals x parameters: its columns move
+            np.testing.assert_array_equal(b, np.asarray(a)[:, perm])
         elif isinstance(a, (np.ndarray, tuple)) and len(a) == len(f.names):
             assert len(b) == len(a), fld.name
             assert list(np.asarray(b)) == list(np.asarray(a)[perm]), fld.name
