@@ -58,6 +58,7 @@ import pandas as pd
 import scipy.stats
 
 from model.cell import CellFit, fit_cell
+from model.correlated import CorrelatedIntervals, correlated_intervals
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
@@ -71,7 +72,9 @@ DATA_COLUMNS = ("t_s", "I_A", "V_V", "OCV_V", "SOC", "Q_Ah")
 MIN_ROWS = 20
 PEERS = {"spme": "SPMe", "dfn": "DFN"}
 TABLE_COLUMNS = ["peer", "ocv", "n_rc", "kind", "quantity", "cycle", "unit", "value", "ci_low", "ci_high", "identifiable",
-                 "chen2020", "reason"]
+                 "chen2020", "reason", "ci_method", "ci_low_white", "ci_high_white", "ci_inflation", "n_eff"]
+#: the ``ci_method`` of the ``ci_low``, ``ci_high`` columns (model.correlated.correlated_intervals)
+CI_METHOD = "sandwich_autocorrelation"
 
 
 def _not_parameter(df):
@@ -129,7 +132,9 @@ STUDY = registry.Study(
         "table": registry.table("tables/battery_fit.csv", "battery_fit_table", columns=TABLE_COLUMNS,
                                 blanks={"ci_low": _no_interval, "ci_high": _no_interval,
                                         "identifiable": _not_parameter, "chen2020": _no_chen,
-                                        "reason": _no_reason}),
+                                        "reason": _no_reason, "ci_method": _not_parameter,
+                                        "ci_low_white": _no_interval, "ci_high_white": _no_interval,
+                                        "ci_inflation": _no_interval, "n_eff": _not_parameter}),
         "fig": registry.figure("figures/battery_fit.png", "battery_fit"),
     },
     report=report_section,
@@ -194,10 +199,11 @@ def _lag1(e: np.ndarray) -> float:
     return float(np.dot(x[1:], x[:-1]) / np.dot(x, x))
 
 
-def _taus(cf: CellFit) -> list[tuple[str, float, float, float, bool]]:
-    """``(name, tau, ci_low, ci_high, identifiable)`` per pair: delta method on ``ln R + ln C``."""
+def _taus(cf: CellFit, ci: CorrelatedIntervals | None = None) -> list[tuple[str, float, float, float, bool]]:
+    """``(name, tau, ci_low, ci_high, identifiable)`` per pair: delta method on ``ln R + ln C``, with the
+    fit's white covariance or (``ci``) the correlated one and its quantile."""
     f = cf.fit
-    q = scipy.stats.t.ppf(0.5 + f.level / 2, f.dof)
+    q = scipy.stats.t.ppf(0.5 + f.level / 2, f.dof if ci is None else ci.dof)
     out = []
     for j in range(cf.n):
         a = f.names.index("Rth" if cf.n == 1 else f"R{j + 1}")
@@ -206,7 +212,7 @@ def _taus(cf: CellFit) -> list[tuple[str, float, float, float, bool]]:
         ok = bool(f.identifiable[a] and f.identifiable[b])
         lo = hi = np.nan
         if ok:
-            cov = np.asarray(f.covariance)
+            cov = np.asarray(f.covariance if ci is None else ci.covariance)
             var = cov[a, a] / R ** 2 + cov[b, b] / C ** 2 + 2 * cov[a, b] / (R * C)
             s = np.sqrt(max(var, 0.0))
             lo, hi = R * C * np.exp(-q * s), R * C * np.exp(q * s)
@@ -249,17 +255,24 @@ def _fits(fd, hd, Q, soc0, ocv, pairs, s, chen, out, peer) -> list[dict]:
         out[(ocv, n)] = (cf, held)
         base = {"peer": peer, "ocv": ocv, "n_rc": n}
         f = cf.fit
+        ci = correlated_intervals(f)
+        extra = {"ci_method": CI_METHOD, "n_eff": ci.n_eff}
         for k, name in enumerate(f.names):
             ident = bool(f.identifiable[k])
             rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": _unit(name),
-                         "value": float(f.estimate[k]), "ci_low": float(f.ci_low[k]) if ident else np.nan,
-                         "ci_high": float(f.ci_high[k]) if ident else np.nan, "identifiable": ident,
+                         "value": float(f.estimate[k]), "ci_low": float(ci.ci_low[k]) if ident else np.nan,
+                         "ci_high": float(ci.ci_high[k]) if ident else np.nan, "identifiable": ident,
                          "chen2020": _chen_value(chen, name, soc0),
-                         "reason": "" if ident else (f.reason[k] if len(f.reason) > k else "not identifiable")})
-        for name, tau, lo, hi, ok in _taus(cf):
+                         "reason": "" if ident else (f.reason[k] if len(f.reason) > k else "not identifiable"),
+                         **extra, "ci_low_white": float(f.ci_low[k]) if ident else np.nan,
+                         "ci_high_white": float(f.ci_high[k]) if ident else np.nan,
+                         "ci_inflation": float(ci.inflation[k]) if ident else np.nan})
+        for (name, tau, lo, hi, ok), (_, _, lo_w, hi_w, _) in zip(_taus(cf, ci), _taus(cf)):
             rows.append({**base, "kind": "parameter", "quantity": name, "cycle": fc, "unit": "s", "value": tau,
                          "ci_low": lo, "ci_high": hi, "identifiable": ok, "chen2020": np.nan,
-                         "reason": "" if ok else "its R or C is not identifiable"})
+                         "reason": "" if ok else "its R or C is not identifiable", **extra,
+                         "ci_low_white": lo_w, "ci_high_white": hi_w,
+                         "ci_inflation": np.log(hi / tau) / np.log(hi_w / tau) if ok else np.nan})
         for cyc, resp, df in ((fc, cf.response, fd), (hc, held, hd)):
             e = resp.Vterm - df["V_V"].to_numpy()
             errs[(n, cyc)] = _errors(e)
