@@ -226,6 +226,35 @@ def test_table_contract(study):
     assert np.all(np.abs(e0["value"] - e0["chen2020"]) < 1e-3)
 
 
+def test_intervals_account_for_the_residual_correlation(study):
+    """ci_low/ci_high are the sandwich intervals of model.correlated (issue 18); the white-residual ones are
+    kept beside them and lie inside; the effective sample size is the fitting residuals' N / tau."""
+    from model.correlated import integrated_time
+
+    s, table, runs = study
+    par = table[(table["kind"] == "parameter") & (table["identifiable"].astype(str).str.lower() == "true")]
+    assert (par["ci_method"] == bf.CI_METHOD).all()
+    assert (par["ci_low"] < par["ci_low_white"]).all() and (par["ci_high_white"] < par["ci_high"]).all()
+    assert (par["ci_inflation"] > 1.5).all()              # residual lag-1 autocorrelation 0.7-0.9: much wider
+    # each end moves out by the inflation factor in the search coordinate (ln theta; E2 linear)
+    lin = par["quantity"] == "E2"
+    for a, b in (("ci_high", "ci_high_white"), ("ci_low", "ci_low_white")):
+        k = np.where(lin, (par[a] - par["value"]) / (par[b] - par["value"]),
+                     np.log(par[a] / par["value"]) / np.log(par[b] / par["value"]))
+        np.testing.assert_allclose(k, par["ci_inflation"], rtol=1e-9)
+    fd = runs[s["peers"][0]]["fit_data"]
+    for n in s["rc_pairs"]:
+        cf, _ = runs[s["peers"][0]][(s["ocv_models"][0], n)]
+        tau, _ = integrated_time(cf.response.Vterm - fd["V_V"].to_numpy())
+        rows = par[(par["peer"] == s["peers"][0]) & (par["ocv"] == s["ocv_models"][0]) & (par["n_rc"] == n)]
+        np.testing.assert_allclose(rows["n_eff"], len(fd) / tau, rtol=1e-9)
+        assert 5 < len(fd) / tau < len(fd) / 10           # tens of effective samples of 1369
+    # the white interval of the 1-RC E0 misses PyBaMM's OCV at SOC0; the corrected one contains it
+    e0 = par[(par["quantity"] == "E0") & (par["n_rc"] == 1) & (par["ocv"] == "affine")]
+    assert len(e0) and ((e0["ci_high_white"] < e0["chen2020"]) | (e0["chen2020"] < e0["ci_low_white"])).all()
+    assert ((e0["ci_low"] <= e0["chen2020"]) & (e0["chen2020"] <= e0["ci_high"])).all()
+
+
 def test_quadratic_ocv_fits_better_and_extrapolates_worse(study):
     """The judgement call behind the affine OCV (docs/battery_fit.md): over UDDS's 1 % of SOC the quadratic
     term is set by the dynamics the pairs miss -- the wrong sign against PyBaMM's own OCV curvature -- so it
