@@ -22,19 +22,23 @@ Choices (also in docs/battery_fit.md):
   fitting cycle (5.153 Ah here, PyBaMM's window between its 0 % and 100 % stoichiometries, the SOC of
   ``data/ocv/chen2020_cell.csv``), so ``E1`` is comparable with that table's slope; a user would take
   it from a capacity test.  ``SOC0`` is the file's first SOC.
-- Residual: the voltage error ``Vterm_model - V_V`` at every sample, unweighted [V].  The intervals
-  are the Jacobian intervals of :func:`model.identify.fit`, whose variance is the residuals' mean
-  square: they say how well the data pin each parameter *for this model structure*, treating the
-  misfit as white noise.  The misfit here is model error (PyBaMM's cell is not an RC circuit), strongly
-  correlated in time (``residual_lag1_autocorrelation`` rows), so the intervals are narrower than any
-  honest uncertainty of a "true" Rs; e.g. the 1-RC interval of ``E0`` need not cover PyBaMM's OCV.
+- Residual: the voltage error ``Vterm_model - V_V`` at every sample, unweighted [V].  It is model
+  error, strongly correlated in time (``residual_lag1_autocorrelation`` rows), so the intervals
+  ``ci_low``, ``ci_high`` are the sandwich intervals of :func:`model.correlated.correlated_intervals`
+  (``ci_method`` = :data:`CI_METHOD`; the residuals' autocorrelation over Sokal's window): they cover the
+  parameters of this circuit's best approximation to the cell over this cycle, given the residual's
+  correlation, not the model error.  The white-residual Jacobian intervals of :func:`model.identify.fit`
+  are kept beside them (``ci_low_white``, ``ci_high_white``), with ``ci_inflation`` (how much farther
+  out the corrected ends lie, in ``ln theta``) and ``n_eff`` (the residuals' effective sample size
+  ``N / tau``).  ``identifiable`` stays ``model.identify.fit``'s verdict (on the white interval).
 - Errors: RMS and peak of ``Vterm_model - V_V`` over each cycle's samples.  ``gain`` rows: the
   reduction of each by the n-th pair, ``100 (1 - err_n / err_(n-1))`` [%].
 
 ``tables/battery_fit.csv`` (long format, one row per peer, OCV model, RC-pair count and quantity):
 ``peer`` (spme | dfn), ``ocv`` (affine | quadratic), ``n_rc``, ``kind`` (``parameter`` | ``error`` | ``ocv`` | ``gain``),
 ``quantity``, ``cycle`` (the cycle the row is about; parameters: the fitting cycle), ``unit``,
-``value``, ``ci_low``, ``ci_high`` (95 % interval; parameters only, blank where not identifiable),
+``value``, ``ci_low``, ``ci_high`` (95 % interval under correlated residuals; parameters only, blank where not
+identifiable), ``ci_method``, ``ci_low_white``, ``ci_high_white``, ``ci_inflation``, ``n_eff`` (above),
 ``identifiable`` (parameters only), ``chen2020`` (PyBaMM's Chen2020 OCV table at ``SOC0``: ``E0``, ``E1``,
 ``E2`` rows only), ``reason`` (why a parameter is not identifiable, :func:`model.identify.fit`'s words;
 blank otherwise).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], ``E2`` [V per unit SOC^2], ``Rs``, ``Rth`` /
@@ -46,7 +50,7 @@ blank otherwise).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], `
 added pair, within one OCV model).  ``figures/battery_fit.png``: PyBaMM's voltage and the fitted
 cells' on both cycles, and their errors (the first peer of ``peers``, the first of ``ocv_models``).
 
-Model functions: :func:`model.cell.fit_cell`, :func:`model.cell.simulate_cell`, :func:`model.identify.fit`.
+Model functions: :func:`model.cell.fit_cell`, :func:`model.cell.simulate_cell`, :func:`model.identify.fit`, :func:`model.correlated.correlated_intervals`.
 """
 
 from __future__ import annotations
@@ -119,9 +123,10 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             "(`docs/battery_fit.md`). Voltage errors (RMS and peak):", "",
             md_table(piv), "",
             "What the added RC pair gains (% of the error with one pair fewer):", "", md_table(gain), "",
-            f"Fitted values ({main_ocv} OCV) with 95 % Jacobian intervals (white-noise intervals on a misfit that "
-            "is model error, so narrower than any real uncertainty; `chen2020`: PyBaMM's OCV table at the initial "
-            "SOC):", "",
+            f"Fitted values ({main_ocv} OCV) with 95 % intervals that allow for the residuals' autocorrelation "
+            "(`model.correlated`; they cover this circuit's best fit to the cell over this cycle, not the model "
+            "error; the white-residual intervals are `ci_low_white`, `ci_high_white` in the table; "
+            "`chen2020`: PyBaMM's OCV table at the initial SOC):", "",
             md_table(par, digits=6), "", *why, "![battery fit](figures/battery_fit.png)", ""]
 
 
