@@ -10,7 +10,8 @@ The plant (composed with :func:`model.compose`, signals named as in :mod:`model.
 with the DC link either the paper's battery (:func:`model.subsystems.battery`, ``"unified"``: the DC
 link is the battery's terminal voltage and the battery carries ``idc``) or an ideal source
 (:func:`model.subsystems.source`, ``"drivetrain_only"``: ``Vterm = Voc``, the setting of
-:func:`model.drivetrain_only`).  The armature voltage is the controlled input, through the inverter's
+:func:`model.drivetrain_only`); for the element split of claim 6.4.5-d also the source with only the
+series resistance (``"drivetrain_with_Rs"``: ``Vterm = Voc - Rs idc``, :data:`ELEMENT_PLANTS`).  The armature voltage is the controlled input, through the inverter's
 voltage limit ``|Va| <= Vterm`` (``|duty| <= 1``).
 
 The controller is two subsystems:
@@ -100,7 +101,7 @@ from .plant import _clip, inverter, tuning
 from .simulate import Simulation, linearize, simulate, time_grid
 from .subsystems import battery, drivetrain, source
 
-__all__ = ["DUTY_RULES", "PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "OperatingPoint", "operating_point",
+__all__ = ["DUTY_RULES", "PLANTS", "ELEMENT_PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "OperatingPoint", "operating_point",
            "modulator", "cascade_pi", "lqr_controller", "plant_parts", "closed_loop", "design_model", "design_pi",
            "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "closes_stable", "frequency_grid", "closed_loop_poles", "fast_closed_loop",
            "analyse", "Analysis", "EQUILIBRIUM_TOL", "DEFAULTS", "with_defaults", "linear_step", "recovery_time", "rejection_metrics",
@@ -108,6 +109,11 @@ __all__ = ["DUTY_RULES", "PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "Operatin
 
 DUTY_RULES = ("nominal", "measured")
 PLANTS = ("drivetrain_only", "unified")
+#: the plants of the element split (claim 6.4.5-d): :data:`PLANTS` with, between them, the DC link with only the
+#: battery's series resistance (``model.subsystems.source(include_Rs=True)``: ``Vterm = Voc - Rs idc``, no state;
+#: named as in ``tables/drivetrain_comparison.csv``). Removing the RC pair alone is ``unified`` ->
+#: ``drivetrain_with_Rs``; removing ``Rs`` then is ``drivetrain_with_Rs`` -> ``drivetrain_only``.
+ELEMENT_PLANTS = ("drivetrain_only", "drivetrain_with_Rs", "unified")
 DESIGNS = ("pi", "lqr")
 #: Bryson's-rule limits of the LQR weights: ia_max [A], wm_max [rad/s], xi_max [rad], Va_max [V]
 LQR_WEIGHTS = {"ia_max_A": 100.0, "wm_max_rad_s": 1.0, "xi_max_rad": 0.1, "Va_max_V": 50.0}
@@ -143,11 +149,11 @@ class OperatingPoint:
 
 def operating_point(p: Parameters, plant: str, wm: float, T_load: float, formulation: str = "thevenin") -> OperatingPoint:
     """The plant's steady state at speed ``wm`` [rad/s] under ``T_load`` [N m] (module docstring)."""
-    _check("plant", plant, PLANTS)
+    _check("plant", plant, ELEMENT_PLANTS)
     d, b = p.drivetrain, p.battery
     ia = (d.Beq * wm + T_load) / d.Kt
     Va = d.Ra * ia + d.Kv * wm
-    R = b.Rs + b.Rth if plant == "unified" else 0.0
+    R = {"unified": b.Rs + b.Rth, "drivetrain_with_Rs": b.Rs}.get(plant, 0.0)
     disc = b.Voc ** 2 - 4 * R * ia * Va
     if disc < 0:
         raise ValueError(f"no operating point at wm = {wm} rad/s, T_load = {T_load} N m: the battery cannot deliver "
@@ -238,8 +244,8 @@ def lqr_controller(K: dict, kI: float, K_ref: float, Tt: float, anti_windup: boo
 def plant_parts(p: Parameters, plant: str, formulation: str = "thevenin") -> list:
     """``[dc, inverter, drivetrain]``: the DC link (``battery`` or the ideal ``source``, both named
     ``dc``), :func:`model.plant.inverter` and :func:`model.subsystems.drivetrain`."""
-    _check("plant", plant, PLANTS)
-    src = battery(p, formulation) if plant == "unified" else source(p, include_Rs=False)
+    _check("plant", plant, ELEMENT_PLANTS)
+    src = battery(p, formulation) if plant == "unified" else source(p, include_Rs=plant == "drivetrain_with_Rs")
     if src.nstates:
         dc = ct.ss(src.A, src.B, src.C, src.D, states=list(src.state_labels), inputs=list(src.input_labels),
                    outputs=list(src.output_labels), name="dc")
@@ -363,7 +369,7 @@ def design(kind: str, p: Parameters, designed_on: str, rule: str, wm: float, T_l
 
 # ---------------------------------------------------------------------------- closed loop
 def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, break_loop: bool = False):
-    """The controller ``d`` on ``plant`` (:data:`PLANTS`), composed by :func:`model.compose`: inputs
+    """The controller ``d`` on ``plant`` (:data:`ELEMENT_PLANTS`), composed by :func:`model.compose`: inputs
     ``Voc, T_load, wm_ref`` (``break_loop``: also ``duty``, the inverter's duty command, the
     modulator's ``duty_cmd`` then only an output), outputs ``wm, ia, Te, Va, duty, iL, Vterm, Va_cmd,
     Va_lim, duty_cmd`` (and ``Vc``, ``SOC`` on the unified plant, ``i_ref`` for the PI, ``Vf`` for the
@@ -704,16 +710,19 @@ def saturation_metrics(sim: Simulation, wm_ref: float, t_step: float, t_release:
             "peak_current_A": float(sim["ia"].max())}
 
 
-def margin_comparison(p: Parameters, s: dict | None = None, kind: str = "pi") -> dict:
+def margin_comparison(p: Parameters, s: dict | None = None, kind: str = "pi", plants: tuple = PLANTS) -> dict:
     """The margins (:func:`margins`) of a ``kind`` controller designed on the drivetrain-only model,
-    evaluated on the drivetrain-only and on the unified model, per duty rule, at the settings'
+    evaluated on each of ``plants`` (default the drivetrain-only and the unified model;
+    :data:`ELEMENT_PLANTS` adds the drivetrain with ``Rs`` only), per duty rule, at the settings'
     operating point: ``{(rule, plant): margins}`` plus ``{("stable", rule, plant): bool}``."""
+    for plant in plants:
+        _check("plant", plant, ELEMENT_PLANTS)
     s = with_defaults(s)
     w0, T0 = s["wm_ref_rad_s"], s["T_load_Nm"]
     out = {}
     for rule in DUTY_RULES:
         d = design(kind, p, "drivetrain_only", rule, w0, T0, s["formulation"], s)
-        for plant in PLANTS:
+        for plant in plants:
             A, b, c, dd = L = loop_transfer(p, d, plant, w0, T0)
             out[(rule, plant)] = margins(L)
             # closing the loop at the cut gives the closed-loop poles L can see (all but SOC and, on the ideal

@@ -63,6 +63,7 @@ def _summary(gm, pm, wpc, wgc, sm, stable: bool = True) -> dict:
     gdb = np.abs(20 * np.log10(gm))
     out = {"gain_margin_db": float(np.min(gdb)) if gm.size else math.inf,
            "gain_margin": float(gm[np.argmin(gdb)]) if gm.size else math.inf,
+           "gain_margin_signed_db": float(20 * np.log10(gm[np.argmin(gdb)])) if gm.size else math.inf,
            "phase_crossover_rad_s": float(wpc[np.argmin(gdb)]) if gm.size else math.nan,
            "phase_margin_deg": float(pm[np.argmin(np.abs(pm))]) if pm.size else math.inf,
            "gain_crossover_rad_s": float(wgc[np.argmin(np.abs(pm))]) if pm.size else math.nan,
@@ -82,7 +83,10 @@ def margins(L, omega: np.ndarray | None = None) -> dict:
 
     ``gain_margin`` the factor, of all the phase crossovers the nearest to 1 in dB (``< 1``: a gain
     *reduction* that destabilises a conditionally stable loop; ``inf``: no phase crossover),
-    ``gain_margin_db`` its ``|20 log10|``; ``phase_margin_deg`` the smallest over the gain crossovers;
+    ``gain_margin_db`` its ``|20 log10|`` (the distance in dB to the nearest destabilising gain change,
+    whichever its direction: the size the claims audit compares), ``gain_margin_signed_db`` its signed
+    ``20 log10`` (``> 0``: a gain-increase margin, ``< 0``: a gain-reduction margin, e.g. 0.206 is
+    -13.7 dB; ``inf`` without a phase crossover; ``docs/control.md``); ``phase_margin_deg`` the smallest over the gain crossovers;
     ``delay_margin_s`` min over the gain crossovers of ``PM / w_gc`` (the phase margin in [0, 360)
     deg), 0 when the loop closes unstable (:func:`closes_stable`); ``stability_margin`` ``min |1 + L(jw)|`` (vector margin) over the grid and the limit
     ``w -> inf`` (``|1 + d|``: 1 for a strictly proper loop).

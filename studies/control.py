@@ -17,8 +17,9 @@ Method and judgement calls: ``docs/control.md``.
 - loop at the plant input (the duty cycle) by ``control.stability_margins``:
   ``phase_crossings`` (of -180 deg), ``gain_margin`` (factor; ``< 1`` a gain reduction; blank =
   infinite: no phase crossing),
-  ``gain_margin_db``, ``phase_margin_deg``, ``gain_crossover_rad_s``, ``delay_margin_s``,
-  ``stability_margin`` (``min |1 + L|``);
+  ``gain_margin_db`` (``|20 log10 gain_margin|``, the size whatever the direction), ``phase_margin_deg``, ``gain_crossover_rad_s``, ``delay_margin_s``,
+  ``stability_margin`` (``min |1 + L|``); ``gain_margin_signed_db`` (added after ``poles``: ``20 log10
+  gain_margin`` with its sign, ``> 0`` a gain-increase, ``< 0`` a gain-reduction margin; blank as ``gain_margin``);
 - ``speed_error_per_load_rad_s_per_Nm`` the closed loop's DC gain ``T_load -> wm`` (0: integral action);
 - step-load rejection, ``T_load -> T_load + T_load_step_Nm`` at ``t_step_s``, on the linearised closed
   loop (exact): ``speed_dip_rad_s``, ``recovered`` and ``recovery_time_2pct_s`` (``|wm - wm_ref|`` back
@@ -57,7 +58,7 @@ TABLE_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "wm_ref_r
                  "slowest_decay_1_s", "slowest_drive_decay_1_s", "min_damping_ratio", "phase_crossings", "gain_margin", "gain_margin_db",
                  "phase_margin_deg", "gain_crossover_rad_s", "delay_margin_s", "stability_margin",
                  "speed_error_per_load_rad_s_per_Nm", "T_load_step_Nm", "speed_dip_rad_s", "recovered", "recovery_time_2pct_s",
-                 "peak_current_A", "vterm_sag_V", "max_duty", "poles"]
+                 "peak_current_A", "vterm_sag_V", "max_duty", "poles", "gain_margin_signed_db"]
 SATURATION_COLUMNS = ["design", "designed_on", "evaluated_on", "duty_rule", "anti_windup", "wm_ref_rad_s",
                       "T_load_before_Nm", "T_load_pulse_Nm", "t_step_s", "t_release_s", "speed_dip_rad_s",
                       "overshoot_rad_s", "recovered", "recovery_time_2pct_s", "time_at_voltage_limit_s", "max_va_over_vterm",
@@ -78,14 +79,16 @@ def _not_recovered(df):
 
 def report_section(t: dict, ctx: dict) -> list[str]:
     c, s = t["control"], t["control_saturation"]
-    cols = ["design", "designed_on", "evaluated_on", "duty_rule", "slowest_drive_decay_1_s", "gain_margin_db",
+    cols = ["design", "designed_on", "evaluated_on", "duty_rule", "slowest_drive_decay_1_s", "gain_margin_signed_db",
             "phase_margin_deg", "delay_margin_s", "stability_margin", "speed_dip_rad_s", "recovery_time_2pct_s",
             "peak_current_A", "vterm_sag_V"]
     return ["## 13. Closed-loop speed control (beyond the paper, issue 13)", "",
             "A cascaded PI and an LQR with integral action, each designed on the drivetrain-only model (ideal DC "
             "link) and on the unified model (battery -> inverter -> drivetrain), each evaluated on both; margins at "
             "the plant input (the duty cycle), `control.stability_margins`; the load step on the linearised loop "
-            "(`model.control`, method in `docs/control.md`). A blank gain margin is infinite (no phase crossover).",
+            "(`model.control`, method in `docs/control.md`). `gain_margin_signed_db` is `20 log10` of the gain "
+            "margin with its sign: positive, the loop gain may rise by that much; negative, a gain *reduction* by "
+            "that much destabilises it; blank: infinite (no phase crossover).",
             "", md_table(c[cols]), "",
             "Saturation: a load pulse beyond what the DC link can drive, with and without back-calculation "
             "anti-windup (nonlinear loop, the inverter's voltage limit acting):", "",
@@ -100,6 +103,7 @@ STUDY = registry.Study(
     outputs={
         "table": registry.table("tables/control.csv", "control_table", columns=TABLE_COLUMNS,
                                 blanks={"gain_margin": _no_phase_crossing, "gain_margin_db": _no_phase_crossing,
+                                        "gain_margin_signed_db": _no_phase_crossing,
                                         "recovery_time_2pct_s": _not_recovered}),
         "saturation": registry.table("tables/control_saturation.csv", "control_saturation_table",
                                      columns=SATURATION_COLUMNS, blanks={"recovery_time_2pct_s": _not_recovered}),
@@ -180,6 +184,8 @@ def compute(p: model.Parameters, settings: dict) -> tuple[pd.DataFrame, pd.DataF
                                  "min_damping_ratio": a.min_damping, "phase_crossings": m["phase_crossings"],
                                  "gain_margin": m["gain_margin"] if math.isfinite(m["gain_margin_db"]) else math.nan,
                                  "gain_margin_db": m["gain_margin_db"] if math.isfinite(m["gain_margin_db"]) else math.nan,
+                                 "gain_margin_signed_db": (m["gain_margin_signed_db"] if math.isfinite(m["gain_margin_db"])
+                                                           else math.nan),
                                  "phase_margin_deg": m["phase_margin_deg"], "gain_crossover_rad_s": m["gain_crossover_rad_s"],
                                  "delay_margin_s": m["delay_margin_s"], "stability_margin": m["stability_margin"],
                                  "speed_error_per_load_rad_s_per_Nm": a.speed_error_per_load + 0.0,

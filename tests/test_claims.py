@@ -817,3 +817,32 @@ def test_closed_loop_margin_row_counts_the_optimistic_margins(name):
             dt, uni = m[(rule, "drivetrain_only")], m[(rule, "unified")]
             assert uni["phase_margin_deg"] > dt["phase_margin_deg"] and uni["delay_margin_s"] > dt["delay_margin_s"]
             assert math.isinf(dt["gain_margin_db"]) and math.isinf(uni["gain_margin_db"])
+
+
+def test_closed_loop_margin_row_splits_the_change_between_rs_and_the_rc_pair():
+    # 6.4.5-d's evidence: at the paper's parameters the whole margin change comes from Rs; removing only the RC
+    # pair (unified -> drivetrain with Rs) moves the phase margin by < 1 % of what removing Rs does, and every
+    # margin by less than the audit's 1 %; the fast, large RC set is the other way round
+    from model import control as mc
+    from studies.claims.shared import MARGIN_REL
+
+    for name in ("paper", "fast_large_rc"):
+        m = mc.margin_comparison(_params(name), SETTINGS.get("control"), plants=mc.ELEMENT_PLANTS)
+        ev = _row(_table(name), "6.4.5-d")["evidence"]
+        for rule in mc.DUTY_RULES:
+            uni, rs, dt = (m[(rule, p)] for p in ("unified", "drivetrain_with_Rs", "drivetrain_only"))
+            d_rc = rs["phase_margin_deg"] - uni["phase_margin_deg"]
+            d_rs = dt["phase_margin_deg"] - rs["phase_margin_deg"]
+            assert f"phase margin {d_rc:+.3g} deg" in ev and f"{d_rs:+.3g} deg" in ev
+            if name == "paper":
+                assert abs(d_rc) < 0.01 * abs(d_rs) and d_rs < 0
+                for k in ("phase_margin_deg", "delay_margin_s"):
+                    assert abs(rs[k] - uni[k]) < MARGIN_REL * uni[k] and dt[k] <= (1 - MARGIN_REL) * rs[k]
+            else:
+                assert abs(d_rc) > 10 * abs(d_rs)
+        if name == "paper":
+            assert ("the series resistance Rs makes the simpler model's margins pessimistic" in ev
+                    and "the RC pair (Rth||Cth, the electrochemical dynamics) does not move the margins" in ev)
+        else:
+            assert "gain-reduction margin 0.2065 (-13.7 dB)" in ev and "+13.7 dB" not in ev
+            assert "the RC pair (Rth||Cth, the electrochemical dynamics) makes the simpler model's margins optimistic" in ev

@@ -244,6 +244,48 @@ def test_an_unstable_loop_has_no_delay_margin():
         assert m["delay_margin_s"] == 0.0
 
 
+def test_signed_gain_margin_names_the_direction():
+    # L = k / (s (s + 1)(s + 2)), gain margin 6/k: an increase margin for k = 2 (+9.54 dB), a reduction margin
+    # for k = 8, whose closed loop is unstable and restabilises when the gain falls by 6/8 (-2.50 dB); the size
+    # gain_margin_db is the same |20 log10| either way
+    for k, want in ((2.0, 20 * math.log10(3.0)), (8.0, 20 * math.log10(0.75))):
+        L = ct.ss(ct.tf([k], [1.0, 3.0, 2.0, 0.0]))
+        real = (np.asarray(L.A), np.asarray(L.B), np.asarray(L.C), np.asarray(L.D))
+        for m in (mc.margins(real), mc.margins_sweep(real)):
+            assert m["gain_margin_signed_db"] == pytest.approx(want, rel=1e-6)
+            assert m["gain_margin_db"] == pytest.approx(abs(want), rel=1e-6)
+    lag = ct.ss(ct.tf([1.0], [1.0, 1.0]))                 # a first-order lag never reaches -180 deg
+    m = mc.margins((np.asarray(lag.A), np.asarray(lag.B), np.asarray(lag.C), np.asarray(lag.D)))
+    assert math.isinf(m["gain_margin_signed_db"]) and m["phase_crossings"] == 0
+
+
+def test_fast_rc_unified_gain_margin_is_a_reduction_margin():
+    # the set that flips 6.4.5-d: on the unified plant (nominal rule) the loop has a gain-*reduction* margin,
+    # 20 log10(gain_margin) < 0, while gain_margin_db is its size; the measured rule's is an increase margin
+    m = mc.margin_comparison(P.replace(**FAST_RC), S)
+    nom, mea = m[("nominal", "unified")], m[("measured", "unified")]
+    assert nom["gain_margin"] < 1 and nom["gain_margin_signed_db"] == pytest.approx(-nom["gain_margin_db"], rel=1e-12)
+    assert nom["gain_margin_signed_db"] == pytest.approx(20 * math.log10(nom["gain_margin"]), rel=1e-12)
+    assert mea["gain_margin"] > 1 and mea["gain_margin_signed_db"] == pytest.approx(mea["gain_margin_db"], rel=1e-12)
+
+
+def test_drivetrain_with_rs_plant_is_the_limit_of_its_neighbours():
+    # the element-split plant (DC link Voc - Rs idc, no state) is the ideal one at Rs = 0 and the battery's limit
+    # for a vanishing RC pair (Rth -> 0: the pair's impedance vanishes at every frequency and in steady state)
+    def pm(p, plant):
+        m = mc.margin_comparison(p, S, plants=(plant,))
+        return [m[(rule, plant)][k] for rule in mc.DUTY_RULES for k in ("phase_margin_deg", "delay_margin_s")]
+
+    np.testing.assert_allclose(pm(P.replace(Rs=0.0), "drivetrain_with_Rs"), pm(P, "drivetrain_only"), rtol=1e-9)
+    tiny = P.replace(Rth=1e-9)
+    np.testing.assert_allclose(pm(tiny, "unified"), pm(tiny, "drivetrain_with_Rs"), rtol=1e-5)   # grid interpolation
+    op = mc.operating_point(P, "drivetrain_with_Rs", W0, T0)
+    assert op.Vterm == pytest.approx(P.battery.Voc - P.battery.Rs * op.duty * op.ia, rel=1e-12)
+    assert op.duty * op.Vterm == pytest.approx(op.Va, rel=1e-12)
+    with pytest.raises(ValueError, match="plant"):
+        mc.margin_comparison(P, S, plants=("drivetrain_Rs",))
+
+
 @pytest.mark.parametrize("params", [None, tuple(FAST_RC.items()), (("Rth", 1.0), ("Cth", 0.002))])
 @pytest.mark.parametrize("rule", mc.DUTY_RULES)
 def test_margins_two_ways_agree(params, rule):

@@ -120,6 +120,8 @@ def claims(c: Context) -> list[Claim]:
 
 _MARGIN_TEXT = {"gain_margin_db": ("gain margin", "dB"), "phase_margin_deg": ("phase margin", "deg"),
                 "delay_margin_s": ("delay margin", "s"), "stability_margin": ("vector margin", "")}
+#: the margins of the element split (removing the RC pair alone, then Rs), with the unit they are printed in
+_SPLIT = (("phase_margin_deg", "phase margin", 1.0, "deg"), ("delay_margin_s", "delay margin", 1e3, "ms"))
 
 
 def _optimistic(a: float, b: float) -> bool:
@@ -129,9 +131,62 @@ def _optimistic(a: float, b: float) -> bool:
     return bool(a >= (1 + MARGIN_REL) * b)
 
 
+def gain_margin_text(m: dict) -> str:
+    """The gain margin named and signed so that it cannot be misread: ``no phase crossover (gain margin inf)``,
+    ``gain-increase margin 2 (+6.02 dB)`` or ``gain-reduction margin 0.206 (-13.7 dB)`` (a loop that a
+    gain *reduction* by that factor destabilises; ``model.margins``, ``gain_margin_signed_db``)."""
+    if not np.isfinite(m["gain_margin_db"]):
+        return "no phase crossover (gain margin inf)"
+    kind = "increase" if m["gain_margin"] >= 1 else "reduction"
+    return f"gain-{kind} margin {g(m['gain_margin'])} ({m['gain_margin_signed_db']:+.4g} dB)"
+
+
+def element_split(m: dict, rule: str) -> dict:
+    """``{margin: (d_RC, d_Rs)}`` for one duty rule, from :func:`model.control.margin_comparison` over
+    :data:`model.control.ELEMENT_PLANTS`: ``d_RC`` the change from removing only the RC pair (unified ->
+    drivetrain_with_Rs), ``d_Rs`` the change from then removing Rs (drivetrain_with_Rs -> drivetrain_only), each
+    relative to the fuller model's margin (``(simpler - fuller) / fuller``): negative, the simpler model has the
+    smaller margin (it is pessimistic); below ``MARGIN_REL`` in size, the element does not move the margin by the
+    audit's own rule."""
+    uni, rs, dt = (m[(rule, plant)] for plant in mc.ELEMENT_PLANTS[::-1])
+    return {k: ((rs[k] - uni[k]) / abs(uni[k]), (dt[k] - rs[k]) / abs(rs[k])) for k, *_ in _SPLIT}
+
+
+def _effect(changes: list[float]) -> str:
+    """What removing an element does to the split margins, by the audit's ``MARGIN_REL`` rule."""
+    if all(abs(d) < MARGIN_REL for d in changes):
+        return f"does not move them (every change below {100 * MARGIN_REL:g} %)"
+    if all(d <= -MARGIN_REL for d in changes):
+        return "makes the simpler model's margins pessimistic (removing it lowers every one)"
+    if all(d >= MARGIN_REL for d in changes):
+        return "makes the simpler model's margins optimistic (removing it raises every one)"
+    return "moves them, not all the same way"
+
+
+def _split_text(m: dict) -> str:
+    """The element split as a sentence: per duty rule and margin, the absolute and relative change from
+    removing only the RC pair and from removing Rs, then what each element does (:func:`_effect`)."""
+    uni = {rule: m[(rule, "unified")] for rule in mc.DUTY_RULES}
+    rs = {rule: m[(rule, "drivetrain_with_Rs")] for rule in mc.DUTY_RULES}
+    parts, rc, rsd = [], [], []
+    for rule in mc.DUTY_RULES:
+        split = element_split(m, rule)
+        words = []
+        for k, name, scale, unit in _SPLIT:
+            d_rc, d_rs = split[k]
+            rc.append(d_rc)
+            rsd.append(d_rs)
+            words.append(f"{name} {d_rc * abs(uni[rule][k]) * scale:+.3g} {unit} ({100 * d_rc:+.2g} %) removing only "
+                         f"the RC pair, {d_rs * abs(rs[rule][k]) * scale:+.3g} {unit} ({100 * d_rs:+.2g} %) removing Rs")
+        parts.append(f"{rule}: " + ", ".join(words))
+    return (f"{'; '.join(parts)}. So the series resistance Rs {_effect(rsd).replace('them', 'the margins')}, and the RC "
+            f"pair (Rth||Cth, the electrochemical dynamics) {_effect(rc).replace('them', 'the margins')}")
+
+
 def _control_row(c: Context) -> Claim:
     """6.4.5-d: a cascaded PI designed on the drivetrain-only model, its closed-loop margins on the
-    drivetrain-only against the unified model, for both duty rules."""
+    drivetrain-only against the unified model, for both duty rules; with the element split (the
+    drivetrain with Rs between them: what removing only the RC pair, and then Rs, does to the margins)."""
     claim = "Ignoring electrochemical (battery) dynamics can lead to overly optimistic stability margins."
     s = mc.with_defaults(c.settings.get("control"))
     w0, T0 = s["wm_ref_rad_s"], s["T_load_Nm"]
@@ -140,14 +195,16 @@ def _control_row(c: Context) -> Claim:
             f"drivetrain-only model at wm_ref = {g(w0)} rad/s, T_load = {g(T0)} N m (studies.control), evaluated on the "
             "drivetrain-only and on the unified model (battery -> inverter -> drivetrain), loop cut at the plant input "
             "(the duty cycle), for both duty rules (nominal duty = Va_cmd/Voc; measured DC-link feed-forward "
-            "duty = Va_cmd/Vf); each of the gain margin [dB], phase margin, delay margin and vector margin "
+            "duty = Va_cmd/Vf); each of the gain margin (|dB|, the distance to the nearest destabilising gain change "
+            "either way), phase margin, delay margin and vector margin "
             f"min|1 + L| (control.stability_margins, model.control.margins) counts as optimistic when the "
             f"drivetrain-only value is >= {1 + MARGIN_REL:g} x the unified one (an infinite gain margin against a finite "
             "one counts; an unstable unified loop makes all margins of that rule optimistic); measured: the share of "
             f"the {2 * len(CONTROL_MARGINS)} (rule, margin) pairs that are optimistic; all ({CONTROL_OPTIMISTIC_SHARE:g}): "
-            "reproduced; some: partly; none: contradicted")
+            "reproduced; some: partly; none: contradicted. Evidence also splits the change between the battery's "
+            "elements: the same loop on the drivetrain with Rs only (model.control.ELEMENT_PLANTS)")
     try:
-        m = mc.margin_comparison(c.p, s)
+        m = mc.margin_comparison(c.p, s, plants=mc.ELEMENT_PLANTS)
     except ValueError as e:                     # no operating point: the drive cannot run at wm_ref under T_load
         return Claim("6.4.5-d", SECTION, claim, test, None, None, NOT_TESTABLE, "both", f"not testable: {e}.")
     if not all(m[("stable", r, "drivetrain_only")] for r in mc.DUTY_RULES):
@@ -164,8 +221,11 @@ def _control_row(c: Context) -> Claim:
                 a, b = abs(a), abs(b)
             opt = True if unstable else _optimistic(a, b)
             flags.append(opt)
-            name, unit = _MARGIN_TEXT[k]
             word = "optimistic" if opt else ("pessimistic" if _optimistic(b, a) else "the same")
+            if k == "gain_margin_db":
+                words.append(f"{gain_margin_text(a_m)} vs {gain_margin_text(b_m)} ({word})")
+                continue
+            name, unit = _MARGIN_TEXT[k]
             words.append(f"{name} {g(a)} vs {g(b)}{' ' + unit if unit else ''} ({word})")
         parts.append(f"{rule} duty rule{' (the unified closed loop is unstable)' if unstable else ''}: "
                      + ", ".join(words))
@@ -176,5 +236,5 @@ def _control_row(c: Context) -> Claim:
             "some margins are smaller on the unified model, the others not")
     return Claim("6.4.5-d", SECTION, claim, test, share, CONTROL_OPTIMISTIC_SHARE, verdict, "both",
                  f"drivetrain-only vs unified: {'; '.join(parts)}; {g(share * len(flags))} of {len(flags)} optimistic "
-                 f"({gist}).")
-
+                 f"({gist}). Element split (the margins on the drivetrain with Rs only, model.control.ELEMENT_PLANTS; "
+                 f"each change of the simpler model against the fuller one): {_split_text(m)}.")
