@@ -124,7 +124,8 @@ def study_outputs(s):
     out = {}
     for key, o in s.outputs.items():
         path = f"{R}/{o.path}"
-        out[key] = (report(path, caption=f"studies/captions/{o.caption}.rst", category=s.category)
+        out[key] = (report(path, caption=f"studies/captions/{o.caption}.rst",
+                           category=registry.numbered_category(s))
                     if o.caption else path)
     return out
 
@@ -190,7 +191,7 @@ if FASTSIM_LIVE:
 rule report_md:
     input:
         [f"{R}/{path}" for path in registry.outputs("table") + registry.outputs("figure")],
-        "studies/report.py", "studies/paper_values.yaml", STUDY_CODE,
+        "studies/report.py", "studies/check.py", "studies/paper_values.yaml", STUDY_CODE,
     output: f"{R}/{registry.REPORT}"
     log: f"{PIPELINE}/logs/report_md.log"
     benchmark: f"{PIPELINE}/benchmarks/report_md.tsv"

@@ -107,7 +107,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             + "; ".join(f"{r.peer} {r.ocv} {r.n_rc} RC {r.quantity}: {r.reason}" for r in flagged.itertuples()), ""]
            if len(flagged) else [])
     gain = d[d["kind"] == "gain"][["peer", "ocv", "n_rc", "quantity", "cycle", "value"]]
-    return ["## 15. Battery fit against PyBaMM (beyond the paper, issue 13)", "",
+    return ["## Battery fit against PyBaMM (beyond the paper)", "",
             f"The Thevenin cell (`model.cell`, affine OCV over the visited SOC window) fitted by least squares "
             f"(`model.identify.fit`) to the terminal voltage of PyBaMM's Chen2020 cell (`data/pybamm/`, SPMe and DFN) "
             f"under the Bolt's {s['fit_cycle'].upper()} battery current scaled to one cell, then run unchanged on "
@@ -123,7 +123,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="battery_fit", order=140, category="15. Battery fit", reads=("battery_fit",),
+    name="battery_fit", order=140, category="Battery fit", reads=("battery_fit",),
     data=("data/pybamm/*.csv", "data/ocv/*.csv"),
     outputs={
         "table": registry.table("tables/battery_fit.csv", "battery_fit_table", columns=TABLE_COLUMNS,

@@ -29,7 +29,7 @@ from studies.output.markdown import md_table
 
 def report_section(t: dict, ctx: dict) -> list[str]:
     st = ctx["paper"]["statements"]
-    return ["## 6. Bode plot and bandwidth (Section 6.3)", "", f"Paper: \"{st['bandwidth']}\".", "",
+    return ["## Bode plot and bandwidth (Section 6.3)", "", f"Paper: \"{st['bandwidth']}\".", "",
             md_table(t["bandwidth"]), "",
             "`unified`: `Voc` enters behind the `Rth Cth` low-pass (paper formulation); `unified_thevenin`: the "
             "drivetrain loaded by `Rs` (series circuit); `drivetrain_only`: the drivetrain on an ideal source. `Voc` "
@@ -38,7 +38,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="bode", order=60, category="6. Bode and bandwidth", reads=("bode",),
+    name="bode", order=60, category="Bode and bandwidth", reads=("bode",),
     outputs={
         "bode": registry.table("tables/bode.csv", "bode_table",
                                columns=["model", "omega_rad_s", "magnitude_db", "phase_deg"]),

@@ -210,13 +210,21 @@ def run(results: str | Path, echo=print) -> Checker:
             c.warn(sentence)
     if differs:
         c.note(f"SKIP  comparison with the paper's numbers: the parameters are not the paper's ({'; '.join(differs[:3])})")
-    else:
+    check_tables(c, tables, paper, paper_parameters=not differs)
+    check_manifest(c, root)
+    return c
+
+
+def check_tables(c: Checker, tables: dict, paper: dict, paper_parameters: bool) -> None:
+    """The comparisons that read only the tables: the paper's poles (when ``paper_parameters``), no inf
+    and only documented blanks, the balances, the studies' invariants.  :func:`run` calls it between
+    the file and manifest checks; the report (:mod:`studies.report`, which runs before the check and
+    the manifest, since both cover it) calls it on the same tables for its summary's count."""
+    if paper_parameters:
         check_poles(c, tables, paper)
     check_finite(c, tables)
     check_balances(c, tables)
     check_studies(c, tables, paper)
-    check_manifest(c, root)
-    return c
 
 
 def main(results: str, out: str | None = None, echo=print) -> int:

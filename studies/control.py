@@ -82,7 +82,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     cols = ["design", "designed_on", "evaluated_on", "duty_rule", "slowest_drive_decay_1_s", "gain_margin_signed_db",
             "phase_margin_deg", "delay_margin_s", "stability_margin", "speed_dip_rad_s", "recovery_time_2pct_s",
             "peak_current_A", "vterm_sag_V"]
-    return ["## 13. Closed-loop speed control (beyond the paper, issue 13)", "",
+    return ["## Closed-loop speed control (beyond the paper)", "",
             "A cascaded PI and an LQR with integral action, each designed on the drivetrain-only model (ideal DC "
             "link) and on the unified model (battery -> inverter -> drivetrain), each evaluated on both; margins at "
             "the plant input (the duty cycle), `control.stability_margins`; the load step on the linearised loop "
@@ -99,7 +99,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="control", order=120, category="13. Closed-loop control", reads=("control",),
+    name="control", order=120, category="Closed-loop control", reads=("control",),
     outputs={
         "table": registry.table("tables/control.csv", "control_table", columns=TABLE_COLUMNS,
                                 blanks={"gain_margin": _no_phase_crossing, "gain_margin_db": _no_phase_crossing,

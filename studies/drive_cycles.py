@@ -51,7 +51,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     cols = ["vehicle", "cycle", "speed_error_rms_m_s", "speed_error_max_m_s", "battery_current_max_A",
             "battery_current_min_A", "soc_end", "wheel_energy_per_km_Wh_km", "battery_energy_per_km_Wh_km",
             "regen_share_of_braking", "friction_brake_energy_J", "time_at_limit_s"]
-    return ["## 11. Drive cycles (beyond the paper, issue 12)", "",
+    return ["## Drive cycles (beyond the paper)", "",
             "The closed loop (`model.plant`: nonlinear battery with the Chen2020 pack OCV, inverter, speed-following "
             "driver with a current loop, the vehicle drivetrain with its road load) on the cycles of "
             "`studies.drive_cycles`.", "", md_table(d[cols]), "",
@@ -61,7 +61,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="drive_cycles", order=110, category="11. Drive cycles", reads=("drive_cycles",), shards="shards",
+    name="drive_cycles", order=110, category="Drive cycles", reads=("drive_cycles",), shards="shards",
     data=("config/vehicles/*.yaml", "data/cycles/*.csv", "data/ocv/*.csv", "tests/reference/fastsim_reference.csv"),
     outputs={
         "table": registry.table("tables/drive_cycles.csv", "drive_cycles_table",

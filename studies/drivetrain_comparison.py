@@ -28,7 +28,7 @@ from studies.output.markdown import md_table
 
 def report_section(t: dict, ctx: dict) -> list[str]:
     dc = t["drivetrain_comparison"]
-    return ["## 2. Drivetrain-only comparison (Section 6.4.1)", "",
+    return ["## Drivetrain-only comparison (Section 6.4.1)", "",
             "The battery is added in two steps: first its series resistance `Rs` alone, then the `Rth` parallel `Cth` "
             "pair and the SOC integrator. `shift_from_previous_rad_s` is how far each pole moved at that step.", "",
             md_table(dc[["mode", "model", "real", "imag", "damping_ratio", "shift_from_previous_rad_s", "moved_by"]]), "",
@@ -36,7 +36,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="drivetrain_comparison", order=20, category="2. Drivetrain-only comparison", reads=(),
+    name="drivetrain_comparison", order=20, category="Drivetrain-only comparison", reads=(),
     outputs={
         "table": registry.table("tables/drivetrain_comparison.csv", "drivetrain_comparison", golden=True,
                                 columns=["mode", "model", "real", "imag", "real_1_s", "imag_rad_s", "moved_by"],

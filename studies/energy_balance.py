@@ -39,7 +39,7 @@ from studies.output.markdown import md_table
 
 def report_section(t: dict, ctx: dict) -> list[str]:
     eb = t["energy_balance"]
-    return ["## 7. Energy and charge balance", "",
+    return ["## Energy and charge balance", "",
             md_table(eb[["study", "case", "formulation", "source_J", "residual_J", "relative_residual",
                          "charge_relative_residual"]], 3), "",
             "Who supplies the energy (`capacitor_share`: released by `Cth` over the supply) and the charge out of "
@@ -51,7 +51,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="energy_balance", order=70, category="7. Checks", reads=("step_load", "regen", "startup"),
+    name="energy_balance", order=70, category="Energy and charge balance", reads=("step_load", "regen", "startup"),
     uses=("step_load", "regen", "startup"),
     outputs={
         "table": registry.table("tables/energy_balance.csv", "energy_balance",

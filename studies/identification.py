@@ -88,7 +88,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     s = ctx["config"]["studies"]["identification"]
     n_ident = d[_identifiable(d)]
     covered = n_ident["covers"].astype(str) == "True"
-    return ["## 14. Parameter identification (beyond the paper, issue 13)", "",
+    return ["## Parameter identification (beyond the paper)", "",
             f"Synthetic measurements ({s['horizon_s']:g} s at {s['dt_s']:g} s; load-torque square wave "
             f"{s['T_load_low_Nm']:g}/{s['T_load_high_Nm']:g} N m plus a +-{s['prbs_amplitude_Nm']:g} N m PRBS; "
             "sensor noise per signal) from the config's parameters, identified back by least squares on the "
@@ -102,7 +102,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="identification", order=130, category="14. Identification", reads=("identification",),
+    name="identification", order=130, category="Identification", reads=("identification",),
     outputs={
         "table": registry.table("tables/identification.csv", "identification_table",
                                 columns=["case", "parameter", "true", "estimate", "ci_low", "ci_high", "identifiable",

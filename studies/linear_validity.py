@@ -90,7 +90,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     thr = (val.groupby(GROUP, sort=False)
            .agg(max_error_rel=("error_rel", "max"), first_above_1pct=("first_above_1pct", "first"),
                 first_above_5pct=("first_above_5pct", "first")).reset_index())
-    return ["## 12. Linearisation and linear validity (beyond the paper, issue 12)", "",
+    return ["## Linearisation and linear validity (beyond the paper)", "",
             "The nonlinear vehicle plant in the paper's topology (`Va = Vterm`; battery with the Chen2020 pack OCV "
             "curve scaled to the voltage that holds each point, the vehicle's road load), linearised by complex step "
             "(`model.linear_validity`). With a flat OCV the Jacobian is the paper's A and B with the mapped `Jeq`, "
@@ -104,7 +104,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="linear_validity", order=115, category="12. Linear validity", reads=("linear_validity",),
+    name="linear_validity", order=115, category="Linear validity", reads=("linear_validity",),
     data=("config/vehicles/*.yaml", "data/ocv/*.csv"),
     outputs={
         "linearisation": registry.table(

@@ -86,7 +86,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     prob = mc[mc["kind"] == "probability"][["quantity", "probability", "ci_low", "ci_high", "count", "samples"]]
     sens = t["monte_carlo_sensitivity"]
     top = sens[sens["rank"] == 1][["quantity", "parameter", "spearman_rho"]]
-    return ["## 10. Monte Carlo tolerances (beyond the paper)", "",
+    return ["## Monte Carlo tolerances (beyond the paper)", "",
             f"{int(mc['samples'].iloc[0])} samples, every parameter uniform within its tolerance "
             f"(`studies.monte_carlo.tolerance` = {s['tolerance']!r}; Kt and Kv drawn together), seed {s['seed']}.", "",
             md_table(dist), "", md_table(prob), "",
@@ -97,7 +97,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="monte_carlo", order=100, category="10. Monte Carlo tolerances", reads=("monte_carlo", "step_load"),
+    name="monte_carlo", order=100, category="Monte Carlo tolerances", reads=("monte_carlo", "step_load"),
     shards="shards",
     outputs={
         "table": registry.table("tables/monte_carlo.csv", "monte_carlo_table", columns=TABLE_COLUMNS,

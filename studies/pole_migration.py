@@ -31,14 +31,14 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     summary = (pm[pm["mode"] != "energy (SOC)"].groupby(["parameter", "mode"])
                .agg(real_min=("real", "min"), real_max=("real", "max"), damping_min=("damping_ratio", "min"))
                .reset_index())
-    return ["## 3. Pole migration (Section 6.4.3, Fig. 6)", "",
+    return ["## Pole migration (Section 6.4.3, Fig. 6)", "",
             f"Paper: \"{st['cth_migration']}\"; \"{st['impedance_damping']}\".", "",
             "Range of each mode's real part over each sweep (full table: `tables/pole_migration.csv`):", "",
             md_table(summary), "", "![pole migration](figures/pole_migration.png)", ""]
 
 
 STUDY = registry.Study(
-    name="pole_migration", order=30, category="3. Pole migration", reads=("pole_migration",),
+    name="pole_migration", order=30, category="Pole migration", reads=("pole_migration",),
     outputs={
         "table": registry.table("tables/pole_migration.csv", "pole_migration",
                                 columns=["parameter", "value", "real", "imag", "real_1_s", "imag_rad_s", "damping_ratio",

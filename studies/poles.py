@@ -26,7 +26,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     st = paper["statements"]
     u = poles[poles["model"] == "unified"]
     d = poles[poles["model"] == "drivetrain_only"]
-    return ["## 1. Baseline poles (paper Fig. 12)", "",
+    return ["## Baseline poles (paper Fig. 12)", "",
             "| quantity | paper | reproduced |", "|---|---|---|",
             f"| unified poles | {', '.join(f'{v:g}' for v in paper['poles']['unified']['values'])} | "
             f"{_poles(u)} |",
@@ -40,7 +40,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="poles", order=10, category="1. Baseline poles", reads=("poles",),
+    name="poles", order=10, category="Baseline poles", reads=("poles",),
     outputs={
         "table": registry.table("tables/poles.csv", "poles_table", golden=True,
                                 columns=["model", "real", "imag", "real_1_s", "imag_rad_s", "natural_freq_rad_s", "damping_ratio",

@@ -49,7 +49,7 @@ from studies.output.markdown import md_table
 def report_section(t: dict, ctx: dict) -> list[str]:
     st = ctx["paper"]["statements"]
     regen = t["regen"]
-    return ["## 5. Regenerative operation (Section 6.4.4)", "", f"Paper: \"{st['regen']}\".", "",
+    return ["## Regenerative operation (Section 6.4.4)", "", f"Paper: \"{st['regen']}\".", "",
             md_table(regen[["case", "formulation", "T_load_after_Nm", "peak_current_A", "final_current_A",
                             "speed_drop_rad_s", "vterm_sag_V", "battery_energy_J", "source_energy_J", "losses_J",
                             "mechanical_energy_J", "load_work_J", "mirror_deviation_rel"]]), "",
@@ -70,7 +70,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="regen", order=50, category="5. Regenerative operation", reads=("step_load", "regen"),
+    name="regen", order=50, category="Regenerative operation", reads=("step_load", "regen"),
     outputs={
         "table": registry.table("tables/regen.csv", "regen", golden=True,
                                 columns=["case", "peak_current_A", "battery_energy_J", "losses_J",

@@ -2,7 +2,8 @@
 
 A declaration names the study's outputs (tables, figures, logs; paths relative to the results
 directory), the config sections it reads, the captions and report category of its outputs in
-Snakemake's HTML report, the contract columns of its tables, which tables are golden references
+Snakemake's HTML report (numbered by :func:`section_numbers`: a category carries no number of its
+own), the contract columns of its tables, which tables are golden references
 and the function that renders its section of ``report.md``.  Everything that used to keep its own
 list reads the declarations instead: the Snakefile (one rule per study, outputs, params, captions),
 the results check (the required files), the report (its sections, in order), the manifest (the
@@ -36,7 +37,7 @@ from types import ModuleType
 from typing import Any
 
 __all__ = ["ALL", "Output", "table", "figure", "log", "Study", "studies", "get", "outputs", "tables",
-           "golden_tables", "CAPTIONS", "REPORT", "cli"]
+           "golden_tables", "section_numbers", "numbered_category", "CAPTIONS", "REPORT", "cli"]
 
 #: ``reads=ALL``: the study reads the whole ``config["studies"]`` mapping.
 ALL = "*"
@@ -248,6 +249,21 @@ def studies(refresh: bool = False) -> tuple[Study, ...]:
     if _CACHE is None or refresh:
         _CACHE = _discover()
     return _CACHE
+
+
+def section_numbers() -> dict[str, int]:
+    """``{category: n}``: the categories numbered 1, 2, ... in the order their first study appears.  The one
+    numbering of the report's sections (``## n. ...``, :mod:`studies.report`) and of the HTML report's
+    categories (the Snakefile's ``report(...)``), so the two never disagree and have no gaps."""
+    out: dict[str, int] = {}
+    for s in studies():
+        out.setdefault(s.category, len(out) + 1)
+    return out
+
+
+def numbered_category(study: Study) -> str:
+    """``"n. category"``: the study's category with its number (:func:`section_numbers`)."""
+    return f"{section_numbers()[study.category]}. {study.category}"
 
 
 def get(name: str) -> Study:

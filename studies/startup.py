@@ -36,7 +36,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="startup", order=45, category="4. Step load", reads=("startup",),
+    name="startup", order=45, category="Step load", reads=("startup",),
     outputs={
         "table": registry.table("tables/startup.csv", "startup", golden=True, columns=["peak_current_A"]),
         "fig": registry.figure("figures/startup.png", "startup"),

@@ -45,7 +45,7 @@ from studies.output.markdown import md_table
 def report_section(t: dict, ctx: dict) -> list[str]:
     st = ctx["paper"]["statements"]
     step = t["step_load"]
-    return ["## 4. Step load (Section 6.2, Figs. 10-11)", "",
+    return ["## Step load (Section 6.2, Figs. 10-11)", "",
             f"Paper: \"{st['underdamped']}\"; \"{st['vc_drop']}\".", "",
             md_table(step[["formulation", "start", "initial_current_A", "peak_current_A", "final_current_A",
                            "overshoot_pct", "settling_time_2pct_s", "ia_oscillation_count", "speed_drop_rad_s",
@@ -63,7 +63,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="step_load", order=40, category="4. Step load", reads=("step_load",),
+    name="step_load", order=40, category="Step load", reads=("step_load",),
     outputs={
         "table": registry.table("tables/step_load.csv", "step_load_table", golden=True,
                                 columns=["initial_current_A", "peak_current_A", "final_current_A", "overshoot_pct",

@@ -251,3 +251,63 @@ def test_built_report_starts_with_the_header(pipeline_results, config):
     text = (pipeline_results / registry.REPORT).read_text()
     assert text.startswith("# EV powertrain study: reproduced results\n")
     assert "### Evidence" in text and "direct-on-line" in text and "overrunning" in text
+
+
+# ---------------------------------------------------------------------------------- summary and numbering
+def test_parameters_are_a_table_not_a_dict(config, paper_values):
+    text = "\n".join(report.header(config, paper_values))
+    assert "{'" not in text and "| parameter | value | unit |" in text
+    assert "| battery.Rs | 0.04 | Ohm |" in text and "| drivetrain.Jeq | 1.5 | kg m^2 |" in text
+
+
+def test_anchor_is_githubs_slug():
+    from studies.output.markdown import anchor, link
+
+    assert anchor("## 4. Step load (Section 6.2, Figs. 10-11)") == "4-step-load-section-62-figs-10-11"
+    assert anchor("## 8. Claims audit") == "8-claims-audit"
+    assert link("## 8. Claims audit", "claims") == "[claims](#8-claims-audit)"
+
+
+def test_section_numbers_have_no_gaps_and_name_no_study_twice():
+    numbers = registry.section_numbers()
+    assert sorted(numbers.values()) == list(range(1, len(numbers) + 1))
+    for s in registry.studies():
+        assert registry.numbered_category(s) == f"{numbers[s.category]}. {s.category}"
+        assert not s.category[:1].isdigit(), s.name              # the number comes from the registry only
+
+
+def test_claim_counts_one_verdict_per_claim(claims_table):
+    counts = report.claim_counts(claims_table)
+    assert sum(len(v) for v in counts.values()) == claims_table["id"].nunique()
+    for cid, g in claims_table.groupby("id"):
+        want = g["verdict"].iloc[0] if g["verdict"].nunique() == 1 else "differs by formulation"
+        assert cid in counts[want]
+
+
+@pytest.mark.pipeline
+def test_report_opens_with_a_computed_summary(pipeline_results):
+    text = (pipeline_results / registry.REPORT).read_text()
+    heads = re.findall(r"^## (.*)$", text, re.M)
+    assert heads[0] == "Summary"
+    numbered = [int(h.split(".", 1)[0]) for h in heads[1:]]
+    assert numbered == list(range(1, len(numbered) + 1))               # no gaps
+    summary = text[text.index("## Summary"):text.index("## 1. ")]
+    from studies.output.markdown import anchor
+    for h in heads[1:]:
+        assert f"(#{anchor('## ' + h)})" in summary                     # every section linked
+    assert not re.search(r"\bissues?\s*#?\d", text, re.I)               # no tracker numbers in the text
+    # the claims counts, recomputed from the table
+    cl = pd.read_csv(pipeline_results / "tables" / "claims.csv")
+    per_id = cl.groupby("id")["verdict"].agg(lambda v: v.iloc[0] if v.nunique() == 1 else "differs by formulation")
+    assert f"{per_id.size} claims, one verdict each" in summary
+    for verdict, n in per_id.value_counts().items():
+        assert f"{n} {verdict}" in summary
+    for cid in cl[cl["verdict"] == "contradicted"]["id"].unique():
+        assert f"  - {cid}: " in summary
+    # the check's count on the tables: check.txt's PASS lines without the file and manifest checks
+    lines = (pipeline_results / "check.txt").read_text().splitlines()
+    table_passes = [l for l in lines if l.startswith("PASS") and "declared outputs present" not in l
+                    and "manifest:" not in l]
+    assert not any(l.startswith("FAIL") for l in lines)
+    assert f"**Results check**: {len(table_passes)} passed, 0 failed on the tables" in summary
+    assert "Reproduced to the paper's printed digits** (3 of 3 pole comparisons" in summary

@@ -104,7 +104,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     groups = {i: cl[cl["id"] == i] for i in ids}
     verdicts = pd.DataFrame([{"id": i, "verdict": _verdict(g), "claim": one_line(g["claim"].iloc[0])}
                              for i, g in groups.items()])
-    out = ["## 8. Claims audit", "",
+    out = ["## Claims audit", "",
            "Each qualitative claim of the paper, the quantitative test applied at these parameters and the verdict "
            "(full text: `tables/claims.csv`, method: `docs/claims.md`). Where the two formulations are judged "
            "separately the verdict names each (`paper`, `thevenin`; `both`: a quantity identical in the two, or "
@@ -122,7 +122,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = _registry.Study(
-    name="claims", order=80, category="8. Claims audit", reads=_registry.ALL, uses=("regen",),
+    name="claims", order=80, category="Claims audit", reads=_registry.ALL, uses=("regen",),
     outputs={
         "table": _registry.table("tables/claims.csv", "claims", golden=True,
                                  columns=["id", "section", "claim", "test", "measured", "threshold", "verdict"],

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 
-__all__ = ["fmt", "md_table", "pole", "poles"]
+__all__ = ["fmt", "md_table", "pole", "poles", "anchor", "link"]
 
 
 def fmt(x, digits: int = 4) -> str:
@@ -37,3 +39,17 @@ def pole(real: float, imag: float) -> str:
 def poles(df: pd.DataFrame) -> str:
     """``real`` and ``imag`` columns as a comma-separated list of poles."""
     return ", ".join(pole(a, b) for a, b in zip(df["real"], df["imag"]))
+
+
+def anchor(heading: str) -> str:
+    """The anchor GitHub (and most Markdown viewers: VS Code, pandoc's gfm) give a heading: lower case,
+    every character but letters, digits, spaces, ``-`` and ``_`` dropped, spaces to ``-``
+    (``"8. Claims audit"`` -> ``8-claims-audit``)."""
+    text = heading.lstrip("#").strip().lower()
+    return re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
+
+
+def link(heading: str, text: str | None = None) -> str:
+    """A Markdown link to the heading's anchor (:func:`anchor`), labelled ``text`` (default the heading)."""
+    label = heading.lstrip("#").strip() if text is None else text
+    return f"[{label}](#{anchor(heading)})"
