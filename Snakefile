@@ -120,13 +120,14 @@ def study_code(s):
 
 
 def study_outputs(s):
-    """The rule's named outputs: tables and figures captioned for Snakemake's HTML report."""
+    """The rule's named outputs: tables and figures captioned for Snakemake's HTML report (but not the
+    bulk tables a study keeps out of it, ``html=False``)."""
     out = {}
     for key, o in s.outputs.items():
         path = f"{R}/{o.path}"
         out[key] = (report(path, caption=f"studies/captions/{o.caption}.rst",
                            category=registry.numbered_category(s))
-                    if o.caption else path)
+                    if o.caption and o.html else path)
     return out
 
 

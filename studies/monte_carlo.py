@@ -105,7 +105,8 @@ STUDY = registry.Study(
                                         "nan_count": _is_prob, **{c: _is_dist for c in PROB_COLUMNS}}),
         "samples": registry.table("tables/monte_carlo_samples.csv", "monte_carlo_samples",
                                   columns=["sample", *SWEEP_COLUMNS, *ensemble.METRICS],
-                                  blanks={"bw_voc_wm_rad_s": _no_bandwidth, "bw_tload_wm_rad_s": _no_bandwidth}),
+                                  blanks={"bw_voc_wm_rad_s": _no_bandwidth, "bw_tload_wm_rad_s": _no_bandwidth},
+                                  html=False),                # 7 MB: kept out of the HTML report
         "sensitivity": registry.table("tables/monte_carlo_sensitivity.csv", "monte_carlo_sensitivity_table",
                                       columns=["quantity", "parameter", "spearman_rho", "rank"]),
         "fig": registry.figure("figures/monte_carlo.png", "monte_carlo"),

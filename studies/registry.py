@@ -58,7 +58,9 @@ class Output:
     ones downstream code relies on; the table may have more); ``golden`` a table compared with
     ``tests/reference/<stem>.csv``; ``blanks`` ``{column: rule}``, the columns where a blank
     (NaN) is the documented value, ``rule(df)`` a boolean Series of the rows where it is allowed
-    (the results check refuses any other blank).
+    (the results check refuses any other blank); ``html`` whether Snakemake's HTML report embeds it
+    (``False`` for a bulk table, e.g. every Monte Carlo sample: 7 MB of a 17 MB report; its
+    summary tables stay in, and the file itself is an output like any other).
     """
 
     path: str
@@ -67,6 +69,7 @@ class Output:
     columns: tuple[str, ...] = ()
     golden: bool = False
     blanks: Mapping[str, Callable[[Any], Any]] = field(default_factory=dict, compare=False)
+    html: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in _KINDS:
@@ -84,8 +87,8 @@ class Output:
         return CAPTIONS / f"{self.caption}.rst" if self.caption else None
 
 
-def table(path: str, caption: str, columns=(), golden: bool = False, blanks=None) -> Output:
-    return Output(path, "table", caption, tuple(columns), golden, dict(blanks or {}))
+def table(path: str, caption: str, columns=(), golden: bool = False, blanks=None, html: bool = True) -> Output:
+    return Output(path, "table", caption, tuple(columns), golden, dict(blanks or {}), html)
 
 
 def figure(path: str, caption: str) -> Output:

@@ -179,9 +179,13 @@ def test_snakemake_html_report_is_self_contained(pipeline_results, tmp_path):
                            "--report", str(out)], cwd=REPO, env=snakemake_env(tmp_path), capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "(ERROR/" not in proc.stderr and "(WARNING/" not in proc.stderr, proc.stderr[-3000:]   # docutils
     html = out.read_text(errors="replace")
     assert len(html) > 100_000
+    # every figure and summary table, but not the per-sample Monte Carlo table (7 MB of a 17 MB report before)
+    assert out.stat().st_size < 12_000_000, out.stat().st_size
     assert "Pole migration over Cth" in html          # a caption from studies/captions
+    assert "Monte Carlo samples: every sample" not in html
 
 
 def test_ci_runs_the_readme_test_command():

@@ -311,3 +311,27 @@ def test_report_opens_with_a_computed_summary(pipeline_results):
     assert not any(l.startswith("FAIL") for l in lines)
     assert f"**Results check**: {len(table_passes)} passed, 0 failed on the tables" in summary
     assert "Reproduced to the paper's printed digits** (3 of 3 pole comparisons" in summary
+
+
+# ---------------------------------------------------------------------------------- HTML report captions
+@pytest.mark.parametrize("caption", sorted(p.name for p in registry.CAPTIONS.glob("*.rst")))
+def test_caption_renders_without_docutils_messages(caption):
+    # Snakemake renders a caption as a Jinja template, then reST by docutils (snakemake.report): a bare
+    # |...| is a substitution reference and prints "(ERROR/3) Undefined substitution referenced"
+    import io
+
+    import jinja2
+    from docutils.core import publish_parts
+
+    text = jinja2.Environment().from_string((registry.CAPTIONS / caption).read_text()).render()
+    messages = io.StringIO()
+    body = publish_parts(text, writer_name="html",
+                         settings_overrides={"warning_stream": messages, "report_level": 1, "halt_level": 5})["body"]
+    assert messages.getvalue() == "", messages.getvalue()
+    assert "system-message" not in body and not re.search(r"\bissue \d", text)
+
+
+def test_bulk_tables_stay_out_of_the_html_report():
+    samples = registry.tables()["monte_carlo_samples"]
+    assert samples.html is False and samples.caption_path().is_file()
+    assert all(o.html for stem, o in registry.tables().items() if stem != "monte_carlo_samples")
