@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import FixedLocator, NullFormatter
 
 import model
 from model.modes import drivetrain_damping_ratio
@@ -91,6 +91,18 @@ def _value_axis(ax, values: np.ndarray) -> None:
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
+def _symlog_ticks(ax, lo: float) -> None:
+    """Labelled ticks every second decade of the negative real axis down to ``-1e-2`` and at 0 (a
+    label per decade, -10^2 ... -10^-4, overlapped on a 4.6-inch panel); the other decades as
+    unlabelled minor ticks."""
+    top = int(np.floor(np.log10(-lo))) if lo < 0 else 0
+    major = [-(10.0 ** e) for e in range(top, -3, -2)] + [0.0]
+    minor = [-(10.0 ** e) for e in range(top, -5, -1) if -(10.0 ** e) not in major]
+    ax.xaxis.set_major_locator(FixedLocator(major))
+    ax.xaxis.set_minor_locator(FixedLocator(minor))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def figure(df: pd.DataFrame, p: model.Parameters):
     """Three rows per swept parameter: the poles in the complex plane (face colour: the value,
     edge colour and marker: the mode), each mode's decay rate, the drivetrain pair's damping
@@ -130,6 +142,7 @@ def figure(df: pd.DataFrame, p: model.Parameters):
         ax.set_xscale("symlog", linthresh=1e-4)
         lo_real = float(g["real"].min())
         ax.set_xlim(1.8 * lo_real, 3e-4)
+        _symlog_ticks(ax, 1.8 * lo_real)
         ax.set_ylim(-imag_lim, imag_lim)
         ax.axhline(0, color="k", lw=0.5)
         if not (g["imag"] != 0).any():

@@ -78,3 +78,15 @@ def test_colourbars_are_labelled(fig_and_data):
     assert len(bars) == df["parameter"].nunique()
     for ax, name in zip(bars, dict.fromkeys(df["parameter"])):
         assert name in ax.get_ylabel(), ax.get_ylabel()
+
+
+def test_pole_map_tick_labels_do_not_overlap(fig_and_data):
+    # the symlog real axis of the top row: a label per decade overlapped; every label must stand apart
+    fig, df = fig_and_data
+    fig.canvas.draw()
+    for ax in _panels(fig, len(dict.fromkeys(df["parameter"])))[0]:
+        boxes = [t.get_window_extent() for t in ax.get_xticklabels() if t.get_visible() and t.get_text()]
+        assert len(boxes) >= 3
+        boxes.sort(key=lambda b: b.x0)
+        for a, b in zip(boxes, boxes[1:]):
+            assert a.x1 < b.x0, (a, b)
