@@ -250,7 +250,7 @@ def figure(data: pd.DataFrame, pf: ident.PowertrainFit, s: dict):
     """Measured (grey) against fitted (colour) signals of the ``full`` case: the record and a 2 s zoom."""
     fig, axes = new_figure(5, 2, size=(11, 10), layout=None, sharex="col",
                            gridspec_kw={"width_ratios": [2.2, 1.0]})
-    fig.subplots_adjust(left=0.085, right=0.985, bottom=0.055, top=0.955, hspace=0.09, wspace=0.17)
+    fig.subplots_adjust(left=0.085, right=0.985, bottom=0.055, top=0.93, hspace=0.09, wspace=0.17)
     t = data["t_s"].to_numpy()
     z0 = s["square_period_s"] / 2.0 - 0.5
     zoom = (t >= z0) & (t <= z0 + 2.0)
@@ -267,7 +267,9 @@ def figure(data: pd.DataFrame, pf: ident.PowertrainFit, s: dict):
             ax.grid(True, alpha=0.3)
             if j == 0:
                 ax.set_ylabel(label)
-    axes[1, 0].legend(fontsize=8, loc="lower right")
+    # the legend above the panels, outside every data curve (inside the Vterm panel it covered the data)
+    handles, labels = axes[1, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=9, loc="upper center", ncol=2, frameon=False, bbox_to_anchor=(0.5, 0.998))
     axes[0, 0].set_title(f"full case: measured vs fitted ({s['horizon_s']:g} s at {s['dt_s']:g} s)")
     axes[0, 1].set_title(f"zoom {z0:g}-{z0 + 2:g} s (square-wave step)", fontsize=10)
     axes[-1, 0].set_xlabel("t [s]")

@@ -359,9 +359,10 @@ def figure(samples: pd.DataFrame, summary_df: pd.DataFrame, settings: dict):
         ax.set_ylabel("samples")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    n = len(samples)
-    fig.suptitle(f"Monte Carlo tolerances: {int(summary_df['samples'].iloc[0])} samples "
-                 f"(histograms of the first {n})", fontsize=11)
+    n, total = len(samples), int(summary_df["samples"].iloc[0])
+    # name the subset only when the histograms are one ("16384 samples (histograms of the first 16384)" said nothing)
+    shown = f" (histograms of the first {n})" if n < total else " (histograms of all of them)"
+    fig.suptitle(f"Monte Carlo tolerances: {total} samples{shown}", fontsize=11)
     return fig
 
 

@@ -196,3 +196,22 @@ def test_linearisation_rule_catches_a_confident_wrong_rth(setup):
     assert local.identifiable[0] and not local.ci_low[0] <= p.battery.Rth <= local.ci_high[0]
     checked = ident.fit_powertrain(*args, initial="free").fit
     assert not checked.identifiable[0] and "nonlinear" in checked.reason[0] and checked.linearity[0] > 2.0
+
+
+def test_figure_legend_covers_no_data():
+    # the legend sat inside the Vterm panel, over the measured data: it must lie outside every panel
+    import yaml
+
+    from conftest import PAPER_YAML
+    from studies import identification as study
+
+    cfg = yaml.safe_load(PAPER_YAML.read_text())
+    p = model.Parameters.from_config(cfg)
+    s = dict(study.STUDY.settings(cfg))
+    _, data, fits, _ = study.compute(p, s)
+    fig = study.figure(data, fits["full"], s)
+    fig.canvas.draw()
+    assert len(fig.legends) == 1 and not any(ax.get_legend() for ax in fig.axes)
+    box = fig.legends[0].get_window_extent()
+    assert not any(ax.get_window_extent().overlaps(box) for ax in fig.axes)
+    assert not any(ax.title.get_text() and ax.title.get_window_extent().overlaps(box) for ax in fig.axes)

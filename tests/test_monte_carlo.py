@@ -231,3 +231,14 @@ def test_stale_shards_are_refused(tmp_path):
         mc.STUDY.main(config, {k: str(tmp_path / o.path) for k, o in mc.STUDY.outputs.items()}, shards=[path])
     with pytest.raises(ValueError, match="shard count"):
         mc.run_shard(config, 0, 3, path)
+
+
+def test_histogram_title_names_a_subset_only_when_there_is_one():
+    # a title "16384 samples (histograms of the first 16384)" said nothing; with fewer rows it must say so
+    rng = np.random.default_rng(0)
+    samples = pd.DataFrame({k: rng.normal(1.0, 0.1, 50) for k in mc.HIST})
+    summary = pd.DataFrame({"quantity": mc.HIST, "nominal": 1.0, "p05": 0.9, "p95": 1.1})
+    settings = {"monte_carlo": {"current_limit_A": 1.0}}
+    for total, want in ((50, "50 samples (histograms of all of them)"), (400, "400 samples (histograms of the first 50)")):
+        fig = mc.figure(samples, summary.assign(samples=total), settings)
+        assert fig._suptitle.get_text() == f"Monte Carlo tolerances: {want}"
