@@ -319,7 +319,7 @@ def test_report_section_prints_the_tables_numbers(study):
     config = merged_config([CONFIG])
     lines = bf.report_section({"battery_fit": table}, {"config": config})
     text = "\n".join(lines)
-    assert lines[0].startswith("## 15. Battery fit")
+    assert lines[0].startswith("## Battery fit")          # numbered by the report (studies.registry.section_numbers)
     row = _rows(table, peer=s["peers"][0], ocv="affine", n_rc=1, kind="error", quantity="rms_error",
                 cycle=s["held_out_cycle"])
     assert f"{1e3 * float(row['value'].iloc[0]):.4g}" in text
