@@ -120,12 +120,14 @@ def study_code(s):
 
 
 def study_outputs(s):
-    """The rule's named outputs: tables and figures captioned for Snakemake's HTML report."""
+    """The rule's named outputs: tables and figures captioned for Snakemake's HTML report (but not the
+    bulk tables a study keeps out of it, ``html=False``)."""
     out = {}
     for key, o in s.outputs.items():
         path = f"{R}/{o.path}"
-        out[key] = (report(path, caption=f"studies/captions/{o.caption}.rst", category=s.category)
-                    if o.caption else path)
+        out[key] = (report(path, caption=f"studies/captions/{o.caption}.rst",
+                           category=registry.numbered_category(s))
+                    if o.caption and o.html else path)
     return out
 
 
@@ -190,7 +192,7 @@ if FASTSIM_LIVE:
 rule report_md:
     input:
         [f"{R}/{path}" for path in registry.outputs("table") + registry.outputs("figure")],
-        "studies/report.py", "studies/paper_values.yaml", STUDY_CODE,
+        "studies/report.py", "studies/check.py", "studies/paper_values.yaml", STUDY_CODE,
     output: f"{R}/{registry.REPORT}"
     log: f"{PIPELINE}/logs/report_md.log"
     benchmark: f"{PIPELINE}/benchmarks/report_md.tsv"

@@ -87,7 +87,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     prob = mc[mc["kind"] == "probability"][["quantity", "probability", "ci_low", "ci_high", "count", "samples"]]
     sens = t["monte_carlo_sensitivity"]
     top = sens[sens["rank"] == 1][["quantity", "parameter", "spearman_rho"]]
-    return ["## 10. Monte Carlo tolerances (beyond the paper)", "",
+    return ["## Monte Carlo tolerances (beyond the paper)", "",
             f"{int(mc['samples'].iloc[0])} samples, every parameter uniform within its tolerance "
             f"(`studies.monte_carlo.tolerance` = {s['tolerance']!r}; Kt and Kv drawn together), seed {s['seed']}.", "",
             md_table(dist), "", md_table(prob), "",
@@ -98,7 +98,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
 
 
 STUDY = registry.Study(
-    name="monte_carlo", order=100, category="10. Monte Carlo tolerances", reads=("monte_carlo", "step_load"),
+    name="monte_carlo", order=100, category="Monte Carlo tolerances", reads=("monte_carlo", "step_load"),
     shards="shards",
     outputs={
         "table": registry.table("tables/monte_carlo.csv", "monte_carlo_table", columns=TABLE_COLUMNS,
@@ -106,7 +106,8 @@ STUDY = registry.Study(
                                         "nan_count": _is_prob, **{c: _is_dist for c in PROB_COLUMNS}}),
         "samples": registry.table("tables/monte_carlo_samples.csv", "monte_carlo_samples",
                                   columns=["sample", *SWEEP_COLUMNS, *ensemble.METRICS],
-                                  blanks={"bw_voc_wm_rad_s": _no_bandwidth, "bw_tload_wm_rad_s": _no_bandwidth}),
+                                  blanks={"bw_voc_wm_rad_s": _no_bandwidth, "bw_tload_wm_rad_s": _no_bandwidth},
+                                  html=False),                # 7 MB: kept out of the HTML report
         "sensitivity": registry.table("tables/monte_carlo_sensitivity.csv", "monte_carlo_sensitivity_table",
                                       columns=["quantity", "parameter", "spearman_rho", "rank"]),
         "fig": registry.figure("figures/monte_carlo.png", "monte_carlo"),
@@ -358,9 +359,10 @@ def figure(samples: pd.DataFrame, summary_df: pd.DataFrame, settings: dict):
         ax.set_ylabel("samples")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    n = len(samples)
-    fig.suptitle(f"Monte Carlo tolerances: {int(summary_df['samples'].iloc[0])} samples "
-                 f"(histograms of the first {n})", fontsize=11)
+    n, total = len(samples), int(summary_df["samples"].iloc[0])
+    # name the subset only when the histograms are one ("16384 samples (histograms of the first 16384)" said nothing)
+    shown = f" (histograms of the first {n})" if n < total else " (histograms of all of them)"
+    fig.suptitle(f"Monte Carlo tolerances: {total} samples{shown}", fontsize=11)
     return fig
 
 
