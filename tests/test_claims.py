@@ -360,16 +360,21 @@ def test_bandwidth_test_fails_on_a_resonant_channel():
     Ak, bk = A[:3, :3], B[:3, 0]                                   # SOC feeds nothing back
     lam = np.linalg.eigvals(Ak)
     assert np.sum(np.abs(lam.imag) > 1e-9) == 2                    # a complex pair
-    G = lambda w: (np.linalg.solve(1j * w * np.eye(3) - Ak, bk))[2]
-    g0 = abs(G(0.0))
     w = np.logspace(-2, 3, 20001)
-    mag = np.abs([G(x) for x in w])
+    g0 = abs(np.linalg.solve(-Ak, bk)[2])
+    mag = np.abs(np.linalg.solve(1j * w[:, None, None] * np.eye(3) - Ak, np.broadcast_to(bk, (w.size, 3))[..., None])
+                 [:, 2, 0])                                           # |G(jw)| of Voc -> wm, one solve per frequency
     peak_db = 20 * np.log10(mag.max() / g0)
     assert peak_db > claims.FIRST_ORDER_PEAK_DB                    # 0.73 dB
     bw = w[np.argmax(mag < g0 / np.sqrt(2))]
     x_inf = -np.linalg.solve(Ak, bk)
     t = np.linspace(0.0, 5.0, 5001)
-    wm = np.array([(x_inf - scipy.linalg.expm(Ak * tt) @ x_inf)[2] for tt in t]) / x_inf[2]
+    E = scipy.linalg.expm(Ak * (t[1] - t[0]))                      # exact step of the free response
+    dev = np.empty((t.size, 3))
+    dev[0] = x_inf
+    for k in range(1, t.size):
+        dev[k] = E @ dev[k - 1]
+    wm = (x_inf[2] - dev[:, 2]) / x_inf[2]
     overshoot = 100 * (wm.max() - 1)
     assert overshoot > claims.FIRST_ORDER_OVERSHOOT_PCT             # 12.6 %
     t63 = t[np.argmax(wm >= 1 - np.exp(-1))]

@@ -99,12 +99,18 @@ def test_tolerances_against_a_tighter_run(bolt):
     assert loose["speed_error_max_m_s"] == pytest.approx(tight["speed_error_max_m_s"], rel=0.02)
 
 
-def test_fastsim_table_wheel_energy_within_half_a_percent():
-    table, comp, runs = study.compute(None, {"vehicles": ["bolt", "model3"], "cycles": ["udds"]})
+def test_fastsim_table_wheel_energy_within_half_a_percent(pipeline_results):
+    """On the pipeline's own tables (both vehicles on both cycles; the session's full run, not a fifth run
+    of the four drive cycles here)."""
+    import pandas as pd
+
+    table = pd.read_csv(pipeline_results / "tables" / "drive_cycles.csv")
+    comp = pd.read_csv(pipeline_results / "tables" / "fastsim_comparison.csv")
+    assert set(zip(table["vehicle"], table["cycle"])) == {(v, c) for v in ("bolt", "model3") for c in ("udds", "hwfet")}
     assert list(comp.columns[:8]) == ["vehicle", "cycle", "quantity", "unit", "project", "fastsim", "diff_pct",
                                       "explanation"]
     w = comp[comp["quantity"] == "wheel_energy_positive"]
-    assert len(w) == 2 and (w["diff_pct"].abs() < 0.5).all()
+    assert len(w) == 4 and (w["diff_pct"].abs() < 0.5).all()
     d = comp[comp["quantity"] == "distance"]
     assert (d["diff_pct"].abs() < 0.01).all()
     big = comp[comp["diff_pct"].abs() > 2]
