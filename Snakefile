@@ -82,6 +82,13 @@ _atexit.register(_gc.freeze)
 
 configfile: "config/paper.yaml"
 
+# --- the console (studies/output/console.py): Snakemake's job lines without their input lists;
+# a run ends with the results check's summary line and the report's path.  Snakemake's log file
+# (.snakemake/log/) keeps every line.
+from studies.output import console as _console
+
+_console.install()
+
 # --- validate before any job (studies/settings.py), once: the model's parameter rules, the JSON
 # schema (which also fills its defaults), the cross-field rules
 from studies.settings import check_config, ConfigError
@@ -223,5 +230,14 @@ rule check:
 
 
 onsuccess:
-    _report = Path(R) / registry.REPORT
-    print(f"Report: {_report}" if _report.exists() else f"Results: {R}/ (report.md not built by this run)")
+    _report, _check = Path(R) / registry.REPORT, Path(R) / "check.txt"
+    _closing = []
+    if _check.exists():                      # the results check's summary is its last line
+        _newer = [o for o in OUTPUTS if Path(o).exists() and Path(o).stat().st_mtime > _check.stat().st_mtime]
+        _closing.append(f"Results check: {_check.read_text().splitlines()[-1]} ({_check})" if not _newer else
+                        f"Results check: {_check} is older than {_newer[0]} (run: snakemake check)")
+    _closing.append(f"Report: {_report}" if _report.exists() else f"Results: {R}/ (report.md not built by this run)")
+    _elapsed = getattr(workflow, "start_time", None)
+    from datetime import datetime as _datetime
+
+    _console.finish(_closing, log, _datetime.now() - _elapsed if _elapsed else None)
