@@ -21,7 +21,7 @@ Start here:
                            (the unified model as a residual function: :mod:`model.powertrain_fit`)
 """
 
-from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS
+from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS, show_value
 from .statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
                          initial_state_vector, node_voltage, unified, unified_matrices)
 from .modes import batched_poles, modes, sweep_modes, sweep_poles
@@ -35,7 +35,7 @@ from .ocv import OCVCurve
 __version__ = "0.1.0"
 
 __all__ = [
-    "Battery", "Drivetrain", "InitialState", "ParameterError", "ParameterWarning", "Parameters", "UNITS",
+    "Battery", "Drivetrain", "InitialState", "ParameterError", "ParameterWarning", "Parameters", "UNITS", "show_value",
     "EXTRA_OUTPUTS", "FORMULATIONS", "INPUTS", "STATES", "battery_only", "drivetrain_only",
     "initial_state_vector", "unified", "unified_matrices", "modes", "bandwidth", "dc_gain",
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",

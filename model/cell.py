@@ -52,6 +52,7 @@ import numpy as np
 import scipy.signal
 
 from .identify import Fit, fit
+from .parameters import show_value
 
 __all__ = ["CellResponse", "simulate_cell", "affine_ocv", "polynomial_ocv", "CellFit", "fit_cell", "parameter_names",
            "TAU_STARTS", "BOUNDS", "OCV_MODELS"]
@@ -84,7 +85,7 @@ def _check(Rs, R, C, Qnom, t, i):
         raise ValueError(f"t and i: equal lengths >= 2 (got {t.size} and {i.size})")
     if np.any(np.diff(t) <= 0):
         k = int(np.nonzero(np.diff(t) <= 0)[0][0]) + 1
-        raise ValueError(f"t: must be strictly increasing (row {k}: {t[k]!r} after {t[k - 1]!r})")
+        raise ValueError(f"t: must be strictly increasing (row {k}: {show_value(t[k])} after {show_value(t[k - 1])})")
     return R, C, t, i
 
 

@@ -48,6 +48,7 @@ import scipy.linalg
 from .frequency import BANDWIDTH_LEVEL
 from .eig import cubic_roots
 from .modes import table_values, unified_batch
+from .parameters import show_value
 from .statespace import INPUTS, STATES
 
 __all__ = ["metrics", "METRICS", "STEP_GRID", "NEAR_DOUBLE"]
@@ -93,9 +94,9 @@ def metrics(table, formulation: str = "paper", base=None, *, T_before: float, T_
     after the step.  Also returns ``"poles"``: the ``(n, 4)`` sorted poles (as ``sweep_poles``).
     """
     if not (np.isfinite(horizon) and horizon > 0):
-        raise ValueError(f"horizon = {horizon!r}: must be finite and > 0")
+        raise ValueError(f"horizon = {show_value(horizon)}: must be finite and > 0")
     if not (0 < level < 1):
-        raise ValueError(f"level = {level!r}: must lie in (0, 1)")
+        raise ValueError(f"level = {show_value(level)}: must lie in (0, 1)")
     v = table_values(table, base)
     n = v["Rs"].size
     voc = v["Voc"] if Voc is None else np.broadcast_to(np.asarray(Voc, float), (n,))

@@ -45,7 +45,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 __all__ = ["ParameterError", "ParameterWarning", "Battery", "Drivetrain", "InitialState", "Parameters", "UNITS", "PAPER",
-           "check_value"]
+           "check_value", "show_value", "PLAUSIBLE"]
 
 #: SI unit of every parameter and state, by symbol.
 UNITS: dict[str, str] = {
@@ -55,12 +55,39 @@ UNITS: dict[str, str] = {
 }
 
 
+def show_value(value: Any) -> str:
+    """A value as an error or warning message prints it: the one formatter of the project's messages.
+
+    Numbers print as Python numbers (``50.0``, ``3``, ``nan``), numpy scalars included (their repr
+    is ``np.float64(50.0)``), and numpy arrays, lists, tuples and mappings element by element;
+    strings keep their quotes (``'1.5'``: text that looks like a number shows that it is text);
+    anything else prints as its repr.
+    """
+    import numbers
+
+    if hasattr(value, "tolist") and hasattr(value, "dtype"):      # numpy scalar or array
+        value = value.tolist()
+    if isinstance(value, bool) or value is None:
+        return repr(value)
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if isinstance(value, list):
+        return "[" + ", ".join(show_value(v) for v in value) + "]"
+    if isinstance(value, tuple):
+        return "(" + ", ".join(show_value(v) for v in value) + ("," if len(value) == 1 else "") + ")"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{show_value(k)}: {show_value(v)}" for k, v in value.items()) + "}"
+    return repr(value)
+
+
 class ParameterError(ValueError):
     """A parameter value or key broke a rule.  ``key`` is the dotted path, e.g. ``battery.Cth``."""
 
     def __init__(self, key: str, value: Any, rule: str):
         self.key, self.value, self.rule = key, value, rule
-        super().__init__(f"{key} = {value!r}: {rule}")
+        super().__init__(f"{key} = {show_value(value)}: {rule}")
 
 
 class ParameterWarning(UserWarning):
@@ -262,7 +289,7 @@ class Parameters:
         d = self.drivetrain
         out = []
         if d.Kt != d.Kv:
-            out.append(f"drivetrain.Kt = {d.Kt!r} differs from drivetrain.Kv = {d.Kv!r}: the model "
+            out.append(f"drivetrain.Kt = {show_value(d.Kt)} differs from drivetrain.Kv = {show_value(d.Kv)}: the model "
                        f"{'creates' if d.Kv < d.Kt else 'destroys'} energy at the rate (Kv - Kt) ia wm "
                        "(a lossless machine has Kt = Kv in SI units); the energy balance books it as coupling_J")
         return out

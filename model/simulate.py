@@ -38,6 +38,7 @@ import scipy.integrate
 import scipy.optimize
 
 from .compose import is_linear
+from .parameters import show_value
 from .statespace import SIGNAL_UNITS
 from .zoh import _phi, _recurrence, _run, discretise, expm_balanced  # noqa: F401 (re-exported)
 
@@ -104,9 +105,9 @@ def _col(name: str) -> str:
 def time_grid(horizon: float, dt: float, breakpoints=()) -> np.ndarray:
     """Uniform grid ``0, dt, ..., horizon`` with every breakpoint in ``(0, horizon)`` added exactly."""
     if not (np.isfinite(horizon) and horizon > 0):
-        raise ValueError(f"horizon = {horizon!r}: must be finite and > 0")
+        raise ValueError(f"horizon = {show_value(horizon)}: must be finite and > 0")
     if not (np.isfinite(dt) and 0 < dt <= horizon):
-        raise ValueError(f"dt = {dt!r}: must be finite, > 0 and <= horizon ({horizon})")
+        raise ValueError(f"dt = {show_value(dt)}: must be finite, > 0 and <= horizon ({horizon})")
     n = int(np.floor(horizon / dt * (1 + 1e-12)))   # whole steps that fit (rounding-tolerant)
     t = np.linspace(0.0, n * dt, n + 1)
     if horizon - t[-1] > 1e-9 * dt:
@@ -247,10 +248,10 @@ def _solve(f, span, dx0, method, t_eval, rtol, atol):
 
 def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
     if not (np.isfinite(rtol) and rtol > 0):
-        raise ValueError(f"rtol = {rtol!r}: must be finite and > 0")
+        raise ValueError(f"rtol = {show_value(rtol)}: must be finite and > 0")
     atol = np.broadcast_to(np.asarray(atol, float), x0.shape).copy()
     if not (np.all(np.isfinite(atol)) and np.all(atol > 0)):
-        raise ValueError(f"atol = {atol!r}: must be finite and > 0 (one value, or one per state)")
+        raise ValueError(f"atol = {show_value(atol)}: must be finite and > 0 (one value, or one per state)")
     n = x0.size
     x = np.empty((t.size, n))
     x[0] = x0

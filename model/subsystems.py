@@ -35,7 +35,7 @@ from collections.abc import Callable
 import control as ct
 import numpy as np
 
-from .parameters import ParameterWarning, Parameters
+from .parameters import ParameterWarning, Parameters, show_value
 from .physics import Physics, Term
 
 __all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "vehicle_drivetrain", "battery_matrices",
@@ -136,7 +136,7 @@ def drivetrain(p: Parameters) -> ct.StateSpace:
     """
     d = p.drivetrain
     if d.Kt != d.Kv:
-        warnings.warn(f"drivetrain.Kt = {d.Kt!r} != drivetrain.Kv = {d.Kv!r}: the model creates or destroys energy at "
+        warnings.warn(f"drivetrain.Kt = {show_value(d.Kt)} != drivetrain.Kv = {show_value(d.Kv)}: the model creates or destroys energy at "
                       "(Kv - Kt) ia wm (booked as coupling in the energy balance)", ParameterWarning, stacklevel=2)
     A, B, C, D = drivetrain_matrices(d)
     states, inputs, outputs = DRIVETRAIN_SIGNALS

@@ -57,6 +57,7 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
+import model
 from model.cell import CellFit, fit_cell
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
@@ -160,7 +161,7 @@ def load_peer(path: Path) -> pd.DataFrame:
     if bad.size:
         r = int(bad[0]) + 1
         raise ConfigError(f"{key}: column t_s, row {r + 1}", df["t_s"].iloc[r],
-                          f"time must increase strictly (previous row: {df['t_s'].iloc[r - 1]!r})")
+                          f"time must increase strictly (previous row: {model.show_value(df['t_s'].iloc[r - 1])})")
     return df
 
 

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
+import model
 from model import drive_cycle as dc
 from model.simulate import Simulation
 from studies import registry
@@ -85,11 +86,24 @@ def load_vehicle(name: str) -> dict:
     return yaml.safe_load((VEHICLES / f"{name}.yaml").read_text())
 
 
+def read_cycle_file(name: str) -> tuple[Path, pd.DataFrame]:
+    """``(path, table)`` of ``data/cycles/<name>.csv``; a file that is missing, empty or not a CSV
+    table raises ``ValueError`` naming the file (pandas' own messages do not)."""
+    path = CYCLES / f"{name}.csv"
+    try:
+        return path, pd.read_csv(path)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file (the cycles are data/cycles/<name>.csv)") from None
+    except pd.errors.EmptyDataError:
+        raise ValueError(f"{path}: an empty file (a cycle needs a header line t_s,v_m_s and rows)") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, OSError) as e:
+        raise ValueError(f"{path}: not a readable CSV table ({' '.join(str(e).split())})") from None
+
+
 def load_cycle(name: str) -> tuple[np.ndarray, np.ndarray]:
     """``(t_s, v_m_s)`` of ``data/cycles/<name>.csv``, checked: both columns present, finite numbers,
     time strictly increasing, speed >= 0 (a ``ValueError`` naming the file, the column and the row)."""
-    path = CYCLES / f"{name}.csv"
-    df = pd.read_csv(path)
+    path, df = read_cycle_file(name)
     out = []
     for col in ("t_s", "v_m_s"):
         if col not in df.columns:
@@ -101,7 +115,7 @@ def load_cycle(name: str) -> tuple[np.ndarray, np.ndarray]:
         if bad.any():
             i = int(np.argmax(bad))
             rule = "a finite speed >= 0" if col == "v_m_s" else "a finite time after the previous row's"
-            raise ValueError(f"{path}: column {col}, row {i + 1}: {df[col].iloc[i]!r}: must be {rule}")
+            raise ValueError(f"{path}: column {col}, row {i + 1}: {model.show_value(df[col].iloc[i])}: must be {rule}")
         out.append(x)
     if out[0].size < 2:
         raise ValueError(f"{path}: {out[0].size} rows; a cycle needs at least 2")
@@ -111,15 +125,14 @@ def load_cycle(name: str) -> tuple[np.ndarray, np.ndarray]:
 def load_grade(name: str) -> np.ndarray | None:
     """The cycle's optional ``grade`` column (rise over run, + uphill; linear between samples like
     the speed), or ``None`` when it has none (a level road: the vehicle's own ``grade``)."""
-    path = CYCLES / f"{name}.csv"
-    df = pd.read_csv(path)
+    path, df = read_cycle_file(name)
     if "grade" not in df.columns:
         return None
     g = pd.to_numeric(df["grade"], errors="coerce").to_numpy(float)
     bad = np.nonzero(~np.isfinite(g) | (np.abs(g) > 1.0))[0]
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"{path}: column grade, row {i + 1}: {df['grade'].iloc[i]!r}: must be a finite number "
+        raise ValueError(f"{path}: column grade, row {i + 1}: {model.show_value(df['grade'].iloc[i])}: must be a finite number "
                          "within [-1, 1] (rise over run)")
     return g
 

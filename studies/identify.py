@@ -84,8 +84,12 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
     """The file's columns ``t_s, Voc_V, T_load_Nm`` and the measured ones it has, as floats, validated.
 
     Returns ``(frame, ignored_columns)``; raises :class:`MeasurementError` (see the module docstring).
-    Rows are numbered from 1 for the first data row; ``line`` is the line of the file.
+    Rows are numbered from 1 for the first data row; ``line`` is the line of the file.  A file whose
+    header splits into the required columns at ``;``, a tab or ``|`` but not at commas is named as
+    such (a spreadsheet export with another separator), rather than "missing required column".
     """
+    from model import show_value
+
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -113,6 +117,11 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
                                    "which one is meant is ambiguous", column=col)
     for col in REQUIRED:
         if col not in raw.columns:
+            for sep, name in ((";", "';'"), ("\t", "tab"), ("|", "'|'")):
+                fields = [c.strip() for c in kept[0].split(sep)]
+                if sep in kept[0] and all(c in fields for c in REQUIRED):
+                    raise MeasurementError(f"the header line (line {lines[0]}) looks like a {name} separated file "
+                                           f"({kept[0].strip()[:60]!r}): separate the columns with commas")
             close = difflib.get_close_matches(col, list(raw.columns), n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
             raise MeasurementError(f"missing required column (have {list(raw.columns)}){hint}", column=col)
@@ -139,7 +148,7 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
     bad = np.flatnonzero(~(dt > 0))
     if bad.size:
         k = int(bad[0]) + 1                   # 0-based index of the offending row
-        raise MeasurementError(f"time must increase strictly: {df['t_s'].iloc[k]!r} after {df['t_s'].iloc[k - 1]!r}",
+        raise MeasurementError(f"time must increase strictly: {show_value(df['t_s'].iloc[k])} after {show_value(df['t_s'].iloc[k - 1])}",
                                column="t_s", row=k + 1, line=lines[k + 1])
     for col, ok, rule in (("Voc_V", lambda v: v > 0, "must be > 0"),
                           ("SOC", lambda v: (v >= 0) & (v <= 1), "must lie in [0, 1] (a fraction, not percent)")):
@@ -147,7 +156,7 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
             bad = np.flatnonzero(~ok(df[col].to_numpy()))
             if bad.size:
                 k = int(bad[0])
-                raise MeasurementError(f"{df[col].iloc[k]!r} {rule}", column=col, row=k + 1, line=lines[k + 1])
+                raise MeasurementError(f"{show_value(df[col].iloc[k])} {rule}", column=col, row=k + 1, line=lines[k + 1])
     return df, ignored
 
 

@@ -28,7 +28,7 @@ MAX_HORIZON_S = 9.0e9
 class ConfigError(ValueError):
     def __init__(self, key: str, value, rule: str):
         self.key, self.value, self.rule = key, value, rule
-        super().__init__(f"{key} = {value!r}: {rule}")
+        super().__init__(f"{key} = {model.parameters.show_value(value)}: {rule}")
 
 
 def _schema_error(err) -> ConfigError:
@@ -129,12 +129,25 @@ def load_ocv(path, cells_series: int = 1) -> "model.OCVCurve":
                           name=Path(path).stem)
 
 
+def check_results_path(results: str) -> None:
+    """The ``results`` key: a directory, or a path that can become one.  Raises :class:`ConfigError`
+    if the path, or a folder above it, is an existing file (Snakemake would stop with a
+    ``NotADirectoryError`` traceback when it looks for the outputs)."""
+    path = Path(str(results).rstrip("/") or "/")
+    for parent in (path, *path.parents):
+        if parent.exists() and not parent.is_dir():
+            where = "is a file" if parent == path else f"lies under {str(parent)!r}, which is a file"
+            raise ConfigError("results", results, f"{where}, not a directory (the results directory: name a "
+                                                  "folder, new or existing)")
+
+
 def check_config(config: dict) -> model.Parameters:
     """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule; on a
     valid config, fill the schema's defaults (in place) and return the parameters."""
     # physical rules first: their messages are the most specific ("did you mean", units)
     p = model.Parameters.from_config(config)
     validate_schema(config)
+    check_results_path(config["results"])
     for key, value in _numbers(config.get("studies", {}), "studies"):
         if not math.isfinite(value):
             raise ConfigError(key, value, "must be finite (not NaN or inf)")
@@ -253,7 +266,7 @@ def read_config_file(path) -> dict:
                 raise ConfigFileError(path, rule) from None
             raise ConfigFileError(path, rule, mark.line + 1, mark.column + 1) from None
     if not isinstance(data, dict):
-        kind = "an empty file" if data is None else f"a {type(data).__name__} ({data!r})"[:80]
+        kind = "an empty file" if data is None else f"a {type(data).__name__} ({model.parameters.show_value(data)})"[:80]
         raise ConfigFileError(path, f"must be a mapping of config keys (battery:, drivetrain:, studies:, ...), got {kind}")
     return data
 
