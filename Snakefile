@@ -43,7 +43,7 @@ _gc.disable()
 
 # matplotlib (imported by python-control) keeps its config and font cache in the project's
 # .snakemake/ folder, not in the user's home directory (unless MPLCONFIGDIR is set already)
-os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" / "matplotlib"))
+os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" / "matplotlib"))   # = studies.matplotlib_config_dir()
 
 # one BLAS thread per job: the jobs themselves use the cores (on 2 cores a threaded BLAS beside a
 # second job made the same product up to 2x slower); set the variables yourself to override
@@ -95,9 +95,14 @@ from studies.settings import check_config, ConfigError
 import model as _model
 
 try:
-    check_config(config)
+    _checked = check_config(config)
 except (ConfigError, _model.ParameterError) as _err:
     raise SystemExit(f"Invalid configuration: {_err}") from None
+# valid but unphysical parameters (Kt != Kv, a value orders of magnitude from any real battery or
+# drivetrain: model.Parameters.physical_warnings) run, with one line each before any job; the
+# results check and the report repeat them
+for _warning in _checked.physical_warnings():
+    print(f"WARN  {_warning}", file=sys.stderr)
 
 from studies import registry
 from studies.output.joblog import job_log

@@ -217,6 +217,40 @@ class InitialState(_Section):
 
 _SECTIONS = {"battery": Battery, "drivetrain": Drivetrain, "initial_state": InitialState}
 
+
+@dataclass(frozen=True)
+class Plausible:
+    """The range of a parameter over physical traction batteries and drivetrains, from one cell and a
+    small motor to a heavy vehicle's pack and drive, in SI units; outside it by orders of magnitude
+    a value is valid but almost surely a unit slip, named in ``below`` / ``above``.  Zero (allowed
+    for ``Rs``, ``Ra``, ``Beq``: a lossless element) is not checked."""
+
+    low: float | None
+    high: float
+    below: str
+    above: str
+
+
+#: One table of physical ranges, by symbol (:meth:`Parameters.plausibility_warnings`).  Wide on
+#: purpose: every shipped config (``config/*.yaml``, the vehicles of ``config/vehicles/``) and the
+#: tests' extreme-but-valid set (``La`` = 1 uH, ``Cth`` = 1e7 F, ``Qnom_Ah`` = 1e5 Ah) lie inside;
+#: a value outside is 10^2 to 10^3 away from the paper's and from any real pack or machine.
+#: In the slip texts ``{x}`` is the value, ``{per}`` it over 1000, ``{times}`` times 1000, ``{micro}`` times 1e6.
+PLAUSIBLE: dict[str, Plausible] = {
+    "Voc": Plausible(1.0, 2000.0, "kV typed as V? ({x} kV would be {times} V)", "mV typed as V? ({x} mV would be {per} V)"),
+    "Rs": Plausible(1e-6, 10.0, "a unit slip?", "mOhm typed as Ohm? ({x} mOhm would be {per} Ohm)"),
+    "Rth": Plausible(1e-6, 10.0, "a unit slip?", "mOhm typed as Ohm? ({x} mOhm would be {per} Ohm)"),
+    "Cth": Plausible(1.0, 1e8, "mF and F confused? ({x} F is {times} mF; a battery's Cth is thousands of F)",
+                     "a unit slip?"),
+    "Qnom_Ah": Plausible(0.01, 1e6, "kAh typed as Ah?", "mAh or coulombs (A s) typed as Ah? ({x} mAh would be {per} Ah)"),
+    "Ra": Plausible(1e-6, 10.0, "a unit slip?", "mOhm typed as Ohm? ({x} mOhm would be {per} Ohm)"),
+    "La": Plausible(1e-7, 0.1, "uH and H confused? ({x} H is {micro} uH)", "mH typed as H? ({x} mH would be {per} H)"),
+    "Kt": Plausible(1e-3, 100.0, "a unit slip?", "mN m/A typed as N m/A?"),
+    "Kv": Plausible(1e-3, 100.0, "a unit slip?", "V/krpm typed as V s/rad? (1 V s/rad = 104.7 V/krpm)"),
+    "Jeq": Plausible(1e-6, 1e4, "g m^2 and kg m^2 confused?", "kg cm^2 or g m^2 typed as kg m^2?"),
+    "Beq": Plausible(None, 100.0, "", "a unit slip? (N m per rpm or per krpm typed as N m s/rad?)"),
+}
+
 #: The paper's Section 5.3 parameter set (Fig. 2), the defaults of :meth:`Parameters.paper` and of
 #: sweeps (:func:`model.modes.sweep_poles`).  ``config/paper.yaml`` holds the same values for the
 #: pipeline (a test checks that the two agree).
@@ -292,6 +326,28 @@ class Parameters:
             out.append(f"drivetrain.Kt = {show_value(d.Kt)} differs from drivetrain.Kv = {show_value(d.Kv)}: the model "
                        f"{'creates' if d.Kv < d.Kt else 'destroys'} energy at the rate (Kv - Kt) ia wm "
                        "(a lossless machine has Kt = Kv in SI units); the energy balance books it as coupling_J")
+        return out + self.plausibility_warnings()
+
+    def plausibility_warnings(self) -> list[str]:
+        """One sentence per parameter outside its :data:`PLAUSIBLE` range: valid, but orders of
+        magnitude from any physical battery or drivetrain, with the likely unit slip named (e.g.
+        ``battery.Cth = 0.005`` F: mF and F confused).  Empty for the paper's set and the shipped
+        configs."""
+        out = []
+        for section in ("battery", "drivetrain"):
+            for name, x in getattr(self, section).to_mapping().items():
+                r = PLAUSIBLE[name]
+                if x == 0.0:
+                    continue
+                low = r.low is not None and x < r.low
+                if not (low or x > r.high):
+                    continue
+                unit = UNITS[name]
+                span = f"{r.low:g} to {r.high:g} {unit}" if r.low is not None else f"at most {r.high:g} {unit}"
+                slip = (r.below if low else r.above).format(x=show_value(x), per=f"{x / 1e3:g}", times=f"{x * 1e3:g}",
+                                                            micro=f"{x * 1e6:g}")
+                out.append(f"{section}.{name} = {show_value(x)} {unit} is orders of magnitude "
+                           f"{'below' if low else 'above'} any physical {section}'s ({span}): {slip}")
         return out
 
     def replace(self, **changes: float) -> "Parameters":

@@ -16,3 +16,30 @@ import os as _os
 # relative).  Takes effect only if numpy is not imported yet; set the variables yourself to override.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
+
+
+def matplotlib_config_dir() -> str:
+    """Where the project's runs keep matplotlib's config and font cache instead of ``~/.config`` and
+    ``~/.cache``: ``.snakemake/matplotlib`` in the project checkout (beside the Snakefile, ignored by
+    git), else (an installed copy) a folder of the user's temporary directory."""
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    if (root / "Snakefile").is_file():
+        return str(root / ".snakemake" / "matplotlib")
+    uid = getattr(_os, "getuid", lambda: "")()
+    return str(Path(tempfile.gettempdir()) / f"ev-powertrain-matplotlib{'-' if uid != '' else ''}{uid}")
+
+
+# ``python -m studies.<name>`` / ``python -m studies.identify`` / ``python -m studies``: a command of
+# this package, which imports matplotlib (through python-control) right after this file.  Keep its
+# config and font cache out of the home directory, as the pipeline does (Snakefile); matplotlib
+# reads MPLCONFIGDIR once, at import, so it is set here, before.  While ``-m`` locates the module,
+# ``sys.argv[0]`` is ``"-m"`` (Python's documentation of ``-m``): a plain ``import studies`` (a
+# notebook, the tests) leaves the user's matplotlib configuration alone.  Set MPLCONFIGDIR yourself
+# to override.
+import sys as _sys
+
+if _sys.argv[:1] == ["-m"]:
+    _os.environ.setdefault("MPLCONFIGDIR", matplotlib_config_dir())

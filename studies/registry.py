@@ -316,10 +316,12 @@ def cli(study: "Study | str", argv: list[str] | None = None) -> int:
         config = settings.merged_config(args.configfile)
         if args.results is not None:
             config["results"] = args.results
-        settings.check_config(config)
+        p = settings.check_config(config)
     except (settings.ConfigError, model.ParameterError) as err:
         print(f"Invalid configuration: {err}", file=sys.stderr)
         return 1
+    for warning in p.plausibility_warnings():     # Kt != Kv warns from the model itself (ParameterWarning)
+        print(f"WARN  {warning}", file=sys.stderr)
     root = Path(config["results"].rstrip("/") or ".")
     outputs = {key: str(root / o.path) for key, o in s.outputs.items()}
     config_text = yaml.safe_dump({k: v for k, v in config.items() if k != "results"}, sort_keys=True)
