@@ -3,7 +3,7 @@
 #   snakemake --cores 2                                  # everything, paper parameters
 #   snakemake --cores 2 results/figures/bode.png         # one target
 #   snakemake --cores 2 poles                            # one study, by its rule name
-#   snakemake --cores 2 --configfile my_pack.yaml --config results=results/my_pack
+#   snakemake --configfile my_pack.yaml --config results=results/my_pack --cores 2   # (--cores last: README)
 #   snakemake --report results/report.html               # Snakemake's self-contained report
 #   snakemake --list-target-rules                        # the studies
 #

@@ -114,7 +114,7 @@ from typing import Any
 
 import numpy as np
 
-from .parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, _check_keys, _field, _number,
+from .parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, _check_keys, _field, _number, show_value,
                          _rules)
 
 __all__ = ["Vehicle", "ShaftLoad", "MotorRating", "dc_motor", "wheel_power", "wheel_power_fastsim",
@@ -342,10 +342,10 @@ def _trace(t, v, grade, vehicle: Vehicle):
         raise ValueError("t and v must be finite")
     if not (np.diff(t) > 0).all():
         i = int(np.argmin(np.diff(t) > 0))
-        raise ValueError(f"t must increase strictly: t[{i}] = {float(t[i])!r}, t[{i + 1}] = {float(t[i + 1])!r}")
+        raise ValueError(f"t must increase strictly: t[{i}] = {show_value(t[i])}, t[{i + 1}] = {show_value(t[i + 1])}")
     if (v < 0).any():
         i = int(np.argmax(v < 0))
-        raise ValueError(f"v[{i}] = {float(v[i])!r}: a speed trace must be >= 0 (forward driving)")
+        raise ValueError(f"v[{i}] = {show_value(v[i])}: a speed trace must be >= 0 (forward driving)")
     g = np.full(t.shape, vehicle.grade) if grade is None else np.broadcast_to(np.asarray(grade, float), t.shape)
     return t, v, g
 

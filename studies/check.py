@@ -86,8 +86,10 @@ def _close(a, b, tol) -> bool:
 
 def paper_parameter_differences(results: Path, paper: dict) -> list[str]:
     """Keys where the run's parameters differ from the paper's (empty: the paper's parameter set)."""
+    from model import show_value
+
     m = json.loads((results / "manifest.json").read_text())["parameters"]
-    return [f"{sec}.{k} = {v!r} (paper: {paper['parameters'][sec][k]!r})"
+    return [f"{sec}.{k} = {show_value(v)} (paper: {show_value(paper['parameters'][sec][k])})"
             for sec, values in m.items() for k, v in values.items() if paper["parameters"][sec][k] != v]
 
 

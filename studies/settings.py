@@ -302,7 +302,8 @@ def main(argv: list[str] | None = None) -> int:
                     "(parameters, schema, cross-field rules). Prints OK, or one line naming the file or the "
                     "key, the value and the rule, and exits 1.",
         epilog="example: python -m studies.settings my_pack.yaml && "
-               "snakemake --cores 2 --configfile my_pack.yaml --config results=results/my_pack")
+               "snakemake --configfile my_pack.yaml --config results=results/my_pack --cores 2 "
+               "(--cores last, so that a target added after it is a target, not one more --config value)")
     ap.add_argument("files", nargs="+", metavar="FILE", help="YAML or JSON config file(s), later ones win")
     args = ap.parse_args(argv)
     try:

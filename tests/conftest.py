@@ -216,7 +216,8 @@ def pipeline_results(tmp_path_factory) -> pathlib.Path:
     if "pipeline_results" in _BACKGROUND:
         return _background_run("pipeline_results")
     results = tmp_path_factory.mktemp("pipeline") / "results"
-    run_snakemake(results)
+    proc = run_snakemake(results)
+    (results.parent / "snakemake.log").write_text(proc.stdout + proc.stderr)   # its console, as in the background
     return results
 
 
