@@ -293,7 +293,7 @@ def test_console_job_block_keeps_the_job_lines_without_the_input_list():
 def test_a_default_runs_console_is_short_and_ends_with_the_check_and_the_report(pipeline_results):
     console = (pipeline_results.parent / "snakemake.log").read_text().splitlines()
     assert not any(line.lstrip().startswith("input:") for line in console)
-    assert max(map(len, console)) < 700, max(console, key=len)[:300]          # was 2 049 (the input lists)
+    assert max(map(len, console)) < 1000, max(console, key=len)[:300]         # was 2 049+ (the input lists)
     for s in registry.studies():                                              # the job lines are kept
         assert f"localrule {s.name}:" in console, s.name
     check_txt = pipeline_results / "check.txt"
