@@ -3,7 +3,7 @@
 #   snakemake --cores 2                                  # everything, paper parameters
 #   snakemake --cores 2 results/figures/bode.png         # one target
 #   snakemake --cores 2 poles                            # one study, by its rule name
-#   snakemake --cores 2 --configfile my_pack.yaml --config results=results/my_pack
+#   snakemake --configfile my_pack.yaml --config results=results/my_pack --cores 2   # (--cores last: README)
 #   snakemake --report results/report.html               # Snakemake's self-contained report
 #   snakemake --list-target-rules                        # the studies
 #
@@ -43,7 +43,7 @@ _gc.disable()
 
 # matplotlib (imported by python-control) keeps its config and font cache in the project's
 # .snakemake/ folder, not in the user's home directory (unless MPLCONFIGDIR is set already)
-os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" / "matplotlib"))
+os.environ.setdefault("MPLCONFIGDIR", str(Path(workflow.basedir) / ".snakemake" / "matplotlib"))   # = studies.matplotlib_config_dir()
 
 # one BLAS thread per job: the jobs themselves use the cores (on 2 cores a threaded BLAS beside a
 # second job made the same product up to 2x slower); set the variables yourself to override
@@ -82,15 +82,27 @@ _atexit.register(_gc.freeze)
 
 configfile: "config/paper.yaml"
 
+# --- the console (studies/output/console.py): Snakemake's job lines without their input lists;
+# a run ends with the results check's summary line and the report's path.  Snakemake's log file
+# (.snakemake/log/) keeps every line.
+from studies.output import console as _console
+
+_console.install()
+
 # --- validate before any job (studies/settings.py), once: the model's parameter rules, the JSON
 # schema (which also fills its defaults), the cross-field rules
 from studies.settings import check_config, ConfigError
 import model as _model
 
 try:
-    check_config(config)
+    _checked = check_config(config)
 except (ConfigError, _model.ParameterError) as _err:
     raise SystemExit(f"Invalid configuration: {_err}") from None
+# valid but unphysical parameters (Kt != Kv, a value orders of magnitude from any real battery or
+# drivetrain: model.Parameters.physical_warnings) run, with one line each before any job; the
+# results check and the report repeat them
+for _warning in _checked.physical_warnings():
+    print(f"WARN  {_warning}", file=sys.stderr)
 
 from studies import registry
 from studies.output.joblog import job_log
@@ -225,5 +237,14 @@ rule check:
 
 
 onsuccess:
-    _report = Path(R) / registry.REPORT
-    print(f"Report: {_report}" if _report.exists() else f"Results: {R}/ (report.md not built by this run)")
+    _report, _check = Path(R) / registry.REPORT, Path(R) / "check.txt"
+    _closing = []
+    if _check.exists():                      # the results check's summary is its last line
+        _newer = [o for o in OUTPUTS if Path(o).exists() and Path(o).stat().st_mtime > _check.stat().st_mtime]
+        _closing.append(f"Results check: {_check.read_text().splitlines()[-1]} ({_check})" if not _newer else
+                        f"Results check: {_check} is older than {_newer[0]} (run: snakemake check)")
+    _closing.append(f"Report: {_report}" if _report.exists() else f"Results: {R}/ (report.md not built by this run)")
+    _elapsed = getattr(workflow, "start_time", None)
+    from datetime import datetime as _datetime
+
+    _console.finish(_closing, log, _datetime.now() - _elapsed if _elapsed else None)
