@@ -227,7 +227,7 @@ def test_table_contract(study):
 
 
 def test_intervals_account_for_the_residual_correlation(study):
-    """ci_low/ci_high are the sandwich intervals of model.correlated (issue 18); the white-residual ones are
+    """ci_low/ci_high are the sandwich intervals of model.correlated; the white-residual ones are
     kept beside them and lie inside; the effective sample size is the fitting residuals' N / tau."""
     from model.correlated import integrated_time
 

@@ -1,4 +1,4 @@
-"""The pipeline's console: Snakemake's job lines without its file lists (issue 18).
+"""The pipeline's console: Snakemake's job lines without its file lists.
 
 Snakemake prints a block per job (``localrule check:``, ``input:``, ``output:``, ``log:``,
 ``jobid:``, ``reason:``, ...).  Here ``input:`` lists a study's code, data and every upstream

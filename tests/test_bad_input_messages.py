@@ -1,4 +1,4 @@
-"""Bad input that used to give a traceback or nothing (issue 18), the console of a run, the README's
+"""Bad input that used to give a traceback or nothing, the console of a run, the README's
 command lines and the home directory.
 
 Each bad input runs as the user would (``python -m ...`` in this process through
