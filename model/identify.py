@@ -84,6 +84,8 @@ __all__ = ["Fit", "fit", "RANK_RTOL", "NULL_TOL", "MAX_REL_HALFWIDTH"]
 WIDEN_MAX = 16.0
 #: Defaults of the identifiability rule (see the module docstring).
 RANK_RTOL, NULL_TOL, MAX_REL_HALFWIDTH, LINEARITY_TOL = 1e-6, 0.01, 0.5, 2.0
+#: Rule 1's reason: j is named beside i when their projections onto the null space correlate above this.
+PARTNER_CORR = 0.1
 
 
 @dataclass(frozen=True)
@@ -145,6 +147,29 @@ def _as_vector(value, n: int, what: str, default: float) -> np.ndarray:
     if arr.shape != (n,):
         raise ValueError(f"{what}: expected {n} values (one per parameter), got shape {arr.shape}")
     return arr.astype(float)
+
+
+def _ln_null_basis(V0: np.ndarray, inv_norm: np.ndarray, logs: np.ndarray, null_tol: float) -> np.ndarray:
+    """An orthonormal basis, in ``ln(theta)`` of the log parameters, of the numerical null space (rule 1b).
+
+    ``V0``: the null directions as unit vectors of the column-normalised coordinates (columns), ``inv_norm``:
+    1 / the Jacobian's column norms (0 for a zero column).  A direction's move in the search coordinates is
+    ``V0[:, k] * inv_norm``; its log-parameter rows are ``d ln(theta)``.  Only directions whose normalised
+    log part exceeds ``null_tol`` count (a direction of linear parameters alone, or its rounding leakage into
+    the log rows, is rule 1a's).  Rows of linear parameters are 0.  The squared row norms are each log
+    parameter's share of the null space in relative terms: 1/m for each of m parameters in one symmetry.
+    """
+    n = V0.shape[0]
+    out = np.zeros((n, 0))
+    if V0.shape[1] == 0 or not logs.any():
+        return out
+    D = V0 * inv_norm[:, None]
+    cols = [D[:, k] * logs for k in range(V0.shape[1]) if np.linalg.norm(V0[logs, k]) > null_tol]
+    cols = [c / np.linalg.norm(c) for c in cols if np.linalg.norm(c) > 0]
+    if not cols:
+        return out
+    U, sv, _ = np.linalg.svd(np.column_stack(cols), full_matrices=False)
+    return U[:, sv > 1e-6 * sv.max()]
 
 
 def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0, lower=None, upper=None, *,
@@ -253,11 +278,14 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
     keep = sv_full > rank_rtol * smax if smax > 0 else np.zeros(n, bool)
     V = Vt.T                                     # columns: right singular vectors
     null_comp = np.sqrt(np.sum(V[:, ~keep] ** 2, axis=1))
-    structural = (null_comp > null_tol) | zero
+    inv_norm = np.where(zero, 0.0, 1.0 / np.where(zero, 1.0, norms))
+    Dln = _ln_null_basis(V[:, ~keep], inv_norm, logs, null_tol)     # the null space in ln(theta), orthonormal
+    ln_comp = np.sqrt(np.sum(Dln ** 2, axis=1))
+    structural = (null_comp > null_tol) | (ln_comp > null_tol) | zero
+    P_null, P_ln = V[:, ~keep] @ V[:, ~keep].T, Dln @ Dln.T
     # covariance from the kept directions: Cz = s2 * Dn^-1 V_k S_k^-2 V_k^T Dn^-1
     Vk, Sk = V[:, keep], sv_full[keep]
     Cn = (Vk / Sk ** 2) @ Vk.T
-    inv_norm = np.where(zero, 0.0, 1.0 / np.where(zero, 1.0, norms))
     Cz = s2 * Cn * np.outer(inv_norm, inv_norm)
     sz = np.sqrt(np.clip(np.diag(Cz), 0.0, None))
     sz = np.where(structural, np.inf, sz)
@@ -283,8 +311,10 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
         if zero[i]:
             why.append("residuals do not depend on it")
         elif structural[i]:
+            # partners: the projections of e_i and e_j onto the null space are correlated (either metric;
+            # independent of the basis the SVD happens to return)
             partners = [names[j] for j in range(n) if j != i and structural[j]
-                        and np.any(np.abs(V[i, ~keep] * V[j, ~keep]) > null_tol ** 2)]
+                        and any(abs(P[i, j]) > PARTNER_CORR * np.sqrt(P[i, i] * P[j, j]) for P in (P_null, P_ln))]
             why.append("only a combination with " + ", ".join(partners) + " is determined" if partners
                        else "collinear with other parameters")
         elif np.isfinite(rel_limit[i]) and not rel_hw[i] <= rel_limit[i]:
