@@ -10,13 +10,14 @@ Its names are also reachable as ``model.identify.<name>``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+import scipy.stats
 
 from .identify import MAX_REL_HALFWIDTH, Fit, fit
 
-__all__ = ['PARAMETERS', 'SIGNALS', 'SOC0', 'FREE_STATES', 'NUISANCE', 'INITIAL', 'SEARCH_DECADES', 'PENALTY', 'default_parameters', 'noise_scale', 'initial_state', 'predict', 'PowertrainFit', 'fit_powertrain']
+__all__ = ['PARAMETERS', 'SIGNALS', 'SOC0', 'FREE_STATES', 'NUISANCE', 'INITIAL', 'SEARCH_DECADES', 'PENALTY', 'START_FACTOR', 'BETTER_BY', 'default_parameters', 'start_values', 'compare_starts', 'noise_scale', 'initial_state', 'predict', 'PowertrainFit', 'fit_powertrain']
 
 
 #: Parameters of the unified model that :func:`fit_powertrain` can estimate (``Voc`` is an input, not estimated).
@@ -34,6 +35,27 @@ INITIAL = ("equilibrium", "free")
 SEARCH_DECADES = 3.0
 #: The residual returned where the model cannot be evaluated (no equilibrium, overflow): the step is rejected.
 PENALTY = 1e8
+#: ``fit_powertrain(starts=N)``: each further start moves every estimated physical parameter by this factor
+#: (:func:`start_values`).
+START_FACTOR = 1.5
+#: A further start replaces the first one only if its cost is lower by more than this many noise variances.
+BETTER_BY = 1e-3
+
+
+def start_values(x0, j: int) -> np.ndarray:
+    """Start ``j`` of a multi-start fit from the values ``x0`` (one per estimated physical parameter).
+
+    ``j = 0``: ``x0``; ``j = 1``: every value divided by :data:`START_FACTOR`; ``j >= 2``: value ``i``
+    times ``START_FACTOR ** s``, ``s = +1`` if bit ``j - 2`` of ``i`` is 0 else ``-1`` (alternating, then in
+    pairs, fours, ...: starts that differ from each other in every direction, deterministic).
+    """
+    x0 = np.asarray(x0, float)
+    if j == 0:
+        return x0.copy()
+    if j == 1:
+        return x0 / START_FACTOR
+    signs = np.where((np.arange(x0.size) >> (j - 2)) % 2 == 0, 1.0, -1.0)
+    return x0 * START_FACTOR ** signs
 
 
 def default_parameters(signals) -> tuple[str, ...]:
@@ -136,11 +158,70 @@ class PowertrainFit:
     free: dict | None                  # the estimated initial states (initial="free"), else None
     formulation: str
     initial: str
+    #: one row per start (:func:`start_values`): the estimate it ended at (all of ``fit.names``) ...
+    start_estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: ... and its sum of squared weighted residuals (the same weights for every start)
+    start_costs: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the start whose fit is reported (the lowest cost; the first unless another is lower by BETTER_BY s^2)
+    best_start: int = 0
+
+
+def _flag(f: Fit, flags: dict) -> Fit:
+    """``f`` with the parameters ``{index: reason}`` reported not identifiable (blank interval, std and
+    covariance row/column; the reason appended)."""
+    if not flags:
+        return f
+    idx = np.array(sorted(flags))
+    ident = f.identifiable.copy()
+    ident[idx] = False
+    std, lo, hi, cov = (np.array(a, float, copy=True) for a in (f.std, f.ci_low, f.ci_high, f.covariance))
+    std[idx] = lo[idx] = hi[idx] = np.nan
+    cov[idx, :] = np.nan
+    cov[:, idx] = np.nan
+    reason = list(f.reason)
+    for i, why in flags.items():
+        reason[i] = "; ".join(r for r in (reason[i], why) if r)
+    return replace(f, identifiable=ident, std=std, ci_low=lo, ci_high=hi, covariance=cov, reason=tuple(reason))
+
+
+def compare_starts(fits, level: float, sigma_known: bool) -> tuple[int, Fit]:
+    """The multi-start verdict: ``(best, fit)``, ``fit`` being ``fits[best]`` with the parameters flagged
+    that another start moves outside their interval at an equally good cost.
+
+    ``fits``: :class:`Fit` of the same residual function from different starts.  The best is the lowest
+    cost, the first unless another is lower by more than ``BETTER_BY s^2``.  Another start is *equally
+    good* when its cost exceeds the best one by at most ``q^2 s^2`` (the rise that defines the interval:
+    ``s^2 = 1`` when ``sigma_known``, else the best fit's residual variance; ``q`` the quantile at ``level``);
+    each parameter identifiable in the best fit whose estimate from an equally good start lies outside its
+    interval is flagged: the data leave it undetermined along a direction the local (Jacobian) rule missed.
+    A start that ends at a clearly higher cost found another local minimum: no flag (its cost is reported).
+    """
+    costs = np.array([float(f.residuals @ f.residuals) for f in fits])
+    ref = fits[0]
+    s2 = 1.0 if sigma_known else costs[0] / ref.dof
+    best = 0
+    j = int(np.argmin(costs))
+    if costs[j] < costs[0] - BETTER_BY * s2:
+        best = j
+    f = fits[best]
+    s2 = 1.0 if sigma_known else costs[best] / f.dof
+    q = scipy.stats.norm.ppf(0.5 + level / 2) if sigma_known else scipy.stats.t.ppf(0.5 + level / 2, f.dof)
+    flags = {}
+    for k, other in enumerate(fits):
+        if k == best or costs[k] - costs[best] > q ** 2 * s2:
+            continue
+        for i in np.flatnonzero(f.identifiable):
+            v = other.estimate[i]
+            if not f.ci_low[i] <= v <= f.ci_high[i]:
+                flags.setdefault(int(i), f"start {k} ends at {v:.4g}, outside the interval "
+                                         f"[{f.ci_low[i]:.4g}, {f.ci_high[i]:.4g}], at a cost within q^2 s^2 "
+                                         f"of the best (start {best})")
+    return best, _flag(f, flags)
 
 
 def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulation: str = "paper",
                    initial: str = "equilibrium", sigma: dict | None = None, level: float = 0.95,
-                   reweight: bool = True, **kwargs) -> PowertrainFit:
+                   reweight: bool = True, starts: int = 1, **kwargs) -> PowertrainFit:
     """Estimate ``params`` (default :func:`default_parameters`) of the unified model from ``measured``
     (``{signal: samples}``, signals of :data:`SIGNALS`) for the logged inputs ``Voc``, ``T_load`` at ``t``.
 
@@ -151,7 +232,9 @@ def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulati
     :func:`noise_scale`, a second one (``reweight``) by the RMS of its own residuals at the first estimate,
     and the intervals scale by the residual variance (Student t).  Nuisance parameters, estimated and reported
     after the physical ones (no relative-width rule): ``SOC0`` when SOC is measured, ``Vc0``, ``ia0``, ``wm0``
-    when ``initial="free"`` (:func:`initial_state`).  Keywords go to :func:`fit`.
+    when ``initial="free"`` (:func:`initial_state`).  ``starts``: the number of starts (:func:`start_values`;
+    the further ones reuse the first one's final weights, so their costs compare) and their verdict
+    (:func:`compare_starts`).  Keywords go to :func:`fit`.
     """
     from .parameters import Parameters
 
@@ -170,6 +253,8 @@ def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulati
         raise ValueError(f"unknown parameter(s) {bad}: estimable are {list(PARAMETERS)}")
     if not isinstance(p0, Parameters):
         raise TypeError("p0: a model.Parameters")
+    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
+        raise ValueError(f"starts = {starts!r}: must be an integer >= 1")
     t = np.asarray(t, float)
     Voc = np.broadcast_to(np.asarray(Voc, float), t.shape)
     T_load = np.broadcast_to(np.asarray(T_load, float), t.shape)
@@ -244,8 +329,16 @@ def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulati
                  for s in signals}
             f = fit(make_residuals(w), names, f.estimate, lower, upper, level=level, log_scale=logs, **kwargs)
         source = "estimated"
+    fits = [f]
+    for j in range(1, int(starts)):        # the same residual function (final weights) from further starts
+        xj = np.array(x0, float)
+        xj[:len(params)] = start_values(x0[:len(params)], j)
+        fits.append(fit(make_residuals(w), names, xj, lower, upper, level=level, log_scale=logs,
+                        sigma=1.0 if sigma is not None else None, **kwargs))
+    best, f = compare_starts(fits, level, sigma_known=sigma is not None)
     _, soc0, free = split(f.estimate)
     p_hat = p0.replace(**{n: float(v) for n, v in zip(names, f.estimate) if n in params}) if params else p0
     return PowertrainFit(fit=f, parameters=p_hat, sigma=w, sigma_source=source, predicted=model_signals(f.estimate),
-                         soc0=float(soc0), free=free,
-                         formulation=formulation, initial=initial)
+                         soc0=float(soc0), free=free, formulation=formulation, initial=initial,
+                         start_estimates=np.array([g.estimate for g in fits]),
+                         start_costs=np.array([float(g.residuals @ g.residuals) for g in fits]), best_start=best)

@@ -29,7 +29,9 @@ from its sample to the next); initial state the equilibrium at the first inputs 
 the drive settled before the record) or estimated (``--initial free``: ``Vc0``, ``ia0``, ``wm0``, for a
 window cut out of a longer drive, whose states carry the history before it); each signal is weighted by its noise level (``--sigma``, else estimated
 from the data); the parameters not estimated, and the start of the search, come from the config
-(``--config``, merged over ``config/paper.yaml`` and validated as a pipeline config is).
+(``--config``, merged over ``config/paper.yaml`` and validated as a pipeline config is); ``--starts`` (default
+2) runs the search from further starts (:func:`model.powertrain_fit.start_values`) and flags a parameter that an
+equally good start moves outside its interval (:func:`model.powertrain_fit.compare_starts`).
 
 Bad input (a missing or duplicated column, a non-number, NaN or empty cell, a time that does not increase, an unknown
 ``--params`` name, too few rows, a bad config) prints one ``error:`` line naming the column and the row
@@ -59,6 +61,9 @@ MEASURED = dict(ident.SIGNALS)                     # signal -> column
 COLUMN_SIGNAL = {c: s for s, c in MEASURED.items()}
 #: Fewest data rows accepted (and there must be more residuals than unknowns).
 MIN_ROWS = 10
+#: Starts of the search by default (``--starts``): a second start catches an undetermined direction that the
+#: local rule misses (a parameter the two end at outside each other's interval is flagged).
+DEFAULT_STARTS = 2
 UNITS = {"Rs": "Ohm", "Rth": "Ohm", "Cth": "F", "Ra": "Ohm", "La": "H", "Kt": "N m/A", "Kv": "V s/rad",
          "Jeq": "kg m^2", "Beq": "N m s/rad", "Qnom_Ah": "Ah", "SOC0": "1", "Vc0": "V", "ia0": "A", "wm0": "rad/s"}
 
@@ -193,7 +198,7 @@ def parse_sigma(text: str | None, columns) -> dict | None:
 
 
 def estimate(df: pd.DataFrame, p0, params=None, *, formulation: str = "paper", initial: str = "equilibrium",
-             sigma: dict | None = None, level: float = 0.95) -> ident.PowertrainFit:
+             sigma: dict | None = None, level: float = 0.95, starts: int = DEFAULT_STARTS) -> ident.PowertrainFit:
     """:func:`model.identify.fit_powertrain` on a frame of :func:`read_measurements`."""
     measured = {s: df[c].to_numpy() for s, c in MEASURED.items() if c in df}
     params = ident.default_parameters(measured) if params is None else tuple(params)
@@ -202,7 +207,8 @@ def estimate(df: pd.DataFrame, p0, params=None, *, formulation: str = "paper", i
         raise MeasurementError(f"{len(df)} rows x {len(measured)} signals = {len(df) * len(measured)} residuals for "
                                f"{n_unknown} unknowns: need more rows")
     return ident.fit_powertrain(p0, df["t_s"].to_numpy(), df["Voc_V"].to_numpy(), df["T_load_Nm"].to_numpy(),
-                                measured, params, formulation=formulation, initial=initial, sigma=sigma, level=level)
+                                measured, params, formulation=formulation, initial=initial, sigma=sigma, level=level,
+                                starts=starts)
 
 
 def estimates_table(pf: ident.PowertrainFit) -> pd.DataFrame:
@@ -243,6 +249,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="noise standard deviation of every measured column, e.g. Vterm_V=0.1,ia_A=0.5,wm_rad_s=0.1 "
                          "(default: estimated from the data)")
     ap.add_argument("--level", type=float, default=0.95, help="confidence level of the intervals (default 0.95)")
+    ap.add_argument("--starts", type=int, default=DEFAULT_STARTS, metavar="N",
+                    help=f"starts of the search (default {DEFAULT_STARTS}): the config's values, then every estimated "
+                         "parameter divided by 1.5, then patterns of x1.5 and /1.5; a parameter that an equally good "
+                         "start puts outside its interval is flagged. 1: the config's start only")
     return ap
 
 
@@ -258,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if not 0 < args.level < 1:
         return _fail(f"--level {args.level}: must be in (0, 1)")
+    if args.starts < 1:
+        return _fail(f"--starts {args.starts}: must be an integer >= 1")
     try:
         config = settings.merged_config(args.config)
         p0 = settings.check_config(config)
@@ -271,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         if ignored:
             print(f"note: ignoring the column(s) {ignored}", file=sys.stderr)
         pf = estimate(df, p0, params, formulation=args.formulation, initial=args.initial, sigma=sigma,
-                      level=args.level)
+                      level=args.level, starts=args.starts)
     except OptionError as err:
         return _fail(str(err))
     except MeasurementError as err:
@@ -280,7 +292,9 @@ def main(argv: list[str] | None = None) -> int:
     summary = [f"# {len(df)} rows, signals {', '.join(columns)}; formulation {args.formulation}, initial {args.initial}; "
                f"noise {pf.sigma_source}: " + ", ".join(f"{MEASURED[s]} {v:.4g}" for s, v in pf.sigma.items()),
                f"# fit: {pf.fit.message} ({pf.fit.nfev} evaluations); weighted residual RMS {pf.fit.residual_rms:.4g}; "
-               f"identifiable: {int(pf.fit.identifiable.sum())} of {len(pf.fit.names)}"]
+               f"identifiable: {int(pf.fit.identifiable.sum())} of {len(pf.fit.names)}",
+               f"# starts: {len(pf.start_costs)}, sums of squares " + ", ".join(f"{c:.8g}" for c in pf.start_costs)
+               + f"; reported: start {pf.best_start}"]
     if args.out:
         from studies.output.files import write_csv
 

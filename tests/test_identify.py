@@ -222,3 +222,51 @@ def test_an_end_where_the_cost_rises_too_little_is_widened_not_flagged():
             assert res.ci_high[0] - th == pytest.approx(q * s, rel=1e-9)          # the other end unchanged
         else:
             assert not res.identifiable[0] and "nonlinear" in res.reason[0]       # saturates below the target
+
+
+def test_a_weak_parameter_moving_one_for_one_along_a_symmetry_is_flagged():
+    # y = a b x + b / c: (a, b, c) -> (a k, b / k, c / k) leaves y unchanged (ln moves 1, -1, -1).  c's column
+    # (b/c = 0.016 per sample against a b x ~ 1.5) is weak: in the column-normalised metric its share of the
+    # null direction is ~0.005 (under NULL_TOL; the old rule reported c identifiable), in ln(theta) it is
+    # 1/sqrt(3) like the others.  Start at the least-squares solution (the solver then stays there, where c's
+    # column is weak).
+    rng = np.random.default_rng(0)
+    x = np.linspace(0.0, 1.0, 200)
+    y = 3.0 * x + 0.015 + 0.01 * rng.standard_normal(x.size)
+    p, q = np.linalg.lstsq(np.column_stack([x, np.ones_like(x)]), y, rcond=None)[0]
+    f = fit(lambda th: y - (th[0] * th[1] * x + th[1] / th[2]), ["a", "b", "c"], [2.0, p / 2.0, p / 2.0 / q])
+    assert not f.identifiable.any(), f.table()
+    assert "only a combination with a, b" in f.reason[2]
+    np.testing.assert_allclose([f["a"] * f["b"], f["b"] / f["c"]], [p, q], rtol=1e-6)   # what is determined
+    # the column-normalised share of c really is small here: the case the ln rule exists for
+    J = np.column_stack([f["a"] * f["b"] * x, f["a"] * f["b"] * x + f["b"] / f["c"], -f["b"] / f["c"] + 0 * x])
+    Jn = J / np.linalg.norm(J, axis=0)
+    v = np.linalg.svd(Jn)[2][-1]
+    assert abs(v[2]) < 0.01 and abs(v[0]) > 0.5
+
+
+def test_compare_starts_flags_what_an_equally_good_start_moves():
+    # y = a^2 x + c: a and -a fit equally well (two separate minima: the local rule cannot see it); c is determined
+    from model.powertrain_fit import compare_starts
+
+    rng = np.random.default_rng(4)
+    x = np.linspace(0.0, 1.0, 80)
+    y = 4.0 * x + 1.0 + 0.05 * rng.standard_normal(x.size)
+    fits = [fit(lambda th: y - th[0] ** 2 * x - th[1], ["a", "c"], [s, 0.5], log_scale=False) for s in (1.0, -1.0)]
+    assert all(f.identifiable.all() for f in fits)                       # each start alone: confident
+    assert fits[0]["a"] == pytest.approx(-fits[1]["a"], rel=1e-6) and fits[0]["a"] == pytest.approx(2.0, rel=0.05)
+    best, f = compare_starts(fits, 0.95, sigma_known=False)
+    assert best == 0
+    assert list(f.identifiable) == [False, True]
+    assert "start 1 ends at" in f.reason[0] and np.isnan(f.ci_low[0]) and np.isnan(f.covariance[0]).all()
+    np.testing.assert_array_equal(f.ci_low[1:], fits[0].ci_low[1:])
+    # a start that ends at a clearly worse local minimum is not evidence: a prior-like row 0.1 (a - 2) makes -a
+    # cost (0.1 * 4)^2 = 0.16 more, against q^2 s^2 ~ 0.01
+    prior = [fit(lambda th: np.append(y - th[0] ** 2 * x - th[1], 0.1 * (th[0] - 2.0)), ["a", "c"], [s, 0.5],
+                 log_scale=False) for s in (1.0, -1.0)]
+    cost = [float(f.residuals @ f.residuals) for f in prior]
+    assert prior[1]["a"] < 0 < prior[0]["a"] and cost[1] - cost[0] > 0.1
+    best, g = compare_starts(prior, 0.95, sigma_known=False)
+    assert best == 0 and g.identifiable.all()
+    best, g = compare_starts(prior[::-1], 0.95, sigma_known=False)          # the better one is found second
+    assert best == 1 and g.identifiable.all() and g["a"] == prior[0]["a"]
