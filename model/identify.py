@@ -34,7 +34,14 @@ Method (judgement calls, also in docs/identification.md)
      ``s_k <= rank_rtol * s_max`` (default ``1e-6``) span the unidentifiable directions.  A parameter whose unit
      vector has a component of norm above ``null_tol`` (default 0.01) in that null space is not identifiable
      (e.g. two parameters of which only the product matters: each has component ``1/sqrt 2``).  A column that
-     is exactly zero (the residuals do not depend on the parameter) is in the null space;
+     is exactly zero (the residuals do not depend on the parameter) is in the null space.
+     *In ln(theta)* too (1b, issue 18): a log parameter whose row of the null space mapped to ``d ln(theta)``
+     and orthonormalised (:func:`_ln_null_basis`) has norm above ``null_tol`` is flagged as well.  The
+     column-normalised share measures a move in units of the parameter's own resolution, so a parameter with a
+     weak column that moves one-for-one with the others along an exact symmetry has a tiny share there (the
+     unified model's ``(Rs, Rth, Ra, La, Kt) x k, Cth / k`` from ``wm`` alone: ``Cth`` 0.005) but ``1/sqrt 6``
+     in ``ln(theta)``.  Weak directions above the rank tolerance stay in the covariance, where their noise-scaled
+     extent widens the interval of every parameter moving along them (rule 2 judges that);
   2. *practical rule*: the relative half-width of its interval, ``(ci_high - ci_low) / (2 |estimate|)``, is at
      most ``max_rel_halfwidth`` (default 0.5, i.e. the data pin the parameter to within +-50 % at ``level``);
      ``None`` switches this rule off, a sequence sets it per parameter (``None``/NaN entries: off), e.g. for
@@ -57,7 +64,8 @@ Method (judgement calls, also in docs/identification.md)
      parameter flagged.  (The two-pair battery fit has such parameters: ratio ~0.4, a 5 % Jacobian
      half-width widened to ~8 %.)  A ratio above ``linearity_tol`` is always flagged.
 
-These rules are local (one minimum and its neighbourhood): two separate minima of equal depth are not detected.
+These rules are local (one minimum and its neighbourhood): two separate minima of equal depth are not detected
+here; :func:`model.powertrain_fit.compare_starts` (``fit_powertrain(starts=N)``) is the multi-start check.
 
 The powertrain layer (:mod:`model.powertrain_fit`: ``fit_powertrain``, ``predict``, ``initial_state``; also
 reachable as ``model.identify.<name>``) turns the unified model

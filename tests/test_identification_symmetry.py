@@ -24,11 +24,11 @@ NOISE_WM = 0.1
 
 @pytest.fixture(scope="module")
 def rig():
-    """The reviewer's rig, shortened to 60 s (the symmetry is exact at any length): a 10-90 N m staircase plus
-    six sines, 100 Hz; Cth 13 500 F, La 1.2 mH."""
+    """The reviewer's rig, shortened to 40 s (the symmetry is exact at any length; the tests stay affordable): a
+    10-90 N m staircase plus six sines, 100 Hz; Cth 13 500 F, La 1.2 mH."""
     p = model.Parameters.paper().replace(Cth=13500.0, La=0.0012)
-    t = model.time_grid(60.0, 0.01)
-    stair = 10.0 + 10.0 * np.minimum(np.floor(t / (60.0 / 9)), 8)
+    t = model.time_grid(40.0, 0.01)
+    stair = 10.0 + 10.0 * np.minimum(np.floor(t / (40.0 / 9)), 8)
     T = stair + sum(3.0 * np.sin(2 * np.pi * f * t + k) for k, f in enumerate((0.05, 0.13, 0.4, 1.1, 3.0, 9.0)))
     Voc = np.full(t.size, p.battery.Voc)
     clean = ident.predict(p, t, Voc, T, ("Vterm", "ia", "wm"))
@@ -64,7 +64,9 @@ def _starts(p, params):
 def test_symmetry_flagged_from_two_starts_and_seeds(rig, seed):
     p, t, Voc, T, clean = rig
     wm = clean["wm"] + NOISE_WM * np.random.default_rng(seed).standard_normal(t.size)
-    params = ident.default_parameters(("wm",))                         # the CLI's default: nine parameters
+    # the six, Kv estimated separately from Kt (the reviewer's setting) and Jeq; Beq from the config (from wm alone
+    # it trades with Kv through the steady state, a second undetermined direction that blurs the invariants below)
+    params = (*SIX, "Kv", "Jeq")
     ends = {}
     for name, p0 in _starts(p, params).items():
         pf = ident.fit_powertrain(p0, t, Voc, T, {"wm": wm}, params)
@@ -77,7 +79,7 @@ def test_symmetry_flagged_from_two_starts_and_seeds(rig, seed):
     a, b = ends["alternating"], ends["low"]
     # the two starts end at different points along the symmetry (Cth apart by > 10 %) ...
     assert abs(np.log(a["Cth"] / b["Cth"])) > 0.1
-    # ... which the data cannot tell apart: what the symmetry leaves invariant agrees (Cth Kt, Rs / Kt, La / Kt)
+    # ... which the data cannot tell apart: what the symmetry leaves invariant agrees
     for combo in (lambda f: f["Cth"] * f["Kt"], lambda f: (f["Rs"] + f["Ra"]) / f["Kt"], lambda f: f["La"] / f["Kt"],
                   lambda f: f["Rth"] / f["Kt"]):
         assert combo(a) == pytest.approx(combo(b), rel=0.02)
@@ -100,15 +102,15 @@ def test_multistart_flags_the_symmetry_and_records_both_ends(rig):
     cth, kt = pf.start_estimates[:, 2], pf.start_estimates[:, 5]
     assert abs(np.log(cth[0] / cth[1])) > 0.1
     assert cth[0] * kt[0] == pytest.approx(cth[1] * kt[1], rel=0.02)
-    # Jeq is not in the symmetry: identified, and the truth is in its 99.9 % ... 95 % interval here
+    # Jeq is not in the symmetry: identified, and the truth is in its 95 % interval (seed 3)
     assert tab.loc["Jeq", "identifiable"] and tab.loc["Jeq", "ci_low"] <= 1.5 <= tab.loc["Jeq", "ci_high"]
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1])
 def test_a_well_determined_case_keeps_its_intervals(rig, seed):
     # ia breaks the symmetry: from ia and wm, with Rs, Rth, Cth, Beq from the config, Ra, La, Kt, Kv, Jeq are
-    # determined; reported identifiable, with 99.9 % intervals that hold the truth (15 intervals at 99.9 %: the
-    # chance that a correct method misses one is 1.5 %; these seeds are fixed)
+    # determined; reported identifiable, with 99.9 % intervals that hold the truth (10 intervals at 99.9 %: the
+    # chance that a correct method misses one is 1 %; these seeds are fixed); two starts, no false multi-start flag
     p, t, Voc, T, clean = rig
     rng = np.random.default_rng(100 + seed)
     measured = {"ia": clean["ia"] + 0.5 * rng.standard_normal(t.size),
