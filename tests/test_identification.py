@@ -93,6 +93,13 @@ def test_no_vterm_flags_rs_and_ra_only(setup, study):
     total = c.loc["Rs", "estimate"] + c.loc["Ra", "estimate"]
     assert abs(total / (p.battery.Rs + p.drivetrain.Ra) - 1) < 0.01
     assert np.isnan(c.loc["Rs", "ci_low"]) and np.isnan(c.loc["Ra", "ci_high"])
+    # the README's sentence about this case names exactly the parameters the case estimates (issue 18: it did not)
+    from pathlib import Path
+
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    params = dict((case[0], case[2]) for case in st.CASES)["no_vterm"]
+    assert f"With only `ia_A` and `wm_rad_s` and `--params {','.join(params)}`" in readme
+    assert sorted(c.index) == sorted(params)
 
 
 def test_short_wm_flags_rth_and_cth(study):
