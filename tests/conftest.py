@@ -9,6 +9,11 @@ import tempfile
 # Nothing of a test run goes to the user's home directory: matplotlib (imported by python-control)
 # keeps its config and font cache in a temporary folder unless MPLCONFIGDIR is set already.
 os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="ev-powertrain-mpl-"))
+# One BLAS thread, as the pipeline's jobs run (studies.output.worker): on these small matrices a second
+# OpenBLAS thread only spins (a many-fit identification test ran 3x slower with two), and the tests then
+# compute with the same kernels as the pipeline they compare against. Set before numpy is imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import pytest
 import yaml
@@ -96,24 +101,72 @@ _BACKGROUND_PROCS: list = []
 BACKGROUND_RUNS = {"pipeline_results": "pipeline", "second_pipeline_results": "second"}
 
 
+#: tests of a second or more each (on the 2-core machine, one BLAS thread) that run in the full suite only, so
+#: that the fast lane (``-m "not pipeline"``) stays within a minute: integrations over whole cycles or long
+#: horizons at tight tolerances, nonlinear (solve_ivp) runs of the composed plant, the forkserver's processes,
+#: figure renders. Marked here by node id prefix, beside the tests marked ``pipeline`` in their own module.
+SLOW_LANE = (
+    "tests/test_core.py::test_nonlinear_energy_balance_by_quadrature",
+    "tests/test_core.py::test_nonlinear_simulation_agrees_with_the_exact_lti_one",
+    "tests/test_core.py::test_ocv_curve_battery_balances_its_energy_and_charge",
+    "tests/test_monte_carlo.py::test_sharded_equals_unsharded_bit_for_bit",
+    "tests/test_monte_carlo.py::test_batched_bandwidths_equal_model_bandwidth",
+    "tests/test_monte_carlo.py::test_histogram_title_names_a_subset_only_when_there_is_one",
+    "tests/test_simulate.py::test_a_stretch_radau_cannot_solve_falls_back_to_bdf_and_is_recorded",
+    "tests/test_control.py::test_integral_action_gives_zero_steady_state_speed_error",
+    "tests/test_identification.py::test_figure_legend_covers_no_data",
+    "tests/test_sweep_modes.py::test_sweep_modes_equals_modes_set_by_set",
+    "tests/test_correlated.py::test_coverage_under_ar1_error",
+    "tests/test_identification_cli.py::test_cli_recovers_every_parameter",
+    "tests/test_plant.py::test_energy_balance_closes_over_a_cycle",
+    "tests/test_plant.py::test_zero_grade_is_bit_identical_to_the_level_road",
+    "tests/test_worker.py::",
+)
+
+
 def pytest_collection_modifyitems(config, items):
     """Every test that uses a full pipeline run (``pipeline_results``, ``second_pipeline_results``,
     directly or through another fixture, e.g. a copy of it) is a ``pipeline`` test:
     ``-m "not pipeline"`` then never starts Snakemake.
 
     The pipeline tests run after all the others (stable order otherwise): the full runs, started
-    in the background as collection ends, one after the other, then overlap the fast tests (a
-    run uses about one core, pytest the other) instead of preceding them.
+    in the background as collection ends, one after the other, then overlap the fast tests instead
+    of preceding them. The tests of :data:`SLOW_LANE` are ``pipeline`` tests too.
     """
     for item in items:
-        if set(BACKGROUND_RUNS) & set(getattr(item, "fixturenames", ())):
+        if set(BACKGROUND_RUNS) & set(getattr(item, "fixturenames", ())) or item.nodeid.startswith(SLOW_LANE):
             item.add_marker(pytest.mark.pipeline)
-    items.sort(key=lambda item: item.get_closest_marker("pipeline") is not None)
+    items.sort(key=_order)
+
+
+#: the slow lane's longest modules, dispatched first among the pipeline tests (``--dist loadfile`` sends a
+#: module to one worker, in the order of its first test) so that no long one starts last and runs alone
+LONG_FIRST = ("tests/test_interrupt.py", "tests/test_bad_input.py", "tests/test_identification.py",
+              "tests/test_identification_symmetry.py", "tests/test_monte_carlo_pipeline.py", "tests/test_registry.py")
+
+
+def _order(item) -> tuple:
+    """Fast tests first (stable order), then the pipeline tests, the longest units first (:data:`LONG_FIRST`)."""
+    if item.get_closest_marker("pipeline") is None:
+        return (0, 0)
+    path = item.nodeid.split("::", 1)[0]
+    return (1, LONG_FIRST.index(path) if path in LONG_FIRST else len(LONG_FIRST))
+
+
+def _shared_root(config) -> pathlib.Path:
+    """A folder every process of this test run sees: the session's base temporary folder, or under
+    pytest-xdist the controller's, whose ``popen-gwN`` subfolders the workers get."""
+    base = config._tmp_path_factory.getbasetemp()
+    return base.parent if hasattr(config, "workerinput") else base
 
 
 def pytest_collection_finish(session):
     """Start the full runs the selected tests need, in one background thread, one after the other
-    (two runs never compete with each other; the second run stays a clean, independent run)."""
+    (two runs never compete with each other; the second run stays a clean, independent run).
+
+    Under pytest-xdist every worker collects the same items: the first to create the lock file
+    ``background/started`` starts the runs, into the shared folder; the others only wait for their
+    ``rc`` files (:func:`_background_run`)."""
     import subprocess
     import sys
     import threading
@@ -122,36 +175,63 @@ def pytest_collection_finish(session):
               if any(name in getattr(item, "fixturenames", ()) for item in session.items)]
     if not wanted or session.config.option.collectonly:
         return
+    shared = _shared_root(session.config) / "background"
+    shared.mkdir(parents=True, exist_ok=True)
     for name in wanted:
-        results = session.config._tmp_path_factory.mktemp(BACKGROUND_RUNS[name]) / "results"
-        _BACKGROUND[name] = {"results": results, "log": results.parent / "snakemake.log", "rc": None}
+        results = shared / BACKGROUND_RUNS[name] / "results"
+        _BACKGROUND[name] = {"results": results, "log": results.parent / "snakemake.log",
+                             "rc_file": results.parent / "rc", "rc": None}
+    try:
+        os.close(os.open(shared / "started", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return                                              # another worker runs them
+    for name in wanted:
+        _BACKGROUND[name]["results"].parent.mkdir(parents=True, exist_ok=True)
     envs = {name: snakemake_env(_BACKGROUND[name]["results"].parent) for name in wanted}
 
     def run_all():
         for name in wanted:
             run = _BACKGROUND[name]
             cmd = [sys.executable, "-m", "snakemake", "--cores", "2", "--config", f"results={run['results']}"]
-            with open(run["log"], "w") as out:
-                proc = subprocess.Popen(cmd, cwd=REPO, env=envs[name], stdout=out, stderr=subprocess.STDOUT)
-                _BACKGROUND_PROCS.append(proc)
-                run["rc"] = proc.wait()
+            rc = -1
+            try:
+                with open(run["log"], "w") as out:
+                    proc = subprocess.Popen(cmd, cwd=REPO, env=envs[name], stdout=out, stderr=subprocess.STDOUT)
+                    _BACKGROUND_PROCS.append(proc)
+                    rc = proc.wait()
+            finally:
+                tmp = run["rc_file"].with_suffix(".tmp")
+                tmp.write_text(str(rc))
+                tmp.replace(run["rc_file"])                 # atomic: a reader sees no rc or the whole one
 
     thread = threading.Thread(target=run_all, name="background pipeline runs", daemon=True)
     thread.start()
     _BACKGROUND_THREAD.append(thread)
 
 
-def _wait_background() -> None:
+def _wait_background(timeout: float = 1800) -> None:
+    """Until every background run has written its exit status (in this process's thread or another
+    worker's)."""
+    import time
+
     for thread in _BACKGROUND_THREAD:
-        thread.join(timeout=1800)
+        thread.join(timeout=timeout)
+    deadline = time.monotonic() + timeout
+    for run in _BACKGROUND.values():
+        while not run["rc_file"].exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
 
 
 def _background_run(name: str) -> pathlib.Path:
     """Wait for the background runs; ``name``'s results, or an error with the end of its output."""
     _wait_background()
     run = _BACKGROUND[name]
+    if not run["rc_file"].exists():
+        raise AssertionError(f"the background run {name} did not finish: {run['rc_file']} missing")
+    run["rc"] = int(run["rc_file"].read_text())
     if run["rc"] != 0:
-        raise AssertionError(f"snakemake failed ({run['rc']}):\n{run['log'].read_text()[-6000:]}")
+        log = run["log"].read_text()[-6000:] if run["log"].exists() else "(no log)"
+        raise AssertionError(f"snakemake failed ({run['rc']}):\n{log}")
     return run["results"]
 
 
@@ -164,8 +244,10 @@ def pytest_sessionfinish(session):
 
 def pytest_runtest_setup(item):
     _CURRENT[:] = [item]
-    if _BACKGROUND_THREAD and item.get_closest_marker("pipeline") is not None:
-        _wait_background()      # no other Snakemake run in the repository while those run
+    if _BACKGROUND and item.get_closest_marker("pipeline") is not None:
+        # no slow-lane test beside the background runs: on two cores, a long fit or a Snakemake run of a
+        # test's own beside them only slowed both (the suite took 7 min instead of under 6 with this wait)
+        _wait_background()
 
 
 def pytest_runtest_teardown(item):
@@ -183,6 +265,10 @@ def snakemake_env(tmp: pathlib.Path) -> dict:
 
     if _CURRENT and _CURRENT[0].get_closest_marker("pipeline") is None:
         raise AssertionError(f"{_CURRENT[0].nodeid} runs Snakemake but is not marked pytest.mark.pipeline")
+    # a test's own Snakemake run starts once the shared background runs are done: two full runs at once on
+    # two cores beside the other worker's tests only slowed every one of them down
+    if _BACKGROUND and not any(str(tmp).startswith(str(run["results"].parent)) for run in _BACKGROUND.values()):
+        _wait_background()
     env = dict(os.environ)
     for var in ("XDG_CONFIG_HOME", "XDG_CACHE_HOME", "XDG_DATA_HOME"):
         env[var] = str(tmp / var.lower())

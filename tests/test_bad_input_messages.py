@@ -303,6 +303,7 @@ def test_a_default_runs_console_is_short_and_ends_with_the_check_and_the_report(
 
 
 # ============================================================================ the home directory
+@pytest.mark.pipeline          # slow lane: real interpreters, ~7 s
 def test_study_commands_write_nothing_in_the_home_directory(tmp_path):
     """``python -m studies.<name>`` and ``python -m studies.identify`` as a user runs them (no XDG
     variables, no MPLCONFIGDIR): matplotlib's config and font cache stay out of ``~``."""

@@ -332,6 +332,7 @@ def _tool():
     return mod
 
 
+@pytest.mark.pipeline          # slow lane: PyBaMM solves the cell again, ~6 s
 def test_regenerated_pybamm_file_matches_the_committed_one():
     os.environ.setdefault("PYBAMM_DISABLE_TELEMETRY", "true")
     pytest.importorskip("pybamm")

@@ -61,6 +61,7 @@ def test_help_exits_0_with_a_usage_line(argv, prog, tmp_path):
     assert len(proc.stdout.splitlines()) >= 4        # a description and the options, not just the usage line
 
 
+@pytest.mark.pipeline          # slow lane: a real interpreter importing the whole stack, ~3 s
 @pytest.mark.parametrize("argv,prog", [(["-m", "studies.step_load"], "python -m studies.step_load"),
                                        (["-m", "studies.settings"], "python -m studies.settings"),
                                        (["benchmarks/simulate.py"], "simulate.py")])
@@ -99,6 +100,7 @@ def test_a_study_module_runs_that_study_into_a_results_directory(tmp_path):
     pd.testing.assert_frame_equal(got, expected.reset_index(drop=True), check_exact=False, rtol=1e-12)
 
 
+@pytest.mark.pipeline          # slow lane: a real interpreter importing the whole stack, ~3 s
 def test_python_m_studies_lists_and_runs(tmp_path):
     proc = _run("-m", "studies", "list")
     assert proc.returncode == 0

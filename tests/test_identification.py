@@ -155,6 +155,7 @@ def _assert_in_band(counts, n, level):
     assert lo_all <= int(counts.sum()) <= hi_all, (level, int(counts.sum()), n * len(counts))
 
 
+@pytest.mark.pipeline          # slow lane: 40 fits, ~6 s
 def test_coverage_battery_fast(setup):
     """Battery parameters from Vterm and ia on a shorter, coarser record (60 s at 0.05 s): 40 seeds, fast.
     Coverage at the stated 95 % and at 50 % (the check that the intervals are not too wide)."""

@@ -89,6 +89,7 @@ def test_quasi_static_soc_pole_matches_the_eigenvalue(parts, formulation):
             assert np.min(np.abs(np.linalg.eigvals(np.asarray(op["lin_flat"].A)))) == 0.0
 
 
+@pytest.mark.pipeline          # slow lane: a 600 s stiff nonlinear run, ~9 s
 def test_affine_linear_model_carries_the_soc_drift(bolt):
     """With a flat OCV and no step, the plant sits at its operating point and only SOC drifts,
     linearly: the affine model is then exact (to the integrator's tolerance), the drift included."""

@@ -503,6 +503,7 @@ def _all_names(sim):
     return tuple(dict.fromkeys(sim.inputs + sim.outputs + sim.states))
 
 
+@pytest.mark.pipeline          # slow lane: a real interpreter, ~3 s
 def test_importing_the_output_layer_leaves_the_umask_alone():
     """The writers compute permissions at write time; nothing changes process state at import."""
     code = ("import os, sys; os.umask(0o027); import studies.output, studies.output.logs, studies.output.files; "
@@ -547,6 +548,7 @@ def _empty_home_env(home: pathlib.Path) -> dict:
     return env
 
 
+@pytest.mark.pipeline          # slow lane: a real interpreter, ~3 s
 def test_log_write_and_rrd_verify_write_nothing_into_home(tmp_path):
     """Issue 10: a log write (the Rerun SDK's file sink) and the project's ``rerun rrd verify``
     (:func:`studies.output.logs.rerun_cli`, analytics off) leave an empty HOME empty and print

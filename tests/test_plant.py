@@ -88,6 +88,7 @@ def test_energy_balance_closes_over_a_cycle(bolt):
     assert abs(bal["residual"]) < 2e-4 * bal["source"]           # trapezoid rule on a 0.02 s grid
 
 
+@pytest.mark.pipeline          # slow lane: 200 s of UDDS at two tolerances, ~6 s
 def test_tolerances_against_a_tighter_run(bolt):
     t, v = study.load_cycle("udds")
     k = t <= 200.0
@@ -184,7 +185,8 @@ def test_drive_cycle_shards_merge_to_the_one_process_tables(tmp_path, monkeypatc
     """The pipeline's shard jobs (studies.drive_cycles.run_shard, rule drive_cycles_shard) merge to
     exactly the tables of one process, whatever the shard count (the combinations are split, each
     run is the same call), and the logged Bolt-on-UDDS run comes back from the shard file bit for
-    bit.  On the first 120 s of each cycle, so it stays fast."""
+    bit.  On the first 60 s of each cycle and with three shards for four runs (an uneven split; two
+    shards take the same code path), so it stays fast."""
     import pandas as pd
 
     from studies.output.files import write_csv
@@ -193,14 +195,14 @@ def test_drive_cycle_shards_merge_to_the_one_process_tables(tmp_path, monkeypatc
     cycles.mkdir()
     for name in ("udds", "hwfet"):
         df = pd.read_csv(study.CYCLES / f"{name}.csv")
-        df[df["t_s"] <= df["t_s"].iloc[0] + 120.0].to_csv(cycles / f"{name}.csv", index=False)
+        df[df["t_s"] <= df["t_s"].iloc[0] + 60.0].to_csv(cycles / f"{name}.csv", index=False)
     monkeypatch.setattr(study, "CYCLES", cycles)
     s = {"vehicles": ["bolt", "model3"], "cycles": ["udds", "hwfet"], "shards": 1}
     table, comp, runs = study.compute(None, s)
     write_csv(table, tmp_path / "one.csv")
     write_csv(comp, tmp_path / "one_fastsim.csv")
     logged = runs[study.LOGGED][1]
-    for count in (2, 3):
+    for count in (3,):
         paths = []
         for i in range(count):
             paths.append(str(tmp_path / f"{count}_{i}.npy"))

@@ -123,6 +123,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.pipeline          # slow lane: real interpreters and a forkserver, ~3 s
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
 def test_a_worker_exits_when_its_parent_is_killed(tmp_path):
     """kill -9 of the parent (Snakemake's stand-in): its worker exits long before its job would end (a
@@ -174,6 +175,7 @@ RERUN_PARENT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.pipeline          # slow lane: real interpreters and a forkserver, ~3 s
 def test_workers_do_not_run_the_parents_main_script_again(tmp_path):
     """A worker of a parent started as a script (the ``snakemake`` console script) would run that
     script again as ``__mp_main__`` (for snakemake: importing snakemake.cli, ~0.8 s a worker); the
