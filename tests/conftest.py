@@ -265,10 +265,6 @@ def snakemake_env(tmp: pathlib.Path) -> dict:
 
     if _CURRENT and _CURRENT[0].get_closest_marker("pipeline") is None:
         raise AssertionError(f"{_CURRENT[0].nodeid} runs Snakemake but is not marked pytest.mark.pipeline")
-    # a test's own Snakemake run starts once the shared background runs are done: two full runs at once on
-    # two cores beside the other worker's tests only slowed every one of them down
-    if _BACKGROUND and not any(str(tmp).startswith(str(run["results"].parent)) for run in _BACKGROUND.values()):
-        _wait_background()
     env = dict(os.environ)
     for var in ("XDG_CONFIG_HOME", "XDG_CACHE_HOME", "XDG_DATA_HOME"):
         env[var] = str(tmp / var.lower())
