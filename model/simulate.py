@@ -39,6 +39,7 @@ import scipy.optimize
 
 from .compose import is_linear
 from .parameters import show_value
+from .radau import CarriedRadau, StepFailure
 from .statespace import SIGNAL_UNITS
 from .zoh import _phi, _recurrence, _run, discretise, expm_balanced  # noqa: F401 (re-exported)
 
@@ -152,7 +153,8 @@ def _check_args(sys, t, u, x0):
 
 
 def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | None = None, *,
-             method: str = METHOD, rtol: float = RTOL, atol=ATOL) -> Simulation:
+             method: str = METHOD, rtol: float = RTOL, atol=ATOL, carry: bool = False, quadratures=None,
+             quadrature_atol=None) -> Simulation:
     """Response of ``sys`` to piecewise-constant ``u`` (shape ``(len(t), n_inputs)``, ``u[k]`` held on
     ``[t[k], t[k+1])``) from ``x0``.
 
@@ -160,10 +162,24 @@ def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | Non
     apply); any other python-control I/O system is integrated by ``solve_ivp(method=method)`` with
     those tolerances (module docstring).  Both return a :class:`Simulation` with the system's signal
     names, ``meta`` (plus, for nonlinear systems, the solver, its tolerances and its step counts).
+
+    Nonlinear systems only:
+
+    ``carry``: with ``method="Radau"``, one Radau IIA integration carried across the input changes
+    (:class:`model.radau.CarriedRadau`: step size, Jacobian and Newton's rate go on from one stretch
+    to the next, each stretch still ends exactly at its input change) instead of a fresh
+    ``solve_ivp`` per stretch; same method and tolerances, not the same steps.
+    ``quadratures``: a callable ``q(t, x, u) -> 1-D array`` of integrands; their integrals along the
+    solution over ``[t[0], t[-1]]`` are ``meta["quadratures"]`` (a list of floats).  With ``carry``
+    by the Radau quadrature on each step's collocation stages (the method's own quadrature, exactly
+    what extra states ``dQ/dt = q`` would give); otherwise (and on a stretch solved by the
+    fallback) as extra states of the integration, reset to zero on each stretch, with the
+    absolute tolerance ``quadrature_atol`` (one value or one per integrand; default ``atol``'s
+    smallest value).
     """
     t, u, x0 = _check_args(sys, t, u, x0)
     if not is_linear(sys):
-        return _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol)
+        return _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol, carry, quadratures, quadrature_atol)
     A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)
     C, D = np.asarray(sys.C, float), np.asarray(sys.D, float)
     n = A.shape[0]
@@ -246,12 +262,62 @@ def _solve(f, span, dx0, method, t_eval, rtol, atol):
     return sol, None
 
 
-def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
+def _solve_stretch(f, span, dx0, method, t_eval, rtol, atol, quad=None, quad_atol=None):
+    """One stretch by ``solve_ivp`` (:func:`_solve`), the quadratures ``quad(t, dx)`` (if any) as
+    extra states from zero: ``(solution with y the states only, integrals or None, None)`` or
+    ``(None, None, reason)``."""
+    if quad is None:
+        sol, why = _solve(f, span, dx0, method, t_eval, rtol, atol)
+        return sol, None, why
+    n = dx0.size
+
+    def fq(tt, z):
+        return np.concatenate([np.asarray(f(tt, z[:n]), float), np.asarray(quad(tt, z[:n]), float)])
+
+    k = np.asarray(quad(span[0], dx0), float).size
+    sol, why = _solve(fq, span, np.concatenate([dx0, np.zeros(k)]), method, t_eval, rtol,
+                      np.concatenate([atol, np.broadcast_to(quad_atol, (k,))]))
+    if sol is None:
+        return None, None, why
+    Q = sol.y[n:, -1].copy()
+    sol.y = sol.y[:n]
+    return sol, Q, None
+
+
+def _fallback(sys, f, t, a, b, dx0, method, rtol, atol, why, quad, quad_atol):
+    """The stretch ``[t[a], t[b]]`` by :data:`FALLBACK` after ``method`` failed on it with ``why``:
+    ``(solution, integrals, record)``; raises when the fallback fails too."""
+    sol, Q, why2 = _solve_stretch(f, (t[a], t[b]), dx0, FALLBACK, t[a:b + 1], rtol, atol, quad, quad_atol)
+    if sol is None:
+        raise RuntimeError(f"{sys.name}: {method} failed on [{t[a]}, {t[b]}] s: {why}; {FALLBACK}: {why2}")
+    return sol, Q, {"t_start_s": float(t[a]), "t_end_s": float(t[b]), "reason": why}
+
+
+def _right_hand_side(sys):
+    """``(t, x, u) -> dx/dt`` of ``sys``: its update function itself when it is a python-control
+    ``NonlinearIOSystem`` (what ``sys.dynamics`` calls, without the per-call copy of the parameters
+    and the argument checks), else ``sys.dynamics``."""
+    upd = getattr(sys, "updfcn", None)
+    if isinstance(sys, ct.NonlinearIOSystem) and upd is not None:
+        params = dict(sys.params)
+        return lambda t, x, u: upd(t, x, u, params)
+    return sys.dynamics
+
+
+def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol, carry=False, quadratures=None,
+                        quadrature_atol=None) -> Simulation:
     if not (np.isfinite(rtol) and rtol > 0):
         raise ValueError(f"rtol = {show_value(rtol)}: must be finite and > 0")
     atol = np.broadcast_to(np.asarray(atol, float), x0.shape).copy()
     if not (np.all(np.isfinite(atol)) and np.all(atol > 0)):
         raise ValueError(f"atol = {show_value(atol)}: must be finite and > 0 (one value, or one per state)")
+    if carry and method != METHOD:
+        raise ValueError(f"carry: only with method = {METHOD!r} (got {method!r})")
+    quad_atol = None
+    if quadratures is not None:
+        quad_atol = np.asarray(atol.min() if quadrature_atol is None else quadrature_atol, float)
+        if not (np.all(np.isfinite(quad_atol)) and np.all(quad_atol > 0)):
+            raise ValueError(f"quadrature_atol = {show_value(quad_atol)}: must be finite and > 0")
     n = x0.size
     x = np.empty((t.size, n))
     x[0] = x0
@@ -262,6 +328,9 @@ def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
     nfev = steps = 0
     dx0 = np.zeros(n)
     fallbacks: list[dict] = []
+    Qtot = None
+    radau = CarriedRadau(n, rtol, atol) if carry else None
+    rhs = _right_hand_side(sys) if carry else None
     for a, b in zip(starts, ends):
         if b <= a:
             continue
@@ -270,24 +339,46 @@ def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol) -> Simulation:
         def f(tt, dx, uk=uk):
             return np.asarray(sys.dynamics(tt, x0 + dx, uk), float)
 
-        sol, why = _solve(f, (t[a], t[b]), dx0, method, t[a:b + 1], rtol, atol)
-        if sol is None and method == METHOD:
-            # Radau's Newton iteration can overflow on a very stiff, strongly driven loop (a 5e5 rad/s
-            # current loop, studies/control.py at La = 1 uH): the stretch is solved again by BDF,
-            # at the same tolerances, and the fallback is recorded in the simulation's meta
-            sol, why2 = _solve(f, (t[a], t[b]), dx0, FALLBACK, t[a:b + 1], rtol, atol)
-            if sol is not None:
-                fallbacks.append({"t_start_s": float(t[a]), "t_end_s": float(t[b]), "reason": why})
-            else:
-                why = f"{why}; {FALLBACK}: {why2}"
-        if sol is None:
-            raise RuntimeError(f"{sys.name}: {method} failed on [{t[a]}, {t[b]}] s: {why}")
-        x[a + 1:b + 1] = x0 + sol.y.T[1:]
-        dx0 = sol.y[:, -1]
-        nfev += sol.nfev
-        steps += sol.t.size
+        def fc(tt, dx, uk=uk):            # complex in, complex out (the carried Radau's complex-step Jacobian)
+            return np.asarray(rhs(tt, x0 + dx, uk))
+
+        quad = None if quadratures is None else (lambda tt, dx, uk=uk: quadratures(tt, x0 + dx, uk))
+        if radau is not None:
+            try:
+                out, dx0, Q = radau.stretch(fc, t[a], t[b], dx0, t[a + 1:b], quad)
+                x[a + 1:b] = x0 + out
+                x[b] = x0 + dx0
+            except (StepFailure, ValueError, np.linalg.LinAlgError, FloatingPointError) as e:
+                sol, Q, rec = _fallback(sys, f, t, a, b, dx0, method, rtol, atol, f"{type(e).__name__}: {e}",
+                                        quad, quad_atol)
+                fallbacks.append(rec)
+                x[a + 1:b + 1] = x0 + sol.y.T[1:]
+                dx0 = sol.y[:, -1]
+                nfev += sol.nfev
+                radau.J, radau.inv, radau.h = None, None, None      # start afresh after the fallback
+        else:
+            sol, Q, why = _solve_stretch(f, (t[a], t[b]), dx0, method, t[a:b + 1], rtol, atol, quad, quad_atol)
+            if sol is None and method == METHOD:
+                # Radau's Newton iteration can overflow on a very stiff, strongly driven loop (a 5e5 rad/s
+                # current loop, studies/control.py at La = 1 uH): the stretch is solved again by BDF,
+                # at the same tolerances, and the fallback is recorded in the simulation's meta
+                sol, Q, rec = _fallback(sys, f, t, a, b, dx0, method, rtol, atol, why, quad, quad_atol)
+                fallbacks.append(rec)
+            if sol is None:
+                raise RuntimeError(f"{sys.name}: {method} failed on [{t[a]}, {t[b]}] s: {why}")
+            x[a + 1:b + 1] = x0 + sol.y.T[1:]
+            dx0 = sol.y[:, -1]
+            nfev += sol.nfev
+            steps += sol.t.size
+        if Q is not None:
+            Qtot = Q if Qtot is None else Qtot + Q
     y = np.array([np.asarray(sys.output(tk, xk, uk), float) for tk, xk, uk in zip(t, x, u)]).reshape(t.size, -1)
     info = {"solver": method, "rtol": rtol, "atol": atol.tolist(), "nfev": int(nfev)}
+    if radau is not None:
+        info.update(solver=f"{method} (carried)", nfev=int(nfev + radau.nfev), njev=radau.njev, nlu=radau.nlu,
+                    steps=radau.steps, rejected_steps=radau.rejected, newton_failures=radau.newton_failures)
+    if quadratures is not None:
+        info["quadratures"] = [float(v) for v in (Qtot if Qtot is not None else [])]
     if fallbacks:
         info[f"{FALLBACK}_fallback"] = fallbacks
     return Simulation(t=t, u=u, x=x, y=y, inputs=tuple(sys.input_labels), states=tuple(sys.state_labels),

@@ -1,0 +1,301 @@
+"""A Radau IIA integrator (order 5) carried across the stretches of a piecewise-constant input.
+
+:func:`model.simulate` integrates a nonlinear system one stretch of constant input at a time, so
+that no step straddles an input jump.  ``scipy.integrate.solve_ivp`` starts afresh on every
+stretch: it selects a first step (two right-hand-side calls and a few short steps to grow it),
+takes a finite-difference Jacobian (one call per state) and starts Newton from zero.  A drive
+cycle has an input change every second (1 369 stretches on UDDS), so the restarts and scipy's
+per-step overhead cost most of the run.  :class:`CarriedRadau` is the same method as scipy's
+``Radau`` (Hairer & Wanner, *Solving ODEs II*, IV.8: the three-stage Radau IIA collocation, the
+simplified Newton iteration in the transformed variables, the embedded third-order error
+estimate, the predictive step-size controller and the cubic dense output; the constants are
+scipy's), written once for small dense systems and **carried across the input changes**: each
+stretch stops exactly at its end (the last step is shortened), then the next stretch goes on
+with
+
+- the step size the controller proposed (not a fresh first-step selection),
+- the Jacobian and its LU factors (the Jacobian is re-evaluated only when Newton converges slowly
+  or fails with it, as within a stretch: the simplified Newton iteration only needs an
+  approximation; a Jacobian taken before the input changed is marked stale, so a failure with it
+  re-evaluates it before the step is cut),
+- the convergence-rate estimate of Newton (Hairer's ``FACCON``: Newton may stop after one
+  iteration when the previous rate says the remaining error is below the tolerance; scipy always
+  iterates at least twice),
+- and one right-hand-side call at the stretch's start (the derivative with the new input: the
+  error estimate needs it).
+
+Samples inside a step come from the collocation polynomial (as ``solve_ivp``'s ``t_eval``), the
+stretch's end is the step's end.  The Jacobian is taken by complex step (exact; one complex
+right-hand-side call per state) when the right-hand side accepts complex numbers, else by forward
+differences.  A step that cannot be made (Newton diverging at a step below ``10 ulp``, or a
+non-finite value) raises :class:`StepFailure`; :func:`model.simulate` then solves that stretch by
+scipy's BDF, as it does for scipy's Radau.
+
+Quadratures (``quad``): integrals of ``q(t, x)`` along the solution, by the Radau IIA quadrature on
+each step's collocation stages (``h sum_j b_j q(t + c_j h, x + Z_j)``, the weights of the method's
+last row).  That is exactly what the integrator would produce for extra states ``dQ/dt = q``
+(stiffly accurate: the new value is the last stage; the stages of a state that feeds nothing
+need no Newton iteration), without putting them into the Newton system or the step-size control.
+For an energy balance whose powers are ``P(x) = grad E(x) . f(x)`` this quadrature is the
+method's own: the balance closes to the Newton and quadrature error of the steps, not to the
+step's local error (:mod:`model.drive_cycle`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["CarriedRadau", "StepFailure"]
+
+_S6 = 6 ** 0.5
+_C = np.array([(4 - _S6) / 10, (4 + _S6) / 10, 1.0])
+_E = np.array([-13 - 7 * _S6, -13 + 7 * _S6, -1.0]) / 3
+_MU_REAL = 3 + 3 ** (2 / 3) - 3 ** (1 / 3)
+_MU_COMPLEX = 3 + 0.5 * (3 ** (1 / 3) - 3 ** (2 / 3)) - 0.5j * (3 ** (5 / 6) + 3 ** (7 / 6))
+_T = np.array([[0.09443876248897524, -0.14125529502095421, 0.03002919410514742],
+               [0.25021312296533332, 0.20412935229379994, -0.38294211275726192],
+               [1.0, 1.0, 0.0]])
+_TI = np.array([[4.17871859155190428, 0.32768282076106237, 0.52337644549944951],
+                [-4.17871859155190428, -0.32768282076106237, 0.47662355450055044],
+                [0.50287263494578682, -2.57192694985560522, 0.59603920482822492]])
+_TI_REAL = _TI[0]
+_TI_COMPLEX = _TI[1] + 1j * _TI[2]
+_P = np.array([[13 / 3 + 7 * _S6 / 3, -23 / 3 - 22 * _S6 / 3, 10 / 3 + 5 * _S6],
+               [13 / 3 - 7 * _S6 / 3, -23 / 3 + 22 * _S6 / 3, 10 / 3 - 5 * _S6],
+               [1 / 3, -8 / 3, 10 / 3]])
+#: the quadrature weights of Radau IIA (its last row: stiffly accurate)
+_B = np.array([(16 - _S6) / 36, (16 + _S6) / 36, 1 / 9])
+_NEWTON_MAXITER = 6
+_MIN_FACTOR, _MAX_FACTOR = 0.2, 10.0
+_EPS = np.finfo(float).eps
+
+
+class StepFailure(RuntimeError):
+    """The carried integrator could not make a step (the caller falls back to another solver)."""
+
+
+def _rms(v: np.ndarray) -> float:
+    return math.sqrt(float(np.dot(v.ravel(), v.ravel())) / v.size)
+
+
+class CarriedRadau:
+    """Radau IIA for ``dy/dt = f(t, y)`` over consecutive stretches (module docstring).
+
+    ``rtol`` (scalar) and ``atol`` (per component) as for ``solve_ivp``.  :meth:`stretch`
+    integrates one stretch and returns the state at the requested sample times; the counters
+    ``nfev`` (right-hand-side calls, the Jacobian's included), ``njev``, ``nlu`` (factorisations),
+    ``steps`` (accepted), ``rejected`` and ``newton_failures`` (Newton failures with a stale
+    Jacobian, which re-evaluate it) accumulate over the run.
+    """
+
+    def __init__(self, n: int, rtol: float, atol: np.ndarray):
+        self.n = n
+        self.rtol = float(rtol)
+        self.atol = np.broadcast_to(np.asarray(atol, float), (n,)).copy()
+        self.newton_tol = max(10 * _EPS / self.rtol, min(0.03, self.rtol ** 0.5))
+        self.h = None                    # the proposed next step
+        self.h_old = self.err_old = None
+        self.J = None
+        self.current_jac = False
+        self.inv = None                  # (h, inverse of MU_REAL/h - J, inverse of MU_COMPLEX/h - J)
+        self.faccon = 1.0
+        self.complex_jac = True
+        self._last = None                # the last step's (t_old, h, y_old, dense-output matrix): Newton's start
+        self.nfev = self.njev = self.nlu = self.steps = self.rejected = self.newton_failures = 0
+
+    def reset(self):
+        """Forget the step size, Jacobian and last step (after another solver took a stretch)."""
+        self.h = self.h_old = self.err_old = self.J = self.inv = self._last = None
+        self.faccon = 1.0
+
+    # ------------------------------------------------------------------ pieces
+    def _jac(self, f, t, y, f0):
+        """d f / d y at (t, y): complex step (exact) if ``f`` takes complex numbers, else forward differences."""
+        n = self.n
+        J = np.empty((n, n))
+        self.njev += 1
+        self.nfev += n
+        self.inv = None                  # the factors go with the Jacobian
+        if self.complex_jac:
+            try:
+                for j in range(n):
+                    z = y.astype(complex)
+                    z[j] += 1e-30j
+                    col = f(t, z)
+                    if not np.iscomplexobj(col):
+                        raise TypeError("no complex result")
+                    J[:, j] = col.imag * 1e30
+                return J
+            except (TypeError, ValueError):
+                self.complex_jac = False
+        for j in range(n):
+            d = 1e-7 * max(abs(y[j]), self.atol[j] / self.rtol)
+            z = y.copy()
+            z[j] += d
+            J[:, j] = (np.asarray(f(t, z), float) - f0) / d
+        return J
+
+    def _factor(self, h):
+        if self.inv is None or self.inv[0] != h:
+            I = np.eye(self.n)
+            self.inv = (h, np.linalg.inv(_MU_REAL / h * I - self.J), np.linalg.inv(_MU_COMPLEX / h * I - self.J))
+            self.nlu += 2
+        return self.inv
+
+    def _newton(self, f, t, y, h, Z0, iscale):
+        """The simplified Newton iteration of the collocation system (scipy's ``solve_collocation_system``
+        in the transformed variables, with Hairer's convergence test from the previous rate):
+        ``(converged, iterations, Z, rate)``."""
+        _, Mr, Mc = self._factor(h)
+        mr, mc = _MU_REAL / h, _MU_COMPLEX / h
+        W = _TI @ Z0
+        wr, wc = W[0], W[1] + 1j * W[2]
+        Z = Z0
+        t1, t2, t3 = t + h * _C[0], t + h * _C[1], t + h
+        a0, a1, a2 = _TI_REAL
+        b0, b1, b2 = _TI_COMPLEX
+        tol = self.newton_tol
+        m = 3 * self.n
+        norm_old = rate = None
+        faccon = max(self.faccon, _EPS) ** 0.8
+        for k in range(_NEWTON_MAXITER):
+            F0, F1, F2 = f(t1, y + Z[0]), f(t2, y + Z[1]), f(t3, y + Z[2])
+            self.nfev += 3
+            dwr = Mr @ (a0 * F0 + a1 * F1 + a2 * F2 - mr * wr)
+            dwc = Mc @ (b0 * F0 + b1 * F1 + b2 * F2 - mc * wc)
+            er, ec = dwr * iscale, dwc * iscale
+            dn = math.sqrt((er @ er + (ec.real @ ec.real + ec.imag @ ec.imag)) / m)
+            if not math.isfinite(dn):
+                return False, k + 1, Z, rate
+            if norm_old is not None:
+                rate = dn / norm_old
+                if rate >= 1 or rate ** (_NEWTON_MAXITER - k) / (1 - rate) * dn > tol:
+                    return False, k + 1, Z, rate
+                faccon = rate / (1 - rate)
+            wr, wc = wr + dwr, wc + dwc
+            Z = _T @ np.array((wr, wc.real, wc.imag))
+            if dn == 0 or faccon * dn < tol:
+                self.faccon = faccon
+                return True, k + 1, Z, rate
+            norm_old = dn
+        return False, _NEWTON_MAXITER, Z, rate
+
+    def _first_step(self, f, t, y, f0, span):
+        """scipy's ``select_initial_step`` (Hairer, Norsett & Wanner I, II.4) for the error's order 3."""
+        scale = self.atol + np.abs(y) * self.rtol
+        d0, d1 = _rms(y / scale), _rms(f0 / scale)
+        h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+        h0 = min(h0, span)
+        f1 = np.asarray(f(t + h0, y + h0 * f0), float)
+        self.nfev += 1
+        d2 = _rms((f1 - f0) / scale) / h0
+        h1 = max(1e-6, h0 * 1e-3) if d1 <= 1e-15 and d2 <= 1e-15 else (0.01 / max(d1, d2)) ** 0.25
+        return min(100 * h0, h1, span)
+
+    # ------------------------------------------------------------------ one stretch
+    def stretch(self, f, t0: float, t1: float, y: np.ndarray, t_out: np.ndarray, quad=None):
+        """Integrate ``dy/dt = f(t, y)`` from ``(t0, y)`` to ``t1``: ``(y at t_out, y(t1), Q)``,
+        ``t_out`` sorted in ``(t0, t1)``, ``Q`` the integrals of ``quad(t, y)`` over the stretch
+        (``None`` without ``quad``).  ``f`` may be called with complex ``y`` (the Jacobian)."""
+        rtol, atol = self.rtol, self.atol
+        y = np.asarray(y, float)
+        f0 = np.asarray(f(t0, y), float)
+        self.nfev += 1
+        if self.J is None:
+            self.J = self._jac(f, t0, y, f0)
+            self.current_jac = True
+        else:
+            self.current_jac = False           # taken under the previous input: stale until re-evaluated
+        h = self.h if self.h is not None else self._first_step(f, t0, y, f0, t1 - t0)
+        out = np.empty((t_out.size, self.n))
+        k = 0
+        Q = None
+        t = t0
+        last = self._last
+        while t < t1:
+            min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+            h_old, err_old = self.h_old, self.err_old
+            if h < min_step:
+                h, h_old, err_old = min_step, None, None
+            rejected = False
+            h_prop = h
+            while True:
+                if h < min_step:
+                    raise StepFailure(f"step size {h:.3g} s below the spacing of t = {t}")
+                t_new = t1 if h >= (t1 - t) * (1 - 1e-12) else t + h
+                hh = t_new - t
+                if last is None:
+                    Z0 = np.zeros((3, self.n))
+                else:                            # the last step's collocation polynomial, extrapolated
+                    x = (t + hh * _C - last[0]) / last[1]
+                    Z0 = (last[3] @ np.array((x, x * x, x * x * x))).T + (last[2] - y)
+                iscale = 1.0 / (atol + np.abs(y) * rtol)
+                converged, n_iter, Z, rate = self._newton(f, t, y, hh, Z0, iscale)
+                if not converged:
+                    if not self.current_jac:
+                        self.newton_failures += 1
+                        self.J = self._jac(f, t, y, f0)
+                        self.current_jac = True
+                        continue
+                    h = 0.5 * hh
+                    self.rejected += 1
+                    self.faccon = 1.0
+                    continue
+                y_new = y + Z[2]
+                ZE = (_E @ Z) / hh
+                Mr = self.inv[1]
+                error = Mr @ (f0 + ZE)
+                iscale = 1.0 / (atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol)
+                err = _rms(error * iscale)
+                safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
+                if rejected and err > 1:
+                    error = Mr @ (np.asarray(f(t, y + error), float) + ZE)
+                    self.nfev += 1
+                    err = _rms(error * iscale)
+                if err > 1:
+                    h = hh * max(_MIN_FACTOR, safety * _predict(hh, h_old, err, err_old))
+                    rejected = True
+                    self.rejected += 1
+                    continue
+                break
+            recompute_jac = n_iter > 2 and rate is not None and rate > 1e-3
+            factor = min(_MAX_FACTOR, safety * _predict(hh, h_old, err, err_old))
+            if not recompute_jac and factor < 1.2:
+                factor = 1.0
+            f_new = np.asarray(f(t_new, y_new), float)
+            self.nfev += 1
+            if recompute_jac:
+                self.J = self._jac(f, t_new, y_new, f_new)
+                self.current_jac = True
+            if quad is not None:
+                Qs = hh * (_B[0] * np.asarray(quad(t + hh * _C[0], y + Z[0]), float)
+                           + _B[1] * np.asarray(quad(t + hh * _C[1], y + Z[1]), float)
+                           + _B[2] * np.asarray(quad(t_new, y_new), float))
+                Q = Qs if Q is None else Q + Qs
+            Qd = Z.T @ _P
+            k1 = k
+            while k1 < t_out.size and t_out[k1] <= t_new:
+                k1 += 1
+            if k1 > k:                            # samples inside the step: the dense output
+                x = (t_out[k:k1] - t) / hh
+                out[k:k1] = y + (np.array((x, x * x, x * x * x)).T @ Qd.T)
+                k = k1
+            last = (t, hh, y, Qd)
+            self.h_old, self.err_old = hh, err
+            self.steps += 1
+            # a step shortened to end the stretch keeps the proposal it was cut from
+            h = max(hh * factor, h_prop) if t_new == t1 and hh < h_prop else hh * factor
+            t, y, f0 = t_new, y_new, f_new
+        self.h, self._last = h, last
+        return out, y, Q
+
+
+def _predict(h, h_old, err, err_old):
+    """scipy's (Gustafsson's) step-size factor from the last two error norms."""
+    if err_old is None or h_old is None or err == 0:
+        multiplier = 1.0
+    else:
+        multiplier = h / h_old * (err_old / err) ** 0.25
+    return min(1.0, multiplier) * err ** -0.25 if err > 0 else _MAX_FACTOR
