@@ -6,12 +6,42 @@ loop.  :func:`run` simulates a speed trace: the input ``a_ref`` is the slope of 
 interval (the reference is the trace linear between samples, the integration broken at every
 sample, :func:`model.plant.cycle_inputs`), output on a grid ``dt_out`` (default 0.1 s) inside
 the intervals.  :func:`metrics` computes the table row; :func:`energy_balance` the balance of
-the whole loop from the sampled signals (trapezoid rule).
+the whole loop.
 
-Solver: Radau (the loop is stiff: current loop ~500 rad/s against the ~0.1 rad/s road load), with
-:data:`RTOL` = 1e-3 and the per-state absolute tolerances :data:`ATOL` (V, 1, A, rad/s, m/s,
-N m, V).  ``benchmarks/drive_cycle.py`` compares that run with one at 1e-7 (SOC, energies and
-tracking error agree to the digits the table prints); ``tests/test_drive_cycle.py`` checks it.
+Solver (judgement calls, issue 19):
+
+- Radau (the loop is stiff: current loop ~500 rad/s against the ~0.1 rad/s road load), with
+  :data:`RTOL` = 1e-3 and the per-state absolute tolerances :data:`ATOL` (V, 1, A, rad/s, m/s,
+  N m, V), unchanged by issue 19 (looser ``ia``/``xi_i`` tolerances saved 12-23 % of the calls
+  but brought the net battery energy to 7-8e-5 of the tight run's, too near the 1e-4 bound).
+- ``simulate(carry=True)``: one Radau IIA integration carried across the ~1 s stretches of
+  constant ``a_ref`` (:class:`model.radau.CarriedRadau`: each stretch still ends exactly at its
+  sample, but the step size, the Jacobian (complex step, re-evaluated only when Newton converges
+  slowly or fails with it: 195 evaluations on UDDS instead of one per stretch), its factors and
+  Newton's rate go on), instead of a fresh ``solve_ivp`` per stretch (a first-step search, a
+  finite-difference Jacobian and scipy's per-step overhead on each of UDDS's 1 080 stretches).
+  Same method and tolerances, different steps: the table moves within the tolerance (SOC by
+  <= 3e-6 relative, the energies by <= 5e-5 of an rtol 1e-7 run, as before; the 4-digit speed
+  errors in their last digit).  ``benchmarks/drive_cycle.py`` prints the CPU time, the
+  right-hand-side calls and that comparison; ``tests/test_drive_cycle.py`` checks it.
+- The inputs are not evaluated inside the right-hand side over a whole cycle: every sample is a
+  kink of ``v_ref``, and a step across it is rejected or inexact; stopping at the samples keeps
+  each one exact.
+
+Energy balance (the table's ``energy_balance_residual_rel``): :func:`run` integrates the loop's
+power terms *with* the loop (``simulate(quadratures=...)``): the integrands are the subsystems'
+own declarations (:func:`power_integrands`: every term of ``system.physics`` with a balance role,
+a bilinear form over signal names, read through :func:`signal_function`), integrated by the
+Radau quadrature on each step's collocation stages, the method's own quadrature.  ``residual =
+source - sum(sinks) - change of the stores`` (``Cth Vc^2/2 + La ia^2/2 + J wm^2/2``, from the end
+states), and the column is ``residual / source``: how far the *numerical* trajectory is from
+conserving energy (the model conserves it exactly: every power is ``grad E . f``).  It is the
+Newton and quadrature error of the steps, not their local error: <= 4e-7 on the four default runs
+(Newton's tolerance is a third of scipy's for this, :mod:`model.radau`), ~1e-12 at rtol 1e-7.
+Before issue 19 the balance was the trapezoid rule on the 0.1 s output grid and closed to 2.3e-3;
+the copper and battery losses of the table (``motor_copper_loss_J``, ``battery_loss_J``) are now
+these integrals too (they moved by ~1.6e-3, the trapezoid's error).  ``run(balance=False)`` skips
+the integrals (then :func:`energy_balance` falls back to the trapezoid rule).
 """
 
 from __future__ import annotations
@@ -19,15 +49,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import control as ct
 import numpy as np
 
 from .ocv import OCVCurve
 from .parameters import Parameters
+from . import plant
 from .plant import CycleGrade, DriverLimits, closed_loop, cycle_inputs
 from .simulate import Simulation, simulate
 from .vehicle import Vehicle
 
-__all__ = ["Setup", "setup", "plant_parts", "graded_system", "cells_in_series", "run", "metrics", "energy_balance", "RTOL", "ATOL", "DT_OUT"]
+__all__ = ["Setup", "setup", "plant_parts", "graded_system", "cells_in_series", "run", "metrics", "energy_balance",
+           "signal_function", "power_integrands", "RTOL", "ATOL", "DT_OUT"]
 
 RTOL = 1e-3
 #: absolute tolerances per state ``[Vc, SOC, ia, wm, v_ref, xi_w, xi_i]`` at :data:`RTOL`
@@ -91,13 +124,87 @@ def graded_system(s: Setup, t_cycle, grade_cycle):
     return closed_loop(s.p, s.vehicle, s.ocv, s.limits, s.formulation, grade=CycleGrade(t_cycle, grade_cycle))
 
 
+def signal_function(system, names):
+    """``(t, x, u) -> array`` of the qualified signals ``names`` (``battery.iL``, ...) of the closed
+    loop ``system``: the one adapter through which the energy integrands read the loop's signals.
+
+    Now: each name is resolved once, by name, to an output or state of the loop (an input connected
+    inside the loop to the output that drives it, :data:`model.plant.CONNECTIONS`), and one call
+    of the loop's output function gives them all (~20 us); a name that resolves to none goes to
+    ``system.probe`` (the composed system's general evaluator, ~0.4 ms).  To be re-pointed at the
+    composed system's signal vector once :mod:`model.compose` gives one."""
+    names = list(names)
+    src = dict(getattr(plant, "CONNECTIONS", ()))
+    by_q = {q: ("y", i) for i, q in enumerate(plant.CLOSED_LOOP_OUTPUTS.values())
+            if i < system.noutputs and list(system.output_labels)[i] == list(plant.CLOSED_LOOP_OUTPUTS)[i]}
+    where = []
+    for q in names:
+        loc = by_q.get(q, by_q.get(src.get(q)))
+        if loc is None:
+            where = None
+            break
+        where.append(loc[1])
+    if where is None:
+        probe = system.probe
+        return lambda t, x, u: np.array([probe(t, x, u)[q] for q in names], dtype=float)
+    idx = np.array(where, int)
+    out = system.outfcn if isinstance(system, ct.NonlinearIOSystem) and system.outfcn is not None else None
+    params = dict(getattr(system, "params", {}))
+    if out is None:
+        return lambda t, x, u: np.asarray(system.output(t, x, u), float)[idx]
+    return lambda t, x, u: np.asarray(out(t, x, u, params), float)[idx]
+
+
+@dataclass(frozen=True)
+class PowerIntegrands:
+    """The loop's balanced power terms as one vector integrand (:func:`power_integrands`)."""
+
+    terms: tuple[str, ...]              # physics term names (``source``, ``Rs``, ...)
+    roles: tuple[int, ...]              # +1 source, -1 sink (:meth:`model.physics.Physics.balance_roles`)
+    stores: tuple[str, ...]             # stored-energy names (``Cth``, ``La``, ``Jeq``)
+    powers: Any                         # (t, x, u) -> array over ``terms`` [W]
+    energies: Any                       # (t, x, u) -> array over ``stores`` [J]
+
+
+def _forms(forms, signals):
+    """``(t, x, u) -> [sum c s_a s_b for each form]`` through one :func:`signal_function` call."""
+    names = sorted({n for f in forms for pair in f for n in pair})
+    sig = signals(names)
+    ia = np.array([names.index(a) for f in forms for (a, b) in f], int)
+    ib = np.array([names.index(b) for f in forms for (a, b) in f], int)
+    c = np.array([c for f in forms for c in f.values()], float)
+    k = np.array([j for j, f in enumerate(forms) for _ in f], int)
+    m = len(forms)
+
+    def value(t, x, u):
+        v = sig(t, x, u)
+        return np.bincount(k, c * v[ia] * v[ib], minlength=m)
+
+    return value
+
+
+def power_integrands(system) -> PowerIntegrands:
+    """The power terms that enter ``system``'s energy balance (its ``physics``: the bilinear forms
+    over signal names each subsystem declares beside its equations, :mod:`model.physics`), and its
+    stored energies, as vector functions of ``(t, x, u)``.  Terms whose balance role is 0 (internal
+    ports, reported information) are left out."""
+    ph = system.physics
+    roles = ph.balance_roles()
+    terms = tuple(k for k in ph.terms if roles[k] != 0)
+    sig = lambda names: signal_function(system, names)
+    return PowerIntegrands(terms=terms, roles=tuple(roles[k] for k in terms), stores=tuple(ph.stores),
+                           powers=_forms([ph.terms[k].form for k in terms], sig),
+                           energies=_forms([ph.stores[k] for k in ph.stores], sig))
+
+
 def run(s: Setup, t_cycle, v_cycle, dt_out: float | None = DT_OUT, rtol: float = RTOL, atol=ATOL,
-        grade=None, x0=None) -> Simulation:
+        grade=None, x0=None, balance: bool = True) -> Simulation:
     """The closed loop on the speed trace ``(t_cycle, v_cycle)`` [s, m/s] from rest at ``s.soc0``.
 
     ``grade``: ``None`` (the vehicle's constant grade: ``s.system``) or the road grade [1] at the
     samples (:func:`graded_system`; the simulation then has an output ``grade``).  ``x0``: another
-    start state (:data:`model.plant.CLOSED_LOOP_STATES`)."""
+    start state (:data:`model.plant.CLOSED_LOOP_STATES`).  ``balance``: integrate the power terms
+    with the loop (:func:`power_integrands`; ``meta["energy"]``, read by :func:`energy_balance`)."""
     t, u = cycle_inputs(t_cycle, v_cycle, dt_out)
     if x0 is None:
         x0 = np.zeros(7)
@@ -105,7 +212,15 @@ def run(s: Setup, t_cycle, v_cycle, dt_out: float | None = DT_OUT, rtol: float =
         x0[4] = float(v_cycle[0])
         x0[3] = float(s.vehicle.motor_speed(v_cycle[0]))
     system = s.system if grade is None else graded_system(s, t_cycle, grade)
-    return simulate(system, t, u, x0, meta={"vehicle": s.name}, rtol=rtol, atol=np.asarray(atol, float))
+    pw = power_integrands(system) if balance else None
+    sim = simulate(system, t, u, x0, meta={"vehicle": s.name}, rtol=rtol, atol=np.asarray(atol, float), carry=True,
+                   quadratures=pw.powers if pw else None)
+    if pw:
+        e0, e1 = pw.energies(t[0], sim.x[0], u[0]), pw.energies(t[-1], sim.x[-1], u[-1])
+        sim.meta["energy"] = {"terms": dict(zip(pw.terms, sim.meta.pop("quadratures"))),
+                              "roles": dict(zip(pw.terms, pw.roles)),
+                              "stored": {k: float(b - a) for k, a, b in zip(pw.stores, e0, e1)}}
+    return sim
 
 
 def _trapz(y, t):
@@ -116,13 +231,30 @@ def _pos(y):
     return np.maximum(y, 0.0)
 
 
+#: the balance's names for the physics terms of the closed loop (the rest keep their own)
+_BALANCE_NAMES = {"load": "brakes"}
+
+
 def energy_balance(s: Setup, sim: Simulation) -> dict[str, float]:
     """The loop's energy balance [J] over the run: ``source = losses + road + brakes + d(stores)``.
 
     ``source`` = integral ``OCV iL`` (the battery's chemical energy); losses ``Rs iL^2``,
     ``Vc^2 / Rth`` (thevenin), ``Ra ia^2``; ``road`` = integral ``T_road wm``; ``brakes`` = integral
     ``T_brake wm``; stores ``Cth Vc^2/2``, ``La ia^2/2``, ``J wm^2/2`` (end minus start).
-    ``residual`` = source minus the rest; trapezoid rule on the output grid."""
+    ``residual`` = source minus the rest.
+
+    From the integrals taken with the loop (:func:`run`, ``sim.meta["energy"]``: every term the
+    subsystems declare, so also ``friction`` and ``coupling``, zero here) when the simulation has
+    them; else the trapezoid rule on the output grid (a simulation run with ``balance=False``)."""
+    e = sim.meta.get("energy")
+    if e:
+        out = {_BALANCE_NAMES.get(k, k): float(v) for k, v in e["terms"].items()}
+        src = sum(v for k, v in e["terms"].items() if e["roles"][k] > 0)
+        sinks = sum(v for k, v in e["terms"].items() if e["roles"][k] < 0)
+        out["source"] = float(src)
+        out["stored"] = float(sum(e["stored"].values()))
+        out["residual"] = float(src - sinks - out["stored"])
+        return out
     t = sim.t
     b, d = s.p.battery, s.p.drivetrain
     J = float(s.vehicle.Jeq)
@@ -171,7 +303,7 @@ def metrics(s: Setup, sim: Simulation) -> dict[str, float]:
         "regen_share_of_braking": E_in / -E_w_neg if E_w_neg < 0 else float("nan"),
         "friction_brake_energy_J": E_brake,
         "time_at_limit_s": _trapz(sim["at_limit"], t),
-        "motor_copper_loss_J": bal["Ra"], "battery_loss_J": bal["Rs"] + bal["Rth"],
+        "motor_copper_loss_J": bal["Ra"], "battery_loss_J": bal["Rs"] + bal.get("Rth", 0.0),
         "energy_balance_residual_rel": bal["residual"] / bal["source"] if bal["source"] else float("nan"),
         "solver_nfev": int(sim.meta.get("nfev", 0)),
     }

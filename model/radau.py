@@ -70,6 +70,9 @@ _B = np.array([(16 - _S6) / 36, (16 + _S6) / 36, 1 / 9])
 _NEWTON_MAXITER = 6
 _MIN_FACTOR, _MAX_FACTOR = 0.2, 10.0
 _EPS = np.finfo(float).eps
+#: a first Newton iterate whose error estimate is above this rejects the step without iterating on
+#: (Newton converges here at a rate of ~0.01, so the first iterate's estimate is the step's)
+_EARLY_REJECT = 10.0
 
 
 class StepFailure(RuntimeError):
@@ -94,14 +97,17 @@ class CarriedRadau:
         self.n = n
         self.rtol = float(rtol)
         self.atol = np.broadcast_to(np.asarray(atol, float), (n,)).copy()
-        self.newton_tol = max(10 * _EPS / self.rtol, min(0.03, self.rtol ** 0.5))
+        # scipy's and Hairer's min(0.03, sqrt(rtol)), a third of it: the stages feed the quadratures
+        # (an energy balance closes to the Newton error of the stages; 0.03 left 1.1e-6 on UDDS)
+        self.newton_tol = max(10 * _EPS / self.rtol, min(0.01, self.rtol ** 0.5))
         self.h = None                    # the proposed next step
         self.h_old = self.err_old = None
         self.J = None
         self.current_jac = False
-        self.inv = None                  # (h, inverse of MU_REAL/h - J, inverse of MU_COMPLEX/h - J)
+        self.inv = None                  # (h, real block's inverse, the whole inverse, eigenvalue block): _factor
         self.faccon = 1.0
         self.complex_jac = True
+        self._jac_due = False            # the last stretch asked for a new Jacobian at its end
         self._last = None                # the last step's (t_old, h, y_old, dense-output matrix): Newton's start
         self.nfev = self.njev = self.nlu = self.steps = self.rejected = self.newton_failures = 0
 
@@ -138,35 +144,49 @@ class CarriedRadau:
         return J
 
     def _factor(self, h):
+        """The inverse of the transformed Newton matrix at step ``h``: block-diagonal, the real
+        eigenvalue's block ``MU_REAL/h - J`` (its top-left ``n x n``, also the error estimate's) and
+        the complex pair's ``[[a - J, b], [-b, a - J]]`` (``MU_COMPLEX/h = a - i b``) in real form, so
+        one real matrix-vector product solves a Newton iteration."""
         if self.inv is None or self.inv[0] != h:
-            I = np.eye(self.n)
-            self.inv = (h, np.linalg.inv(_MU_REAL / h * I - self.J), np.linalg.inv(_MU_COMPLEX / h * I - self.J))
-            self.nlu += 2
+            n, J = self.n, self.J
+            I = np.eye(n)
+            a, b = _MU_COMPLEX.real / h, -_MU_COMPLEX.imag / h
+            K = np.zeros((3 * n, 3 * n))
+            K[:n, :n] = _MU_REAL / h * I - J
+            K[n:2 * n, n:2 * n] = K[2 * n:, 2 * n:] = a * I - J
+            K[n:2 * n, 2 * n:] = b * I
+            K[2 * n:, n:2 * n] = -b * I
+            Kinv = np.linalg.inv(K)
+            lam = np.array([[_MU_REAL / h, 0.0, 0.0], [0.0, a, b], [0.0, -b, a]])
+            self.inv = (h, Kinv[:n, :n].copy(), Kinv, lam)
+            self.nlu += 1
         return self.inv
 
-    def _newton(self, f, t, y, h, Z0, iscale):
+    def _newton(self, f, t, y, h, Z0, iscale, early=None):
         """The simplified Newton iteration of the collocation system (scipy's ``solve_collocation_system``
-        in the transformed variables, with Hairer's convergence test from the previous rate):
-        ``(converged, iterations, Z, rate)``."""
-        _, Mr, Mc = self._factor(h)
-        mr, mc = _MU_REAL / h, _MU_COMPLEX / h
+        in the transformed variables ``W = TI Z``, with Hairer's convergence test from the previous
+        rate): ``(converged, iterations, Z, rate)``; ``converged`` is ``None`` when ``early(Z)`` after
+        the first iteration says the step will be rejected anyway."""
+        _, _, Kinv, lam = self._factor(h)
+        n = self.n
         W = _TI @ Z0
-        wr, wc = W[0], W[1] + 1j * W[2]
         Z = Z0
         t1, t2, t3 = t + h * _C[0], t + h * _C[1], t + h
-        a0, a1, a2 = _TI_REAL
-        b0, b1, b2 = _TI_COMPLEX
         tol = self.newton_tol
-        m = 3 * self.n
+        m = 3 * n
+        sc = np.tile(iscale, 3)
         norm_old = rate = None
         faccon = max(self.faccon, _EPS) ** 0.8
+        F = np.empty((3, n))
         for k in range(_NEWTON_MAXITER):
-            F0, F1, F2 = f(t1, y + Z[0]), f(t2, y + Z[1]), f(t3, y + Z[2])
+            F[0] = f(t1, y + Z[0])
+            F[1] = f(t2, y + Z[1])
+            F[2] = f(t3, y + Z[2])
             self.nfev += 3
-            dwr = Mr @ (a0 * F0 + a1 * F1 + a2 * F2 - mr * wr)
-            dwc = Mc @ (b0 * F0 + b1 * F1 + b2 * F2 - mc * wc)
-            er, ec = dwr * iscale, dwc * iscale
-            dn = math.sqrt((er @ er + (ec.real @ ec.real + ec.imag @ ec.imag)) / m)
+            dW = Kinv @ (_TI @ F - lam @ W).ravel()
+            e = dW * sc
+            dn = math.sqrt(float(e @ e) / m)
             if not math.isfinite(dn):
                 return False, k + 1, Z, rate
             if norm_old is not None:
@@ -174,11 +194,13 @@ class CarriedRadau:
                 if rate >= 1 or rate ** (_NEWTON_MAXITER - k) / (1 - rate) * dn > tol:
                     return False, k + 1, Z, rate
                 faccon = rate / (1 - rate)
-            wr, wc = wr + dwr, wc + dwc
-            Z = _T @ np.array((wr, wc.real, wc.imag))
+            W = W + dW.reshape(3, n)
+            Z = _T @ W
             if dn == 0 or faccon * dn < tol:
                 self.faccon = faccon
                 return True, k + 1, Z, rate
+            if k == 0 and early is not None and early(Z):
+                return None, 1, Z, rate
             norm_old = dn
         return False, _NEWTON_MAXITER, Z, rate
 
@@ -203,7 +225,8 @@ class CarriedRadau:
         y = np.asarray(y, float)
         f0 = np.asarray(f(t0, y), float)
         self.nfev += 1
-        if self.J is None:
+        if self.J is None or self._jac_due:
+            self._jac_due = False
             self.J = self._jac(f, t0, y, f0)
             self.current_jac = True
         else:
@@ -232,7 +255,18 @@ class CarriedRadau:
                     x = (t + hh * _C - last[0]) / last[1]
                     Z0 = (last[3] @ np.array((x, x * x, x * x * x))).T + (last[2] - y)
                 iscale = 1.0 / (atol + np.abs(y) * rtol)
-                converged, n_iter, Z, rate = self._newton(f, t, y, hh, Z0, iscale)
+
+                def early(Z, hh=hh):             # the error estimate of the first iterate: far above 1, reject now
+                    yn = y + Z[2]
+                    e = self.inv[1] @ (f0 + (_E @ Z) / hh)
+                    return _rms(e / (atol + np.maximum(np.abs(y), np.abs(yn)) * rtol)) > _EARLY_REJECT
+
+                converged, n_iter, Z, rate = self._newton(f, t, y, hh, Z0, iscale, early)
+                if converged is None:
+                    h = hh * max(_MIN_FACTOR, 0.9 * _predict(hh, h_old, _EARLY_REJECT, err_old))
+                    rejected = True
+                    self.rejected += 1
+                    continue
                 if not converged:
                     if not self.current_jac:
                         self.newton_failures += 1
@@ -264,11 +298,15 @@ class CarriedRadau:
             factor = min(_MAX_FACTOR, safety * _predict(hh, h_old, err, err_old))
             if not recompute_jac and factor < 1.2:
                 factor = 1.0
-            f_new = np.asarray(f(t_new, y_new), float)
-            self.nfev += 1
-            if recompute_jac:
-                self.J = self._jac(f, t_new, y_new, f_new)
-                self.current_jac = True
+            if t_new < t1:
+                f_new = np.asarray(f(t_new, y_new), float)
+                self.nfev += 1
+                if recompute_jac:
+                    self.J = self._jac(f, t_new, y_new, f_new)
+                    self.current_jac = True
+            else:                                # the next stretch starts with its own input's derivative
+                f_new = None
+                self._jac_due = recompute_jac
             if quad is not None:
                 Qs = hh * (_B[0] * np.asarray(quad(t + hh * _C[0], y + Z[0]), float)
                            + _B[1] * np.asarray(quad(t + hh * _C[1], y + Z[1]), float)

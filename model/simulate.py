@@ -304,6 +304,16 @@ def _right_hand_side(sys):
     return sys.dynamics
 
 
+def _output_function(sys):
+    """``(t, x, u) -> y`` of ``sys``: its output function itself for a python-control
+    ``NonlinearIOSystem`` (the same numbers as ``sys.output``, without its per-call overhead)."""
+    out = getattr(sys, "outfcn", None)
+    if isinstance(sys, ct.NonlinearIOSystem) and out is not None:
+        params = dict(sys.params)
+        return lambda t, x, u: out(t, x, u, params)
+    return sys.output
+
+
 def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol, carry=False, quadratures=None,
                         quadrature_atol=None) -> Simulation:
     if not (np.isfinite(rtol) and rtol > 0):
@@ -355,7 +365,7 @@ def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol, carry=False, qu
                 x[a + 1:b + 1] = x0 + sol.y.T[1:]
                 dx0 = sol.y[:, -1]
                 nfev += sol.nfev
-                radau.J, radau.inv, radau.h = None, None, None      # start afresh after the fallback
+                radau.reset()                    # start afresh after the fallback
         else:
             sol, Q, why = _solve_stretch(f, (t[a], t[b]), dx0, method, t[a:b + 1], rtol, atol, quad, quad_atol)
             if sol is None and method == METHOD:
@@ -372,11 +382,12 @@ def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol, carry=False, qu
             steps += sol.t.size
         if Q is not None:
             Qtot = Q if Qtot is None else Qtot + Q
-    y = np.array([np.asarray(sys.output(tk, xk, uk), float) for tk, xk, uk in zip(t, x, u)]).reshape(t.size, -1)
+    out = _output_function(sys)
+    y = np.array([np.asarray(out(tk, xk, uk), float) for tk, xk, uk in zip(t, x, u)]).reshape(t.size, -1)
     info = {"solver": method, "rtol": rtol, "atol": atol.tolist(), "nfev": int(nfev)}
     if radau is not None:
-        info.update(solver=f"{method} (carried)", nfev=int(nfev + radau.nfev), njev=radau.njev, nlu=radau.nlu,
-                    steps=radau.steps, rejected_steps=radau.rejected, newton_failures=radau.newton_failures)
+        info.update(carried=True, nfev=int(nfev + radau.nfev), njev=radau.njev, nlu=radau.nlu, steps=radau.steps,
+                    rejected_steps=radau.rejected, newton_failures=radau.newton_failures)
     if quadratures is not None:
         info["quadratures"] = [float(v) for v in (Qtot if Qtot is not None else [])]
     if fallbacks:

@@ -2,7 +2,7 @@
 
 ``tables/drive_cycles.csv`` (one row per vehicle and cycle: tracking error, battery current and
 power, terminal voltage, SOC, energies at the wheels and the battery, regen and its share,
-friction brakes, time at a limit), ``tables/fastsim_comparison.csv`` (against the committed
+friction brakes, time at a limit; the columns below), ``tables/fastsim_comparison.csv`` (against the committed
 FASTSim 3.1.0 values in ``tests/reference/fastsim_reference.csv``), ``figures/drive_cycle_udds_bolt.png``
 and the logs ``logs/drive_cycle_udds_bolt.mcap`` / ``.rrd`` (the Bolt on UDDS, sampled at the
 cycle's 1 s samples).
@@ -20,6 +20,16 @@ cores run them side by side; the shard files (under ``{results}/.pipeline/shards
 table row, and the Bolt-on-UDDS simulation for the figure and logs) are merged by the rule
 ``drive_cycles``.  The tables are identical whatever the shard count (a test), and equal to
 :func:`compute` in one process (``python -m studies.drive_cycles``).
+
+Columns of ``tables/drive_cycles.csv`` that need more than their name (units are in the names):
+``motor_copper_loss_J``, ``battery_loss_J`` (``Rs`` and ``Rth``) are integrals of the loop's
+declared power terms taken with the simulation (:func:`model.drive_cycle.run`);
+``energy_balance_residual_rel`` is ``(source - losses - road - brakes - change of the stored
+energies) / source`` from those integrals: how far the numerical trajectory is from conserving
+energy, <= 1e-6 (:mod:`model.drive_cycle`, "Energy balance"); ``solver_nfev`` counts the
+right-hand-side calls of the run (the Jacobian's included); ``rtol`` is the solver's relative
+tolerance (:data:`model.drive_cycle.RTOL`).  Every other energy and the tracking errors are the
+trapezoid rule on the 0.1 s output grid (:func:`model.drive_cycle.metrics`).
 
 Model functions behind it: :func:`model.drive_cycle.setup`, :func:`model.drive_cycle.run`,
 :func:`model.drive_cycle.metrics` (:mod:`model.plant`: the closed loop).
