@@ -85,7 +85,10 @@ def test_energy_balance_closes_over_a_cycle(bolt):
     sim = dc.run(bolt, t[k], v[k], dt_out=0.02)
     bal = dc.energy_balance(bolt, sim)
     assert bal["source"] > 1e5 and bal["road"] > 0
-    assert abs(bal["residual"]) < 2e-4 * bal["source"]           # trapezoid rule on a 0.02 s grid
+    assert abs(bal["residual"]) <= 1e-6 * bal["source"]          # the power terms integrated with the loop
+    trap = dc.energy_balance(bolt, dc.run(bolt, t[k], v[k], dt_out=0.02, balance=False))
+    assert abs(trap["residual"]) < 2e-4 * trap["source"]         # trapezoid rule on a 0.02 s grid
+    assert trap["source"] == pytest.approx(bal["source"], rel=2e-4)
 
 
 @pytest.mark.pipeline          # slow lane: 200 s of UDDS at two tolerances, ~6 s
@@ -94,8 +97,9 @@ def test_tolerances_against_a_tighter_run(bolt):
     k = t <= 200.0
     loose = dc.metrics(bolt, dc.run(bolt, t[k], v[k]))
     tight = dc.metrics(bolt, dc.run(bolt, t[k], v[k], rtol=1e-7, atol=np.array(dc.ATOL) * 1e-4))
-    for key in ("wheel_energy_positive_J", "battery_energy_out_J", "battery_energy_in_J", "distance_m"):
-        assert loose[key] == pytest.approx(tight[key], rel=1e-3), key
+    for key in ("wheel_energy_positive_J", "battery_energy_out_J", "battery_energy_in_J", "distance_m",
+                "motor_copper_loss_J", "battery_loss_J"):
+        assert loose[key] == pytest.approx(tight[key], rel=1e-4), key      # issue 19's bound
     assert loose["soc_end"] == pytest.approx(tight["soc_end"], abs=1e-6)
     assert loose["speed_error_max_m_s"] == pytest.approx(tight["speed_error_max_m_s"], rel=0.02)
 
@@ -117,7 +121,7 @@ def test_fastsim_table_wheel_energy_within_half_a_percent(pipeline_results):
     big = comp[comp["diff_pct"].abs() > 2]
     assert (big["explanation"].str.len() > 20).all() and not big["explanation"].eq("within 2 %").any()
     assert (table["speed_error_max_m_s"] < 0.5).all() and (table["friction_brake_energy_J"] >= 0).all()
-    assert (table["energy_balance_residual_rel"].abs() < 5e-3).all()
+    assert (table["energy_balance_residual_rel"].abs() <= 1e-6).all()          # issue 19: closed like every run
 
 
 # ------------------------------------------------------------------------------ road grade (issue 12)
@@ -150,7 +154,7 @@ def test_a_constant_grade_climb_costs_m_g_h_at_the_wheels(bolt):
     extra = mc["wheel_energy_positive_J"] - ml["wheel_energy_positive_J"]
     assert extra == pytest.approx(expected, rel=2e-3)
     assert mc["battery_energy_out_J"] - ml["battery_energy_out_J"] > mg * h      # no free lunch: losses on top
-    assert abs(mc["energy_balance_residual_rel"]) < 1e-3                         # the balance still closes
+    assert abs(mc["energy_balance_residual_rel"]) <= 1e-6                        # the balance still closes
     assert mc["speed_error_max_m_s"] < 0.5 and abs(climb["v_ref"][-1] - veh.vehicle_speed(climb["wm"][-1])) < 1e-3
 
 
