@@ -21,8 +21,20 @@ with
 - the convergence-rate estimate of Newton (Hairer's ``FACCON``: Newton may stop after one
   iteration when the previous rate says the remaining error is below the tolerance; scipy always
   iterates at least twice),
+- the last step's collocation polynomial as Newton's starting guess (scipy starts a stretch from
+  zero),
 - and one right-hand-side call at the stretch's start (the derivative with the new input: the
-  error estimate needs it).
+  error estimate needs it); the derivative at a stretch's end under the old input is not taken
+  (nothing uses it).
+
+Three further departures from scipy's ``Radau``, each measured on the drive cycles: Newton's
+tolerance is ``min(0.01, sqrt(rtol))`` instead of ``min(0.03, sqrt(rtol))`` (the quadratures
+below close an energy balance to the stages' Newton error: 1.1e-6 of the source energy at 0.03,
+3e-7 at 0.01, for 6 % more calls); a step whose first Newton iterate already has an error
+estimate above ``_EARLY_REJECT`` (10) is rejected without iterating on (Newton converges at a
+rate of ~0.01 here, so that estimate is the step's; this saves ~7 % of the calls, the step
+rejected at most input changes); and a step shortened to end a stretch leaves the step-size
+proposal it was cut from, not the short step's, for the next stretch.
 
 Samples inside a step come from the collocation polynomial (as ``solve_ivp``'s ``t_eval``), the
 stretch's end is the step's end.  The Jacobian is taken by complex step (exact; one complex
@@ -175,7 +187,7 @@ class CarriedRadau:
         t1, t2, t3 = t + h * _C[0], t + h * _C[1], t + h
         tol = self.newton_tol
         m = 3 * n
-        sc = np.tile(iscale, 3)
+        sc = iscale
         norm_old = rate = None
         faccon = max(self.faccon, _EPS) ** 0.8
         F = np.empty((3, n))
@@ -185,7 +197,7 @@ class CarriedRadau:
             F[2] = f(t3, y + Z[2])
             self.nfev += 3
             dW = Kinv @ (_TI @ F - lam @ W).ravel()
-            e = dW * sc
+            e = (dW.reshape(3, n) * sc).ravel()
             dn = math.sqrt(float(e @ e) / m)
             if not math.isfinite(dn):
                 return False, k + 1, Z, rate
@@ -235,10 +247,13 @@ class CarriedRadau:
         out = np.empty((t_out.size, self.n))
         k = 0
         Q = None
-        t = t0
         last = self._last
+        iscale_y = None
+        t0 = float(t0)
+        t1 = float(t1)
+        t = t0
         while t < t1:
-            min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+            min_step = 10 * (math.nextafter(t, math.inf) - t)
             h_old, err_old = self.h_old, self.err_old
             if h < min_step:
                 h, h_old, err_old = min_step, None, None
@@ -254,7 +269,8 @@ class CarriedRadau:
                 else:                            # the last step's collocation polynomial, extrapolated
                     x = (t + hh * _C - last[0]) / last[1]
                     Z0 = (last[3] @ np.array((x, x * x, x * x * x))).T + (last[2] - y)
-                iscale = 1.0 / (atol + np.abs(y) * rtol)
+                if iscale_y is not y:
+                    iscale, iscale_y = 1.0 / (atol + np.abs(y) * rtol), y
 
                 def early(Z, hh=hh):             # the error estimate of the first iterate: far above 1, reject now
                     yn = y + Z[2]
@@ -281,13 +297,13 @@ class CarriedRadau:
                 ZE = (_E @ Z) / hh
                 Mr = self.inv[1]
                 error = Mr @ (f0 + ZE)
-                iscale = 1.0 / (atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol)
-                err = _rms(error * iscale)
+                escale = 1.0 / (atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol)
+                err = _rms(error * escale)
                 safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
                 if rejected and err > 1:
                     error = Mr @ (np.asarray(f(t, y + error), float) + ZE)
                     self.nfev += 1
-                    err = _rms(error * iscale)
+                    err = _rms(error * escale)
                 if err > 1:
                     h = hh * max(_MIN_FACTOR, safety * _predict(hh, h_old, err, err_old))
                     rejected = True
