@@ -382,7 +382,7 @@ def _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol, carry=False, qu
             steps += sol.t.size
         if Q is not None:
             Qtot = Q if Qtot is None else Qtot + Q
-    out = _output_function(sys)
+    out = _output_function(sys) if carry else sys.output    # the default path as it was, bit for bit
     y = np.array([np.asarray(out(tk, xk, uk), float) for tk, xk, uk in zip(t, x, u)]).reshape(t.size, -1)
     info = {"solver": method, "rtol": rtol, "atol": atol.tolist(), "nfev": int(nfev)}
     if radau is not None:

@@ -101,6 +101,61 @@ def test_carried_radau_agrees_with_a_tight_run_and_saves_the_restarts():
     assert carried.meta["njev"] <= 31                                # and short first steps saved; <= 1 + 1 per stretch
 
 
+def test_a_stretch_the_carried_integrator_cannot_make_falls_back_to_bdf(monkeypatch):
+    """A StepFailure on one stretch: that stretch is solved by BDF (recorded in meta, as for
+    scipy's Radau), the carried state is reset, and the run goes on to the same answer."""
+    from model import radau
+
+    sys = _stiff()
+    t = np.linspace(0.0, 10.0, 101)
+    u = np.repeat(np.random.default_rng(4).uniform(-1.0, 1.0, 10), 10)
+    u = np.append(u, u[-1])[:, None]
+    x0 = np.array([0.0, 0.2, 0.0])
+    ok = model.simulate(sys, t, u, x0, rtol=1e-7, atol=1e-9, carry=True)
+    real = radau.CarriedRadau.stretch
+
+    def flaky(self, f, t0, t1, y, t_out, quad=None):
+        if 4.0 <= t0 < 5.0:
+            raise radau.StepFailure("made to fail")
+        return real(self, f, t0, t1, y, t_out, quad)
+
+    monkeypatch.setattr(radau.CarriedRadau, "stretch", flaky)
+    sim = model.simulate(sys, t, u, x0, rtol=1e-7, atol=1e-9, carry=True,
+                         quadratures=lambda tt, x, uu: np.array([x[1] ** 2]))
+    fb = sim.meta["BDF_fallback"]
+    assert len(fb) == 1 and fb[0]["t_start_s"] == 4.0 and fb[0]["t_end_s"] == 5.0 and "made to fail" in fb[0]["reason"]
+    np.testing.assert_allclose(sim.x, ok.x, rtol=0, atol=1e-5)
+    tr = np.sum(0.5 * (sim["p"][1:] ** 2 + sim["p"][:-1] ** 2) * np.diff(t))
+    assert sim.meta["quadratures"][0] == pytest.approx(tr, rel=1e-3)     # the BDF stretch's integral included
+
+
+@pytest.mark.pipeline          # slow lane: the BDF comparison run, ~1 s
+def test_carried_radau_solves_the_pulse_scipys_radau_cannot():
+    """The control study's saturation pulse at La = 1 uH (a 5e5 rad/s current loop), where scipy's
+    Radau overflows after the release and falls back to BDF (tests/test_simulate.py): the carried
+    integrator makes it, back at the pre-pulse equilibrium and within 1e-5 of BDF alone."""
+    import warnings
+
+    from model import control as mc
+    from model.simulate import time_grid
+
+    p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", mc.with_defaults({}))
+        loop = mc.closed_loop(p, d, "unified", anti_windup=True)
+        x0, u0 = mc.equilibrium(p, loop, 370.0, 50.0)
+    fast = mc.fast_closed_loop(loop)
+    t = time_grid(4.0, 0.002, [0.1, 1.1])
+    u = np.tile(u0, (t.size, 1))
+    u[(t >= 0.1) & (t < 1.1), 1] = 800.0
+    sim = model.simulate(fast, t, u, x0, rtol=1e-6, atol=1e-6, carry=True)
+    bdf = model.simulate(fast, t, u, x0, rtol=1e-6, atol=1e-6, method="BDF")
+    assert "BDF_fallback" not in sim.meta
+    assert sim["wm"][-1] == pytest.approx(370.0, rel=1e-6) and sim["ia"][-1] == pytest.approx(x0[2], rel=1e-6)
+    np.testing.assert_allclose(sim["wm"], bdf["wm"], rtol=1e-5)
+
+
 # ------------------------------------------------------------------------------ the loop's signals and powers
 def _random_states(rng, n=10):
     for _ in range(n):
