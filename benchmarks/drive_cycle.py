@@ -59,23 +59,40 @@ def _restart_run(st, t_cycle, v_cycle):
     return model.simulate(st.system, t, u, x0, rtol=dc.RTOL, atol=np.asarray(dc.ATOL, float))
 
 
-def unit_costs(st, sim, n: int = 300) -> dict[str, float]:
-    """CPU seconds per call of the loop's right-hand side, its output function and the power
-    integrands (:func:`model.drive_cycle.power_integrands`), at ``n`` states of ``sim``."""
-    from model.simulate import _output_function, _right_hand_side
+def in_situ(st, t_cycle, v_cycle, grade) -> tuple[dict[str, tuple[int, float]], float]:
+    """One more run of :func:`model.drive_cycle.run` with the loop's update and output functions
+    timed where they are called (CPU seconds, less the timer's own cost): ``({"rhs": (calls,
+    seconds), "output": ...}, total seconds)``; the output function serves both the outputs on
+    the 0.1 s grid and the power integrands at the stages (:func:`model.drive_cycle.signal_function`)."""
+    sys = st.system if grade is None else dc.graded_system(st, t_cycle, grade)
+    pc = time.process_time
+    t0 = pc()
+    for _ in range(20000):
+        pc()
+    tick = (pc() - t0) / 20000
+    acc = {"rhs": [0, 0.0], "output": [0, 0.0]}
 
-    sys = st.system
-    rhs, out, pw = _right_hand_side(sys), _output_function(sys), dc.power_integrands(sys).powers
-    idx = np.linspace(0, sim.t.size - 1, n).astype(int)
-    pts = [(sim.t[k], sim.x[k], sim.u[k]) for k in idx]
-    cost = {}
-    for name, f in (("rhs", rhs), ("output", out), ("powers", pw)):
-        t0 = time.process_time()
-        for _ in range(3):
-            for tk, xk, uk in pts:
-                f(tk, xk, uk)
-        cost[name] = (time.process_time() - t0) / (3 * n)
-    return cost
+    def timed(fn, key):
+        def g(*a):
+            s0 = pc()
+            r = fn(*a)
+            acc[key][1] += pc() - s0
+            acc[key][0] += 1
+            return r
+        return g
+
+    upd, out = sys.updfcn, sys.outfcn
+    sys.updfcn, sys.outfcn = timed(upd, "rhs"), timed(out, "output")
+    try:
+        if grade is None:
+            t0 = pc()
+            dc.run(st, t_cycle, v_cycle)
+        else:                                # run builds the graded loop itself: time that one
+            raise NotImplementedError("in_situ: level roads only")
+        total = pc() - t0
+    finally:
+        sys.updfcn, sys.outfcn = upd, out
+    return {k: (n, sec - 2 * n * tick) for k, (n, sec) in acc.items()}, total
 
 
 def main(vehicles=("bolt", "model3"), cycles=("udds", "hwfet"), repeat: int = 1, tight: bool = True,
@@ -111,26 +128,28 @@ def main(vehicles=("bolt", "model3"), cycles=("udds", "hwfet"), repeat: int = 1,
             tot["cpu"] += sec
             tot["nobal"] += nobal
             runs[(v, c)] = (st, t, vel, g, m)
-            cost = unit_costs(st, sim)
-            evals = {"rhs": me["nfev"], "output": sim.t.size, "powers": 3 * me["steps"]}
-            spent = {k: evals[k] * cost[k] for k in evals}
-            tot.setdefault("evals", {k: 0.0 for k in evals})
-            for k in evals:
-                tot["evals"][k] += spent[k]
-            split.append(f"  {v + ' ' + c:14s} " + ", ".join(f"{k} {evals[k]} x {cost[k] * 1e6:.0f} us = {spent[k]:.2f} s"
-                                                           for k in evals)
-                         + f"; solver and the rest {sec - sum(spent.values()):.2f} s")
+            if g is None:
+                calls, total = in_situ(st, t, vel, g)
+                tot.setdefault("evals", {k: 0.0 for k in calls} | {"total": 0.0})
+                for k, (n, secs) in calls.items():
+                    tot["evals"][k] += secs
+                tot["evals"]["total"] += total
+                split.append(f"  {v + ' ' + c:14s} " + ", ".join(f"{k} {n} x {secs / n * 1e6:.0f} us = {secs:.2f} s"
+                                                               for k, (n, secs) in calls.items())
+                             + f"; solver and the rest {total - sum(secs for _, secs in calls.values()):.2f} s "
+                               f"(of {total:.2f} s timed)")
     line = (f"{'total':14s} {tot['cycle']:8.0f} {tot['cpu']:7.2f} {tot['cycle'] / tot['cpu']:5.0f}x "
             f"{tot['nobal']:8.2f}  (without the power integrals: {tot['cycle'] / tot['nobal']:.0f}x)")
     if restart:
         line += f"; restart per stretch {tot['restart']:.2f} s ({tot['cycle'] / tot['restart']:.0f}x)"
     print(line)
     print(f"target: >= 1000x real time ({tot['cycle'] / 1000:.2f} s of CPU for these runs)")
-    ev = tot["evals"]
-    print(f"\nwhere the CPU goes (calls x CPU per call, measured apart): right-hand side {ev['rhs']:.2f} s, outputs on "
-          f"the 0.1 s grid {ev['output']:.2f} s, power integrands at the stages {ev['powers']:.2f} s, solver and the rest "
-          f"{tot['cpu'] - sum(ev.values()):.2f} s")
-    print("\n".join(split))
+    ev = tot.get("evals")
+    if ev:
+        print(f"\nwhere the CPU goes (a timed run each; the output function serves the 0.1 s outputs and the power "
+              f"integrands at the stages): right-hand side {ev['rhs']:.2f} s, output function {ev['output']:.2f} s, "
+              f"solver and the rest {ev['total'] - ev['rhs'] - ev['output']:.2f} s of {ev['total']:.2f} s")
+        print("\n".join(split))
     if not tight:
         return
     print(f"\nagainst rtol 1e-7, atol 1e-4 x default (relative differences; the issue bounds {', '.join(BOUNDED)} by 1e-4)")
