@@ -20,10 +20,14 @@ Solver (judgement calls, issue 19):
   slowly or fails with it: 195 evaluations on UDDS instead of one per stretch), its factors and
   Newton's rate go on), instead of a fresh ``solve_ivp`` per stretch (a first-step search, a
   finite-difference Jacobian and scipy's per-step overhead on each of UDDS's 1 080 stretches).
-  Same method and tolerances, different steps: the table moves within the tolerance (SOC by
-  <= 3e-6 relative, the energies by <= 5e-5 of an rtol 1e-7 run, as before; the 4-digit speed
-  errors in their last digit).  ``benchmarks/drive_cycle.py`` prints the CPU time, the
-  right-hand-side calls and that comparison; ``tests/test_drive_cycle.py`` checks it.
+  Same method and tolerances, other steps (4 714 on UDDS instead of 7 364, 37 400 right-hand-side
+  calls instead of 54 095): against an rtol 1e-7 run, SOC agrees to <= 2e-7 relative and the
+  energies to <= 6.4e-5 (the net battery energy, a difference; the others <= 3.4e-5), within the
+  issue's 1e-4 but looser than the restarting solver's ~5e-6, whose fresh small first step at
+  every sample over-resolved each input change.  Printed to 4 digits, the speed errors and the
+  FASTSim comparison's energies and percentages move in their last digit.
+  ``benchmarks/drive_cycle.py`` prints the CPU time, the calls and that comparison;
+  ``tests/test_drive_cycle.py`` checks the bounds.
 - The inputs are not evaluated inside the right-hand side over a whole cycle: every sample is a
   kink of ``v_ref``, and a step across it is rejected or inexact; stopping at the samples keeps
   each one exact.
@@ -40,7 +44,7 @@ Newton and quadrature error of the steps, not their local error: <= 4e-7 on the 
 (Newton's tolerance is a third of scipy's for this, :mod:`model.radau`), ~1e-12 at rtol 1e-7.
 Before issue 19 the balance was the trapezoid rule on the 0.1 s output grid and closed to 2.3e-3;
 the copper and battery losses of the table (``motor_copper_loss_J``, ``battery_loss_J``) are now
-these integrals too (they moved by ~1.6e-3, the trapezoid's error).  ``run(balance=False)`` skips
+these integrals too (they moved by 0.06-0.17 %, the trapezoid's error).  ``run(balance=False)`` skips
 the integrals (then :func:`energy_balance` falls back to the trapezoid rule).
 """
 
