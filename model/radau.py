@@ -196,8 +196,8 @@ class CarriedRadau:
             F[1] = f(t2, y + Z[1])
             F[2] = f(t3, y + Z[2])
             self.nfev += 3
-            dW = Kinv @ (_TI @ F - lam @ W).ravel()
-            e = (dW.reshape(3, n) * sc).ravel()
+            dW = (Kinv @ (_TI @ F - lam @ W).ravel()).reshape(3, n)
+            e = (dW * sc).ravel()
             dn = math.sqrt(float(e @ e) / m)
             if not math.isfinite(dn):
                 return False, k + 1, Z, rate
@@ -206,7 +206,7 @@ class CarriedRadau:
                 if rate >= 1 or rate ** (_NEWTON_MAXITER - k) / (1 - rate) * dn > tol:
                     return False, k + 1, Z, rate
                 faccon = rate / (1 - rate)
-            W = W + dW.reshape(3, n)
+            W = W + dW
             Z = _T @ W
             if dn == 0 or faccon * dn < tol:
                 self.faccon = faccon

@@ -14,6 +14,10 @@ relative to its size (SOC near 1) keeps its precision.  Tolerances: ``rtol = 1e-
 ``atol = 1e-9`` in each state's unit, on the deviation (both settable: ``simulate(..., rtol=,
 atol=)``, ``atol`` also per state); the error at the samples is then about ``rtol`` times the
 size of the excursion.
+With ``carry=True`` the stretches are integrated by one Radau IIA carried across them
+(:mod:`model.radau`: step size, Jacobian and Newton's state go on; for inputs that change every
+few steps, such as a drive cycle's), and ``quadratures=`` integrates given integrands along the
+solution (:func:`simulate`).
 A stretch on which the default ``Radau`` fails (its Newton iteration can overflow on a very stiff,
 strongly driven loop) is solved again by ``BDF`` at the same tolerances; the simulation's ``meta``
 then lists it under ``BDF_fallback`` (start, end, Radau's reason).  Any other failure raises.
