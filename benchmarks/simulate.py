@@ -29,7 +29,7 @@ def main(n: int = 1_000_000) -> None:
     u = model.step_inputs(t, 400.0, 0.0, 50.0, t[n // 2])
     x0 = model.initial_state_vector(p)
     t_ours, sim = best(lambda: model.simulate(sys_, t, u, x0), repeat=5)
-    t_ct, ref = best(lambda: ct.forced_response(ct.c2d(sys_, 1e-4, "zoh"), T=t, U=u.T, X0=x0), repeat=1)
+    t_ct, ref = best(lambda: ct.forced_response(ct.c2d(sys_.ct, 1e-4, "zoh"), T=t, U=u.T, X0=x0), repeat=1)
     t_en, _ = best(lambda: energy.energies(sim, p, "paper"))
     diff = max(np.max(np.abs(want - got) / (np.abs(want).max(axis=0) + 1e-300))
                for want, got in ((ref.states.T, sim.x), (ref.outputs.T, sim.y)))

@@ -28,6 +28,7 @@ from .modes import batched_poles, modes, sweep_modes, sweep_poles
 from .frequency import bandwidth, dc_gain, frequency_response, minimal_channel
 from .simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
 from .compose import compose
+from .system import System, as_system
 from . import energy, subsystems
 from .subsystems import battery, drivetrain, nonlinear_battery, source
 from .ocv import OCVCurve
@@ -41,5 +42,5 @@ __all__ = [
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",
     "time_grid", "energy", "__version__", "linearize", "compose", "subsystems", "battery",
     "drivetrain", "nonlinear_battery", "source", "node_voltage", "sweep_poles", "sweep_modes", "batched_poles",
-    "OCVCurve",
+    "OCVCurve", "System", "as_system",
 ]

@@ -14,13 +14,17 @@ one is (an output may also be a subsystem *input*, e.g. the battery current ``ba
 ``states`` fixes the state order (short names when unique, else ``subsystem.state``); default:
 subsystem order.
 
-The result is a ``StateSpace`` when every part is linear, else a ``NonlinearIOSystem`` (one
-``rhs`` and ``output`` over the ordered state), and carries
+The result is a :class:`model.system.System`: around a ``StateSpace`` when every part is linear
+(python-control's ``interconnect``), else around a ``NonlinearIOSystem`` whose right-hand side is
+the :class:`Wiring` (names resolved once into index arrays, an evaluation order found once), and
+carries
 
 - ``physics``: the parts' :class:`model.physics.Physics`, names qualified, connected inputs noted;
 - ``signals``: every qualified signal of every part (its inputs, outputs and states), and
-  ``signal_rows`` (linear systems: ``signal = row @ [x; u]``, exact) or ``probe(t, x, u)``
-  (nonlinear: all signals at once), which the energy balance, logs and metrics read.
+  ``signal_rows`` (linear systems: ``signal = row @ [x; u]``, exact) or ``signal_fn(t, x, u)``
+  (nonlinear: all signals at once, one vector), which the energy balance, logs and metrics read;
+- ``feedthrough``: which composed inputs each composed output reads directly (so a composed
+  system can be a part of a larger one).
 
 A state permutation is an exact similarity, and the interconnection's products are by the parts'
 own matrices: the unified model equals the paper's hand-written Fig. 3 matrices to rounding.
@@ -34,14 +38,9 @@ import control as ct
 import numpy as np
 
 from .physics import Physics
+from .system import System, as_system, is_linear
 
-__all__ = ["compose", "signal_names", "is_linear", "interconnect_matrices", "interconnect_system"]
-
-
-def is_linear(sys) -> bool:
-    """A python-control ``StateSpace``: composed by ``interconnect`` and simulated exactly; anything
-    else is nonlinear (composed by the evaluator below, integrated by :func:`model.simulate`)."""
-    return isinstance(sys, ct.StateSpace)
+__all__ = ["compose", "signal_names", "is_linear", "interconnect_matrices", "interconnect_system", "Wiring"]
 
 
 def _qualified_states(parts) -> list[tuple[str, str]]:
@@ -62,13 +61,10 @@ def signal_names(parts) -> list[str]:
 
 def _merge_physics(parts, connected: set[str]) -> Physics:
     terms, stores, cond, charge = {}, {}, [], None
-    short_t = [k for s in parts for k in getattr(s, "physics", Physics()).terms]
-    short_s = [k for s in parts for k in getattr(s, "physics", Physics()).stores]
+    short_t = [k for s in parts for k in s.physics.terms]
+    short_s = [k for s in parts for k in s.physics.stores]
     for s in parts:
-        ph = getattr(s, "physics", None)
-        if ph is None:
-            continue
-        q = ph.qualified(s.name)
+        q = s.physics.qualified(s.name)
         for k, t in q.terms.items():
             terms[k if short_t.count(k) == 1 else f"{s.name}.{k}"] = t
         for k, f in q.stores.items():
@@ -79,9 +75,11 @@ def _merge_physics(parts, connected: set[str]) -> Physics:
 
 
 def compose(parts: Sequence, connections: Sequence[tuple[str, str]], inputs: Mapping[str, str],
-            outputs: Mapping[str, str], states: Sequence[str] | None = None, name: str | None = None):
-    """Interconnect ``parts`` by name; see the module docstring."""
-    parts = list(parts)
+            outputs: Mapping[str, str], states: Sequence[str] | None = None, name: str | None = None,
+            info: Mapping | None = None) -> System:
+    """Interconnect ``parts`` (:class:`model.system.System`, or python-control systems) by name; see
+    the module docstring.  ``info``: the composed system's :attr:`System.info`."""
+    parts = [as_system(s) for s in parts]
     names = [s.name for s in parts]
     if len(set(names)) != len(names):
         raise ValueError(f"subsystem names must be distinct, got {names}")
@@ -89,144 +87,240 @@ def compose(parts: Sequence, connections: Sequence[tuple[str, str]], inputs: Map
     for q in list(inputs.values()) + list(outputs.values()) + [c for pair in connections for c in pair]:
         if q not in signals:
             raise ValueError(f"{q!r}: not a signal of the subsystems; have {signals}")
+    dst = [c[0] for c in connections]
+    twice = sorted({q for q in dst if dst.count(q) > 1})
+    if twice:
+        raise ValueError(f"{twice}: each input can be connected once")
     qstates = _qualified_states(parts)
-    # probe: every qualified input/output of every part, so that all signals are known
-    io_signals = [f"{p.name}.{x}" for p in parts for x in list(p.input_labels) + list(p.output_labels)]
-    io_signals = list(dict.fromkeys(io_signals))
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*[Uu]nused.*")
-        probe = ct.interconnect(parts, connections=[list(c) for c in connections], inplist=list(inputs.values()),
-                                inputs=list(inputs), outlist=io_signals, name=(name or "composed") + "_probe")
-    # state order
     short = [x for _, x in qstates]
     labels = [x if short.count(x) == 1 else f"{s}.{x}" for s, x in qstates]
     order = list(states) if states is not None else labels
     if sorted(order) != sorted(labels):
         raise ValueError(f"states = {order}: must be a permutation of {labels}")
     perm = [labels.index(x) for x in order]                  # new state i is old state perm[i]
-    n, m = len(perm), len(inputs)
-    # signal rows / probe over the ordered state
+    physics = _merge_physics(parts, {c[0] for c in connections})
+    out_names, out_q = list(outputs), list(outputs.values())
+    meta = dict(physics=physics, signals=tuple(signals), parts=tuple(names), info=dict(info or {}))
+    if all(s.is_linear for s in parts):
+        return _compose_linear(parts, connections, inputs, out_names, out_q, order, perm, signals, name, meta)
+    w = Wiring(parts, connections, list(inputs.values()), perm, signals, out_q)
+    sys = ct.nlsys(lambda t, x, u, params=None: w.rhs(t, x, u), lambda t, x, u, params=None: w.out(t, x, u),
+                   states=order, inputs=list(inputs), outputs=out_names, name=name)
+    return System(ct=sys, signal_fn=w.signal_values, feedthrough=w.feedthrough(list(inputs), out_names),
+                  f=w.rhs, h=w.out, **meta)
+
+
+def _compose_linear(parts, connections, inputs, out_names, out_q, order, perm, signals, name, meta) -> System:
+    """python-control's ``interconnect`` of linear parts: the composition's matrices are products of
+    the parts' own, and every qualified signal gets its exact row over ``[x; u]``."""
+    io_signals = list(dict.fromkeys(f"{p.name}.{x}" for p in parts for x in p.input_labels + p.output_labels))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*[Uu]nused.*")
+        probe = ct.interconnect([p.ct for p in parts], connections=[list(c) for c in connections],
+                                inplist=list(inputs.values()), inputs=list(inputs), outlist=io_signals,
+                                name=(name or "composed") + "_probe")
+    qstates = _qualified_states(parts)
     io_index = {q: i for i, q in enumerate(io_signals)}
     state_index = {f"{s}.{x}": perm.index(j) for j, (s, x) in enumerate(qstates)}
-    connected = {c[0] for c in connections}
-    physics = _merge_physics(parts, connected)
-    out_names, out_q = list(outputs), list(outputs.values())
-    if all(is_linear(s) for s in parts):
-        A, B = np.asarray(probe.A, float), np.asarray(probe.B, float)
-        C, D = np.asarray(probe.C, float), np.asarray(probe.D, float)
-        A, B, C = A[np.ix_(perm, perm)], B[perm], C[:, perm]
-        rows = {}
-        for q in signals:
-            if q in io_index:
-                rows[q] = np.concatenate([C[io_index[q]], D[io_index[q]]])
-            else:
-                r = np.zeros(n + m)
-                r[state_index[q]] = 1.0
-                rows[q] = r
-        Cy = np.array([rows[q][:n] for q in out_q]).reshape(len(out_q), n)
-        Dy = np.array([rows[q][n:] for q in out_q]).reshape(len(out_q), m)
-        sys = ct.ss(A, B, Cy, Dy, states=order, inputs=list(inputs), outputs=out_names, name=name)
-        sys.signal_rows = rows
-    else:
-        ev = _Evaluator(parts, connections, inputs, qstates, perm)
-        pick = list(out_q)
-
-        def rhs(t, x, u, params=None):
-            return ev.rhs(t, x, u)
-
-        def out(t, x, u, params=None):
-            vals = ev.signals(t, x, u)
-            return np.array([vals[q] for q in pick])
-
-        sys = ct.nlsys(rhs, out, states=order, inputs=list(inputs), outputs=out_names, name=name)
-        sys.probe = ev.signals
-    sys.physics = physics
-    sys.signals = signals
-    sys.parts = tuple(names)
-    return sys
+    n, m = len(perm), len(inputs)
+    A, B = np.asarray(probe.A, float), np.asarray(probe.B, float)
+    C, D = np.asarray(probe.C, float), np.asarray(probe.D, float)
+    A, B, C = A[np.ix_(perm, perm)], B[perm], C[:, perm]
+    rows = {}
+    for q in signals:
+        if q in io_index:
+            rows[q] = np.concatenate([C[io_index[q]], D[io_index[q]]])
+        else:
+            r = np.zeros(n + m)
+            r[state_index[q]] = 1.0
+            rows[q] = r
+    Cy = np.array([rows[q][:n] for q in out_q]).reshape(len(out_q), n)
+    Dy = np.array([rows[q][n:] for q in out_q]).reshape(len(out_q), m)
+    sys = ct.ss(A, B, Cy, Dy, states=order, inputs=list(inputs), outputs=out_names, name=name)
+    return System(ct=sys, signal_rows=rows, **meta)
 
 
-class _Evaluator:
-    """The interconnection evaluated in plain numpy (complex numbers pass through, so the
-    complex-step linearisation of :func:`model.simulate.linearize` is exact).
+class Wiring:
+    """The interconnection resolved once into index arrays, evaluated in plain numpy.
 
-    python-control's ``InterconnectedSystem`` casts its internal signals to float; this does not.
-    The parts' outputs are swept in order until the connected inputs stop changing: exact after
-    at most one sweep per part when there is no algebraic loop (a loop raises ``ValueError``).
+    One buffer holds every signal: the parts' outputs, the external (and unconnected) inputs, and
+    the parts' states; a connected input *is* the slot of the output it is connected to, so no
+    value is copied along a connection.  An evaluation plan, found once from the parts'
+    :attr:`model.system.System.feedthrough` declarations, lists the parts' output functions in an
+    order where each one reads only known signals (a part whose outputs are needed at two stages
+    of a loop, such as a battery's OCV before and its terminal voltage after the inverter, is
+    called twice); an output named like a state is read from the state.  A loop with no order is an
+    algebraic loop: ``ValueError``.  Complex numbers pass through (the buffer takes the arguments'
+    type), so the complex-step linearisation of :func:`model.simulate.linearize` is exact.
+    ``benchmarks/compose.py`` compares the right-hand side with the same loop written by hand.
     """
 
-    def __init__(self, parts, connections, inputs, qstates, perm):
+    def __init__(self, parts, connections, ext_inputs, perm, signals, out_q):
         self.parts = parts
-        self.src = {dst: src for dst, src in connections}               # input <- output
-        self.ext = {q: i for i, q in enumerate(inputs.values())}         # input <- external input index
-        self.slices, k = [], 0
+        src = {d: s for d, s in connections}
+        slot: dict[str, int] = {}
+        for p in parts:                                          # outputs first
+            for o in p.output_labels:
+                slot.setdefault(f"{p.name}.{o}", len(slot))
+        ext = []
+        for q in ext_inputs:
+            if q not in slot:
+                slot[q] = len(slot)
+            ext.append(slot[q])
+        for p in parts:                                          # unconnected inputs (zero)
+            for i in p.input_labels:
+                q = f"{p.name}.{i}"
+                if q not in src and q not in slot:
+                    slot[q] = len(slot)
+        for d, s in connections:                                 # a connected input is its source
+            slot[d] = slot[s]
+        self.state_base = len(set(slot.values()))
+        qstates = [f"{p.name}.{x}" for p in parts for x in p.state_labels]
+        for j, q in enumerate(qstates):
+            slot.setdefault(q, self.state_base + j)
+        state_slot = {q: self.state_base + j for j, q in enumerate(qstates)}
+        self.size = self.state_base + len(qstates)
+        self.slot = slot
+        self.ext = np.array(ext, int)
+        self.inv = np.argsort(perm)                              # part order from the composed order
+        self.perm = np.array(perm, int)
+        k = 0
+        self.x_slots, self.in_slots, self.out_slots = [], [], []
+        so_dst, so_src = [], []
         for p in parts:
-            self.slices.append(slice(k, k + p.nstates))
+            self.x_slots.append(np.arange(self.state_base + k, self.state_base + k + p.nstates))
+            self.in_slots.append(np.array([slot[f"{p.name}.{i}"] for i in p.input_labels], int))
+            self.out_slots.append(np.array([slot[f"{p.name}.{o}"] for o in p.output_labels], int))
+            for o in p.output_labels:
+                if o in p.state_labels and self._is_state_output(p, o):
+                    so_dst.append(slot[f"{p.name}.{o}"])
+                    so_src.append(state_slot[f"{p.name}.{o}"])
             k += p.nstates
-        self.inv = np.argsort(perm)                                      # old order from the new one
-        self.perm = list(perm)
-        self.linear = [isinstance(p, ct.StateSpace) for p in parts]
-        self.mats = [tuple(np.asarray(m, float) for m in (p.A, p.B, p.C, p.D)) if lin else None
-                     for p, lin in zip(parts, self.linear)]
+        self.so_dst, self.so_src = np.array(so_dst, int), np.array(so_src, int)
+        # the composed state (new order) into the buffer's state section (part order): x_new[i] = x_old[perm[i]]
+        self.state_dst = self.state_base + self.perm
+        self.funcs = [(p.h if p.h is not None else _linear_out(p)) for p in parts]
+        self.dyns = [(p.f if p.f is not None else _linear_dyn(p)) for p in parts]
+        self.dyn_parts = [i for i, p in enumerate(parts) if p.nstates]
+        self.dx_index = [self.inv[self.x_slots[i] - self.state_base] for i in range(len(parts))]
+        known = set(ext) | {slot[q] for p in parts for q in (f"{p.name}.{i}" for i in p.input_labels)
+                            if q not in src} | set(so_dst) | set(range(self.state_base, self.size))
+        need_rhs = {s for i in self.dyn_parts for s in self.in_slots[i]}
+        self.rhs_plan = self._plan(set(known), need_rhs)
+        self.all_plan = self._plan(set(known), {slot[q] for q in signals} | {slot[q] for q in out_q})
+        self.sig = np.array([slot[q] for q in signals], int)
+        self.out_sel = np.array([slot[q] for q in out_q], int)
+        self.sources = src
 
-    def _out(self, i, t, x, u):
-        if self.linear[i]:
-            A, B, C, D = self.mats[i]
-            return C @ x + D @ u
-        return np.asarray(self.parts[i].output(t, x, u))
+    @staticmethod
+    def _is_state_output(p, o) -> bool:
+        if not p.is_linear:
+            return True                                          # the naming convention (module docstring)
+        C, D = np.asarray(p.C, float), np.asarray(p.D, float)
+        i, j = p.output_labels.index(o), p.state_labels.index(o)
+        return C[i, j] == 1.0 and np.count_nonzero(C[i]) == 1 and not np.any(D[i])
 
-    def _dyn(self, i, t, x, u):
-        if self.linear[i]:
-            A, B, C, D = self.mats[i]
-            return A @ x + B @ u
-        return np.asarray(self.parts[i].dynamics(t, x, u))
+    def _deps(self, i, o) -> set[int]:
+        p = self.parts[i]
+        return {self.slot[f"{p.name}.{n}"] for n in p.ft(o)}
 
-    def _solve(self, t, x_new, u):
-        x = np.asarray(x_new)[self.inv]
-        dtype = np.result_type(x, np.asarray(u), float)
-        xs = [x[s] for s in self.slices]
-        ins = [np.zeros(p.ninputs, dtype) for p in self.parts]
-        outs = [np.zeros(p.noutputs, dtype) for p in self.parts]
+    def _plan(self, known: set[int], need: set[int]) -> list[int]:
+        # close the need over the feedthrough of the outputs that are needed
+        owner = {}
         for i, p in enumerate(self.parts):
-            for j, name in enumerate(p.input_labels):
-                q = f"{p.name}.{name}"
-                if q in self.ext:
-                    ins[i][j] = u[self.ext[q]]
-        index = {p.name: i for i, p in enumerate(self.parts)}
-        for sweep in range(len(self.parts) + 2):
-            changed = False
+            for o in p.output_labels:
+                owner.setdefault(self.slot[f"{p.name}.{o}"], (i, o))
+        need = set(need)
+        stack = list(need)
+        while stack:
+            s = stack.pop()
+            if s in known or s not in owner:
+                continue
+            for d in self._deps(*owner[s]):
+                if d not in need:
+                    need.add(d)
+                    stack.append(d)
+        plan = []
+        while need - known:
+            ready, partial = None, None
             for i, p in enumerate(self.parts):
-                for j, name in enumerate(p.input_labels):
-                    src = self.src.get(f"{p.name}.{name}")
-                    if src is not None:
-                        sp, sn = src.split(".", 1)
-                        k = index[sp]
-                        v = outs[k][list(self.parts[k].output_labels).index(sn)]
-                        if v != ins[i][j]:
-                            ins[i][j], changed = v, True
-                y = self._out(i, t, xs[i], ins[i])
-                if np.any(y != outs[i]):
-                    outs[i], changed = y, True
-            if not changed:
-                return xs, ins, outs
-        raise ValueError("the interconnection has an algebraic loop that did not settle; break it with a state")
+                wanted = [o for o in p.output_labels if self.slot[f"{p.name}.{o}"] in need - known]
+                if not wanted:
+                    continue
+                can = [o for o in wanted if self._deps(i, o) <= known]
+                if can and len(can) == len(wanted):
+                    ready = (i, can)
+                    break
+                if can and partial is None:
+                    partial = (i, can)
+            step = ready or partial
+            if step is None:
+                left = sorted(q for q, s in self.slot.items() if s in need - known and s in owner)
+                raise ValueError(f"the interconnection has an algebraic loop through {left}: no output in it "
+                                 "can be evaluated first; break it with a state, or declare the part's "
+                                 "feedthrough (model.system.nonlinear)")
+            i, can = step
+            p = self.parts[i]
+            plan.append(i)
+            # every output whose inputs are known now comes out right (not only the wanted ones)
+            known |= {self.slot[f"{p.name}.{o}"] for o in p.output_labels if self._deps(i, o) <= known}
+        return plan
+
+    def _fill(self, t, x, u, plan):
+        x = np.asarray(x)
+        u = np.asarray(u)
+        buf = np.zeros(self.size, np.result_type(x, u, float))
+        buf[self.ext] = u
+        buf[self.state_dst] = x
+        buf[self.so_dst] = buf[self.so_src]
+        funcs, xs, ins, outs = self.funcs, self.x_slots, self.in_slots, self.out_slots
+        for i in plan:
+            buf[outs[i]] = funcs[i](t, buf[xs[i]], buf[ins[i]])
+        return buf
 
     def rhs(self, t, x, u):
-        xs, ins, _ = self._solve(t, x, u)
-        dx = np.concatenate([self._dyn(i, t, xs[i], ins[i]) for i in range(len(self.parts))])
-        return dx[self.perm]
+        buf = self._fill(t, x, u, self.rhs_plan)
+        dx = np.empty(len(self.perm), buf.dtype)
+        dyns, xs, ins, at = self.dyns, self.x_slots, self.in_slots, self.dx_index
+        for i in self.dyn_parts:
+            dx[at[i]] = dyns[i](t, buf[xs[i]], buf[ins[i]])
+        return dx
 
-    def signals(self, t, x, u) -> dict:
-        xs, ins, outs = self._solve(t, x, u)
-        vals = {}
+    def out(self, t, x, u):
+        return self._fill(t, x, u, self.all_plan)[self.out_sel]
+
+    def signal_values(self, t, x, u):
+        """Every qualified signal (:func:`signal_names` order) at ``(t, x, u)``."""
+        return self._fill(t, x, u, self.all_plan)[self.sig]
+
+    def feedthrough(self, ext_names, out_names) -> dict[str, frozenset]:
+        """For each composed output, the external inputs it reads directly (through the parts' feedthrough)."""
+        ext_slot = dict(zip(self.ext.tolist(), ext_names))
+        owner = {}
         for i, p in enumerate(self.parts):
-            for j, name in enumerate(p.input_labels):
-                vals[f"{p.name}.{name}"] = ins[i][j]
-            for j, name in enumerate(p.output_labels):
-                vals[f"{p.name}.{name}"] = outs[i][j]
-            for j, name in enumerate(p.state_labels):
-                vals.setdefault(f"{p.name}.{name}", xs[i][j])
-        return vals
+            for o in p.output_labels:
+                owner.setdefault(self.slot[f"{p.name}.{o}"], (i, o))
+        state_out = set(self.so_dst.tolist())
+
+        def reach(s, seen):
+            if s in ext_slot:
+                return {ext_slot[s]}
+            if s in seen or s not in owner or s in state_out:
+                return set()
+            seen.add(s)
+            return set().union(*[reach(d, seen) for d in self._deps(*owner[s])]) if self._deps(*owner[s]) else set()
+
+        return {o: frozenset(reach(s, set())) for o, s in zip(out_names, self.out_sel.tolist())}
+
+
+def _linear_out(p):
+    C, D = np.asarray(p.C, float), np.asarray(p.D, float)
+    return lambda t, x, u: C @ x + D @ u
+
+
+def _linear_dyn(p):
+    A, B = np.asarray(p.A, float), np.asarray(p.B, float)
+    return lambda t, x, u: A @ x + B @ u
 
 
 def _bmm(X: np.ndarray, Y: np.ndarray, xnz: np.ndarray, ynz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

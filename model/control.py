@@ -97,13 +97,14 @@ from .frequency import dc_gain, minimal_channel
 # the margins of a loop realisation: model/margins.py (re-exported: the control study's API)
 from .margins import closes_stable, frequency_grid, loop_response, margins, margins_sweep
 from .parameters import Parameters
-from .plant import _clip, inverter, tuning
+from .plant import clip, inverter, tuning
 from .simulate import Simulation, linearize, simulate, time_grid
+from .system import System, linear, nonlinear
 from .subsystems import battery, drivetrain, source
 
 __all__ = ["DUTY_RULES", "PLANTS", "ELEMENT_PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "OperatingPoint", "operating_point",
            "modulator", "cascade_pi", "lqr_controller", "plant_parts", "closed_loop", "design_model", "design_pi",
-           "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "closes_stable", "frequency_grid", "closed_loop_poles", "fast_closed_loop",
+           "design_lqr", "design", "equilibrium", "loop_transfer", "margins", "margins_sweep", "closes_stable", "frequency_grid", "closed_loop_poles",
            "analyse", "Analysis", "EQUILIBRIUM_TOL", "DEFAULTS", "with_defaults", "linear_step", "recovery_time", "rejection_metrics",
            "load_pulse", "saturation_metrics", "margin_comparison", "loop_response", "RECOVERY_BAND"]
 
@@ -173,29 +174,30 @@ def operating_point(p: Parameters, plant: str, wm: float, T_load: float, formula
 
 
 # ---------------------------------------------------------------------------- subsystems
-def modulator(rule: str, V_nominal: float, tau_f: float = DC_FILTER_TAU) -> ct.NonlinearIOSystem:
+def modulator(rule: str, V_nominal: float, tau_f: float = DC_FILTER_TAU) -> System:
     """The duty rule (module docstring): inputs ``Va_cmd``, ``Vdc``; outputs ``duty_cmd``, ``Va_lim``
     (and ``Vf`` for ``"measured"``, whose state it is)."""
     _check("duty rule", rule, DUTY_RULES)
     if rule == "nominal":
-        def out(t, x, u, params=None):
+        def out(t, x, u):
             d = u[0] / V_nominal
-            return np.array([d, _clip(d, -1.0, 1.0) * V_nominal])
+            return np.array([d, clip(d, -1.0, 1.0) * V_nominal])
 
-        return ct.nlsys(None, out, inputs=["Va_cmd", "Vdc"], outputs=["duty_cmd", "Va_lim"], name="modulator")
+        return nonlinear(None, out, inputs=["Va_cmd", "Vdc"], outputs=["duty_cmd", "Va_lim"], name="modulator",
+                         feedthrough={"duty_cmd": ["Va_cmd"], "Va_lim": ["Va_cmd"]})
 
-    def rhs(t, x, u, params=None):
+    def rhs(t, x, u):
         return np.array([(u[1] - x[0]) / tau_f])
 
-    def out_m(t, x, u, params=None):
+    def out_m(t, x, u):
         d = u[0] / x[0]
-        return np.array([d, _clip(d, -1.0, 1.0) * x[0], x[0]])
+        return np.array([d, clip(d, -1.0, 1.0) * x[0], x[0]])
 
-    return ct.nlsys(rhs, out_m, states=["Vf"], inputs=["Va_cmd", "Vdc"], outputs=["duty_cmd", "Va_lim", "Vf"],
-                    name="modulator")
+    return nonlinear(rhs, out_m, states=["Vf"], inputs=["Va_cmd", "Vdc"], outputs=["duty_cmd", "Va_lim", "Vf"],
+                     name="modulator", feedthrough={"duty_cmd": ["Va_cmd"], "Va_lim": ["Va_cmd"]})
 
 
-def cascade_pi(g: dict, anti_windup: bool = True) -> ct.NonlinearIOSystem:
+def cascade_pi(g: dict, anti_windup: bool = True) -> System:
     """The cascaded speed and current PI with back-calculation anti-windup (module docstring, a);
     gains ``g`` from :func:`design_pi`."""
     aw = 1.0 if anti_windup else 0.0
@@ -208,20 +210,22 @@ def cascade_pi(g: dict, anti_windup: bool = True) -> ct.NonlinearIOSystem:
         e_i = i_ref - u[2]
         return e_w, i_ref, e_i, Kp_i * e_i + x[1] + Kff * u[1]
 
-    def rhs(t, x, u, params=None):
+    def rhs(t, x, u):
         e_w, i_ref, e_i, Va_cmd = law(x, u)
         deficit = aw * (u[3] - Va_cmd)
         return np.array([Ki_w * e_w + deficit / (Kp_i * Tt_w), Ki_i * e_i + deficit / Tt_i])
 
-    def out(t, x, u, params=None):
+    def out(t, x, u):
         e_w, i_ref, e_i, Va_cmd = law(x, u)
         return np.array([Va_cmd, i_ref])
 
-    return ct.nlsys(rhs, out, states=["xi_w", "xi_i"], inputs=["wm_ref", "wm", "ia", "Va_lim"],
-                    outputs=["Va_cmd", "i_ref"], name="controller")
+    # the limited voltage feeds the integrators only (anti-windup): no algebraic loop through the modulator
+    return nonlinear(rhs, out, states=["xi_w", "xi_i"], inputs=["wm_ref", "wm", "ia", "Va_lim"],
+                     outputs=["Va_cmd", "i_ref"], name="controller",
+                     feedthrough={"Va_cmd": ["wm_ref", "wm", "ia"], "i_ref": ["wm_ref", "wm"]})
 
 
-def lqr_controller(K: dict, kI: float, K_ref: float, Tt: float, anti_windup: bool = True) -> ct.NonlinearIOSystem:
+def lqr_controller(K: dict, kI: float, K_ref: float, Tt: float, anti_windup: bool = True) -> System:
     """State feedback with integral action (module docstring, b): ``K`` = ``{state: gain}`` of the
     states fed back (inputs of the same names), ``kI`` the integral gain, ``K_ref`` the reference gain."""
     aw = 1.0 if anti_windup else 0.0
@@ -231,14 +235,15 @@ def lqr_controller(K: dict, kI: float, K_ref: float, Tt: float, anti_windup: boo
     def law(x, u):
         return -(gains @ u[2:2 + len(names)]) + K_ref * u[0] + kI * x[0]
 
-    def rhs(t, x, u, params=None):
+    def rhs(t, x, u):
         return np.array([u[0] - u[1] + aw * (u[-1] - law(x, u)) / (kI * Tt)])
 
-    def out(t, x, u, params=None):
+    def out(t, x, u):
         return np.array([law(x, u)])
 
-    return ct.nlsys(rhs, out, states=["xi"], inputs=["wm_ref", "wm_meas"] + names + ["Va_lim"],
-                    outputs=["Va_cmd"], name="controller")
+    inputs = ["wm_ref", "wm_meas"] + names + ["Va_lim"]
+    return nonlinear(rhs, out, states=["xi"], inputs=inputs, outputs=["Va_cmd"], name="controller",
+                     feedthrough={"Va_cmd": inputs[:-1]})
 
 
 def plant_parts(p: Parameters, plant: str, formulation: str = "thevenin") -> list:
@@ -246,13 +251,8 @@ def plant_parts(p: Parameters, plant: str, formulation: str = "thevenin") -> lis
     ``dc``), :func:`model.plant.inverter` and :func:`model.subsystems.drivetrain`."""
     _check("plant", plant, ELEMENT_PLANTS)
     src = battery(p, formulation) if plant == "unified" else source(p, include_Rs=plant == "drivetrain_with_Rs")
-    if src.nstates:
-        dc = ct.ss(src.A, src.B, src.C, src.D, states=list(src.state_labels), inputs=list(src.input_labels),
-                   outputs=list(src.output_labels), name="dc")
-    else:
-        dc = ct.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), src.D, inputs=list(src.input_labels),
-                   outputs=list(src.output_labels), name="dc")
-    dc.physics = src.physics
+    dc = linear(src.A, src.B, src.C, src.D, states=src.state_labels, inputs=src.input_labels,
+                outputs=src.output_labels, name="dc", physics=src.physics)
     return [dc, inverter(), drivetrain(p)]
 
 
@@ -296,7 +296,7 @@ def _va_cmd(op: OperatingPoint, rule: str, V_nominal: float) -> float:
 
 
 def design_model(p: Parameters, plant: str, rule: str, wm: float, T_load: float, formulation: str = "thevenin",
-                 tau_f: float = DC_FILTER_TAU) -> tuple[ct.StateSpace, OperatingPoint]:
+                 tau_f: float = DC_FILTER_TAU) -> tuple[System, OperatingPoint]:
     """The design model (module docstring): the plant with its modulator linearised at the operating
     point; inputs ``Voc, T_load, Va_cmd``, outputs ``ia, wm, Vterm``; with the operating point."""
     op = operating_point(p, plant, wm, T_load, formulation)
@@ -402,75 +402,8 @@ def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, 
         inputs["duty"] = "inverter.duty_cmd"
     else:
         conns.append(("inverter.duty_cmd", "modulator.duty_cmd"))
-    sys = compose(parts, conns, inputs, outputs, name=f"{d.kind}_{d.designed_on}_on_{plant}_{d.rule}")
-    sys.design, sys.plant = d, plant
-    sys.feedback = K if d.kind == "lqr" else None
-    sys.components = tuple(parts)
-    return sys
-
-
-def fast_closed_loop(sys) -> ct.NonlinearIOSystem:
-    """The closed loop ``sys`` (:func:`closed_loop`, also broken) evaluated in the one order its
-    signals have (controller output, duty, ``idc``, the DC link's ``Vterm``, ``Va``, then every
-    derivative), each part's own functions called once, none of :func:`model.compose`'s sweeps: the
-    same equations, for the stiff integrator (``tests/test_control.py`` checks that the two agree to
-    rounding).  Same states, inputs, outputs; ``physics``, ``probe`` and ``signals`` are ``sys``'s."""
-    dc, inv, dtr, mod, ctrl = sys.components
-    Adc, Bdc, Cdc, Ddc = (np.asarray(m, float) for m in (dc.A, dc.B, dc.C, dc.D))
-    Adt, Bdt, Cdt = (np.asarray(m, float) for m in (dtr.A, dtr.B, dtr.C))
-    iv = list(dc.output_labels).index("Vterm")
-    ndc, nm = dc.nstates, mod.nstates
-    hm, fm, hc, fc = mod.outfcn, mod.updfcn, ctrl.outfcn, ctrl.updfcn
-    cin = list(ctrl.input_labels)
-    is_pi = sys.design.kind == "pi"
-    names = list(sys.output_labels)
-    broken = "duty" in sys.input_labels                # break_loop: the inverter's duty is the input u[3]
-
-    def signals(t, x, u):
-        xdc, xdt, xm, xc = x[:ndc], x[ndc:ndc + 2], x[ndc + 2:ndc + 2 + nm], x[ndc + 2 + nm:]
-        ia, wm = xdt[0], xdt[1]
-        val = {"wm_ref": u[2], "wm": wm, "wm_meas": wm, "ia": ia, "Va_lim": 0.0}
-        if ndc:
-            val["Vc"] = xdc[0]
-        if nm:
-            val["Vf"] = xm[0]
-        yc = hc(t, xc, [val[n] for n in cin], None)
-        Va_cmd = yc[0]
-        ym = hm(t, xm, [Va_cmd, 0.0], None)          # the modulator's outputs read its state, not Vdc
-        duty = _clip(u[3] if broken else ym[0], -1.0, 1.0)
-        idc = duty * ia
-        udc = [u[0], idc]
-        Vterm = (Cdc[iv] @ xdc if ndc else 0.0) + Ddc[iv, 0] * u[0] + Ddc[iv, 1] * idc
-        Va = duty * Vterm
-        val["Va_lim"] = ym[1]
-        return xdc, xdt, xm, xc, val, yc, ym, duty, idc, udc, Vterm, Va
-
-    def rhs(t, x, u, params=None):
-        xdc, xdt, xm, xc, val, yc, ym, duty, idc, udc, Vterm, Va = signals(t, x, u)
-        parts = [Adc @ xdc + Bdc @ udc] if ndc else []
-        parts.append(Adt @ xdt + Bdt @ np.array([Va, u[1]]))
-        if nm:
-            parts.append(np.asarray(fm(t, xm, [yc[0], Vterm], None)))
-        parts.append(np.asarray(fc(t, xc, [val[n] for n in cin], None)))
-        return np.concatenate(parts)
-
-    def out(t, x, u, params=None):
-        xdc, xdt, xm, xc, val, yc, ym, duty, idc, udc, Vterm, Va = signals(t, x, u)
-        v = {"wm": xdt[1], "ia": xdt[0], "Te": Cdt[2] @ xdt, "Va": Va, "duty": duty, "iL": idc, "Vterm": Vterm,
-             "Va_cmd": yc[0], "Va_lim": ym[1], "duty_cmd": ym[0]}
-        if is_pi:
-            v["i_ref"] = yc[1]
-        if ndc:
-            v["Vc"], v["SOC"] = xdc[0], xdc[1]
-        if nm:
-            v["Vf"] = xm[0]
-        return np.array([v[n] for n in names])
-
-    fast = ct.nlsys(rhs, out, states=list(sys.state_labels), inputs=list(sys.input_labels), outputs=names,
-                    name=sys.name + "_fast")
-    for attr in ("physics", "probe", "signals", "design", "plant", "feedback", "components"):
-        setattr(fast, attr, getattr(sys, attr))
-    return fast
+    return compose(parts, conns, inputs, outputs, name=f"{d.kind}_{d.designed_on}_on_{plant}_{d.rule}",
+                   info={"design": d, "plant": plant, "feedback": K if d.kind == "lqr" else None})
 
 
 def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, np.ndarray]:
@@ -478,7 +411,7 @@ def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.nd
     ``T_load``: the plant at its :func:`operating_point`, the controller's integrators where they hold
     it there, refined by Newton on every state but SOC (which stays at the initial SOC).  Raises
     ``ValueError`` when the result is not at rest to :data:`EQUILIBRIUM_TOL`."""
-    d, plant = sys.design, sys.plant
+    d, plant = sys.info["design"], sys.info["plant"]
     op = operating_point(p, plant, wm_ref, T_load, d.formulation)
     Va_cmd = _va_cmd(op, d.rule, d.V_nominal)
     vals = {"ia": op.ia, "wm": op.wm, "Vc": op.Vc, "SOC": op.SOC, "Vf": op.Vterm}
@@ -486,7 +419,7 @@ def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.nd
         g = d.gains
         vals.update(xi_w=op.ia, xi_i=Va_cmd - g["Kff"] * op.wm)
     else:
-        fb = sum(k * vals[n] for n, k in sys.feedback.items())
+        fb = sum(k * vals[n] for n, k in sys.info["feedback"].items())
         vals["xi"] = (Va_cmd + fb - d.gains["K_ref"] * wm_ref) / d.gains["kI"]
     names = list(sys.state_labels)
     x = np.array([vals[n] for n in names], float)
@@ -516,7 +449,7 @@ def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.nd
 EQUILIBRIUM_TOL = 1e-8
 
 
-def closed_loop_poles(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, ct.StateSpace]:
+def closed_loop_poles(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, System]:
     """Eigenvalues of the closed loop linearised at its equilibrium, and the linearisation."""
     x, u = equilibrium(p, sys, wm_ref, T_load)
     lin = linearize(sys, x, u)
@@ -526,7 +459,7 @@ def closed_loop_poles(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple
 def loop_transfer(p: Parameters, d: Design, plant: str, wm_ref: float, T_load: float):
     """The loop transfer function at the plant input, ``L = -G`` (module docstring), as a minimal
     ``(A, b, c, d)`` realisation (:func:`model.frequency.minimal_channel`: SOC removed)."""
-    sys = fast_closed_loop(closed_loop(p, d, plant, break_loop=True))
+    sys = (closed_loop(p, d, plant, break_loop=True))
     x, u = equilibrium(p, sys, wm_ref, T_load)
     lin = linearize(sys, x, u)
     A, b, c, dd = minimal_channel(lin, "duty", "duty_cmd")
@@ -541,7 +474,7 @@ class Analysis:
     plant: str
     poles: np.ndarray
     margins: dict
-    linear: ct.StateSpace
+    linear: System
     x0: np.ndarray
     u0: np.ndarray
     y0: np.ndarray
@@ -596,8 +529,8 @@ class Analysis:
 
 def analyse(p: Parameters, d: Design, plant: str, wm_ref: float, T_load: float) -> Analysis:
     """Poles and margins of design ``d`` on ``plant`` at ``(wm_ref, T_load)`` (the closed loop
-    linearised through :func:`fast_closed_loop`, the same equations as :func:`closed_loop`)."""
-    sys = fast_closed_loop(closed_loop(p, d, plant))
+    linearised, :func:`model.simulate.linearize`)."""
+    sys = closed_loop(p, d, plant)
     x, u = equilibrium(p, sys, wm_ref, T_load)
     lin = linearize(sys, x, u)
     poles = np.linalg.eigvals(np.asarray(lin.A))
@@ -629,7 +562,9 @@ def with_defaults(s: dict | None) -> dict:
 def linear_step(a: Analysis, dT: float, t_step: float, horizon: float, dt: float) -> Simulation:
     """The load step ``T_load -> T_load + dT`` at ``t_step`` on the linearised closed loop of ``a``
     (exact zero-order hold, :func:`model.simulate`), returned in absolute values (equilibrium plus
-    deviation) with the closed loop's signal names."""
+    deviation) with the closed loop's signal names; its ``system`` is the linearised closed loop
+    (``meta["deviation"] = False``: :meth:`model.simulate.Simulation.signal` adds the operating
+    point's values to a qualified signal's deviation)."""
     lin = a.linear
     t = time_grid(horizon, dt, [t_step])
     du = np.zeros((t.size, lin.ninputs))
@@ -639,8 +574,8 @@ def linear_step(a: Analysis, dT: float, t_step: float, horizon: float, dt: float
     x = simulate(states_only, t, du, np.zeros(n)).x
     y = x @ np.asarray(lin.C).T + du @ np.asarray(lin.D).T
     return Simulation(t=t, u=du + a.u0, x=x + a.x0, y=y + a.y0, inputs=tuple(lin.input_labels),
-                      states=tuple(lin.state_labels), outputs=tuple(lin.output_labels), meta={"linear": True},
-                      system=None)
+                      states=tuple(lin.state_labels), outputs=tuple(lin.output_labels),
+                      meta={"linear": True, "deviation": False}, system=lin)
 
 
 def recovery_time(t: np.ndarray, wm: np.ndarray, wm_ref: float, t_event: float, band: float) -> float:
@@ -679,16 +614,15 @@ def rejection_metrics(sim: Simulation, wm_ref: float, t_step: float) -> dict:
 
 def load_pulse(p: Parameters, d: Design, plant: str, wm_ref: float, T_before: float, T_pulse: float, t_step: float,
                t_release: float, horizon: float, dt: float, anti_windup: bool = True, rtol: float = 1e-7) -> Simulation:
-    """The nonlinear closed loop (:func:`fast_closed_loop`, the inverter's limit acting) under a load
+    """The nonlinear closed loop (:func:`closed_loop`, the inverter's limit acting) under a load
     pulse ``T_before -> T_pulse`` at ``t_step``, back at ``t_release``, from the equilibrium at
     ``(wm_ref, T_before)``; stiff integration (:func:`model.simulate`, ``rtol``, ``atol`` 1e-6)."""
     sys = closed_loop(p, d, plant, anti_windup=anti_windup)
     x0, u0 = equilibrium(p, sys, wm_ref, T_before)
-    fast = fast_closed_loop(sys)
     t = time_grid(horizon, dt, [t_step, t_release])
     u = np.tile(u0, (t.size, 1))
     u[(t >= t_step) & (t < t_release), 1] = T_pulse
-    return simulate(fast, t, u, x0, meta={"anti_windup": anti_windup}, rtol=rtol, atol=1e-6)
+    return simulate(sys, t, u, x0, meta={"anti_windup": anti_windup}, rtol=rtol, atol=1e-6)
 
 
 def saturation_metrics(sim: Simulation, wm_ref: float, t_step: float, t_release: float) -> dict:

@@ -72,7 +72,8 @@ def _resolve(sim_or_sys, p: Parameters | None, formulation: str | None):
                              f"(states {STATES}, inputs {INPUTS}); got states {sim_or_sys.states}")
         return unified(p, formulation, extended=True), unified_matrices(p, formulation)
     sys = sim_or_sys.system if isinstance(sim_or_sys, Simulation) else sim_or_sys
-    if getattr(sys, "physics", None) is None:
+    ph = getattr(sys, "physics", None)
+    if ph is None or not (ph.terms or ph.stores):
         raise ValueError(f"{getattr(sys, 'name', sys)!r}: declares no energy terms (build it from model.subsystems "
                          "with model.compose, or pass (p, formulation) for the unified model)")
     return sys, None

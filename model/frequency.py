@@ -16,11 +16,12 @@ origin has no DC gain and no bandwidth: :class:`ValueError` says so.
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 import scipy.linalg
 import pandas as pd
 import scipy.optimize
+
+from .system import System
 
 __all__ = ["channel", "minimal_channel", "dc_gain", "bandwidth", "frequency_response", "evaluate",
            "BANDWIDTH_LEVEL", "BANDWIDTH_DB", "resonant_peak_db", "PEAK_POINTS_PER_DECADE"]
@@ -33,7 +34,7 @@ BANDWIDTH_LEVEL = 1.0 / np.sqrt(2.0)
 BANDWIDTH_DB = 20.0 * np.log10(BANDWIDTH_LEVEL)
 
 
-def channel(sys: ct.StateSpace, input: str, output: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def channel(sys: System, input: str, output: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(A, b, c, d) of the SISO channel ``input -> output`` picked by name."""
     if input not in sys.input_labels:
         raise ValueError(f"input = {input!r}: not an input of {sys.name}; inputs are {sys.input_labels}")
@@ -44,7 +45,7 @@ def channel(sys: ct.StateSpace, input: str, output: str) -> tuple[np.ndarray, np
     return A, np.asarray(sys.B, float)[:, [j]], np.asarray(sys.C, float)[[i], :], np.asarray(sys.D, float)[[i]][:, [j]]
 
 
-def minimal_channel(sys: ct.StateSpace, input: str, output: str):
+def minimal_channel(sys: System, input: str, output: str):
     """Realisation (A, b, c, d) of one channel without its structurally hidden states.
 
     A state ``j`` is removed when it is exactly unobservable in the simplest way: it feeds no other
@@ -85,7 +86,7 @@ def evaluate(realisation, s: np.ndarray) -> np.ndarray:
     return out
 
 
-def dc_gain(sys: ct.StateSpace, input: str, output: str) -> float:
+def dc_gain(sys: System, input: str, output: str) -> float:
     """Exact DC gain of a channel; ``ValueError`` if a pole at the origin survives.
 
     The singularity test runs on the diagonally balanced ``A`` (``scipy.linalg.matrix_balance``, a
@@ -100,7 +101,7 @@ def dc_gain(sys: ct.StateSpace, input: str, output: str) -> float:
     return float((d - c @ np.linalg.solve(A, b))[0, 0])
 
 
-def bandwidth(sys: ct.StateSpace, input: str, output: str, drop_db: float = BANDWIDTH_DB,
+def bandwidth(sys: System, input: str, output: str, drop_db: float = BANDWIDTH_DB,
               omega_max: float = 1e8) -> float:
     """Lowest ``w`` [rad/s] with ``|G(jw)| = |G(0)| * 10**(drop_db/20)`` (default: ``|G(0)|/sqrt(2)``);
     ``nan`` if it never drops."""
@@ -123,7 +124,7 @@ def bandwidth(sys: ct.StateSpace, input: str, output: str, drop_db: float = BAND
     return float(10 ** scipy.optimize.brentq(f, np.log10(grid[k - 1]), np.log10(grid[k]), xtol=1e-14, rtol=1e-14))
 
 
-def frequency_response(sys: ct.StateSpace, input: str, output: str, omega: np.ndarray) -> pd.DataFrame:
+def frequency_response(sys: System, input: str, output: str, omega: np.ndarray) -> pd.DataFrame:
     """``omega_rad_s, magnitude, magnitude_db, phase_deg`` of one channel (phase unwrapped)."""
     omega = np.asarray(omega, float)
     g = evaluate(minimal_channel(sys, input, output), 1j * omega)

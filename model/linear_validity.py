@@ -69,7 +69,6 @@ knees), so a size above the threshold can be followed by one below it.
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 
 from .compose import compose
@@ -77,11 +76,12 @@ from .ocv import OCVCurve
 from .parameters import Parameters
 from .plant import ScalarOCV, SmoothedRoad
 from .simulate import Simulation, equilibrium, linearize, simulate
+from .system import System, linear
 from .statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS, unified
 from .subsystems import nonlinear_battery, vehicle_drivetrain
 from .vehicle import Vehicle
 
-__all__ = ["vehicle_plant", "vehicle_plant_composed", "holding_voltage", "scaled_curve", "lumped", "operating_point",
+__all__ = ["vehicle_plant", "holding_voltage", "scaled_curve", "lumped", "operating_point",
            "quasi_static_soc_pole", "affine", "compare", "first_above", "OUTPUTS", "SIGNALS", "RTOL", "METHOD", "V_EPS"]
 
 #: outputs of :func:`vehicle_plant`
@@ -101,54 +101,22 @@ def _road(vehicle, v_eps):
     return vehicle if v_eps is None or isinstance(vehicle, SmoothedRoad) else SmoothedRoad(vehicle, v_eps)
 
 
-def vehicle_plant_composed(p: Parameters, vehicle: Vehicle, ocv=None, formulation: str = "paper",
-                           v_eps: float | None = V_EPS):
-    """:func:`vehicle_plant` through :func:`model.compose` (the reference it is checked against)."""
+def vehicle_plant(p: Parameters, vehicle: Vehicle, ocv=None, formulation: str = "paper",
+                  v_eps: float | None = V_EPS) -> System:
+    """The plant of the module docstring, composed by :func:`model.compose` in the unified model's
+    wiring: :func:`model.subsystems.nonlinear_battery` and :func:`model.subsystems.vehicle_drivetrain`
+    with ``Va = Vterm`` and ``iL = ia``.  ``ocv``: ``None`` (input ``Voc``) or a curve
+    (:class:`model.OCVCurve`).  ``v_eps``: the road load of :class:`model.plant.SmoothedRoad` (the
+    drive cycles' plant: the rolling resistance's sign is ``tanh(v / v_eps)``, identical to the
+    step in floating point above ~0.4 m/s, and smooth through a standstill); ``None``: the
+    :class:`model.vehicle.Vehicle`'s own step (same numbers above standstill, 2x slower per call)."""
+    ocv_f = None if ocv is None else (ocv if isinstance(ocv, ScalarOCV) else ScalarOCV(ocv))
     inputs = dict(UNIFIED_INPUTS)
-    if ocv is not None:
+    if ocv_f is not None:
         inputs.pop("Voc")
-    parts = [nonlinear_battery(p, formulation, ocv=ocv), vehicle_drivetrain(p, _road(vehicle, v_eps))]
+    parts = [nonlinear_battery(p, formulation, ocv=ocv_f), vehicle_drivetrain(p, _road(vehicle, v_eps))]
     return compose(parts, UNIFIED_CONNECTIONS, inputs, dict(UNIFIED_OUTPUTS, **EXTRA_OUTPUT_SIGNALS), states=STATES,
                    name="vehicle_plant")
-
-
-def vehicle_plant(p: Parameters, vehicle: Vehicle, ocv=None, formulation: str = "paper",
-                  v_eps: float | None = V_EPS) -> ct.NonlinearIOSystem:
-    """The plant of the module docstring, one ``NonlinearIOSystem``: the two parts' own update and
-    output functions called in the loop's one order (the battery's terminal voltage from its
-    states and ``iL = ia``, then the drivetrain with ``Va = Vterm``), tens of times faster per call
-    than the general evaluator of :func:`vehicle_plant_composed`, which ``tests/test_linear_validity.py``
-    checks it against.  ``ocv``: ``None`` (input ``Voc``) or a curve (:class:`model.OCVCurve`).
-    ``v_eps``: the road load of :class:`model.plant.SmoothedRoad` (the drive cycles' plant: the
-    rolling resistance's sign is ``tanh(v / v_eps)``, identical to the step in floating point above
-    ~0.4 m/s, and smooth through a standstill); ``None``: the :class:`model.vehicle.Vehicle`'s own
-    step (same numbers above standstill, 2x slower per call)."""
-    ocv_f = None if ocv is None else (ocv if isinstance(ocv, ScalarOCV) else ScalarOCV(ocv))
-    vehicle = _road(vehicle, v_eps)
-    ref = vehicle_plant_composed(p, vehicle, ocv_f, formulation, None)
-    bat, dtr = nonlinear_battery(p, formulation, ocv=ocv_f), vehicle_drivetrain(p, vehicle)
-    fb, hb, ft, ht = bat.updfcn, bat.outfcn, dtr.updfcn, dtr.outfcn
-    flat = ocv_f is None
-
-    def parts(x, u):
-        xb, xt = [x[0], x[3]], [x[1], x[2]]
-        ub = [u[0], x[1]] if flat else [x[1]]
-        T = u[1] if flat else u[0]
-        Vterm = hb(0.0, xb, ub, None)[2]
-        return xb, xt, ub, [Vterm, T]
-
-    def rhs(t, x, u, params=None):
-        xb, xt, ub, ut = parts(x, u)
-        db, dt = fb(t, xb, ub, None), ft(t, xt, ut, None)
-        return np.array([db[0], dt[0], dt[1], db[1]])
-
-    def out(t, x, u, params=None):
-        xb, xt, ub, ut = parts(x, u)
-        return np.array([x[0], x[1], x[2], x[3], ut[0], ht(t, xt, ut, None)[2]])
-
-    sys = ct.nlsys(rhs, out, states=STATES, inputs=list(ref.input_labels), outputs=OUTPUTS, name="vehicle_plant")
-    sys.physics, sys.probe, sys.signals, sys.composed = ref.physics, ref.probe, ref.signals, ref
-    return sys
 
 
 def holding_voltage(p: Parameters, vehicle: Vehicle, v0: float, T_load: float = 0.0) -> tuple[float, float, float]:
@@ -203,7 +171,7 @@ def quasi_static_soc_pole(p: Parameters, vehicle: Vehicle, v0: float, slope: flo
     return -slope / (b.Qnom * R_dc), R_dc
 
 
-def affine(sys, x0, u0) -> tuple[ct.StateSpace, np.ndarray]:
+def affine(sys, x0, u0) -> tuple[System, np.ndarray]:
     """``(lin, y0)``: the affine linearisation of ``sys`` at ``(x0, u0)`` as a ``StateSpace`` in
     deviation variables with one extra input ``drift`` (held at 1: ``f(x0, u0)``), and ``y0`` the
     outputs at the point."""
@@ -211,8 +179,8 @@ def affine(sys, x0, u0) -> tuple[ct.StateSpace, np.ndarray]:
     f0 = np.asarray(sys.dynamics(0.0, x0, u0), float)
     B = np.hstack([np.asarray(lin.B), f0[:, None]])
     D = np.hstack([np.asarray(lin.D), np.zeros((lin.noutputs, 1))])
-    out = ct.ss(lin.A, B, lin.C, D, states=list(lin.state_labels), inputs=list(lin.input_labels) + ["drift"],
-                outputs=list(lin.output_labels), name=f"{sys.name}_affine")
+    out = linear(lin.A, B, lin.C, D, states=lin.state_labels, inputs=lin.input_labels + ["drift"],
+                 outputs=lin.output_labels, name=f"{sys.name}_affine", physics=lin.physics, info=lin.info)
     return out, np.asarray(sys.output(0.0, x0, u0), float)
 
 

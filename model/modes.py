@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import itertools
 
-import control as ct
 import numpy as np
 import pandas as pd
 
 from .eig import (_cubic_eigenvalues, _poles_batch_last, _reduced_eigenvalues, batched_poles,  # noqa: F401
                   characteristic_cubic, cubic_roots)
 from .simulate import equilibrium, integrator_states
+from .system import System
 
 __all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",
            "modal_split", "sweep_poles", "sweep_modes", "batched_poles", "table_values", "unified_batch", "cubic_roots",
@@ -55,7 +55,7 @@ def participation_factors(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lam[0], P[0]
 
 
-def modes(sys: ct.StateSpace, model: str | None = None) -> pd.DataFrame:
+def modes(sys: System, model: str | None = None) -> pd.DataFrame:
     """One row per eigenvalue of ``sys.A``, sorted from fastest to slowest.
 
     Columns: ``model, real, imag, natural_freq_rad_s, damping_ratio, time_constant_s, mode,``
@@ -201,7 +201,7 @@ def pair_damping_ratio(lam1: complex, lam2: complex) -> float:
     return float(-(lam1 + lam2).real / (2.0 * np.sqrt(prod)))
 
 
-def drivetrain_pair(sys: ct.StateSpace | None, table: pd.DataFrame | None = None) -> pd.DataFrame:
+def drivetrain_pair(sys: System | None, table: pd.DataFrame | None = None) -> pd.DataFrame:
     """The drivetrain pair: the two rows of :func:`modes` that are the drivetrain's two modes.
 
     The one rule (used by :func:`drivetrain_damping_ratio`, hence by the pole-migration and
@@ -236,7 +236,7 @@ def drivetrain_pair(sys: ct.StateSpace | None, table: pd.DataFrame | None = None
     return d.loc[max(options, key=lambda o: float(share[o].sum()))]
 
 
-def drivetrain_damping_ratio(sys: ct.StateSpace | None, table: pd.DataFrame | None = None) -> float:
+def drivetrain_damping_ratio(sys: System | None, table: pd.DataFrame | None = None) -> float:
     """:func:`pair_damping_ratio` of the drivetrain pair (:func:`drivetrain_pair`): < 1 for the
     drivetrain's complex pair, > 1 for the two real poles it splits into (dimensionless); ``nan``
     when ``lambda1 lambda2 <= 0`` (a pole at or right of the origin).  ``table``: as for
@@ -245,7 +245,7 @@ def drivetrain_damping_ratio(sys: ct.StateSpace | None, table: pd.DataFrame | No
     return pair_damping_ratio(lam[0], lam[1])
 
 
-def modal_split(sys: ct.StateSpace, x0: np.ndarray, u: np.ndarray, row: np.ndarray,
+def modal_split(sys: System, x0: np.ndarray, u: np.ndarray, row: np.ndarray,
                 mode: complex) -> tuple[float, float]:
     """``(total, slow)``: the change of the output ``row @ x`` from the state ``x0`` to the
     equilibrium of ``sys`` under the constant input ``u`` (in the output's unit, e.g. V or rad/s),

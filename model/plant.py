@@ -60,14 +60,15 @@ import bisect
 import math
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
 from .compose import compose
 from .physics import Physics, Term
+from .system import System, nonlinear
 from .subsystems import nonlinear_battery, vehicle_drivetrain
 
 __all__ = ["inverter", "driver", "DriverLimits", "tuning", "SmoothedRoad", "closed_loop", "cycle_inputs", "CycleGrade",
+           "road_grade", "clip", "CONNECTIONS",
            "CLOSED_LOOP_STATES", "CLOSED_LOOP_OUTPUTS"]
 
 CLOSED_LOOP_STATES = ["Vc", "SOC", "ia", "wm", "v_ref", "xi_w", "xi_i"]
@@ -80,19 +81,20 @@ CLOSED_LOOP_OUTPUTS = {
 }
 
 
-def inverter() -> ct.NonlinearIOSystem:
+def inverter() -> System:
     """The averaged, lossless inverter: ``Va = duty Vdc``, ``idc = duty ia``, ``duty`` in ``[-1, 1]``."""
 
-    def out(t, x, u, params=None):
-        d = _clip(u[0], -1.0, 1.0)
+    def out(t, x, u):
+        d = clip(u[0], -1.0, 1.0)
         return np.array([d * u[1], d * u[2], d])
 
-    sys = ct.nlsys(None, out, inputs=["duty_cmd", "Vdc", "ia"], outputs=["Va", "idc", "duty"],
-                   name="inverter")
-    sys.physics = Physics(terms={
+    physics = Physics(terms={
         "dc": Term("port", {("Vdc", "idc"): 1.0}, "from the DC link, Vdc idc", port_input="Vdc", direction=-1),
         "ac": Term("port", {("Va", "ia"): 1.0}, "to the motor, Va ia", port_input="ia", direction=+1)})
-    return sys
+    # idc reads no Vdc: the loop DC link -> inverter -> DC link has no algebraic part
+    return nonlinear(None, out, inputs=["duty_cmd", "Vdc", "ia"], outputs=["Va", "idc", "duty"], name="inverter",
+                     physics=physics, feedthrough={"Va": ["duty_cmd", "Vdc"], "idc": ["duty_cmd", "ia"],
+                                                   "duty": ["duty_cmd"]})
 
 
 @dataclass(frozen=True)
@@ -115,13 +117,13 @@ def tuning(La: float, Ra: float, J: float, current_bandwidth_factor: float = 10.
             "wc_w": wc_w, "Kp_w": J * wc_w, "Ki_w": J * wc_w ** 2 / 4.0, "Tt_w": 1.0 / wc_w}
 
 
-def _clip(x, lo, hi):
+def clip(x, lo, hi):
     """``clip`` on the real part (scalars), passing a complex perturbation through where not clipped."""
     xr = x.real
     return hi if xr > hi else (lo if xr < lo else x)
 
 
-def driver(p, vehicle, limits: DriverLimits, gains: dict[str, float] | None = None) -> ct.NonlinearIOSystem:
+def driver(p, vehicle, limits: DriverLimits, gains: dict[str, float] | None = None) -> System:
     """The speed-following driver and current controller (module docstring), for ``p.drivetrain``'s
     motor on ``vehicle`` (:class:`model.vehicle.Vehicle`)."""
     d = p.drivetrain
@@ -143,37 +145,34 @@ def driver(p, vehicle, limits: DriverLimits, gains: dict[str, float] | None = No
         P_dis = limits.I_discharge * Vr
         T_hi = min(limits.T_max, limits.P_max / aw, 2 * P_dis / (aw + math.sqrt(aw * aw + 4 * a * P_dis)))
         T_lo = -min(limits.T_max, limits.P_max / aw, limits.I_charge * Vr / aw)
-        T_cmd = _clip(T_req, T_lo, T_hi)
+        T_cmd = clip(T_req, T_lo, T_hi)
         T_brake = T_cmd - T_req if T_req.real < T_lo else 0.0 * T_req
         i_ref = T_cmd / d.Kt
         e_i = i_ref - ia
         Va_cmd = Kp_i * e_i + xi_i + d.Kv * wm
         m = Va_cmd / V
-        duty = _clip(m, -1.0, 1.0)
+        duty = clip(m, -1.0, 1.0)
         lim = 1.0 if (T_req.real > T_hi or T_req.real < T_lo or abs(m.real) > 1.0) else 0.0
         return dict(e_w=e_w, T_req=T_req, T_cmd=T_cmd, T_brake=T_brake, i_ref=i_ref, e_i=e_i, Va_cmd=Va_cmd,
                     duty=duty, lim=lim, T_hi=T_hi, T_lo=T_lo, V=V)
 
-    def rhs(t, x, u, params=None):
+    def rhs(t, x, u):
         s = law(x, u)
         return np.array([u[0],
                          g["Ki_w"] * s["e_w"] + (s["T_cmd"] + s["T_brake"] - s["T_req"]) / g["Tt_w"],
                          g["Ki_i"] * s["e_i"] + (s["duty"] * s["V"] - s["Va_cmd"]) / g["Tt_i"]])
 
-    def out(t, x, u, params=None):
+    def out(t, x, u):
         s = law(x, u)
         return np.array([s["duty"], s["T_req"], s["T_cmd"], s["T_brake"], s["i_ref"], x[0], s["lim"],
                          s["T_hi"], s["T_lo"]])
 
-    sys = ct.nlsys(rhs, out, states=["v_ref", "xi_w", "xi_i"], inputs=["a_ref", "wm", "ia", "Vdc_est"],
-                   outputs=["duty_cmd", "T_req", "T_cmd", "T_brake", "i_ref", "v_ref", "at_limit", "T_hi", "T_lo"],
-                   name="driver")
     # a controller: no power flows of its own (the brake torque it commands does work in the drivetrain)
-    sys.physics = Physics(terms={
+    physics = Physics(terms={
         "brake_command": Term("info", {("T_brake", "T_brake"): 0.0}, "friction brakes act through drivetrain.T_load")})
-    sys.gains = g
-    sys.limits = limits
-    return sys
+    return nonlinear(rhs, out, states=["v_ref", "xi_w", "xi_i"], inputs=["a_ref", "wm", "ia", "Vdc_est"],
+                     outputs=["duty_cmd", "T_req", "T_cmd", "T_brake", "i_ref", "v_ref", "at_limit", "T_hi", "T_lo"],
+                     name="driver", physics=physics, info={"gains": g, "limits": limits})
 
 
 class SmoothedRoad:
@@ -271,19 +270,6 @@ def closed_loop_parts(p, vehicle, ocv, limits: DriverLimits, formulation: str = 
             vehicle_drivetrain(p, SmoothedRoad(vehicle, v_eps), grade_input=graded)]
 
 
-def closed_loop_composed(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
-                         gains: dict[str, float] | None = None, v_eps: float = 0.02, graded: bool = False):
-    """:func:`closed_loop` composed by :func:`model.compose` (its general evaluator: the reference
-    :func:`closed_loop` is checked against, with the merged ``physics`` and ``probe``).  ``graded``:
-    a second input ``grade`` (the drivetrain's) and a last output ``grade``."""
-    parts = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps, graded)
-    inputs = {"a_ref": "driver.a_ref", **({"grade": "drivetrain.grade"} if graded else {})}
-    outputs = dict(CLOSED_LOOP_OUTPUTS, **({"grade": "drivetrain.grade"} if graded else {}))
-    sys = compose(parts, CONNECTIONS, inputs, outputs, states=CLOSED_LOOP_STATES, name="closed_loop")
-    sys.gains, sys.limits = parts[2].gains, limits
-    return sys
-
-
 class CycleGrade:
     """A road grade [1] over time, linear between the samples ``(t_cycle, g_cycle)`` like the speed
     (:func:`cycle_inputs`), constant beyond the ends; a callable of ``t`` [s] for :func:`closed_loop`."""
@@ -305,80 +291,32 @@ class CycleGrade:
         return gs[k] + w * (gs[k + 1] - gs[k])
 
 
+def road_grade(grade) -> System:
+    """The road's grade as a signal source: no states, no inputs, output ``grade = grade(t)`` [1]."""
+    return nonlinear(None, lambda t, x, u: np.array([grade(t)]), inputs=[], outputs=["grade"], name="road",
+                     feedthrough={"grade": ()})
+
+
 def closed_loop(p, vehicle, ocv, limits: DriverLimits, formulation: str = "thevenin",
-                gains: dict[str, float] | None = None, v_eps: float = 0.02, grade=None):
-    """Battery (``ocv`` curve) + inverter + driver + vehicle drivetrain, one ``NonlinearIOSystem``:
-    input ``a_ref``, states :data:`CLOSED_LOOP_STATES`, outputs :data:`CLOSED_LOOP_OUTPUTS`.
+                gains: dict[str, float] | None = None, v_eps: float = 0.02, grade=None) -> System:
+    """Battery (``ocv`` curve) + inverter + driver + vehicle drivetrain, composed by
+    :func:`model.compose` (:data:`CONNECTIONS`): input ``a_ref``, states :data:`CLOSED_LOOP_STATES`,
+    outputs :data:`CLOSED_LOOP_OUTPUTS`; ``info`` holds the driver's ``gains`` and ``limits``.
 
-    ``grade``: ``None`` (the vehicle's constant ``grade``: the system below, unchanged) or a
-    callable ``grade(t)`` [1] of time [s] (e.g. :class:`CycleGrade`): the road grade the drivetrain's
-    road load sees at time ``t``, and a last output ``grade``.  Evaluated inside the right-hand side,
-    so the grade is linear between a cycle's samples like the speed, with no state and no input of
-    its own; with ``grade(t) = 0`` the arithmetic is the level road's, float for float.
-
-    The same parts and connections as :func:`closed_loop_composed` (``tests/test_plant.py`` checks
-    the two agree to rounding), evaluated in the one order the loop has (OCV and the states feed
-    the driver, the driver the inverter, the inverter current the battery terminals, their voltage
-    the armature): each part's own output and update functions called once per evaluation, with
-    none of the general evaluator's sweeps (about 20x faster).  ``physics`` and ``probe`` are
-    the composed system's."""
+    ``grade``: ``None`` (the vehicle's constant ``grade``) or a callable ``grade(t)`` [1] of time [s]
+    (e.g. :class:`CycleGrade`): one more part, :func:`road_grade`, feeds the drivetrain's ``grade``
+    input, and the loop has a last output ``grade``; the grade is then linear between a cycle's
+    samples like the speed, with no state and no input of its own."""
     graded = grade is not None
-    ref = closed_loop_composed(p, vehicle, ocv, limits, formulation, gains, v_eps, graded)
-    bat, inv, drv, dtr = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps, graded)
-    fb, hb = bat.updfcn, bat.outfcn
-    hi, fd, hd = inv.outfcn, drv.updfcn, drv.outfcn
-    ft, ht = dtr.updfcn, dtr.outfcn
-    ocv_f = bat_ocv = ScalarOCV(ocv) if not isinstance(ocv, ScalarOCV) else ocv
-
-    def signals(t, x, u):
-        xb, xt, xd = x[0:2], x[2:4], x[4:7]
-        ia, wm = x[2], x[3]
-        V = ocv_f(x[1])
-        ud = [u[0], wm, ia, V]
-        yd = hd(t, xd, ud, None)                 # duty_cmd, T_req, T_cmd, T_brake, i_ref, v_ref, at_limit, T_hi, T_lo
-        duty = _clip(yd[0], -1.0, 1.0)
-        idc = duty * ia
-        yb = hb(t, xb, [idc], None)              # Vc, SOC, Vterm, OCV
-        Va = duty * yb[2]
-        return xb, xt, xd, ud, yd, duty, idc, yb, Va
-
-    if not graded:
-        def rhs(t, x, u, params=None):
-            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
-            return np.concatenate([fb(t, xb, [idc], None), ft(t, xt, [Va, yd[3]], None), fd(t, xd, ud, None)])
-
-        def out(t, x, u, params=None):
-            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
-            yt = ht(t, xt, [Va, yd[3]], None)        # ia, wm, Te, T_road
-            return np.array([yd[5], x[3], x[2], yt[2], yt[3], yd[1], yd[2], yd[3], yd[7], yd[8], yd[6], duty, Va,
-                             idc, yb[2], yb[3], yb[0], yb[1]])
-    else:
-        def rhs(t, x, u, params=None):
-            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
-            return np.concatenate([fb(t, xb, [idc], None), ft(t, xt, [Va, yd[3], grade(t)], None),
-                                   fd(t, xd, ud, None)])
-
-        def out(t, x, u, params=None):
-            xb, xt, xd, ud, yd, duty, idc, yb, Va = signals(t, x, u)
-            g = grade(t)
-            yt = ht(t, xt, [Va, yd[3], g], None)     # ia, wm, Te, T_road
-            return np.array([yd[5], x[3], x[2], yt[2], yt[3], yd[1], yd[2], yd[3], yd[7], yd[8], yd[6], duty, Va,
-                             idc, yb[2], yb[3], yb[0], yb[1], g])
-
-    outputs = list(CLOSED_LOOP_OUTPUTS) + (["grade"] if graded else [])
-    sys = ct.nlsys(rhs, out, states=CLOSED_LOOP_STATES, inputs=["a_ref"], outputs=outputs, name="closed_loop")
+    parts = closed_loop_parts(p, vehicle, ocv, limits, formulation, gains, v_eps, graded)
+    conns, outputs = list(CONNECTIONS), dict(CLOSED_LOOP_OUTPUTS)
     if graded:
-        def probe(t, x, u):                      # the composed system takes the grade as an input
-            return ref.probe(t, x, np.array([u[0], grade(t)]))
-    else:
-        probe = ref.probe
-    sys.physics, sys.probe, sys.signals = ref.physics, probe, ref.signals
-    sys.composed = ref
-    sys.gains, sys.limits = drv.gains, limits
-    sys.road = dtr
-    sys.ocv = ocv_f
-    sys.grade = grade
-    return sys
+        parts.append(road_grade(grade))
+        conns.append(("drivetrain.grade", "road.grade"))
+        outputs["grade"] = "road.grade"
+    drv = parts[2]
+    return compose(parts, conns, {"a_ref": "driver.a_ref"}, outputs, states=CLOSED_LOOP_STATES, name="closed_loop",
+                   info={"gains": drv.info["gains"], "limits": limits})
 
 
 def cycle_inputs(t_cycle, v_cycle, dt: float | None = None):

@@ -92,14 +92,13 @@ def _system(p, formulation: str):
     matrix builders (:func:`model.modes.unified_batch` on a batch of one: the same equations and wiring,
     ~10x faster than the composition, which matters at hundreds of evaluations per fit; equal to
     ``model.unified`` to rounding, tested)."""
-    import control as ct
-
     from .modes import unified_batch
     from .statespace import INPUTS, STATES
+    from .system import linear
 
     A, B, C, D = unified_batch({k: np.array([float(v)]) for k, v in _values(p).items()}, formulation, _OUTPUTS)
-    return ct.ss(A[..., 0], B[..., 0], C[..., 0], D[..., 0], states=list(STATES), inputs=list(INPUTS),
-                 outputs=list(_OUTPUTS), name=f"unified_{formulation}")
+    return linear(A[..., 0], B[..., 0], C[..., 0], D[..., 0], states=STATES, inputs=INPUTS, outputs=_OUTPUTS,
+                  name=f"unified_{formulation}")
 
 
 def initial_state(p, u0, formulation: str = "paper", soc0: float | None = None, free: dict | None = None,

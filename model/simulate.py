@@ -37,7 +37,7 @@ import pandas as pd
 import scipy.integrate
 import scipy.optimize
 
-from .compose import is_linear
+from .system import System, as_system, is_linear
 from .parameters import show_value
 from .statespace import SIGNAL_UNITS
 from .zoh import _phi, _recurrence, _run, discretise, expm_balanced  # noqa: F401 (re-exported)
@@ -62,7 +62,7 @@ class Simulation:
     outputs: tuple[str, ...]
     meta: dict = field(default_factory=dict)
     #: the system simulated (for its declarations: energy terms, internal signals); not compared
-    system: object = field(default=None, repr=False, compare=False)
+    system: System | None = field(default=None, repr=False, compare=False)
 
     def signal(self, name: str) -> np.ndarray:
         """Any signal: a name of :meth:`__getitem__`, or a qualified subsystem signal such as
@@ -72,12 +72,15 @@ class Simulation:
         except KeyError:
             pass
         sys = self.system
-        rows = getattr(sys, "signal_rows", None)
-        if rows is not None and name in rows:
-            return np.hstack([self.x, self.u]) @ rows[name]
-        probe = getattr(sys, "probe", None)
-        if probe is not None and name in getattr(sys, "signals", ()):
-            return np.array([probe(tk, xk, uk)[name] for tk, xk, uk in zip(self.t, self.x, self.u)], dtype=float)
+        if sys is not None and name in sys.signals:
+            if sys.signal_rows is not None:
+                v = np.hstack([self.x, self.u]) @ sys.signal_rows[name]
+                if self.meta.get("deviation") is False:          # absolute values of a linearised system
+                    op = sys.info["operating_point"]
+                    v = v - np.concatenate([op["x"], op["u"]]) @ sys.signal_rows[name] + op["signals"][name]
+                return v
+            j = sys.signals.index(name)
+            return np.array([sys.signal_fn(tk, xk, uk)[j] for tk, xk, uk in zip(self.t, self.x, self.u)], dtype=float)
         raise KeyError(f"{name!r}: not a signal of this simulation; have "
                        f"{self.outputs + self.states + self.inputs + tuple(getattr(sys, 'signals', ()))}")
 
@@ -161,6 +164,7 @@ def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | Non
     those tolerances (module docstring).  Both return a :class:`Simulation` with the system's signal
     names, ``meta`` (plus, for nonlinear systems, the solver, its tolerances and its step counts).
     """
+    sys = as_system(sys)
     t, u, x0 = _check_args(sys, t, u, x0)
     if not is_linear(sys):
         return _simulate_nonlinear(sys, t, u, x0, meta, method, rtol, atol)
@@ -322,7 +326,7 @@ def _jacobians(fun, x: np.ndarray, u: np.ndarray, nout: int) -> tuple[np.ndarray
     return J[:, :n], J[:, n:]
 
 
-def linearize(sys, x_eq, u_eq, name: str | None = None) -> ct.StateSpace:
+def linearize(sys, x_eq, u_eq, name: str | None = None) -> System:
     """The LTI system ``d(dx)/dt = A dx + B du``, ``dy = C dx + D du`` of ``sys`` at ``(x_eq, u_eq)``,
     with the same state, input and output names (deviation variables).
 
@@ -331,7 +335,13 @@ def linearize(sys, x_eq, u_eq, name: str | None = None) -> ct.StateSpace:
     rounding for functions that accept complex numbers (so a nonlinear system with linear
     equations linearises *exactly* to its LTI twin), with central differences as the fallback.
     ``(x_eq, u_eq)`` need not be an equilibrium (then ``A dx + B du`` omits the drift ``f(x_eq, u_eq)``).
+
+    The result keeps ``sys``'s signal names, physics declarations and ``info``: every signal of
+    ``sys.signals`` gets its row (``d signal = row @ [dx; du]``, the Jacobian of the signals), and
+    ``info["operating_point"]`` holds ``x``, ``u`` and the signals' values at the point (absolute
+    signal = value + row @ [dx; du]).
     """
+    sys = as_system(sys)
     if is_linear(sys):
         return sys
     x_eq, u_eq = np.asarray(x_eq, float), np.asarray(u_eq, float)
@@ -339,8 +349,16 @@ def linearize(sys, x_eq, u_eq, name: str | None = None) -> ct.StateSpace:
         raise ValueError(f"x_eq, u_eq: shapes {x_eq.shape}, {u_eq.shape}, expected {(sys.nstates,)}, {(sys.ninputs,)}")
     A, B = _jacobians(lambda x, u: sys.dynamics(0.0, x, u), x_eq, u_eq, sys.nstates)
     C, D = _jacobians(lambda x, u: sys.output(0.0, x, u), x_eq, u_eq, sys.noutputs)
-    return ct.ss(A, B, C, D, states=list(sys.state_labels), inputs=list(sys.input_labels),
-                 outputs=list(sys.output_labels), name=name or f"{sys.name}_linearized")
+    lin = ct.ss(A, B, C, D, states=sys.state_labels, inputs=sys.input_labels, outputs=sys.output_labels,
+                name=name or f"{sys.name}_linearized")
+    rows, values = None, {}
+    if sys.signal_fn is not None and sys.signals:
+        Sx, Su = _jacobians(lambda x, u: sys.signal_fn(0.0, x, u), x_eq, u_eq, len(sys.signals))
+        rows = {q: np.concatenate([Sx[i], Su[i]]) for i, q in enumerate(sys.signals)}
+        values = dict(zip(sys.signals, np.asarray(sys.signal_fn(0.0, x_eq, u_eq), float).tolist()))
+    op = {"x": x_eq.tolist(), "u": u_eq.tolist(), "signals": values}
+    return System(ct=lin, physics=sys.physics, signals=tuple(rows or ()), signal_rows=rows, parts=sys.parts,
+                  info={**sys.info, "operating_point": op})
 
 
 def integrator_states(sys, x=None, u=None) -> list[int]:
@@ -348,19 +366,21 @@ def integrator_states(sys, x=None, u=None) -> list[int]:
 
     For a nonlinear system, of its linearisation at ``(x, u)`` (default: zeros).
     """
+    sys = as_system(sys)
     if not is_linear(sys):
         sys = linearize(sys, np.zeros(sys.nstates) if x is None else x, np.zeros(sys.ninputs) if u is None else u)
     A = np.asarray(sys.A, float)
     return [j for j in range(A.shape[1]) if not np.any(A[:, j])]
 
 
-def equilibrium(sys: ct.StateSpace, u: np.ndarray, integrators: dict[str, float] | None = None) -> tuple[np.ndarray, dict[str, float]]:
+def equilibrium(sys: System, u: np.ndarray, integrators: dict[str, float] | None = None) -> tuple[np.ndarray, dict[str, float]]:
     """Equilibrium of the states that are not pure integrators, for constant inputs ``u``.
 
     Pure integrators (SOC) have no equilibrium under load; they are held at the values given in
     ``integrators`` (default 0) and their constant drift rate ``d/dt`` is returned.
     Returns ``(x_eq, drift)`` with ``drift = {state: rate per second}``.
     """
+    sys = as_system(sys)
     if not is_linear(sys):
         return _equilibrium_nonlinear(sys, u, integrators)
     A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)

@@ -36,6 +36,7 @@ import numpy as np
 from . import subsystems
 from .subsystems import FORMULATIONS, _check_formulation
 from .compose import compose
+from .system import System
 from .parameters import Parameters
 
 __all__ = [
@@ -60,24 +61,21 @@ EXTRA_OUTPUT_SIGNALS = {"Vterm": "battery.Vterm", "Te": "drivetrain.Te"}
 
 
 @functools.lru_cache(maxsize=256)
-def _unified(p: Parameters, formulation: str, extended: bool) -> ct.StateSpace:
+def _unified(p: Parameters, formulation: str, extended: bool) -> System:
     _check_formulation(formulation)
     outputs = dict(UNIFIED_OUTPUTS, **(EXTRA_OUTPUT_SIGNALS if extended else {}))
     return compose([subsystems.battery(p, formulation), subsystems.drivetrain(p)], UNIFIED_CONNECTIONS,
                    UNIFIED_INPUTS, outputs, states=STATES, name=f"unified_{formulation}")
 
 
-def _copy(sys: ct.StateSpace, name: str | None = None) -> ct.StateSpace:
-    """A fresh ``StateSpace`` (callers may keep or alter it) with the composition's bookkeeping."""
-    out = ct.ss(sys.A, sys.B, sys.C, sys.D, states=list(sys.state_labels), inputs=list(sys.input_labels),
-                outputs=list(sys.output_labels), name=name or sys.name)
-    for attr in ("physics", "signals", "signal_rows", "parts", "formulation"):
-        if hasattr(sys, attr):
-            setattr(out, attr, getattr(sys, attr))
-    return out
+def _copy(sys: System, name: str | None = None, **info) -> System:
+    """A fresh ``StateSpace`` inside (callers may keep or alter it), the composition's declarations kept."""
+    fresh = ct.ss(sys.A, sys.B, sys.C, sys.D, states=sys.state_labels, inputs=sys.input_labels,
+                  outputs=sys.output_labels, name=name or sys.name)
+    return sys.replace(ct=fresh, info_update=info)
 
 
-def unified(p: Parameters, formulation: str = "paper", extended: bool = False) -> ct.StateSpace:
+def unified(p: Parameters, formulation: str = "paper", extended: bool = False) -> System:
     """The unified 4th-order model: :func:`model.subsystems.battery` and :func:`model.subsystems.drivetrain`
     joined by ``Va = Vterm`` and ``iL = ia`` (:func:`model.compose.compose`).
 
@@ -86,9 +84,7 @@ def unified(p: Parameters, formulation: str = "paper", extended: bool = False) -
     ``Te = Kt ia`` [N m].  Battery and mechanical *power* are products of signals, not linear
     outputs: see :mod:`model.energy`, which reads the subsystems' declarations (``sys.physics``).
     """
-    sys = _copy(_unified(p, formulation, bool(extended)))
-    sys.formulation = formulation
-    return sys
+    return _copy(_unified(p, formulation, bool(extended)), formulation=formulation)
 
 
 def unified_matrices(p: Parameters, formulation: str = "paper") -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +101,7 @@ def terminal_voltage_row(p: Parameters, formulation: str = "paper") -> tuple[np.
 
 
 @functools.lru_cache(maxsize=256)
-def _drivetrain_only(p: Parameters, include_Rs: bool) -> ct.StateSpace:
+def _drivetrain_only(p: Parameters, include_Rs: bool) -> System:
     return compose([subsystems.source(p, include_Rs), subsystems.drivetrain(p)],
                    [("drivetrain.Va", "source.Vterm"), ("source.iL", "drivetrain.ia")],
                    {"Voc": "source.Voc", "T_load": "drivetrain.T_load"},
@@ -113,7 +109,7 @@ def _drivetrain_only(p: Parameters, include_Rs: bool) -> ct.StateSpace:
                    name="drivetrain_with_Rs" if include_Rs else "drivetrain_only")
 
 
-def drivetrain_only(p: Parameters, include_Rs: bool = False) -> ct.StateSpace:
+def drivetrain_only(p: Parameters, include_Rs: bool = False) -> System:
     """The two-state drivetrain of Section 4.3.1 fed by an ideal voltage source: the same
     :func:`model.subsystems.drivetrain` as in :func:`unified`, joined to :func:`model.subsystems.source`.
 
@@ -126,7 +122,7 @@ def drivetrain_only(p: Parameters, include_Rs: bool = False) -> ct.StateSpace:
     return _copy(_drivetrain_only(p, bool(include_Rs)))
 
 
-def battery_only(p: Parameters, formulation: str = "paper") -> ct.StateSpace:
+def battery_only(p: Parameters, formulation: str = "paper") -> System:
     """Thevenin battery with SOC (Section 4.3.2) driven by a load current ``iL`` [A]:
     :func:`model.subsystems.battery` on its own (named ``battery_<formulation>``).
 

@@ -1,7 +1,7 @@
 """The physical subsystems, each owning its equations once, as python-control systems with named signals.
 
-Every factory returns a python-control system (``StateSpace`` for the linear parts,
-``NonlinearIOSystem`` for :func:`nonlinear_battery`) whose ``physics`` attribute
+Every factory returns a :class:`model.system.System` (around a ``StateSpace`` for the linear parts,
+a ``NonlinearIOSystem`` for :func:`nonlinear_battery` and :func:`vehicle_drivetrain`) whose ``physics``
 (:class:`model.physics.Physics`) declares its power flows and stored energies in its own signal
 names.  :func:`model.compose.compose` joins them by signal name; :func:`model.statespace.unified`
 is ``battery`` + ``drivetrain`` with ``Va = Vterm`` and ``iL = ia``.
@@ -32,11 +32,11 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 
-import control as ct
 import numpy as np
 
 from .parameters import ParameterWarning, Parameters, show_value
 from .physics import Physics, Term
+from .system import System, linear, nonlinear
 
 __all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "vehicle_drivetrain", "battery_matrices",
            "drivetrain_matrices",
@@ -105,14 +105,12 @@ def battery_matrices(b, formulation: str = "paper") -> tuple[np.ndarray, np.ndar
     return A, B, C, D
 
 
-def battery(p: Parameters, formulation: str = "paper") -> ct.StateSpace:
+def battery(p: Parameters, formulation: str = "paper") -> System:
     """The Thevenin battery with SOC (paper Section 4.3.2), linear, driven by its load current ``iL``."""
     A, B, C, D = battery_matrices(p.battery, formulation)
     states, inputs, outputs = BATTERY_SIGNALS
-    sys = ct.ss(A, B, C, D, states=list(states), inputs=list(inputs), outputs=list(outputs), name="battery")
-    sys.physics = _battery_physics(p, formulation)
-    sys.formulation = formulation
-    return sys
+    return linear(A, B, C, D, states=states, inputs=inputs, outputs=outputs, name="battery",
+                  physics=_battery_physics(p, formulation), info={"formulation": formulation})
 
 
 def drivetrain_matrices(d) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -128,7 +126,7 @@ def drivetrain_matrices(d) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return A, B, C, D
 
 
-def drivetrain(p: Parameters) -> ct.StateSpace:
+def drivetrain(p: Parameters) -> System:
     """The DC-equivalent PMSM drivetrain (paper Section 4.3.1) fed by its armature voltage ``Va``.
 
     Warns (:class:`model.parameters.ParameterWarning`) when ``Kt != Kv``: the model then creates or
@@ -140,9 +138,8 @@ def drivetrain(p: Parameters) -> ct.StateSpace:
                       "(Kv - Kt) ia wm (booked as coupling in the energy balance)", ParameterWarning, stacklevel=2)
     A, B, C, D = drivetrain_matrices(d)
     states, inputs, outputs = DRIVETRAIN_SIGNALS
-    sys = ct.ss(A, B, C, D, states=list(states), inputs=list(inputs), outputs=list(outputs), name="drivetrain")
-    sys.physics = _drivetrain_physics(d, d.Jeq)
-    return sys
+    return linear(A, B, C, D, states=states, inputs=inputs, outputs=outputs, name="drivetrain",
+                  physics=_drivetrain_physics(d, d.Jeq))
 
 
 def _drivetrain_physics(d, J: float, road: bool = False) -> Physics:
@@ -161,20 +158,19 @@ def _drivetrain_physics(d, J: float, road: bool = False) -> Physics:
     return Physics(terms=terms, stores={"La": {("ia", "ia"): d.La / 2}, "Jeq": {("wm", "wm"): J / 2}})
 
 
-def source(p: Parameters, include_Rs: bool = False) -> ct.StateSpace:
+def source(p: Parameters, include_Rs: bool = False) -> System:
     """A battery without dynamics: ``Vterm = Voc`` (ideal) or ``Voc - Rs iL`` (stiff, ``include_Rs``)."""
     R = p.battery.Rs if include_Rs else 0.0
-    sys = ct.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.array([[1.0, -R]]), inputs=["Voc", "iL"],
-                outputs=["Vterm"], name="source")
-    sys.physics = Physics(terms={
+    physics = Physics(terms={
         "source": Term("source", {("Voc", "iL"): 1.0}, "out of the ideal source, Voc iL"),
         "Rs": Term("sink", {("iL", "iL"): R}, "Joule loss in the series resistance"),
         "battery": Term("port", {("Vterm", "iL"): 1.0}, "at the terminals, Vterm iL", port_input="iL", direction=+1)})
-    return sys
+    return linear(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.array([[1.0, -R]]), states=[],
+                  inputs=["Voc", "iL"], outputs=["Vterm"], name="source", physics=physics)
 
 
 def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
-                      ocv: Callable[[float], float] | None = None) -> ct.NonlinearIOSystem:
+                      ocv: Callable[[float], float] | None = None) -> System:
     """The Thevenin battery as a ``NonlinearIOSystem``, optionally with an open-circuit-voltage curve.
 
     ``ocv=None``: the open-circuit voltage is the input ``Voc`` and the equations are exactly
@@ -194,25 +190,26 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
             return x[0], x[1], u[0], u[1]
         return x[0], x[1], ocv(x[1]), u[0]
 
-    def rhs(t, x, u, params=None):
+    def rhs(t, x, u):
         Vc, SOC, E, iL = split(x, u)
         dVc = (E - Vc) / tau_th - iL / Cth if paper else iL / Cth - Vc / tau_th
         return np.array([dVc, -iL / Qnom])
 
-    def out(t, x, u, params=None):
+    def out(t, x, u):
         Vc, SOC, E, iL = split(x, u)
         Vterm = Vc - Rs * iL if paper else E - Vc - Rs * iL
         return np.array([Vc, SOC, Vterm] + ([] if ocv is None else [E]))
 
     inputs = ["Voc", "iL"] if ocv is None else ["iL"]
     outputs = ["Vc", "SOC", "Vterm"] + ([] if ocv is None else ["OCV"])
-    sys = ct.nlsys(rhs, out, states=["Vc", "SOC"], inputs=inputs, outputs=outputs, name="battery")
-    sys.physics = _battery_physics(p, formulation, voc="Voc" if ocv is None else "OCV", conditioned=False)
-    sys.formulation = formulation
-    return sys
+    # OCV(SOC) reads the state only: the loop through a driver that uses it has no algebraic part
+    feedthrough = {"Vterm": inputs, **({} if ocv is None else {"OCV": ()})}
+    return nonlinear(rhs, out, states=["Vc", "SOC"], inputs=inputs, outputs=outputs, name="battery",
+                     physics=_battery_physics(p, formulation, voc="Voc" if ocv is None else "OCV", conditioned=False),
+                     feedthrough=feedthrough, info={"formulation": formulation})
 
 
-def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> ct.NonlinearIOSystem:
+def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> System:
     """The drivetrain driving a road vehicle (:class:`model.vehicle.Vehicle`): nonlinear road load.
 
     States ``[ia, wm]``, inputs ``[Va, T_load]``, outputs ``[ia, wm, Te, T_road]``::
@@ -243,16 +240,16 @@ def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> ct.
         def road(wm, u):
             return vehicle.load_torque(k * wm)
 
-    def rhs(t, x, u, params=None):
+    def rhs(t, x, u):
         ia, wm = x[0], x[1]
         return np.array([(u[0] - d.Ra * ia - d.Kv * wm) / d.La,
                          (d.Kt * ia - d.Beq * wm - road(wm, u) - u[1]) / J])
 
-    def out(t, x, u, params=None):
+    def out(t, x, u):
         return np.array([x[0], x[1], d.Kt * x[0], road(x[1], u)])
 
     inputs = ["Va", "T_load"] + (["grade"] if grade_input else [])
-    sys = ct.nlsys(rhs, out, states=["ia", "wm"], inputs=inputs, outputs=["ia", "wm", "Te", "T_road"],
-                   name="drivetrain")
-    sys.physics = _drivetrain_physics(d, J, road=True)
-    return sys
+    return nonlinear(rhs, out, states=["ia", "wm"], inputs=inputs, outputs=["ia", "wm", "Te", "T_road"],
+                     name="drivetrain", physics=_drivetrain_physics(d, J, road=True),
+                     feedthrough={"Te": (), "T_road": ["grade"] if grade_input else ()},
+                     info={"vehicle": vehicle})

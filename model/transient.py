@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import math
 
-import control as ct
 import numpy as np
 import scipy.optimize
 
@@ -49,6 +48,7 @@ from .modes import ORIGIN_TOL
 from .simulate import Simulation, equilibrium, simulate, step_inputs, time_grid
 from .zoh import discretise
 from .statespace import INPUTS
+from .system import System, is_linear
 
 __all__ = ["step_metrics", "rise_time", "load_step_response", "step_overshoot_pct", "SETTLING_BAND", "RISE_SHARE",
            "RISE_POINTS_PER_DECADE", "OVERSHOOT_POINTS_PER_DECADE"]
@@ -119,7 +119,7 @@ def _equilibrium_metrics(sim: Simulation, k0: int) -> dict[str, float]:
         return {}
     held = {name: float(sim.x[k0, j]) for j, name in enumerate(sim.states)}
     x_eq, _ = equilibrium(sys, sim.u[-1], held)
-    if isinstance(sys, ct.StateSpace):
+    if is_linear(sys):
         y_eq = np.asarray(sys.C, float) @ x_eq + np.asarray(sys.D, float) @ sim.u[-1]
     else:
         y_eq = np.asarray(sys.output(float(sim.t[-1]), x_eq, sim.u[-1]), float)
@@ -138,7 +138,7 @@ def _equilibrium_metrics(sim: Simulation, k0: int) -> dict[str, float]:
     return out
 
 
-def _output_row(sys: ct.StateSpace, output: str) -> tuple[np.ndarray, np.ndarray]:
+def _output_row(sys: System, output: str) -> tuple[np.ndarray, np.ndarray]:
     """``(c, d)`` with ``output = c @ x + d @ u``: an output of ``sys``, else one of its states."""
     if output in sys.output_labels:
         k = list(sys.output_labels).index(output)
@@ -149,7 +149,7 @@ def _output_row(sys: ct.StateSpace, output: str) -> tuple[np.ndarray, np.ndarray
     raise KeyError(f"{output!r}: not an output or state of {sys.name}")
 
 
-def rise_time(sys: ct.StateSpace, u_before: np.ndarray, u_after: np.ndarray, output: str,
+def rise_time(sys: System, u_before: np.ndarray, u_after: np.ndarray, output: str,
               share: float = RISE_SHARE, integrators: dict[str, float] | None = None,
               points_per_decade: int = RISE_POINTS_PER_DECADE) -> float:
     """Rise time [s] of ``output`` after the inputs step from ``u_before`` to ``u_after`` at t = 0.
@@ -208,7 +208,7 @@ def _input_step(sys, u_before, u_after, output: str, integrators, points_per_dec
     return t, (y - y0) / change, x0, u1, c, d, y0, change
 
 
-def load_step_response(sys: ct.StateSpace, *, Voc: float, T_before: float, T_after: float, t_step: float,
+def load_step_response(sys: System, *, Voc: float, T_before: float, T_after: float, t_step: float,
                        horizon: float, dt: float, x0: np.ndarray | None = None,
                        integrators: dict[str, float] | None = None, meta: dict | None = None) -> Simulation:
     """The load-torque step ``T_before -> T_after`` [N m] at ``t_step`` [s] at constant ``Voc`` [V],

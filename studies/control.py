@@ -310,7 +310,7 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     write_logs(_plain(runs[("saturation", "pi", True)]), p, None, "control_saturation", outputs["mcap_saturation"],
                outputs["rrd_saturation"],
                settings={**s, **logged, "evaluated_on": "unified", "anti_windup": True,
-                         "simulation": "nonlinear closed loop (model.control.fast_closed_loop), Radau"},
+                         "simulation": "nonlinear closed loop (model.control.closed_loop), Radau"},
                config_text=config_text)
 
 

@@ -187,26 +187,8 @@ def test_unified_lqr_excludes_soc_and_feeds_back_only_what_the_plant_has():
     dsg = _design("lqr", "unified", "measured")
     assert dsg.extra["states"] == ["Vc", "ia", "wm", "Vf", "xi"]
     sys = mc.closed_loop(P, dsg, "drivetrain_only")
-    assert set(sys.feedback) == {"ia", "wm", "Vf"}                 # no Vc on the ideal DC link
-    assert set(mc.closed_loop(P, dsg, "unified").feedback) == {"Vc", "ia", "wm", "Vf"}
-
-
-# ---------------------------------------------------------------------------- the composed loop
-@pytest.mark.parametrize("kind", mc.DESIGNS)
-@pytest.mark.parametrize("rule", mc.DUTY_RULES)
-@pytest.mark.parametrize("plant", mc.PLANTS)
-def test_fast_evaluator_equals_the_composition(kind, rule, plant):
-    rng = np.random.default_rng(7)
-    dsg = _design(kind, "unified", rule)
-    for broken in (False, True):
-        sys = mc.closed_loop(P, dsg, plant, break_loop=broken)
-        fast = mc.fast_closed_loop(sys)
-        x0, u0 = mc.equilibrium(P, fast, W0, T0)
-        for _ in range(3):
-            x = x0 * (1 + 0.05 * rng.standard_normal(x0.size))
-            u = u0 + 0.1 * rng.standard_normal(u0.size)
-            np.testing.assert_allclose(fast.dynamics(0, x, u), sys.dynamics(0, x, u), rtol=1e-12, atol=1e-9)
-            np.testing.assert_allclose(fast.output(0, x, u), sys.output(0, x, u), rtol=1e-12, atol=1e-9)
+    assert set(sys.info["feedback"]) == {"ia", "wm", "Vf"}         # no Vc on the ideal DC link
+    assert set(mc.closed_loop(P, dsg, "unified").info["feedback"]) == {"Vc", "ia", "wm", "Vf"}
 
 
 @pytest.mark.parametrize("kind", mc.DESIGNS)

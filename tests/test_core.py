@@ -40,10 +40,11 @@ def _step(sys, p, horizon=4.0, dt=1e-3, T0=20.0, T1=70.0, t_step=0.5):
 
 
 # ------------------------------------------------------------------------------ subsystems
-def test_subsystems_are_python_control_systems_with_named_signals(paper_params):
+def test_subsystems_are_systems_around_python_control_ones_with_named_signals(paper_params):
     bat = model.battery(paper_params, "paper")
     dt = model.drivetrain(paper_params)
-    assert isinstance(bat, ct.StateSpace) and isinstance(dt, ct.StateSpace)
+    assert isinstance(bat, model.System) and isinstance(dt, model.System)
+    assert isinstance(bat.ct, ct.StateSpace) and isinstance(dt.ct, ct.StateSpace) and bat.is_linear
     assert bat.input_labels == ["Voc", "iL"] and {"Vterm", "Vc", "SOC"} <= set(bat.output_labels)
     assert dt.input_labels == ["Va", "T_load"] and {"ia", "wm", "Te"} <= set(dt.output_labels)
     # the drivetrain's equations: La dia/dt = Va - Ra ia - Kv wm, Jeq dwm/dt = Kt ia - Beq wm - T_load
@@ -57,7 +58,7 @@ def test_plain_interconnect_of_the_subsystems_is_the_unified_model(paper_params,
     """A user joining the subsystems with python-control alone gets the paper's model (state order aside)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sys = ct.interconnect([model.battery(paper_params, formulation), model.drivetrain(paper_params)],
+        sys = ct.interconnect([model.battery(paper_params, formulation).ct, model.drivetrain(paper_params).ct],
                               connections=[list(c) for c in UNIFIED_CONNECTIONS], inplist=list(UNIFIED_INPUTS.values()),
                               outlist=["battery.Vc", "drivetrain.ia", "drivetrain.wm", "battery.SOC"])
     A0, B0 = fig3_matrices(paper_params, formulation)
@@ -102,7 +103,7 @@ def test_composition_keeps_every_subsystem_signal(paper_params):
 @pytest.mark.parametrize("point", [(0.0, 0.0, 0.0, 1.0), (390.0, 120.0, 300.0, 0.7)])
 def test_nonlinear_battery_with_constant_parameters_linearises_to_the_unified_model(paper_params, formulation, point):
     nl = _nonlinear_unified(paper_params, formulation)
-    assert not isinstance(nl, ct.StateSpace)
+    assert not nl.is_linear and isinstance(nl.ct, ct.NonlinearIOSystem)
     lin = model.linearize(nl, np.array(point), np.array([VOC, 25.0]))
     ref = model.unified(paper_params, formulation, extended=True)
     for m in "ABCD":

@@ -26,20 +26,6 @@ def bolt():
     return study.vehicle_parts("bolt")
 
 
-def test_fast_plant_equals_the_composed_one(bolt):
-    p, veh, pack, lim = bolt
-    rng = np.random.default_rng(3)
-    for formulation in ("paper", "thevenin"):
-        for ocv in (None, lv.scaled_curve(pack, 0.6, 130.0)):
-            fast = lv.vehicle_plant(p, veh, ocv, formulation)
-            ref = fast.composed
-            for _ in range(10):
-                x = np.array([rng.uniform(100, 140), rng.uniform(-200, 900), rng.uniform(1, 600), rng.uniform(0.05, 1)])
-                u = np.array([rng.uniform(100, 140), rng.uniform(-50, 300)]) if ocv is None else rng.uniform(-50, 300, 1)
-                np.testing.assert_allclose(fast.dynamics(0.0, x, u), ref.dynamics(0.0, x, u), rtol=1e-13, atol=1e-10)
-                np.testing.assert_allclose(fast.output(0.0, x, u), ref.output(0.0, x, u), rtol=1e-13, atol=1e-10)
-
-
 @pytest.mark.parametrize("formulation", ["paper", "thevenin"])
 @pytest.mark.parametrize("v_kmh, soc, load_pct", [(50.0, 0.8, 0.0), (30.0, 0.2, 50.0), (80.0, 0.5, 20.0)])
 def test_flat_jacobian_is_the_papers_and_the_curve_adds_one_entry(parts, formulation, v_kmh, soc, load_pct):

@@ -193,7 +193,7 @@ def test_python_control_bandwidth_is_fooled_by_the_soc_integrator(paper_params, 
     """The pitfall model.bandwidth exists for: python-control 0.10's dcgain() of any channel of the
     4-state model is nan (A is singular), and bandwidth() then returns inf (or nan) silently."""
     sys = model.unified(paper_params, formulation)
-    g = sys["wm", "Voc"]
+    g = sys.ct["wm", "Voc"]
     with np.errstate(all="ignore"):
         assert np.isnan(ct.dcgain(g))
         bw = ct.bandwidth(g)
@@ -291,7 +291,7 @@ def test_frequency_response_matches_python_control_away_from_dc(paper_params, fo
     for u in model.INPUTS:
         for y in model.STATES:
             fr = model.frequency_response(sys, u, y, OMEGAS)
-            ref = np.array([sys(1j * w)[model.STATES.index(y), model.INPUTS.index(u)] for w in OMEGAS])
+            ref = np.array([sys.ct(1j * w)[model.STATES.index(y), model.INPUTS.index(u)] for w in OMEGAS])
             np.testing.assert_allclose(fr["magnitude"], np.abs(ref), rtol=1e-9, atol=1e-300)
 
 

@@ -31,17 +31,6 @@ def test_inverter_power_balance_and_duty_limit():
         assert V * idc == pytest.approx(Va * i, rel=1e-14)       # lossless: DC power = AC power
 
 
-def test_fast_loop_equals_the_composed_one(bolt):
-    fast, ref = bolt.system, bolt.system.composed
-    rng = np.random.default_rng(2)
-    for _ in range(20):
-        x = np.array([rng.uniform(-2, 2), rng.uniform(0.1, 1.0), rng.uniform(-300, 300), rng.uniform(0, 900),
-                      rng.uniform(0, 30), rng.uniform(-300, 300), rng.uniform(-50, 50)])
-        u = np.array([rng.uniform(-3, 3)])
-        np.testing.assert_allclose(fast.dynamics(0.0, x, u), ref.dynamics(0.0, x, u), rtol=1e-13, atol=1e-12)
-        np.testing.assert_allclose(fast.output(0.0, x, u), ref.output(0.0, x, u), rtol=1e-13, atol=1e-12)
-
-
 def test_tuning_rule():
     g = plant.tuning(La=1e-4, Ra=5e-3, J=3.0)
     assert g["wc_i"] == pytest.approx(500.0) and g["Kp_i"] / g["Ki_i"] == pytest.approx(1e-4 / 5e-3)
@@ -154,19 +143,22 @@ def test_a_constant_grade_climb_costs_m_g_h_at_the_wheels(bolt):
     assert mc["speed_error_max_m_s"] < 0.5 and abs(climb["v_ref"][-1] - veh.vehicle_speed(climb["wm"][-1])) < 1e-3
 
 
-def test_graded_fast_loop_equals_the_composed_one(bolt):
+def test_the_graded_loop_reads_the_grade_at_the_time_of_the_evaluation(bolt):
     grade = plant.CycleGrade([0.0, 10.0, 20.0], [0.0, 0.08, -0.03])
-    fast = dc.graded_system(bolt, [0.0, 10.0, 20.0], [0.0, 0.08, -0.03])
-    ref = fast.composed
+    graded = dc.graded_system(bolt, [0.0, 10.0, 20.0], [0.0, 0.08, -0.03])
     rng = np.random.default_rng(4)
+    names = graded.output_labels
     for _ in range(10):
         tk = rng.uniform(-1, 21)
         x = np.array([rng.uniform(-2, 2), rng.uniform(0.1, 1.0), rng.uniform(-300, 300), rng.uniform(0, 900),
                       rng.uniform(0, 30), rng.uniform(-300, 300), rng.uniform(-50, 50)])
         u = np.array([rng.uniform(-3, 3)])
-        ug = np.array([u[0], grade(tk)])
-        np.testing.assert_allclose(fast.dynamics(tk, x, u), ref.dynamics(tk, x, ug), rtol=1e-13, atol=1e-12)
-        np.testing.assert_allclose(fast.output(tk, x, u), ref.output(tk, x, ug), rtol=1e-13, atol=1e-12)
+        y = graded.output(tk, x, u)
+        assert y[names.index("grade")] == grade(tk)
+        # the road load at that grade: the vehicle's own formula (drag, rolling, grade; transmission losses)
+        road = plant.SmoothedRoad(bolt.vehicle, 0.02).load_torque(bolt.vehicle.wheel_radius / bolt.vehicle.gear_ratio
+                                                                  * x[3], grade(tk))
+        assert y[names.index("T_road")] == pytest.approx(road, rel=1e-14)
     assert grade(5.0) == pytest.approx(0.04) and grade(15.0) == pytest.approx(0.025) and grade(30.0) == -0.03
 
 

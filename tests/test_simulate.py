@@ -509,7 +509,7 @@ def test_agrees_with_forced_response_on_a_long_horizon(paper_params):
                   1000, axis=0)[:t.size]
     x0 = model.initial_state_vector(paper_params)
     sim = model.simulate(sys, t, u, x0)
-    ref = ct.forced_response(ct.c2d(sys, 1e-4, "zoh"), T=t, U=u.T, X0=x0)
+    ref = ct.forced_response(ct.c2d(sys.ct, 1e-4, "zoh"), T=t, U=u.T, X0=x0)
     for got, want in ((sim.x, ref.states.T), (sim.y, ref.outputs.T)):
         err = np.max(np.abs(got - want), axis=0) / np.max(np.abs(want), axis=0)
         assert np.all(err < 1e-9), err
@@ -586,7 +586,7 @@ def test_a_stretch_radau_cannot_solve_falls_back_to_bdf_and_is_recorded():
         d = mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", mc.with_defaults({}))
         sys = mc.closed_loop(p, d, "unified", anti_windup=True)
         x0, u0 = mc.equilibrium(p, sys, 370.0, 50.0)
-    fast = mc.fast_closed_loop(sys)
+    fast = sys
     t = time_grid(4.0, 0.002, [0.1, 1.1])
     u = np.tile(u0, (t.size, 1))
     u[(t >= 0.1) & (t < 1.1), 1] = 800.0
