@@ -255,7 +255,7 @@ class Wiring:
                     partial = (i, can)
             step = ready or partial
             if step is None:
-                left = sorted(q for q, s in self.slot.items() if s in need - known and s in owner)
+                left = sorted(f"{self.parts[owner[s][0]].name}.{owner[s][1]}" for s in need - known if s in owner)
                 raise ValueError(f"the interconnection has an algebraic loop through {left}: no output in it "
                                  "can be evaluated first; break it with a state, or declare the part's "
                                  "feedthrough (model.system.nonlinear)")

@@ -203,7 +203,7 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
     inputs = ["Voc", "iL"] if ocv is None else ["iL"]
     outputs = ["Vc", "SOC", "Vterm"] + ([] if ocv is None else ["OCV"])
     # OCV(SOC) reads the state only: the loop through a driver that uses it has no algebraic part
-    feedthrough = {"Vterm": inputs, **({} if ocv is None else {"OCV": ()})}
+    feedthrough = {"Vterm": ["iL"] if paper else inputs, **({} if ocv is None else {"OCV": ()})}
     return nonlinear(rhs, out, states=["Vc", "SOC"], inputs=inputs, outputs=outputs, name="battery",
                      physics=_battery_physics(p, formulation, voc="Voc" if ocv is None else "OCV", conditioned=False),
                      feedthrough=feedthrough, info={"formulation": formulation})
