@@ -47,7 +47,7 @@ import pandas as pd
 from .parameters import Parameters
 from .physics import Physics
 from .simulate import Simulation, is_linear
-from .zoh import expm_balanced
+from .zoh import expm_balanced, running_sum
 from .statespace import FORMULATIONS, INPUTS, STATES, unified, unified_matrices
 
 __all__ = ["power_forms", "storage_forms", "powers", "energies", "energy_balance", "charge_drawn", "BALANCE_SOURCES",
@@ -357,5 +357,6 @@ def capacity(sim_or_sys) -> float:
 
 
 def _cumsum(steps: np.ndarray) -> np.ndarray:
-    """Running sum from 0 in extended precision (float64 round-off grows with the step count)."""
-    return np.concatenate([[0.0], np.cumsum(steps.astype(np.longdouble)).astype(float)])
+    """Running sum from 0 in extended precision (float64 round-off grows with the step count):
+    ``np.longdouble`` or compensated float64, as :func:`model.zoh.running_sum` chooses."""
+    return running_sum(steps)

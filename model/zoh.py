@@ -1,12 +1,89 @@
 """Exact zero-order-hold kernels of :func:`model.simulate`: the discretisation and the vectorised
-block recurrence that propagates it (no file, no system objects: arrays in, arrays out)."""
+block recurrence that propagates it (no file, no system objects: arrays in, arrays out).
+
+Precision, and the two arithmetics
+----------------------------------
+:func:`_run` writes every sample as one float64 dot product on top of a block start, so rounding
+does not accumulate along a run in float64; what must be carried beyond float64 is small: the
+powers ``Ad^j`` that the block matrices are built from (the block starts obey the same recurrence
+with ``Ad^16``, then ``Ad^256``, ...: a power of ``Ad`` computed by ``j`` float64 products carries
+~``j`` eps relative in the slow rows, where a mode of ``Rth Cth = 200 s`` and the SOC integrator do
+not decay within 1e6 steps of 1e-4 s), the short loop at the bottom of the recursion, and a run's
+end state.  Measured on the 1e6-step run of ``benchmarks/simulate.py`` with those three in plain
+float64: 2.4e-12 (``Vc``) and 1.4e-12 (SOC) of the state's excursion, against ~1e-16 with them
+carried in extended precision.  Two ways to carry them, chosen at each call:
+
+* ``np.longdouble`` where it is the x87 80-bit format (64-bit mantissa in hardware: x86_64 Linux
+  and macOS on Intel).  This is the default there; its output is the one the golden tables and the
+  byte-identical reproducibility runs were made with.
+* Double-double arithmetic in float64 alone everywhere else: where ``np.longdouble`` is plain
+  float64 (Windows, macOS arm64) or software binary128 (aarch64 Linux: exact enough, but each
+  operation a library call), or when forced by the environment variable ``EV_FLOAT64_ONLY=1`` or
+  by setting ``model.zoh.FLOAT64_ONLY = True`` (the setting wins over the variable; ``None``, the
+  default, leaves it to the variable; both are read at every call, so a test can switch).
+  :func:`extended_precision` says which one a call would use.
+
+Double-double (Dekker 1971; Knuth's TwoSum): a value is an unevaluated sum ``hi + lo`` of two
+float64 with ``|lo| <= ulp(hi) / 2`` (~106 bits).  ``TwoSum`` and ``TwoProd`` (Dekker's split by
+``2^27 + 1``: numpy has no fused multiply-add) return a float64 result and its rounding error
+exactly, so a matrix product of inner dimension ``k`` is accurate to ~``(k + 2) eps^2`` of the sum
+of its terms' magnitudes (valid away from overflow and underflow: ``|x| < 1e290`` and products
+above 1e-290, far from the model's values).  Rounding ``hi + lo`` to float64 is ``hi``, so every
+entry of the block matrices is the float64 nearest the exact value (to within an ulp), as with
+``np.longdouble``: the two arithmetics run the same recurrence with the same float64 ``Ad`` and
+agree to a few eps of each state's excursion (``tests/test_precision.py`` measures and bounds
+it).  The error bound of the double-double path over ``N`` steps: the powers up to ``Ad^(16^k)``,
+``16^k <= N``, each from the level below by four products, carry ~``N (n + 3) eps^2`` relative
+(~1e-25 at ``N = 1e6``), far below float64 rounding; each sample is then one dot product of ``L m + n + 1`` float64 terms on a block start that has
+passed ``log16 N`` such products, so its error is a few eps of the terms' magnitudes, whatever
+``N``.  Powers are built by doubling (``Ad^(j+i) = Ad^i Ad^j``: four batched products for 16
+powers), the sums ``sum_{k<j} Ad^k c`` as the last column of the powers of ``[[Ad, c], [0, 1]]``.
+The bottom loop runs in double-double too, for at most :data:`DD_BASE` steps (a double-double
+step is ~40 numpy calls: the recursion goes one level deeper instead of looping 512 times).
+
+Not chosen: compensated (Kahan) summation of a step-by-step loop (a Python loop of 1e6 steps takes
+seconds; the blocked scheme needs the extra precision only in O(16 log N) small matrix
+operations); the increment form ``s[k+1] = s[k] + ((Ad - I) s[k] + d[k])`` with ``Ad - I = Phi1 A``
+(more faithful to the exact exponential, whose float64 rounding ``Ad`` already differs from, but
+a different recurrence from the ``np.longdouble`` path's, so the two paths could not be checked
+against each other to rounding level, and the default output would move).
+
+:func:`running_sum` is the running sum that :mod:`model.energy` integrates power and charge with,
+under the same switch: ``np.cumsum`` in ``np.longdouble``, or float64 ``np.cumsum`` corrected by
+the exactly computed rounding error of each of its additions (TwoSum; the corrections telescope,
+so it holds however ``np.cumsum`` associates): within an ulp of the exact sum plus ``N eps^2`` of
+the sum of magnitudes.
+"""
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import scipy.linalg
 
-__all__ = ["discretise", "expm_balanced", "RUN_BLOCK", "BASE"]
+__all__ = ["discretise", "expm_balanced", "running_sum", "extended_precision", "FLOAT64_ONLY", "RUN_BLOCK",
+           "BASE", "DD_BASE"]
+
+#: Force the double-double (float64-only) arithmetic: ``True`` forces it, ``False`` forbids forcing
+#: (``np.longdouble`` where it is x87 extended), ``None`` leaves it to ``EV_FLOAT64_ONLY`` (module docstring).
+FLOAT64_ONLY: bool | None = None
+
+#: ``np.longdouble`` is the x87 80-bit extended format (64-bit mantissa, hardware)
+_X87_EXTENDED = np.finfo(np.longdouble).nmant == 63
+
+
+def extended_precision() -> bool:
+    """Whether a call now carries its extra precision in ``np.longdouble`` (``True``) or in
+    double-double float64 (``False``): the first where ``np.longdouble`` is x87 extended and
+    neither :data:`FLOAT64_ONLY` nor ``EV_FLOAT64_ONLY=1`` forces float64."""
+    forced = FLOAT64_ONLY
+    if forced is None:
+        env = os.environ.get("EV_FLOAT64_ONLY", "").strip()
+        if env not in ("", "0", "1"):
+            raise ValueError(f"EV_FLOAT64_ONLY = {env!r}: must be 1 (float64 only) or 0 (unset: automatic)")
+        forced = env == "1"
+    return _X87_EXTENDED and not forced
 
 
 def discretise(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -35,24 +112,113 @@ def expm_balanced(M: np.ndarray) -> np.ndarray:
     Mb = M * (1.0 / scale)[:, None] * scale[None, :]
     return scipy.linalg.expm(Mb) * scale[:, None] * (1.0 / scale)[None, :]
 
+# ----------------------------------------------------------------- double-double arithmetic
+# A double-double array is a pair (hi, lo) of float64 arrays, lo None when exactly zero.
 
-#: Length up to which :func:`_recurrence` runs a plain loop in extended precision.
+_SPLIT = 134217729.0                     # 2^27 + 1: Dekker's split of a float64 into two 26-bit halves
+
+
+def _two_sum(a, b):
+    """``(s, e)`` with ``s = fl(a + b)`` and ``s + e = a + b`` exactly (Knuth)."""
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+def _fast_two_sum(a, b):
+    """:func:`_two_sum` for ``|a| >= |b|`` (or ``a = 0``): the normalised pair."""
+    s = a + b
+    return s, b - (s - a)
+
+
+def _split(a):
+    c = _SPLIT * a
+    hi = c - (c - a)
+    return hi, a - hi
+
+
+def _two_prod(a, b):
+    """``(p, e)`` with ``p = fl(a b)`` and ``p + e = a b`` exactly (Dekker; no FMA needed)."""
+    p = a * b
+    ah, al = _split(a)
+    bh, bl = _split(b)
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def _dd_matmul(a, b):
+    """Double-double ``a @ b`` for pairs of shape ``(..., n, k)`` and ``(..., k, m)`` (batch dims
+    broadcast): every product split exactly, the sum over ``k`` by a tree of :func:`_two_sum`."""
+    ah, al = a
+    bh, bl = b
+    x, y = ah[..., :, :, None], bh[..., None, :, :]
+    p, e = _two_prod(x, y)                                   # (..., n, k, m): every product, exactly
+    if bl is not None:
+        e = e + x * bl[..., None, :, :]
+    if al is not None:
+        e = e + al[..., :, :, None] * y
+    c = e.sum(axis=-2)
+    while p.shape[-2] > 1:                                   # pairwise: ceil(log2 k) vectorised levels
+        k = p.shape[-2]
+        h = k // 2
+        s, t = _two_sum(p[..., :h, :], p[..., h:2 * h, :])
+        c = c + t.sum(axis=-2)
+        p = s if k == 2 * h else np.concatenate([s, p[..., 2 * h:, :]], axis=-2)
+    return _fast_two_sum(p[..., 0, :], c)
+
+
+def _dd_powers(T, L: int):
+    """``T^j`` for ``j = 0 .. L`` in double-double, by doubling: ``T^(j+i) = T^i T^j``, ``i = 1 .. j``."""
+    Th, Tl = T
+    k = Th.shape[0]
+    hi, lo = np.empty((L + 1, k, k)), np.zeros((L + 1, k, k))
+    hi[0] = np.eye(k)
+    hi[1] = Th
+    if Tl is not None:
+        lo[1] = Tl
+    j = 1
+    while j < L:
+        i = min(j, L - j)
+        hi[j + 1:j + i + 1], lo[j + 1:j + i + 1] = _dd_matmul((hi[1:i + 1], lo[1:i + 1]), (hi[j], lo[j]))
+        j += i
+    return hi, lo
+
+
+def running_sum(steps: np.ndarray) -> np.ndarray:
+    """``[0, steps[0], steps[0] + steps[1], ...]`` (length ``len(steps) + 1``) to float64 precision
+    whatever the length: in ``np.longdouble`` or compensated float64 (module docstring)."""
+    steps = np.asarray(steps, float)
+    if extended_precision() or steps.size == 0:
+        return np.concatenate([[0.0], np.cumsum(steps.astype(np.longdouble)).astype(float)])
+    s = np.cumsum(steps)
+    prev = np.concatenate([[0.0], s[:-1]])
+    t, e = _two_sum(prev, steps)
+    # (t - s) + e = prev + steps - s exactly (t - s is exact: t and s within a few ulps); these
+    # local errors telescope, so s + their running sum is the exact running sum up to rounding
+    return np.concatenate([[0.0], s + np.cumsum((t - s) + e)])
+
+
+# ----------------------------------------------------------------- the block recurrence
+
+#: Length up to which :func:`_recurrence` runs a plain loop in ``np.longdouble``.
 BASE = 512
 
 
-def _recurrence(Ad: np.ndarray, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
+def _recurrence(Ad, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """``x[k+1] = Ad x[k] + d[k]`` for ``k < N`` from ``x[0] = x0``; returns ``x[1:]``, shape ``(N, n)``.
 
-    Up to :data:`BASE` steps, a plain loop in extended precision (``np.longdouble``); longer, the
-    blocked product of :func:`_run` (whose own block starts come back here, ``RUN_BLOCK`` times
-    fewer, until the loop takes them).  Only that short loop accumulates along the run; every
-    other value is one dot product on top of an extended-precision start: ~1e-15 relative over
-    1e6 steps, where a plain float64 loop drifts by ~1e-11 in a running sum such as SOC.
+    ``Ad``: float64 (the arithmetic then chosen by :func:`extended_precision`), ``np.longdouble``,
+    or a double-double pair ``(hi, lo)`` (the inner levels of :func:`_run`).  In ``np.longdouble``:
+    up to :data:`BASE` steps, a plain loop; longer, the blocked product of :func:`_run` (whose own
+    block starts come back here, ``RUN_BLOCK`` times fewer, until the loop takes them).  In
+    double-double always :func:`_run`, down to a single block (no loop).  Only the short loop
+    accumulates along the run; every other value is one dot product on top of an
+    extended-precision start: ~1e-15 relative over 1e6 steps, where a plain float64 loop drifts by
+    ~1e-11 in a running sum such as SOC.
     """
     N, n = d.shape
     if N == 0:
         return np.empty((0, n))
-    if N <= BASE:
+    if not _is_dd(Ad) and N <= BASE:
         A = np.asarray(Ad, np.longdouble)
         dl = np.asarray(d, np.longdouble)
         out = np.empty((N, n), np.longdouble)
@@ -62,8 +228,17 @@ def _recurrence(Ad: np.ndarray, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
             out[k] = xi
         return out.astype(float)
     eye, zero = np.eye(n), np.zeros(n)
-    Z, _ = _run(Ad, eye, zero, eye, np.zeros((n, n)), zero, x0, d)
+    Z, _ = _run(Ad, eye, zero, eye, np.zeros((n, n)), zero, x0, d, end=False)
     return Z[1:N + 1]
+
+
+def _is_dd(Ad) -> bool:
+    """Whether ``Ad`` is propagated in double-double: a pair, or float64 with that arithmetic chosen."""
+    if isinstance(Ad, tuple):
+        return True
+    if _X87_EXTENDED and np.asarray(Ad).dtype == np.longdouble:
+        return False                     # an inner level of the np.longdouble path
+    return not extended_precision()
 
 
 #: Samples per block of :func:`_run`: the product costs ~2 N W (RUN_BLOCK m + n + 1) flops, the
@@ -71,29 +246,57 @@ def _recurrence(Ad: np.ndarray, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
 RUN_BLOCK = 16
 
 
-def _run(Ad: np.ndarray, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndarray, z0: np.ndarray,
-         s0: np.ndarray, u: np.ndarray, L: int = RUN_BLOCK) -> tuple[np.ndarray, np.ndarray]:
+def _run(Ad, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndarray, z0: np.ndarray,
+         s0: np.ndarray, u: np.ndarray, L: int = RUN_BLOCK, end: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """One run of equal steps: ``s[k+1] = Ad s[k] + G u[k] + c`` from ``s[0] = s0`` for the ``N = len(u)``
     steps, sampled as ``z[k] = O s[k] + P u[k] + z0``.
 
     Returns ``(Z, s_end)``: ``Z`` has at least ``N + 1`` rows, ``Z[k] = z[k]`` for ``k < N`` and
     ``Z[N] = O s[N] + z0`` (no ``P u[N]`` term: the caller owns the input after the run), and
-    ``s_end = s[N]`` (float64, computed without ``z0``, so a deviation keeps its precision).
+    ``s_end = s[N]`` (float64, computed without ``z0``, so a deviation keeps its precision; ``None``
+    if not ``end``).
 
     Scheme: cut the samples into blocks of ``L``.  Every sample of block ``b`` is linear in the
     block's inputs, its start state ``S[b] = s[b L]`` and 1, so all samples of all blocks are one
     matrix product ``[u_b, 1, S[b]] @ M`` (BLAS, a single pass that writes the result once), with
     ``M`` built from the powers ``Ad^j``, ``j <= L``, in extended precision.  The block starts obey
     ``S[b+1] = Ad^L S[b] + e_b`` with ``e_b = [u_b, 1] @ E``: the same recurrence ``L`` times shorter
-    (:func:`_recurrence`, which blocks it again until a short loop in extended precision is left).  No eigen-decomposition: a defective or nearly
-    defective ``Ad`` (a double pole) is no special case.  Rounding: each sample is one dot product
-    of ``L m + n + 1`` float64 terms on top of an extended-precision block start, so nothing
-    accumulates along the run (~1e-15 relative over 1e6 steps).
+    (:func:`_recurrence`, which blocks it again until a short loop or a single block is left).
+    No eigen-decomposition: a defective or nearly defective ``Ad`` (a double pole) is no special
+    case.  Rounding: each sample is one dot product of ``L m + n + 1`` float64 terms on top of an
+    extended-precision block start, so nothing accumulates along the run (~1e-15 relative over 1e6
+    steps).  The extended precision is ``np.longdouble`` or double-double (module docstring), as
+    ``Ad``'s type and :func:`extended_precision` say.
     """
     N, m = u.shape
-    n, W = Ad.shape[0], O.shape[0]
-    L = max(1, min(L, N))
+    n, W = (Ad[0] if isinstance(Ad, tuple) else Ad).shape[0], O.shape[0]
+    dd = _is_dd(Ad)
+    # np.longdouble: a run shorter than a block is one block of its length; double-double keeps
+    # the block of L (its last samples see zero inputs), so a short run is one block, no recursion
+    L = max(1, L if dd else min(L, N))
     B = N // L + 1                       # sample N lies inside the last block
+    full, r = B - 1, N - (B - 1) * L
+    M, E, AdL, tail = (_blocks_dd if dd else _blocks_ld)(Ad, G, c, O, P, z0, L)
+    K = L * m + 1 + n
+    U = np.empty((B, K))
+    Uu = U[:, :L * m].reshape(B, L, m)
+    Uu[:full] = u[:full * L].reshape(full, L, m)
+    Uu[full, :r] = u[full * L:]
+    Uu[full, r:] = 0.0
+    U[:, L * m] = 1.0
+    S = U[:, L * m + 1:]
+    S[0] = s0
+    if B > 1:
+        e = U[:-1, :L * m + 1] @ E
+        S[1:] = _recurrence(AdL, e, s0)       # Ad^L kept in extended precision
+    Z = (U @ M).reshape(B * L, W)
+    return Z, (tail(S[-1], r, u[full * L:]) if end else None)
+
+
+def _blocks_ld(Ad, G, c, O, P, z0, L):
+    """:func:`_run`'s block matrices ``M`` and ``E`` (float64), ``Ad^L`` and the end state
+    ``(S[B-1], r, inputs after it) -> s[N]``, all computed in ``np.longdouble``."""
+    n, m, W = Ad.shape[0], G.shape[1], O.shape[0]
     ld = np.longdouble
     Al, Gl, cl, Ol, Pl = (np.asarray(a, ld) for a in (Ad, G, c, O, P))
     pw = np.empty((L + 1, n, n), ld)     # pw[j] = Ad^j
@@ -116,20 +319,66 @@ def _run(Ad: np.ndarray, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndar
     E = np.empty((L * m + 1, n))         # block end: e_b = [u_b, 1] @ E
     E[:L * m] = H[::-1].transpose(0, 2, 1).reshape(L * m, n)
     E[L * m] = cs[L]
-    U = np.empty((B, K))
-    Uu = U[:, :L * m].reshape(B, L, m)
-    full, r = B - 1, N - (B - 1) * L
-    Uu[:full] = u[:full * L].reshape(full, L, m)
-    Uu[full, :r] = u[full * L:]
-    Uu[full, r:] = 0.0
-    U[:, L * m] = 1.0
-    S = U[:, L * m + 1:]
-    S[0] = s0
-    if B > 1:
-        e = U[:-1, :L * m + 1] @ E
-        S[1:] = _recurrence(pw[L], e, s0)     # Ad^L kept in extended precision
-    Z = (U @ M).reshape(B * L, W)
-    # s[N] = Ad^r S[B-1] + sum_{k<r} Ad^(r-1-k) (G u + c), in extended precision
-    tail = np.asarray(u[full * L:], ld)
-    s_end = pw[r] @ np.asarray(S[-1], ld) + cs[r] + np.einsum("knm,km->n", H[:r][::-1], tail)
-    return Z, s_end.astype(float)
+
+    def tail(s, r, u):
+        # s[N] = Ad^r S[B-1] + sum_{k<r} Ad^(r-1-k) (G u + c), in extended precision
+        u = np.asarray(u, ld)
+        return (pw[r] @ np.asarray(s, ld) + cs[r] + np.einsum("knm,km->n", H[:r][::-1], u)).astype(float)
+
+    return M, E, pw[L], tail
+
+
+def _blocks_dd(Ad, G, c, O, P, z0, L):
+    """:func:`_blocks_ld` in double-double (``Ad`` float64 or a pair, the rest float64); ``Ad^L`` a pair.
+
+    The inner levels (``G = O = I``, ``c = z0 = P = 0``) need the powers of ``Ad`` only.  Elsewhere
+    the powers of ``T = [[Ad, c, G], [0, 1, 0], [0, 0, 0]]``, ``T^j = [[Ad^j, cs[j], Ad^(j-1) G],
+    [0, 1, 0], [0, 0, 0]]`` (``j >= 1``), hold ``cs[j] = sum_{k<j} Ad^k c`` and ``H[j-1] = Ad^(j-1) G``
+    beside the powers, and one product ``[O, z0, 0] @ T^j`` gives every entry of ``M``.
+    """
+    Ah, Al = Ad if isinstance(Ad, tuple) else (np.asarray(Ad, float), None)
+    G, c, O, P, z0 = (np.asarray(a, float) for a in (G, c, O, P, z0))
+    n, m, W = Ah.shape[0], G.shape[1], O.shape[0]
+    eye = np.eye(n)
+    inner = (G.shape == O.shape == (n, n) and not (c.any() or z0.any() or P.any())
+             and np.array_equal(G, eye) and np.array_equal(O, eye))
+    K = L * m + 1 + n
+    M, E = np.empty((K, L * W)), np.empty((L * m + 1, n))
+    if inner:
+        pw = _dd_powers((Ah, Al), L)                         # pw[j] = Ad^j
+        cs = (np.zeros((L + 1, n)), np.zeros((L + 1, n)))
+        Hp = (pw[0][:L], pw[1][:L])
+        OH, OT = pw[0][:L], np.concatenate([pw[0][:L], np.zeros((L, n, 1))], axis=2)
+    else:
+        k = n + 1 + m
+        T, Tl = np.zeros((k, k)), np.zeros((k, k))
+        T[:n, :n], T[:n, n], T[n, n], T[:n, n + 1:] = Ah, c, 1.0, G
+        if Al is not None:
+            Tl[:n, :n] = Al
+        th, tl = _dd_powers((T, Tl), L)
+        pw, cs = (th[:, :n, :n], tl[:, :n, :n]), (th[:, :n, n], tl[:, :n, n])
+        Hp = (th[1:, :n, n + 1:], tl[1:, :n, n + 1:])       # H[k] = Ad^k G, (L, n, m)
+        Oz = np.zeros((W, k))
+        Oz[:, :n], Oz[:, n] = O, z0
+        OTH = _dd_matmul((Oz, None), (th, tl))[0]          # rounded: (L + 1, W, k)
+        OT, OH = OTH[:L, :, :n + 1], OTH[1:, :, n + 1:]     # [O Ad^j, O cs[j] + z0], O Ad^j G
+    i, j = np.arange(L)[:, None], np.arange(L)[None, :]
+    lag = j - 1 - i
+    Mu = OH[np.maximum(lag, 0)] * (lag >= 0)[:, :, None, None]
+    Mu[np.arange(L), np.arange(L)] += P                      # onto zeros: exact
+    M[:L * m] = Mu.transpose(0, 3, 1, 2).reshape(L * m, L * W)
+    M[L * m] = OT[:, :, n].reshape(L * W)
+    M[L * m + 1:] = OT[:, :, :n].transpose(2, 0, 1).reshape(n, L * W)
+    E[:L * m] = Hp[0][::-1].transpose(0, 2, 1).reshape(L * m, n)
+    E[L * m] = cs[0][L]
+
+    def tail(s, r, u):
+        # s[N] = [Ad^r, cs[r], Ad^(r-1) G, ..., G] @ [S[B-1], 1, u_0, ..., u_(r-1)]: one product
+        hi, lo = [pw[0][r], cs[0][r][:, None]], [pw[1][r], cs[1][r][:, None]]
+        if r:
+            hi.append(Hp[0][:r][::-1].transpose(1, 0, 2).reshape(n, r * m))
+            lo.append(Hp[1][:r][::-1].transpose(1, 0, 2).reshape(n, r * m))
+        v = np.concatenate([np.asarray(s, float), [1.0], np.asarray(u, float).reshape(r * m)])[:, None]
+        return _dd_matmul((np.concatenate(hi, axis=1), np.concatenate(lo, axis=1)), (v, None))[0][:, 0]
+
+    return M, E, (pw[0][L], pw[1][L]), tail
