@@ -5,7 +5,9 @@
 Prints wall times and the ratio to python-control's ``forced_response`` on the same system,
 grid and inputs, and the largest difference between the two trajectories; then the nonlinear
 path (the nonlinear battery with constant parameters composed with the drivetrain, integrated by
-``solve_ivp``) against the exact LTI simulation of the same step, with its error.
+``solve_ivp``) against the exact LTI simulation of the same step, with its error; then the exact
+kernels' float64-only (double-double) path against the default one (``np.longdouble`` where it is
+x87 extended), interleaved in one process, for 1e6 steps and a short run.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import control as ct
 import numpy as np
 
 import model
-from model import energy
+from model import energy, zoh
 from studies.settings import load_parameters
 
 
@@ -64,6 +66,32 @@ def nonlinear(n: int = 6_000) -> None:
     print(f"max error relative to the excursion   {err:.2e}   (rtol {sim.meta['rtol']:g})")
 
 
+def float64_path(n: int = 1_000_000, short: int = 10_000, rounds: int = 5) -> None:
+    """``model.zoh.FLOAT64_ONLY = True`` against the default arithmetic on the benchmark's run."""
+    p = load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
+    sys_ = model.unified(p, "paper", extended=True)
+    x0 = model.initial_state_vector(p)
+    print(f"exact kernels: default arithmetic {'np.longdouble' if zoh.extended_precision() else 'double-double'}")
+    for steps in (n, short):
+        t = np.linspace(0.0, steps * 1e-4, steps + 1)
+        u = model.step_inputs(t, 400.0, 0.0, 50.0, t[steps // 2])
+        times = {False: [], True: []}
+        sims = {}
+        for _ in range(rounds):                  # interleaved: the machine's load hits both alike
+            for forced in (False, True):
+                zoh.FLOAT64_ONLY = forced
+                dt, sims[forced] = best(lambda: model.simulate(sys_, t, u, x0), repeat=3)
+                times[forced].append(dt)
+        zoh.FLOAT64_ONLY = None
+        t_def, t_f64 = min(times[False]), min(times[True])
+        ref, got = sims[False].x, sims[True].x
+        ulps = np.max(np.abs(got - ref) / np.spacing(np.abs(ref)), axis=0)
+        rel = np.max(np.abs(got - ref), axis=0) / np.abs(ref - ref[0]).max(axis=0)
+        print(f"steps: {steps}: default {t_def:8.4f} s, float64 only {t_f64:8.4f} s   (ratio {t_f64 / t_def:.2f})")
+        print(f"  largest difference per state {list(sims[False].states)}: {', '.join(f'{v:.0f}' for v in ulps)} ulps"
+              f" of the value, {', '.join(f'{v:.1e}' for v in rel)} of the excursion")
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=1_000_000, help="steps of the LTI run (default 1000000)")
@@ -71,3 +99,4 @@ if __name__ == "__main__":
     args = ap.parse_args()
     main(args.steps)
     nonlinear(args.nonlinear_steps)
+    float64_path(args.steps)

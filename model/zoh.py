@@ -189,12 +189,16 @@ def running_sum(steps: np.ndarray) -> np.ndarray:
     steps = np.asarray(steps, float)
     if extended_precision() or steps.size == 0:
         return np.concatenate([[0.0], np.cumsum(steps.astype(np.longdouble)).astype(float)])
-    s = np.cumsum(steps)
-    prev = np.concatenate([[0.0], s[:-1]])
+    out = np.empty(steps.size + 1)
+    out[0] = 0.0
+    s, prev = out[1:], out[:-1]
+    np.cumsum(steps, out=s)
     t, e = _two_sum(prev, steps)
     # (t - s) + e = prev + steps - s exactly (t - s is exact: t and s within a few ulps); these
     # local errors telescope, so s + their running sum is the exact running sum up to rounding
-    return np.concatenate([[0.0], s + np.cumsum((t - s) + e)])
+    e += t - s
+    s += np.cumsum(e, out=e)
+    return out
 
 
 # ----------------------------------------------------------------- the block recurrence
