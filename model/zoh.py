@@ -3,56 +3,64 @@ block recurrence that propagates it (no file, no system objects: arrays in, arra
 
 Precision, and the two arithmetics
 ----------------------------------
-:func:`_run` writes every sample as one float64 dot product on top of a block start, so rounding
-does not accumulate along a run in float64; what must be carried beyond float64 is small: the
-powers ``Ad^j`` that the block matrices are built from (the block starts obey the same recurrence
-with ``Ad^16``, then ``Ad^256``, ...: a power of ``Ad`` computed by ``j`` float64 products carries
-~``j`` eps relative in the slow rows, where a mode of ``Rth Cth = 200 s`` and the SOC integrator do
-not decay within 1e6 steps of 1e-4 s), the short loop at the bottom of the recursion, and a run's
-end state.  Measured on the 1e6-step run of ``benchmarks/simulate.py`` with those three in plain
-float64: 2.4e-12 (``Vc``) and 1.4e-12 (SOC) of the state's excursion, against ~1e-16 with them
-carried in extended precision.  Two ways to carry them, chosen at each call:
+:func:`_run` writes every sample as one float64 dot product on top of a block start, so float64
+rounding does not accumulate along a run; what needs more than float64 is small: the powers
+``Ad^j`` the block matrices are built from (the block starts follow the same recurrence with
+``Ad^16``, then ``Ad^256``, ...; a power built by ``j`` float64 products carries ~``j`` eps in the
+rows of the modes that do not decay within the run, the RC pair's ``Rth Cth = 200 s`` and the SOC
+integrator), the short loop at the bottom of the recursion, and a run's end state.  With those in
+plain float64 (``np.float64`` for ``np.longdouble`` in this code), the 1e6-step run of
+``benchmarks/simulate.py`` moved by 2.4e-12 (``Vc``) and 1.4e-12 (SOC) of the state's excursion,
+12 and 123 ulps of the value.  Two ways to carry them, chosen at each call:
 
-* ``np.longdouble`` where it is the x87 80-bit format (64-bit mantissa in hardware: x86_64 Linux
-  and macOS on Intel).  This is the default there; its output is the one the golden tables and the
-  byte-identical reproducibility runs were made with.
+* ``np.longdouble`` where it is the x87 80-bit format (64-bit mantissa, in hardware: x86_64 Linux
+  and Intel macOS).  The default there, unchanged: the golden tables and the byte-identical
+  reproducibility runs were made with it, and it is the faster for short runs.
 * Double-double arithmetic in float64 alone everywhere else: where ``np.longdouble`` is plain
-  float64 (Windows, macOS arm64) or software binary128 (aarch64 Linux: exact enough, but each
+  float64 (Windows, macOS arm64) or software binary128 (aarch64 Linux: precise, but each
   operation a library call), or when forced by the environment variable ``EV_FLOAT64_ONLY=1`` or
-  by setting ``model.zoh.FLOAT64_ONLY = True`` (the setting wins over the variable; ``None``, the
-  default, leaves it to the variable; both are read at every call, so a test can switch).
-  :func:`extended_precision` says which one a call would use.
+  ``model.zoh.FLOAT64_ONLY = True`` (the setting, when not ``None``, wins over the variable; both
+  are read at every call).  :func:`extended_precision` says which one a call uses.
 
 Double-double (Dekker 1971; Knuth's TwoSum): a value is an unevaluated sum ``hi + lo`` of two
-float64 with ``|lo| <= ulp(hi) / 2`` (~106 bits).  ``TwoSum`` and ``TwoProd`` (Dekker's split by
-``2^27 + 1``: numpy has no fused multiply-add) return a float64 result and its rounding error
-exactly, so a matrix product of inner dimension ``k`` is accurate to ~``(k + 2) eps^2`` of the sum
-of its terms' magnitudes (valid away from overflow and underflow: ``|x| < 1e290`` and products
-above 1e-290, far from the model's values).  Rounding ``hi + lo`` to float64 is ``hi``, so every
-entry of the block matrices is the float64 nearest the exact value (to within an ulp), as with
-``np.longdouble``: the two arithmetics run the same recurrence with the same float64 ``Ad`` and
-agree to a few eps of each state's excursion (``tests/test_precision.py`` measures and bounds
-it).  The error bound of the double-double path over ``N`` steps: the powers up to ``Ad^(16^k)``,
-``16^k <= N``, each from the level below by four products, carry ~``N (n + 3) eps^2`` relative
-(~1e-25 at ``N = 1e6``), far below float64 rounding; each sample is then one dot product of ``L m + n + 1`` float64 terms on a block start that has
-passed ``log16 N`` such products, so its error is a few eps of the terms' magnitudes, whatever
-``N``.  Powers are built by doubling (``Ad^(j+i) = Ad^i Ad^j``: four batched products for 16
-powers), the sums ``sum_{k<j} Ad^k c`` as the last column of the powers of ``[[Ad, c], [0, 1]]``.
-The bottom loop runs in double-double too, for at most :data:`DD_BASE` steps (a double-double
-step is ~40 numpy calls: the recursion goes one level deeper instead of looping 512 times).
+float64, ``|lo| <= ulp(hi) / 2`` (~106 bits).  ``TwoSum`` and ``TwoProd`` (by Dekker's split with
+``2^27 + 1``: numpy has no fused multiply-add) give a float64 result and its rounding error exactly,
+so a matrix product of inner size ``k`` is good to ~``(k + 2) eps^2`` of the sum of its terms'
+magnitudes (away from overflow and underflow: ``|x| < 1e290``, products above 1e-290; the models'
+values are far inside).  Rounding ``hi + lo`` to float64 is taking ``hi``, so every entry of the
+block matrices is, as with ``np.longdouble``, the float64 nearest its exact value (within an ulp):
+both arithmetics run the same recurrence with the same float64 ``Ad``.  Error bound: ``Ad^(16^l)``
+comes from the level below by four products, so an error made once is carried, not amplified:
+~``N (k + 2) eps^2`` times the largest norm of the powers (~1e-25 at ``N = 1e6``), far below
+float64 rounding.  Each sample is then one float64 dot product of ``L m + n + 1`` terms on a block
+start that came through ``log16 N`` such products: a few ulps, whatever ``N``.  Powers by doubling
+(``T^(j+i) = T^i T^j``: four batched products for 16 powers) of ``T = [[Ad, c, G], [0, 1, 0], [0, 0,
+0]]``, which holds ``sum_{k<j} Ad^k c`` and ``Ad^(j-1) G`` beside ``Ad^j``; no loop at the bottom
+(a run shorter than a block is one block: a double-double step would cost ~40 numpy calls).
+
+Measured (``tests/test_precision.py``), 1e6 steps of the unified model from SOC = 1 and ``Vc`` near
+``Voc`` with a load step, against the exact recurrence in 50-digit decimal arithmetic: every
+sample of the states and outputs within 2-3 ulps of its value in both arithmetics (plain float64:
+23 ulps of ``Vc``, 379 of ``ia``); the two arithmetics within 1 ulp of ``Vc`` and SOC and 4e-16 of
+the excursion of ``ia`` and ``wm``.  Left in both: the block starts' drive ``e_b = [u_b, 1] @ E``
+is a float64 product, whose rounding (~eps of ``G u`` a step, before it cancels against ``c`` at an
+equilibrium) the non-decaying modes sum: 3e-14 V of ``Vc`` after 1e6 steps, half an ulp of 400 V.
+Time: 1.04x the ``np.longdouble`` path at 1e6 steps, +1.5 ms a call for short runs (2.5x at 1e4
+steps; ``benchmarks/simulate.py``).
 
 Not chosen: compensated (Kahan) summation of a step-by-step loop (a Python loop of 1e6 steps takes
-seconds; the blocked scheme needs the extra precision only in O(16 log N) small matrix
-operations); the increment form ``s[k+1] = s[k] + ((Ad - I) s[k] + d[k])`` with ``Ad - I = Phi1 A``
-(more faithful to the exact exponential, whose float64 rounding ``Ad`` already differs from, but
-a different recurrence from the ``np.longdouble`` path's, so the two paths could not be checked
-against each other to rounding level, and the default output would move).
+seconds; the blocked scheme needs the extra precision only in O(log N) small matrix products); the
+increment form ``s[k+1] = s[k] + ((Ad - I) s[k] + d[k])`` with ``Ad - I = Phi1 A`` (it would follow
+the exact exponential more closely than the rounded ``Ad`` does, but it is another recurrence than
+the ``np.longdouble`` path's, so the two could not be checked against each other to rounding
+level, and the default output would move).
 
-:func:`running_sum` is the running sum that :mod:`model.energy` integrates power and charge with,
-under the same switch: ``np.cumsum`` in ``np.longdouble``, or float64 ``np.cumsum`` corrected by
-the exactly computed rounding error of each of its additions (TwoSum; the corrections telescope,
-so it holds however ``np.cumsum`` associates): within an ulp of the exact sum plus ``N eps^2`` of
-the sum of magnitudes.
+:func:`running_sum` is the running sum :mod:`model.energy` integrates power and charge with, under
+the same switch: ``np.cumsum`` in ``np.longdouble``, or float64 ``np.cumsum`` plus the running sum
+of the exactly computed rounding errors of its additions (TwoSum; they telescope, so it holds
+however ``np.cumsum`` associates): within an ulp of the exact sum plus ``N eps^2`` of the sum of
+magnitudes (correctly rounded on a 1e6-step test, where plain ``np.cumsum`` is off by hundreds of
+ulps); ~1.5x the time of the ``np.longdouble`` cumsum.
 """
 
 from __future__ import annotations
@@ -63,7 +71,7 @@ import numpy as np
 import scipy.linalg
 
 __all__ = ["discretise", "expm_balanced", "running_sum", "extended_precision", "FLOAT64_ONLY", "RUN_BLOCK",
-           "BASE", "DD_BASE"]
+           "BASE"]
 
 #: Force the double-double (float64-only) arithmetic: ``True`` forces it, ``False`` forbids forcing
 #: (``np.longdouble`` where it is x87 extended), ``None`` leaves it to ``EV_FLOAT64_ONLY`` (module docstring).
@@ -216,8 +224,8 @@ def _recurrence(Ad, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
     block starts come back here, ``RUN_BLOCK`` times fewer, until the loop takes them).  In
     double-double always :func:`_run`, down to a single block (no loop).  Only the short loop
     accumulates along the run; every other value is one dot product on top of an
-    extended-precision start: ~1e-15 relative over 1e6 steps, where a plain float64 loop drifts by
-    ~1e-11 in a running sum such as SOC.
+    extended-precision start: a few ulps of each value over 1e6 steps (module docstring), where a
+    plain float64 loop drifts by ~1e-11 in a running sum such as SOC.
     """
     N, n = d.shape
     if N == 0:
@@ -268,9 +276,10 @@ def _run(Ad, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndarray, z0: np.
     (:func:`_recurrence`, which blocks it again until a short loop or a single block is left).
     No eigen-decomposition: a defective or nearly defective ``Ad`` (a double pole) is no special
     case.  Rounding: each sample is one dot product of ``L m + n + 1`` float64 terms on top of an
-    extended-precision block start, so nothing accumulates along the run (~1e-15 relative over 1e6
-    steps).  The extended precision is ``np.longdouble`` or double-double (module docstring), as
-    ``Ad``'s type and :func:`extended_precision` say.
+    extended-precision block start, so nothing accumulates along the run but the float64 rounding
+    of the drive ``e_b`` (a few ulps of each value over 1e6 steps).  The extended precision is
+    ``np.longdouble`` or double-double (module docstring), as ``Ad``'s type and
+    :func:`extended_precision` say.
     """
     N, m = u.shape
     n, W = (Ad[0] if isinstance(Ad, tuple) else Ad).shape[0], O.shape[0]

@@ -28,11 +28,12 @@ from model import energy, zoh
 EPS = float(np.finfo(float).eps)
 X87 = np.finfo(np.longdouble).nmant == 63
 PATHS = ["longdouble", "float64"]
-#: Sample error bound against the exact recurrence: a few ulps of the value (the last rounding of
-#: ``O s + z0``, and the block-level drive's float64 rounding that a slow mode sums over the run:
-#: 2-3 ulps measured in both paths) plus a few eps of the state's excursion.  Plain float64 exceeds
-#: it 13-fold (``Vc``: 23 ulps of 400 V after 1e6 steps, ``ia``: 379 ulps).
-ULPS, EXCURSION_EPS = 4.0, 16.0
+#: Sample error bound against the exact recurrence: a few ulps of the value (the float64 dot
+#: product that adds the samples' small terms to ``z0``, ~400 V for ``Vc``, rounds a few times at
+#: that size; 2-3 ulps measured in both paths, a quarter of the bound, with room for another BLAS
+#: kernel's summation order) plus a few eps of the signal's excursion.  Plain float64 exceeds it
+#: 11-fold (``ia``: 379 ulps after 1e6 steps; ``Vc``: 23 ulps of 400 V, 2.9-fold).
+ULPS, EXCURSION_EPS = 8.0, 16.0
 
 
 @pytest.fixture(params=PATHS)
@@ -190,15 +191,15 @@ def _excess(args, u, exact):
 
 def test_a_million_steps_equal_the_exact_recurrence(exact_unified, path):
     """SOC near 1 and ``Vc`` near ``Voc`` at full precision over 1e6 steps, in each arithmetic: every
-    1e3rd sample of the states and outputs within 4 ulps of the exact recurrence's value (plus 16 eps
-    of the signal's excursion), the end state likewise (measured: 2-3 ulps in both paths)."""
+    997th sample of the states and outputs within 8 ulps of the exact recurrence's value (plus 16
+    eps of the signal's excursion), the end state likewise (measured: 2-3 ulps in both paths)."""
     sample, end = _excess(*exact_unified)
     assert sample <= 1.0, sample
     assert end <= 1.0, end
 
 
 def test_plain_float64_misses_that_bound(exact_unified, float64_only, monkeypatch):
-    """The check above can fail: the same kernels in plain float64 break the bound (13x measured)."""
+    """The check above can fail: the same kernels in plain float64 break the bound (11x measured)."""
     _plain_float64(monkeypatch)
     sample, end = _excess(*exact_unified)
     assert sample > 3.0 and end > 3.0, (sample, end)
@@ -208,24 +209,25 @@ def test_plain_float64_misses_that_bound(exact_unified, float64_only, monkeypatc
 @pytest.mark.skipif(not X87, reason="np.longdouble is not x87 extended: no second path to compare with")
 def test_float64_path_agrees_with_the_longdouble_path(paper_params, monkeypatch):
     """1e6 steps (the benchmark's run: startup, a load step half way): states and outputs of the
-    two arithmetics within 2 ulps of the value plus 4 eps of the signal's excursion (measured: 1 ulp
-    of ``Vc`` and SOC, 4e-16 of the excursion of ``ia`` and ``wm``), and the charge drawn (the
-    running sum of :func:`model.zoh.running_sum`) within 2 ulps plus 4 eps of its total."""
+    two arithmetics within 4 ulps of the value plus 8 eps of the signal's excursion (measured: 1 ulp
+    of ``Vc`` and SOC, 4e-16 of the excursion of ``ia`` and ``wm``: a quarter of the bound; plain
+    float64 breaks it 15- to 130-fold), and the charge drawn (the running sum of
+    :func:`model.zoh.running_sum`) likewise."""
     sys = model.unified(paper_params, "paper", extended=True)
     n = 1_000_000
     t = np.linspace(0.0, n * 1e-4, n + 1)
     u = model.step_inputs(t, 400.0, 0.0, 50.0, t[n // 2])
     x0 = model.initial_state_vector(paper_params)
-    runs = {}
+    runs, spy = {}, _Spy(monkeypatch)
     for forced in (False, True):
         monkeypatch.setattr(zoh, "FLOAT64_ONLY", forced)
         sim = model.simulate(sys, t, u, x0)
         runs[forced] = (sim.x, sim.y, energy.charge_drawn(sim))
     for ref, got in zip(runs[False], runs[True]):
         excursion = np.abs(ref - ref[0]).max(axis=0)
-        bound = 2 * np.spacing(np.abs(ref)) + 4 * EPS * excursion
+        bound = 4 * np.spacing(np.abs(ref)) + 8 * EPS * excursion
         assert np.all(np.abs(got - ref) <= bound), np.max(np.abs(got - ref) / bound, axis=0)
-    assert not np.array_equal(runs[False][0], runs[True][0])      # two arithmetics did run
+    assert spy.calls["ld"] >= 1 and spy.calls["dd"] >= 1        # both arithmetics did run
 
 
 # ------------------------------------------------------------------------------ running sums
