@@ -201,10 +201,13 @@ def running_sum(steps: np.ndarray) -> np.ndarray:
     out[0] = 0.0
     s, prev = out[1:], out[:-1]
     np.cumsum(steps, out=s)
-    t, e = _two_sum(prev, steps)
-    # (t - s) + e = prev + steps - s exactly (t - s is exact: t and s within a few ulps); these
-    # local errors telescope, so s + their running sum is the exact running sum up to rounding
-    e += t - s
+    with np.errstate(invalid="ignore"):               # inf - inf after an infinite step: handled below
+        t, e = _two_sum(prev, steps)
+        # (t - s) + e = prev + steps - s exactly (t - s is exact: t and s within a few ulps); these
+        # local errors telescope, so s + their running sum is the exact running sum up to rounding
+        e += t - s
+    if not np.isfinite(e[-1]):
+        return out                       # an infinite or NaN step (every later error is NaN): the plain sum
     s += np.cumsum(e, out=e)
     return out
 

@@ -256,6 +256,8 @@ def test_running_sum_is_within_an_ulp_of_the_exact_sum(path):
     plain = np.concatenate([[0.0], np.cumsum(x)])
     assert np.max(np.abs(plain - exact) / bound) > 100       # the check can fail
     assert zoh.running_sum(np.empty(0)).tolist() == [0.0]
+    with np.errstate(all="raise"):                             # a non-finite step propagates, silently
+        assert zoh.running_sum(np.array([1.0, np.inf, 2.0])).tolist() == [0.0, 1.0, np.inf, np.inf]
     np.testing.assert_allclose(energy._cumsum(x[:1000]), got[:1001], rtol=4 * EPS)  # model.energy's running sum
 
 
