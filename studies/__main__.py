@@ -3,7 +3,7 @@
     python -m studies list                        # the declared studies and their outputs
     python -m studies run step_load [--configfile my.yaml] [--results DIR]
 
-``run NAME`` is ``python -m studies.NAME`` (:func:`studies.registry.cli`); the whole pipeline,
+``run NAME`` is ``python -m studies.NAME`` (:func:`studies.cli.main`); the whole pipeline,
 report and check: ``snakemake --cores 2``; validating config files: ``python -m studies.settings``.
 """
 
@@ -33,7 +33,9 @@ def main(argv: list[str] | None = None) -> int:
     names = [s.name for s in registry.studies()]
     if args.name not in names:
         ap.error(f"no study named {args.name!r}; declared: {', '.join(names)}")
-    return registry.cli(args.name, rest)
+    from studies import cli
+
+    return cli.main(args.name, rest)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from model.frequency import BANDWIDTH_DB
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.settings import ConfigError
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -51,6 +52,13 @@ STUDY = registry.Study(
 )
 
 CHANNELS = (("Voc", "wm"), ("T_load", "wm"))
+
+
+def check_settings(s: dict) -> None:
+    """The rule of ``studies.bode`` (``STUDY.check``): the frequency grid increases."""
+    if not s["omega_min_rad_s"] < s["omega_max_rad_s"]:
+        raise ConfigError("studies.bode.omega_max_rad_s", s["omega_max_rad_s"],
+                          f"the frequency grid must increase (> omega_min_rad_s = {s['omega_min_rad_s']})")
 
 
 def systems(p: model.Parameters) -> dict:
@@ -114,4 +122,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.bode --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

@@ -416,4 +416,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None, shards: li
 
 
 if __name__ == "__main__":  # python -m studies.drive_cycles --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

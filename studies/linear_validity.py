@@ -65,6 +65,7 @@ from model.vehicle import kmh
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.settings import MAX_SAMPLES, ConfigError
 
 LEVELS = {"first_above_1pct": 0.01, "first_above_5pct": 0.05}
 #: the rows a threshold is taken over: one vehicle, experiment, start SOC and signal
@@ -122,6 +123,24 @@ STUDY = registry.Study(
     },
     report=report_section,
 )
+
+
+def check_settings(lvs: dict) -> None:
+    """The cross-field rules of ``studies.linear_validity`` (``STUDY.check``): the step's time grid
+    and sample budget, and every excursion's start SOC deep enough for the largest excursion."""
+    if not lvs:
+        return
+    if lvs["step_dt_s"] > lvs["step_horizon_s"]:
+        raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
+                          f"must not exceed studies.linear_validity.step_horizon_s = {lvs['step_horizon_s']} s")
+    if lvs["step_horizon_s"] / lvs["step_dt_s"] > MAX_SAMPLES:
+        raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
+                          f"gives {lvs['step_horizon_s'] / lvs['step_dt_s']:.3g} samples; at most {MAX_SAMPLES} allowed")
+    deepest = max(lvs["soc_excursion_pct"]) / 100.0
+    for i, soc0 in enumerate(lvs["excursion_soc"]):
+        if soc0 - deepest < 0.0:
+            raise ConfigError(f"studies.linear_validity.excursion_soc[{i}]", soc0,
+                              f"must be >= the largest soc_excursion_pct / 100 = {deepest:g} (SOC cannot fall below 0)")
 
 
 def vehicle_parts(name: str):
@@ -301,4 +320,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.linear_validity --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

@@ -49,6 +49,7 @@ from model.modes import SWEEP_COLUMNS
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.settings import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -128,6 +129,15 @@ def tolerances(settings: dict) -> dict[str, float]:
 
 def blocks(samples: int) -> int:
     return -(-int(samples) // BLOCK)
+
+
+def check_settings(s: dict) -> None:
+    """The rule of ``studies.monte_carlo`` (``STUDY.check``): at most one shard per block of samples."""
+    mc = s["monte_carlo"]
+    if mc["shards"] > blocks(mc["samples"]):
+        raise ConfigError("studies.monte_carlo.shards", mc["shards"],
+                          f"more shards than blocks of {BLOCK} samples ({blocks(mc['samples'])} for samples = "
+                          f"{mc['samples']}); use at most {blocks(mc['samples'])}")
 
 
 def shard_blocks(index: int, count: int, samples: int) -> range:
@@ -414,4 +424,6 @@ def run_shard(config: dict, index: int, count: int, path: str) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.monte_carlo --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

@@ -23,6 +23,7 @@ from studies import registry
 from studies.common import MODE_BLANKS, with_units
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.settings import ConfigError
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -53,6 +54,20 @@ STUDY = registry.Study(
 SWEEPS = {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}
 COLUMNS = ["parameter", "unit", "value", "real", "imag", "real_1_s", "imag_rad_s", "natural_freq_rad_s", "damping_ratio",
            "time_constant_s", "mode", "drivetrain_damping_ratio"]
+
+
+def check_parameters(p: model.Parameters, s: dict) -> None:
+    """The rules of ``studies.pole_migration`` that need the parameters (``STUDY.check``): every swept
+    value a valid parameter beside the others of ``p`` (its physical rules), and distinct values."""
+    for key, (symbol, _unit) in SWEEPS.items():
+        values = s[key]
+        for i, v in enumerate(values):
+            try:
+                p.replace(**{symbol: v})
+            except model.ParameterError as e:
+                raise ConfigError(f"studies.pole_migration.{key}[{i}]", v, e.rule) from None
+        if len(set(values)) != len(values):
+            raise ConfigError(f"studies.pole_migration.{key}", values, "values must be distinct")
 
 
 def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
@@ -196,4 +211,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.pole_migration --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

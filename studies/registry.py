@@ -24,6 +24,13 @@ The calling convention, the same for every study:
 ``main(config, outputs, config_text=None)``
     ``outputs`` maps the declared output keys to paths (Snakemake's named outputs);
     ``config_text`` is the effective config as text, stored in the logs.
+``check_settings(settings)``, ``check_parameters(p, settings)`` (optional)
+    the study's own cross-field config rules, beside its declaration (:meth:`Study.check`; run by
+    :func:`studies.settings.check_config` before any job).
+
+Layering: this module is the bottom of ``studies/``: it imports no other module of the package
+(the studies are found by name at run time, :func:`studies`), so every study, the config
+validation (:mod:`studies.settings`) and the command line (:mod:`studies.cli`) can import it.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ from types import ModuleType
 from typing import Any
 
 __all__ = ["ALL", "Output", "table", "figure", "log", "Study", "studies", "get", "outputs", "tables",
-           "golden_tables", "section_numbers", "numbered_category", "CAPTIONS", "REPORT", "cli"]
+           "golden_tables", "section_numbers", "numbered_category", "CAPTIONS", "REPORT"]
 
 #: ``reads=ALL``: the study reads the whole ``config["studies"]`` mapping.
 ALL = "*"
@@ -153,13 +160,23 @@ class Study:
     def load(self) -> ModuleType:
         return importlib.import_module(self.module or f"studies.{self.name}")
 
-    def check(self, config: Mapping[str, Any]) -> None:
-        """The study's own cross-field rules on its settings, if its module defines
-        ``check_settings(settings)`` (raising :class:`studies.settings.ConfigError`): called by
-        :func:`studies.settings.check_config`, so a bad value stops the pipeline before any job runs."""
-        rule = getattr(self.load(), "check_settings", None)
+    def check(self, config: Mapping[str, Any], p: Any = None) -> None:
+        """The study's own cross-field rules, if its module defines them: ``check_settings(settings)``
+        and, for rules that need the parameters, ``check_parameters(p, settings)`` (``p`` the
+        config's :class:`model.Parameters`, built from ``config`` if not given); both raise
+        :class:`studies.settings.ConfigError`.  Called by :func:`studies.settings.check_config`, so a
+        bad value stops the pipeline before any job runs."""
+        mod = self.load()
+        rule = getattr(mod, "check_settings", None)
         if rule is not None:
             rule(self.settings(config))
+        rule = getattr(mod, "check_parameters", None)
+        if rule is not None:
+            if p is None:
+                import model
+
+                p = model.Parameters.from_config(config)
+            rule(p, self.settings(config))
 
     def main(self, config: Mapping[str, Any], outputs: Mapping[str, str], config_text: str | None = None,
              shards: list[str] | None = None) -> None:
@@ -289,64 +306,3 @@ def tables() -> dict[str, Output]:
 def golden_tables() -> list[str]:
     """Stems of the tables with a golden reference in ``tests/reference/``."""
     return [stem for stem, o in tables().items() if o.golden]
-
-
-# ------------------------------------------------------------------------------ command line
-def cli(study: "Study | str", argv: list[str] | None = None) -> int:
-    """Run one study outside Snakemake: ``python -m studies.<name> [--configfile F ...] [--results DIR]``.
-
-    The config is built and validated as a pipeline run builds it (``config/paper.yaml``, then
-    each ``--configfile`` merged over it in order, then :func:`studies.settings.check_config`,
-    which fills the schema's defaults); a bad file or value prints one ``Invalid configuration:``
-    line and returns 1 before anything is written.  The study's declared outputs go to their
-    declared paths under ``--results`` (default: the config's ``results``, as for the pipeline),
-    with the same ``config_text`` the Snakefile passes, so the tables equal the pipeline's.
-    Nothing else runs: no report, manifest or check (``snakemake --cores 2 <name>`` runs the rule
-    with its log).  ``study`` is a :class:`Study` or a study name; each study module ends with
-    ``if __name__ == "__main__": raise SystemExit(registry.cli(STUDY))``.
-    """
-    import argparse
-    import sys
-    import warnings
-
-    import yaml
-
-    name = study if isinstance(study, str) else study.name
-    ap = argparse.ArgumentParser(
-        prog=f"python -m studies.{name}" if isinstance(study, Study) else f"python -m studies run {name}",
-        description=f"Run the study '{name}' alone: validate the config as the pipeline does, then write its "
-                    "declared outputs under the results directory.",
-        epilog=f"the same outputs as 'snakemake --cores 2 {name}'; the whole pipeline: snakemake --cores 2")
-    ap.add_argument("--configfile", nargs="+", default=[], metavar="FILE",
-                    help="config file(s) merged over config/paper.yaml in order, as snakemake --configfile does")
-    ap.add_argument("--results", metavar="DIR",
-                    help="results directory (default: the config's 'results' key: results/ for config/paper.yaml)")
-    ap.add_argument("--list-outputs", action="store_true", help="print the declared output paths and exit")
-    args = ap.parse_args(argv)
-    import model
-    from studies import settings
-
-    s = get(name)
-    if args.list_outputs:
-        for key, o in s.outputs.items():
-            print(f"{key}\t{o.path}")
-        return 0
-    try:
-        config = settings.merged_config(args.configfile)
-        if args.results is not None:
-            config["results"] = args.results
-        p = settings.check_config(config)
-    except (settings.ConfigError, model.ParameterError) as err:
-        print(f"Invalid configuration: {err}", file=sys.stderr)
-        return 1
-    for warning in p.plausibility_warnings():     # Kt != Kv warns from the model itself (ParameterWarning)
-        print(f"WARN  {warning}", file=sys.stderr)
-    root = Path(config["results"].rstrip("/") or ".")
-    outputs = {key: str(root / o.path) for key, o in s.outputs.items()}
-    config_text = yaml.safe_dump({k: v for k, v in config.items() if k != "results"}, sort_keys=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("default", model.ParameterWarning)   # once, not silenced
-        s.main(config, outputs, config_text=config_text)
-    for path in outputs.values():
-        print(path)
-    return 0

@@ -4,8 +4,19 @@ Three layers, each naming the key, the value and the rule:
 1. :class:`model.Parameters` (the physical rules of the parameters, with "did you mean");
 2. the JSON schema ``config/schema.yaml`` (types, required and unknown keys, signs), which also
    fills the schema's defaults: the one schema validation of a run;
-3. the cross-field rules below (a step inside its horizon, a grid that increases, a sample
-   budget), which a schema cannot express.
+3. the cross-field rules a schema cannot express (a step inside its horizon, a grid that
+   increases, a sample budget).
+
+Where the rules live: this module is generic.  It holds the rules of no particular study, only
+those of the whole config (every number finite, the results path, the ``vehicle`` section) and
+the rule of any time grid (:func:`check_time_grid`, which a study calls on its own grids).  Each
+study's cross-field rules live in its own module, beside its ``STUDY`` declaration, as
+``check_settings(settings)`` and, for rules that need the parameters, ``check_parameters(p,
+settings)``; :func:`check_config` runs them through the registry
+(:meth:`studies.registry.Study.check`), in study order.  So the imports go one way: the studies
+import this module (:class:`ConfigError`, the limits), this module imports the registry, and the
+registry imports neither (it finds the studies by name at run time).  The command line of one
+study, which needs both, is :mod:`studies.cli`.
 """
 
 from __future__ import annotations
@@ -15,6 +26,7 @@ import math
 from pathlib import Path
 
 import model
+from studies import registry
 
 SCHEMA = Path(__file__).resolve().parent.parent / "config" / "schema.yaml"
 #: Upper bound on samples per simulation: keeps a typo in dt from filling the disk.
@@ -141,9 +153,29 @@ def check_results_path(results: str) -> None:
                                                   "folder, new or existing)")
 
 
+def check_time_grid(section: str, s: dict, horizon_key: str = "horizon_s", dt_key: str = "dt_s") -> None:
+    """The rules of any simulated time grid ``s[horizon_key]`` / ``s[dt_key]`` of the config section
+    ``studies.<section>`` (a study's ``check_settings`` calls it for each grid it has): the step
+    within the horizon, at least :data:`MIN_DT_S`, the horizon at most :data:`MAX_HORIZON_S`, at
+    most :data:`MAX_SAMPLES` samples."""
+    h, dt = s[horizon_key], s[dt_key]
+    if dt > h:
+        raise ConfigError(f"studies.{section}.{dt_key}", dt, f"must not exceed studies.{section}.{horizon_key} = {h} s")
+    if dt < MIN_DT_S:
+        raise ConfigError(f"studies.{section}.{dt_key}", dt, f"must be >= {MIN_DT_S:g} s (the logs time-stamp in integer ns)")
+    if h > MAX_HORIZON_S:
+        raise ConfigError(f"studies.{section}.{horizon_key}", h, f"must be <= {MAX_HORIZON_S:g} s (int64 nanosecond time stamps)")
+    if h / dt > MAX_SAMPLES:
+        raise ConfigError(f"studies.{section}.{dt_key}", dt, f"gives {h / dt:.3g} samples; at most {MAX_SAMPLES} allowed")
+
+
 def check_config(config: dict) -> model.Parameters:
     """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule; on a
-    valid config, fill the schema's defaults (in place) and return the parameters."""
+    valid config, fill the schema's defaults (in place) and return the parameters.
+
+    The rules here are generic (parameters, schema, results path, every number finite, the
+    ``vehicle`` section); each study's own rules run last, in study order, through its
+    declaration (:meth:`studies.registry.Study.check`)."""
     # physical rules first: their messages are the most specific ("did you mean", units)
     p = model.Parameters.from_config(config)
     validate_schema(config)
@@ -151,66 +183,12 @@ def check_config(config: dict) -> model.Parameters:
     for key, value in _numbers(config.get("studies", {}), "studies"):
         if not math.isfinite(value):
             raise ConfigError(key, value, "must be finite (not NaN or inf)")
-    s = config["studies"]
-    step = s["step_load"]
-    for horizon_key in ("horizon_s", "soc_horizon_s"):
-        if not step["t_step_s"] < step[horizon_key]:
-            raise ConfigError("studies.step_load.t_step_s", step["t_step_s"],
-                              f"the load step must happen inside the horizon (< studies.step_load.{horizon_key} = {step[horizon_key]})")
-    for name, h_key, dt_key in (("step_load", "horizon_s", "dt_s"), ("step_load", "soc_horizon_s", "soc_dt_s"),
-                                ("startup", "horizon_s", "dt_s")):
-        h, dt = s[name][h_key], s[name][dt_key]
-        if dt > h:
-            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"must not exceed studies.{name}.{h_key} = {h} s")
-        if dt < MIN_DT_S:
-            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"must be >= {MIN_DT_S:g} s (the logs time-stamp in integer ns)")
-        if h > MAX_HORIZON_S:
-            raise ConfigError(f"studies.{name}.{h_key}", h, f"must be <= {MAX_HORIZON_S:g} s (int64 nanosecond time stamps)")
-        if h / dt > MAX_SAMPLES:
-            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"gives {h / dt:.3g} samples; at most {MAX_SAMPLES} allowed")
-    if not step["dt_s"] < step["t_step_s"]:
-        raise ConfigError("studies.step_load.dt_s", step["dt_s"], "must be smaller than t_step_s so the pre-step state is sampled")
-    b = s["bode"]
-    if not b["omega_min_rad_s"] < b["omega_max_rad_s"]:
-        raise ConfigError("studies.bode.omega_max_rad_s", b["omega_max_rad_s"],
-                          f"the frequency grid must increase (> omega_min_rad_s = {b['omega_min_rad_s']})")
     if config.get("vehicle") is not None:            # optional (the paper has no vehicle): its own rules
         from model.vehicle import Vehicle
 
         Vehicle.from_mapping(config["vehicle"])
-    from studies.monte_carlo import BLOCK, blocks
-
-    mc = s["monte_carlo"]
-    if mc["shards"] > blocks(mc["samples"]):
-        raise ConfigError("studies.monte_carlo.shards", mc["shards"],
-                          f"more shards than blocks of {BLOCK} samples ({blocks(mc['samples'])} for samples = "
-                          f"{mc['samples']}); use at most {blocks(mc['samples'])}")
-    for key, (symbol, _unit) in {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}.items():
-        values = s["pole_migration"][key]
-        for i, v in enumerate(values):
-            try:
-                p.replace(**{symbol: v})
-            except model.ParameterError as e:
-                raise ConfigError(f"studies.pole_migration.{key}[{i}]", v, e.rule) from None
-        if len(set(values)) != len(values):
-            raise ConfigError(f"studies.pole_migration.{key}", values, "values must be distinct")
-    lvs = s.get("linear_validity")
-    if lvs:                                          # studies/linear_validity.py (issue 12)
-        if lvs["step_dt_s"] > lvs["step_horizon_s"]:
-            raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
-                              f"must not exceed studies.linear_validity.step_horizon_s = {lvs['step_horizon_s']} s")
-        if lvs["step_horizon_s"] / lvs["step_dt_s"] > MAX_SAMPLES:
-            raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
-                              f"gives {lvs['step_horizon_s'] / lvs['step_dt_s']:.3g} samples; at most {MAX_SAMPLES} allowed")
-        deepest = max(lvs["soc_excursion_pct"]) / 100.0
-        for i, soc0 in enumerate(lvs["excursion_soc"]):
-            if soc0 - deepest < 0.0:
-                raise ConfigError(f"studies.linear_validity.excursion_soc[{i}]", soc0,
-                                  f"must be >= the largest soc_excursion_pct / 100 = {deepest:g} (SOC cannot fall below 0)")
-    from studies import registry
-
-    for study in registry.studies():                 # each study's own rules (STUDY.check: check_settings)
-        study.check(config)
+    for study in registry.studies():                 # each study's own rules (check_settings, check_parameters)
+        study.check(config, p)
     return p
 
 

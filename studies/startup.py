@@ -23,6 +23,7 @@ from studies import registry
 from studies.common import FORMULATION_LABEL, MODEL_NAMES, write_study_logs
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.settings import check_time_grid
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -45,6 +46,11 @@ STUDY = registry.Study(
     },
     report=report_section,
 )
+
+
+def check_settings(s: dict) -> None:
+    """The rule of ``studies.startup`` (``STUDY.check``): its time grid (:func:`studies.settings.check_time_grid`)."""
+    check_time_grid("startup", s)
 
 
 def simulation(p: model.Parameters, formulation: str, s: dict) -> model.Simulation:
@@ -104,4 +110,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.startup --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

@@ -40,6 +40,7 @@ from studies import registry
 from studies.common import FORMULATION_LABEL, MODEL_NAMES, step_simulation, write_study_logs
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.settings import ConfigError, check_time_grid
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -78,6 +79,20 @@ STUDY = registry.Study(
 )
 
 STARTS = ("equilibrium", "paper")
+
+
+def check_settings(s: dict) -> None:
+    """The cross-field rules of ``studies.step_load`` (``STUDY.check``, at pipeline start): the step
+    inside both horizons, both time grids (:func:`studies.settings.check_time_grid`), ``dt_s``
+    below the step time so the pre-step state is sampled."""
+    for horizon_key in ("horizon_s", "soc_horizon_s"):
+        if not s["t_step_s"] < s[horizon_key]:
+            raise ConfigError("studies.step_load.t_step_s", s["t_step_s"],
+                              f"the load step must happen inside the horizon (< studies.step_load.{horizon_key} = {s[horizon_key]})")
+    check_time_grid("step_load", s, "horizon_s", "dt_s")
+    check_time_grid("step_load", s, "soc_horizon_s", "soc_dt_s")
+    if not s["dt_s"] < s["t_step_s"]:
+        raise ConfigError("studies.step_load.dt_s", s["dt_s"], "must be smaller than t_step_s so the pre-step state is sampled")
 
 
 def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, dict]:
@@ -145,4 +160,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.step_load --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

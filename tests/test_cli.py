@@ -2,7 +2,7 @@
 usage line naming the command, and the commands do something useful.
 
 * ``python -m studies.<study>`` for each declared study (and ``python -m studies run <study>``)
-  runs that one study into a results directory through :func:`studies.registry.cli`: exactly the
+  runs that one study into a results directory through :func:`studies.cli.main`: exactly the
   declared outputs, the tables equal to the study's ``compute`` on the same config;
 * a bad config file or value stops it with one ``Invalid configuration:`` line before anything
   is written;

@@ -167,4 +167,6 @@ def main(config: dict[str, Any], outputs, config_text: str | None = None) -> Non
 
 
 if __name__ == "__main__":  # run as a package: python -m studies.claims (studies/claims/__main__.py)
-    raise SystemExit(_registry.cli(STUDY))
+    from studies import cli as _cli
+
+    raise SystemExit(_cli.main(STUDY))

@@ -1,5 +1,5 @@
 """``python -m studies.claims [--configfile F ...] [--results DIR]``: the claims study alone."""
-from studies import registry
+from studies import cli, registry
 
 if __name__ == "__main__":
-    raise SystemExit(registry.cli(registry.get("claims")))
+    raise SystemExit(cli.main(registry.get("claims")))
