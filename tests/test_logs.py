@@ -27,7 +27,7 @@ from rerun.chunk import RrdReader
 
 import model
 from studies.settings import load_parameters
-from studies.output import logs
+from studies.output import log_schema, logs
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / "config" / "paper.yaml"
@@ -433,7 +433,8 @@ def _umask() -> int:
 def test_no_other_module_writes_mcap_or_rerun():
     """Issue 4: every study logs through studies.output.logs.write_logs; no MCAP/Rerun code elsewhere."""
     pattern = re.compile(r"^\s*(import|from)\s+(mcap|rerun)\b", re.M)
-    # the writer: logs.py and its two halves, mcap_log.py and rerun_log.py
+    # the writer: logs.py and its two halves, mcap_log.py and rerun_log.py (log_schema.py, the format's
+    # definitions, imports neither library)
     writer = {REPO / "studies" / "output" / name for name in ("logs.py", "mcap_log.py", "rerun_log.py")}
     offenders = [str(p.relative_to(REPO)) for d in ("model", "studies") for p in (REPO / d).rglob("*.py")
                  if p not in writer and pattern.search(p.read_text())]
@@ -607,21 +608,21 @@ def _reference_mcap(log) -> bytes:
     for topic in dict.fromkeys(fl.topic for fl in log.fields):
         fields = tuple(fl for fl in log.fields if fl.topic == topic)
         schema_id = writer.register_schema(name=f"ev_powertrain{topic.replace('/', '.')}", encoding="jsonschema",
-                                           data=logs._json(mcap_log._schema(topic, fields),
-                                                           separators=(",", ":")).encode())
-        meta = {"formulation": logs._formulation_text(log.formulation), "study": log.study, "unit.t": "s",
+                                           data=log_schema.to_json(mcap_log._schema(topic, fields),
+                                                                   separators=(",", ":")).encode())
+        meta = {"formulation": log_schema.formulation_text(log.formulation), "study": log.study, "unit.t": "s",
                 **{f"unit.{fl.name}": fl.unit for fl in fields}}
         cid = writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id, metadata=meta)
         columns = [("t", log.t.tolist())] + [(fl.name, log.values[(topic, fl.name)].tolist()) for fl in fields]
         channels.append((cid, columns))
     for k, stamp in enumerate(log.ns.tolist()):
         for cid, columns in channels:
-            data = logs._json({name: col[k] for name, col in columns}, separators=(",", ":")).encode()
+            data = log_schema.to_json({name: col[k] for name, col in columns}, separators=(",", ":")).encode()
             writer.add_message(channel_id=cid, log_time=stamp, publish_time=stamp, sequence=k, data=data)
     writer.add_metadata(logs.METADATA_NAME, log.metadata)
     if log.poles is not None:
         writer.add_metadata(logs.POLES_METADATA_NAME, {"columns": "real [1/s], imag [rad/s], mode",
-                                                       "table": logs._json(log.poles)})
+                                                       "table": log_schema.to_json(log.poles)})
     if log.config_text is not None:
         writer.add_attachment(create_time=0, log_time=0, name=logs.CONFIG_ATTACHMENT,
                               media_type=logs.CONFIG_MEDIA_TYPE, data=log.config_text.encode("utf-8"))
@@ -637,7 +638,7 @@ def test_mcap_bytes_equal_the_json_dumps_writer(sim, params, poles, config_text)
 
     log = logs._prepare(sim, params, FORMULATION, STUDY, SETTINGS, poles, config_text, EXTRA)
     f = io.BytesIO()
-    mcap_log._write_mcap(f, log)
+    mcap_log.write_mcap(f, log)
     assert f.getvalue() == _reference_mcap(log)
 
 
@@ -664,4 +665,4 @@ def test_mcap_writer_refuses_non_finite_values_like_json(sim, params, bad):
     values[("/motor", "wm")] = values[("/motor", "wm")].copy()
     values[("/motor", "wm")][3] = bad
     with pytest.raises(ValueError, match="Out of range float values are not JSON compliant: /motor field 'wm'"):
-        mcap_log._write_mcap(io.BytesIO(), dataclasses.replace(log, values=values))
+        mcap_log.write_mcap(io.BytesIO(), dataclasses.replace(log, values=values))

@@ -78,6 +78,14 @@ The ``.rrd`` is *not* byte-deterministic: Rerun stamps row and chunk ids (TUIDs,
 wall-clock time of logging) and gives the blueprint store a random id; the content read back
 (entities, timelines, values) is identical from run to run (``rerun rrd compare a.rrd b.rrd``).
 
+Layout: the format's definitions (names, fields, catalogue, values, JSON text, the validated
+:class:`~studies.output.log_schema.LogRecord`) are the leaf module :mod:`studies.output.log_schema`;
+the MCAP half is :mod:`studies.output.mcap_log`, the Rerun half :mod:`studies.output.rerun_log`,
+each importing the schema only; this module validates the inputs into a record, writes both files
+through the two halves and re-exports the public names of all three (``logs.CATALOGUE``,
+``logs.rerun_cli``, ...).  The imports go one way (logs -> mcap_log, rerun_log -> log_schema),
+with no cycle.
+
 Atomicity: both files are written through :func:`studies.output.files.atomic_files`: temporaries
 in the target directory, flushed and fsync'ed, renamed over the final names only after *both*
 were written completely; on any error the temporaries are removed and files already under the
@@ -87,12 +95,9 @@ final names are untouched.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
-import os
 import uuid
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -100,237 +105,20 @@ import numpy as np
 import pandas as pd
 
 import model
-from model import energy as _energy
 from model.parameters import Parameters
 from model.simulate import Simulation
-from model.statespace import FORMULATIONS, SIGNAL_UNITS
 
 from .files import atomic_files
+from .log_schema import (APP_ID, CATALOGUE, CHUNK_SIZE, CONFIG_ATTACHMENT, CONFIG_MEDIA_TYPE, FIELDS, LOSS_TERMS,
+                         MCAP_PROFILE, METADATA_NAME, OTHER_TOPIC, POLES_METADATA_NAME, TIMELINE, TOPICS, Field, Known,
+                         LogRecord, fields_for, formulation_text, log_fields, log_signals, time_ns, to_json)
+from .mcap_log import mcap_library, write_mcap
+from .rerun_log import RERUN_ANALYTICS_OFF, rerun_cli, rerun_env, write_rrd
 
 __all__ = ["write_logs", "Field", "Known", "CATALOGUE", "FIELDS", "TOPICS", "fields_for", "log_fields",
            "log_signals", "time_ns", "recording_id", "APP_ID", "TIMELINE", "METADATA_NAME",
            "POLES_METADATA_NAME", "CONFIG_ATTACHMENT", "CHUNK_SIZE", "MCAP_PROFILE", "mcap_library",
-           "rerun_env", "rerun_cli", "RERUN_ANALYTICS_OFF"]
-
-APP_ID = "ev_powertrain"
-#: Rerun timeline of the simulated time (a duration, integer nanoseconds).
-TIMELINE = "sim_time"
-METADATA_NAME = "ev_powertrain"
-POLES_METADATA_NAME = "poles"
-CONFIG_ATTACHMENT = "config.yaml"
-CONFIG_MEDIA_TYPE = "application/yaml"
-#: Uncompressed MCAP chunk size [bytes]: small enough that a time seek decodes little.
-CHUNK_SIZE = 256 * 1024
-#: No well-known MCAP profile applies (plain JSON messages).
-MCAP_PROFILE = ""
-JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
-#: Topic of the signals a simulation has and the catalogue does not know.
-OTHER_TOPIC = "/signals"
-#: Components of the ``E_losses`` field, summed left to right.
-LOSS_TERMS = ("Rth", "Rs", "Ra", "friction")
-
-_TOPIC_DOC = {
-    "/inputs": "Model inputs u = [Voc, T_load], held constant on [t[k], t[k+1]) (zero-order hold).",
-    "/battery": "Thevenin battery: capacitor state, terminal voltage, state of charge, current, power.",
-    "/motor": "DC-equivalent PMSM drivetrain referred to the motor shaft.",
-    "/energy": ("Cumulative energies from t[0], exact for piecewise-constant inputs "
-                "(model.energy.energies, Van Loan)."),
-    OTHER_TOPIC: "Signals of the simulated system without a catalogue entry (units from model.statespace).",
-}
-_TOPIC_ROW = {"/inputs": "inputs", "/battery": "battery", "/motor": "motor", OTHER_TOPIC: "signals"}
-
-
-@dataclass(frozen=True)
-class Field:
-    """One logged signal: MCAP ``topic``/``name``, Rerun ``entity``, ``unit``, meaning, colour."""
-
-    topic: str
-    name: str
-    entity: str
-    unit: str
-    description: str
-    color: tuple[int, int, int]
-
-    @property
-    def label(self) -> str:
-        """Series name shown by Rerun, e.g. ``"Vc [V]"``."""
-        return f"{self.name} [{self.unit}]"
-
-
-@dataclass(frozen=True)
-class _Values:
-    """What a catalogue entry's value is computed from (``sim``, ``P`` powers, ``E`` energies)."""
-
-    sim: Simulation
-    P: pd.DataFrame | None
-    E: pd.DataFrame | None
-
-
-@dataclass(frozen=True)
-class Known:
-    """A catalogue entry: a signal the writer knows, when it applies and how to get its value.
-
-    ``needs``: the simulation's signals it requires (all of them); ``energy``: it comes from
-    :mod:`model.energy` and so needs a unified-model formulation; ``description``: text, or
-    ``{formulation: text}`` with key ``None`` for a system without a formulation.
-    """
-
-    topic: str
-    name: str
-    entity: str
-    unit: str
-    description: str | Mapping[str | None, str]
-    color: tuple[int, int, int]
-    needs: tuple[str, ...]
-    value: Callable[[_Values], np.ndarray]
-    energy: bool = False
-
-    def field(self, formulation: str | None) -> Field:
-        d = self.description if isinstance(self.description, str) else self.description[formulation]
-        return Field(self.topic, self.name, self.entity, self.unit, d, self.color)
-
-
-def _signal(name: str):
-    return lambda v: v.sim[name]
-
-
-def _losses(v: _Values) -> np.ndarray:
-    losses = v.E[f"E_{LOSS_TERMS[0]}_J"].to_numpy()
-    for name in LOSS_TERMS[1:]:
-        losses = losses + v.E[f"E_{name}_J"].to_numpy()
-    return losses
-
-
-def _battery_current(v: _Values) -> np.ndarray:
-    names = v.sim.inputs + v.sim.outputs + v.sim.states
-    return v.sim["iL"] if "iL" in names else v.sim["ia"]
-
-
-_VC_DOC = {
-    "paper": ("Thevenin capacitor voltage, node to ground, fed from Voc through Rth "
-              "(paper formulation: Vterm = Vc - Rs ia; ~Voc at rest)"),
-    "thevenin": ("voltage across the Rth || Cth pair (Thevenin formulation, polarisation, positive while "
-                 "discharging: Vterm = Voc - Vc - Rs ia; 0 at rest)"),
-    None: "Thevenin capacitor state (its meaning depends on the formulation)",
-}
-_SOURCE_DOC = {
-    "paper": "energy out of the ideal Voc source, integral of Voc (Voc - Vc)/Rth dt",
-    "thevenin": "energy out of the ideal Voc source, integral of Voc ia dt",
-}
-
-#: Every signal the writer knows, in file order.  A simulation logs the entries whose ``needs``
-#: it has (energy entries only with a unified-model formulation); the unified model has them all.
-CATALOGUE: tuple[Known, ...] = (
-    Known("/inputs", "Voc", "inputs/Voc", "V", "open-circuit voltage (input)", (31, 119, 180),
-          ("Voc",), _signal("Voc")),
-    Known("/inputs", "T_load", "inputs/T_load", "N m", "load torque at the motor shaft (input)", (255, 127, 14),
-          ("T_load",), _signal("T_load")),
-    Known("/battery", "Vc", "battery/Vc", "V", _VC_DOC, (44, 160, 44), ("Vc",), _signal("Vc")),
-    Known("/battery", "Vterm", "battery/Vterm", "V", "battery terminal voltage (= motor voltage Va)",
-          (214, 39, 40), ("Vterm",), _signal("Vterm")),
-    Known("/battery", "SOC", "battery/SOC", "1", "state of charge", (148, 103, 189), ("SOC",), _signal("SOC")),
-    Known("/battery", "iL", "battery/current", "A", "battery current iL = ia (positive discharging)",
-          (140, 86, 75), ("ia", "Vterm"), _battery_current),
-    Known("/battery", "P_battery", "battery/power", "W",
-          "electrical power at the battery terminals, Vterm ia (positive discharging)", (227, 119, 194),
-          ("Vterm", "ia"), lambda v: v.P["P_battery_W"].to_numpy(), energy=True),
-    Known("/motor", "ia", "motor/ia", "A", "armature current", (140, 86, 75), ("ia",), _signal("ia")),
-    Known("/motor", "wm", "motor/wm", "rad/s", "motor angular speed", (23, 190, 207), ("wm",), _signal("wm")),
-    Known("/motor", "Te", "motor/Te", "N m", "electromagnetic torque Te = Kt ia", (188, 189, 34),
-          ("Te",), _signal("Te")),
-    Known("/energy", "E_battery", "energy/battery", "J",
-          "cumulative electrical energy out of the battery terminals, integral of Vterm ia dt", (214, 39, 40),
-          ("Vterm", "ia"), lambda v: v.E["E_battery_J"].to_numpy(), energy=True),
-    Known("/energy", "E_losses", "energy/losses", "J",
-          "cumulative losses: Joule in Rth, Rs, Ra plus viscous friction Beq wm^2", (127, 127, 127),
-          ("ia", "wm"), _losses, energy=True),
-    Known("/energy", "E_mechanical", "energy/mechanical", "J",
-          "cumulative electromagnetic energy to the shaft, integral of Kt ia wm dt", (23, 190, 207),
-          ("ia", "wm"), lambda v: v.E["E_mechanical_J"].to_numpy(), energy=True),
-    Known("/energy", "E_load", "energy/load", "J",
-          "cumulative work against the load torque, integral of T_load wm dt (negative in regeneration)",
-          (255, 127, 14), ("T_load", "wm"), lambda v: v.E["E_load_J"].to_numpy(), energy=True),
-    Known("/energy", "E_source", "energy/source", "J", _SOURCE_DOC, (31, 119, 180), ("Voc",),
-          lambda v: v.E["E_source_J"].to_numpy(), energy=True),
-)
-#: The catalogue's topics, in file order.
-TOPICS = tuple(dict.fromkeys(k.topic for k in CATALOGUE))
-#: Signal names a catalogue entry logs under its own name (the rest go to :data:`OTHER_TOPIC`).
-_CATALOGUED = {k.name for k in CATALOGUE} | {"iL"}
-_OTHER_COLOR = (127, 127, 127)
-
-
-def _check_formulation(formulation: str | None) -> None:
-    if formulation is not None and formulation not in FORMULATIONS:
-        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)} "
-                         "(a unified-model simulation) or None (any other system)")
-
-
-def _names(sim: Simulation) -> tuple[str, ...]:
-    return tuple(dict.fromkeys(sim.inputs + sim.outputs + sim.states))
-
-
-def _applicable(sim: Simulation, formulation: str | None) -> list[Known]:
-    have = set(_names(sim))
-    return [k for k in CATALOGUE if set(k.needs) <= have and (formulation is not None or not k.energy)]
-
-
-def fields_for(sim: Simulation, formulation: str | None = None) -> tuple[Field, ...]:
-    """The fields ``sim`` logs, in file order: the catalogue entries it has the signals for
-    (energies only with a formulation), then its uncatalogued signals on :data:`OTHER_TOPIC`."""
-    _check_formulation(formulation)
-    known = [k.field(formulation) for k in _applicable(sim, formulation)]
-    other = [Field(OTHER_TOPIC, name, f"signals/{name}", SIGNAL_UNITS.get(name, ""), f"signal {name} of the model",
-                   _OTHER_COLOR) for name in _names(sim) if name not in _CATALOGUED]
-    return tuple(known + other)
-
-
-def log_fields(formulation: str = "paper") -> tuple[Field, ...]:
-    """Every field of a unified-model log, in file order, with descriptions for ``formulation``."""
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
-    return tuple(k.field(formulation) for k in CATALOGUE)
-
-
-#: The unified model's fields with the paper formulation's descriptions (names, units, entities do
-#: not depend on it).
-FIELDS = log_fields("paper")
-
-
-# ------------------------------------------------------------------------------------------ data
-def time_ns(t: np.ndarray) -> np.ndarray:
-    """Sample times as integer nanoseconds, ``round(t * 1e9)`` (the MCAP and Rerun time stamps)."""
-    return np.array([round(float(x) * 1e9) for x in np.asarray(t, float)], dtype=np.int64)
-
-
-def log_signals(sim: Simulation, p: Parameters, formulation: str | None) -> dict[tuple[str, str], np.ndarray]:
-    """``{(topic, field): float64 array}`` of every logged signal, exactly as written to both files.
-
-    With a ``formulation`` the simulation must be of ``model.unified(p, formulation, extended=True)``
-    (every catalogue entry applies); with ``None`` it logs what it has (:func:`fields_for`).
-    """
-    _check_formulation(formulation)
-    known = _applicable(sim, formulation)
-    if formulation is not None:
-        missing = sorted({n for k in CATALOGUE for n in k.needs} - set(_names(sim)))
-        if missing or tuple(sim.inputs) != model.INPUTS:
-            raise ValueError(f"sim: needs a simulation of model.unified(p, formulation, extended=True) "
-                             f"(missing signals {missing}, inputs {sim.inputs}); pass formulation=None to log "
-                             "another system")
-    need_energy = any(k.energy for k in known)
-    v = _Values(sim, _energy.powers(sim, p, formulation) if need_energy else None,
-                _energy.energies(sim, p, formulation) if need_energy else None)
-    raw = [(k.field(formulation), k.value(v)) for k in known]
-    raw += [(f, sim[f.name]) for f in fields_for(sim, formulation) if f.topic == OTHER_TOPIC]
-    out = {}
-    for f, value in raw:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
-        if arr.shape != sim.t.shape:
-            raise ValueError(f"{f.topic}/{f.name}: shape {arr.shape}, expected {sim.t.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{f.topic}/{f.name}: not finite (JSON and the logs need finite values)")
-        out[(f.topic, f.name)] = arr
-    return out
+           "rerun_env", "rerun_cli", "RERUN_ANALYTICS_OFF", "CONFIG_MEDIA_TYPE", "OTHER_TOPIC", "LOSS_TERMS"]
 
 
 def _check_time(t: np.ndarray) -> np.ndarray:
@@ -345,37 +133,14 @@ def _check_time(t: np.ndarray) -> np.ndarray:
     return ns
 
 
-def _plain(obj: Any) -> Any:
-    """JSON fallback for numpy scalars/arrays, tuples and paths in settings."""
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    if isinstance(obj, (set, frozenset)):
-        return sorted(obj)
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable: {obj!r}")
-
-
-def _json(obj: Any, **kw) -> str:
-    """Deterministic JSON: insertion order kept, floats by ``repr`` (exact round trip), no NaN."""
-    return json.dumps(obj, default=_plain, allow_nan=False, ensure_ascii=False, **kw)
-
-
-def _formulation_text(formulation: str | None) -> str:
-    """The formulation as written in the logs (``"none"`` for a system without one)."""
-    return "none" if formulation is None else formulation
-
-
 def recording_id(study: str, formulation: str | None, p: Parameters, settings: Mapping[str, Any]) -> str:
     """Rerun recording id: ``uuid5(URL, "ev-powertrain/<study>/<formulation>?<sha256 of inputs>")``.
 
     Same study, formulation, parameters and settings give the same id on every run.
     """
-    formulation = _formulation_text(formulation)
-    digest = hashlib.sha256(_json({"parameters": p.to_mapping(), "settings": settings},
-                                  sort_keys=True).encode()).hexdigest()[:16]
+    formulation = formulation_text(formulation)
+    digest = hashlib.sha256(to_json({"parameters": p.to_mapping(), "settings": settings},
+                                    sort_keys=True).encode()).hexdigest()[:16]
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"ev-powertrain/{study}/{formulation}?{digest}"))
 
 
@@ -400,25 +165,7 @@ def _poles_rows(poles: pd.DataFrame | None) -> list[dict[str, Any]] | None:
     return rows
 
 
-@dataclass(frozen=True)
-class _Log:
-    """Everything both writers need, validated once before any file is opened."""
-
-    study: str
-    formulation: str | None
-    t: np.ndarray
-    ns: np.ndarray
-    fields: tuple[Field, ...]
-    values: dict[tuple[str, str], np.ndarray]
-    parameters: dict
-    settings: dict
-    metadata: dict[str, str]
-    poles: list[dict[str, Any]] | None
-    config_text: str | None
-    recording_id: str
-
-
-def _prepare(sim, p, formulation, study, settings, poles, config_text, extra_metadata) -> _Log:
+def _prepare(sim, p, formulation, study, settings, poles, config_text, extra_metadata) -> LogRecord:
     if not isinstance(study, str) or not study:
         raise ValueError(f"study = {study!r}: must be a non-empty string")
     if not isinstance(settings, Mapping):
@@ -429,17 +176,17 @@ def _prepare(sim, p, formulation, study, settings, poles, config_text, extra_met
     rows = _poles_rows(poles)
     if config_text is not None and not isinstance(config_text, str):
         raise ValueError("config_text: must be a str or None")
-    meta = {"study": study, "formulation": _formulation_text(formulation), "parameters": _json(p.to_mapping()),
-            "settings": _json(settings), **_versions(), "samples": str(sim.t.size),
+    meta = {"study": study, "formulation": formulation_text(formulation), "parameters": to_json(p.to_mapping()),
+            "settings": to_json(settings), **_versions(), "samples": str(sim.t.size),
             "time_base": "log_time = publish_time = round(t * 1e9): simulated time in ns"}
     for key, value in (extra_metadata or {}).items():
         if not isinstance(key, str) or key in meta:
             raise ValueError(f"extra_metadata: key {key!r} must be a str not among {sorted(meta)}")
-        meta[key] = value if isinstance(value, str) else _json(value)
-    return _Log(study=study, formulation=formulation, t=np.asarray(sim.t, float), ns=ns,
-                fields=fields_for(sim, formulation), values=values, parameters=p.to_mapping(), settings=settings,
-                metadata=meta, poles=rows, config_text=config_text,
-                recording_id=recording_id(study, formulation, p, settings))
+        meta[key] = value if isinstance(value, str) else to_json(value)
+    return LogRecord(study=study, formulation=formulation, t=np.asarray(sim.t, float), ns=ns,
+                     fields=fields_for(sim, formulation), values=values, parameters=p.to_mapping(),
+                     settings=settings, metadata=meta, poles=rows, config_text=config_text,
+                     recording_id=recording_id(study, formulation, p, settings))
 
 
 def write_logs(sim: Simulation, p: Parameters, formulation: str | None, study: str, mcap_path, rrd_path,
@@ -458,10 +205,5 @@ def write_logs(sim: Simulation, p: Parameters, formulation: str | None, study: s
     log = _prepare(sim, p, formulation, study, settings, poles, config_text, extra_metadata)
     with atomic_files(mcap_path, rrd_path) as (tmp_mcap, tmp_rrd):
         with open(tmp_mcap, "wb") as f:
-            _write_mcap(f, log)
-        _write_rrd(tmp_rrd, log)
-
-
-# The two writers, in their own modules (imported last: they read this module's definitions).
-from .mcap_log import _write_mcap, mcap_library  # noqa: E402
-from .rerun_log import RERUN_ANALYTICS_OFF, _write_rrd, rerun_cli, rerun_env  # noqa: E402
+            write_mcap(f, log)
+        write_rrd(tmp_rrd, log)

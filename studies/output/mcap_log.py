@@ -1,6 +1,9 @@
 """The MCAP half of the log writer (:func:`studies.output.logs.write_logs` calls it): JSON-schema
 channels by topic, simulated-time stamps, metadata, the config attachment, chunk and summary indexes.
-Format details: the docstring of :mod:`studies.output.logs`."""
+Format details: the docstring of :mod:`studies.output.logs`.
+
+It imports the format's definitions from the leaf module :mod:`studies.output.log_schema` (never
+from :mod:`studies.output.logs`, which imports this module): no import cycle."""
 
 from __future__ import annotations
 
@@ -10,7 +13,8 @@ import numpy as np
 
 import model
 
-from .logs import (CHUNK_SIZE, CONFIG_ATTACHMENT, CONFIG_MEDIA_TYPE, Field, JSON_SCHEMA_DIALECT, MCAP_PROFILE, METADATA_NAME, POLES_METADATA_NAME, _Log, _TOPIC_DOC, _formulation_text, _json)
+from .log_schema import (CHUNK_SIZE, CONFIG_ATTACHMENT, CONFIG_MEDIA_TYPE, JSON_SCHEMA_DIALECT, MCAP_PROFILE,
+                         METADATA_NAME, POLES_METADATA_NAME, TOPIC_DOC, Field, LogRecord, formulation_text, to_json)
 
 
 def mcap_library() -> str:
@@ -27,7 +31,7 @@ def _schema(topic: str, fields: tuple[Field, ...]) -> dict:
     return {
         "$schema": JSON_SCHEMA_DIALECT,
         "title": f"ev_powertrain{topic.replace('/', '.')}",
-        "description": _TOPIC_DOC[topic],
+        "description": TOPIC_DOC[topic],
         "type": "object",
         "properties": props,
         "required": list(props),
@@ -54,7 +58,7 @@ def _finite_columns(topic: str, columns: list[tuple[str, np.ndarray]]) -> None:
                              "has a NaN or an infinity")
 
 
-def _write_mcap(f, log: _Log) -> None:
+def write_mcap(f, log: LogRecord) -> None:
     """Write the MCAP stream to the open binary file ``f``."""
     from mcap.writer import CompressionType, IndexType, Writer
 
@@ -64,8 +68,8 @@ def _write_mcap(f, log: _Log) -> None:
     for topic in dict.fromkeys(fl.topic for fl in log.fields):
         fields = tuple(fl for fl in log.fields if fl.topic == topic)
         schema_id = writer.register_schema(name=f"ev_powertrain{topic.replace('/', '.')}", encoding="jsonschema",
-                                           data=_json(_schema(topic, fields), separators=(",", ":")).encode())
-        meta = {"formulation": _formulation_text(log.formulation), "study": log.study, "unit.t": "s",
+                                           data=to_json(_schema(topic, fields), separators=(",", ":")).encode())
+        meta = {"formulation": formulation_text(log.formulation), "study": log.study, "unit.t": "s",
                 **{f"unit.{fl.name}": fl.unit for fl in fields}}
         cid = writer.register_channel(topic=topic, message_encoding="json", schema_id=schema_id, metadata=meta)
         columns = [("t", np.asarray(log.t, np.float64))] + [(fl.name, log.values[(topic, fl.name)]) for fl in fields]
@@ -81,7 +85,7 @@ def _write_mcap(f, log: _Log) -> None:
     writer.add_metadata(METADATA_NAME, log.metadata)
     if log.poles is not None:
         writer.add_metadata(POLES_METADATA_NAME, {"columns": "real [1/s], imag [rad/s], mode",
-                                                  "table": _json(log.poles)})
+                                                  "table": to_json(log.poles)})
     if log.config_text is not None:
         writer.add_attachment(create_time=0, log_time=0, name=CONFIG_ATTACHMENT, media_type=CONFIG_MEDIA_TYPE,
                               data=log.config_text.encode("utf-8"))

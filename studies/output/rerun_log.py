@@ -1,6 +1,9 @@
 """The Rerun half of the log writer (:func:`studies.output.logs.write_logs` calls it): the recording,
 its blueprint, the parameters document and pole map; and the ``rerun`` command line with analytics
-off.  Format details: the docstring of :mod:`studies.output.logs`."""
+off.  Format details: the docstring of :mod:`studies.output.logs`.
+
+It imports the format's definitions from the leaf module :mod:`studies.output.log_schema` (never
+from :mod:`studies.output.logs`, which imports this module): no import cycle."""
 
 from __future__ import annotations
 
@@ -11,10 +14,10 @@ from typing import Any
 
 from model.parameters import UNITS
 
-from .logs import APP_ID, TIMELINE, _Log, _TOPIC_ROW, _json
+from .log_schema import APP_ID, TIMELINE, TOPIC_ROW, LogRecord, to_json
 
 
-def _markdown(log: _Log) -> str:
+def _markdown(log: LogRecord) -> str:
     m = log.metadata
     lines = [f"# {log.study}", "",
              (f"Unified EV powertrain model, **{log.formulation}** formulation; " if log.formulation is not None
@@ -26,7 +29,7 @@ def _markdown(log: _Log) -> str:
     for section, values in log.parameters.items():
         for sym, val in values.items():
             lines.append(f"| {section} | {sym} | {val!r} | {UNITS.get(sym, '')} |")
-    lines += ["", "## Settings", "", "```json", _json(log.settings, indent=2), "```"]
+    lines += ["", "## Settings", "", "```json", to_json(log.settings, indent=2), "```"]
     if log.poles is not None:
         lines += ["", "## Poles", "", "| real [1/s] | imag [rad/s] | mode |", "| --- | --- | --- |"]
         lines += [f"| {r['real']!r} | {r['imag']!r} | {r['mode']} |" for r in log.poles]
@@ -50,7 +53,7 @@ def _pole_bounds(rows: list[dict[str, Any]]) -> tuple[list[float], list[float]]:
     return [-span, 0.15 * span], [-0.6 * span, 0.6 * span]
 
 
-def _blueprint(log: _Log):
+def _blueprint(log: LogRecord):
     import rerun.blueprint as rrb
 
     def row(topic: str, name: str):
@@ -67,7 +70,7 @@ def _blueprint(log: _Log):
     if log.config_text is not None:
         docs.append(rrb.TextDocumentView(origin="/config", name="config"))
     bottom.append(rrb.Tabs(*docs, name="documents"))
-    rows = [row(t, _TOPIC_ROW.get(t, t.strip("/"))) for t in topics if t != "/energy"]
+    rows = [row(t, TOPIC_ROW.get(t, t.strip("/"))) for t in topics if t != "/energy"]
     return rrb.Blueprint(
         rrb.Vertical(*rows, rrb.Horizontal(*bottom, name="energy, poles, parameters")),
         rrb.TimePanel(timeline=TIMELINE),
@@ -75,7 +78,7 @@ def _blueprint(log: _Log):
     )
 
 
-def _write_rrd(path: Path, log: _Log) -> None:
+def write_rrd(path: Path, log: LogRecord) -> None:
     """Write the Rerun recording to ``path`` (a file that may exist and is overwritten)."""
     import rerun as rr
 
@@ -121,7 +124,7 @@ def _write_rrd(path: Path, log: _Log) -> None:
 #: ``FORCE_RERUN_ANALYTICS`` is set (checked here: the strings ``FORCE_RERUN_ANALYTICS`` and ``CI``
 #: / ``on CI`` in the bundled binary, and a run with an empty ``HOME`` that leaves it empty and
 #: prints no banner; ``tests/test_logs.py``).  ``CI`` only goes into the CLI's environment, never
-#: into this process's, where other libraries read it.  The SDK's file sink (``_write_rrd``) reads
+#: into this process's, where other libraries read it.  The SDK's file sink (``write_rrd``) reads
 #: and writes no analytics state (same test).
 RERUN_ANALYTICS_OFF = {"CI": "1"}
 
