@@ -39,6 +39,7 @@ from model.simulate import Simulation
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.output.shards import load_rows, save_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLES = ROOT / "config" / "vehicles"
@@ -187,10 +188,6 @@ def compute(p, s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
 
 
 # ------------------------------------------------------------------------------ shards (pipeline jobs)
-_SIM_ARRAYS = ("t", "u", "x", "y")
-_SIM_NAMES = ("inputs", "states", "outputs")
-
-
 def _plain_sim(sim: Simulation) -> Simulation:
     """The simulation without its (unpicklable) system: what a worker process sends back."""
     return Simulation(t=sim.t, u=sim.u, x=sim.x, y=sim.y, inputs=sim.inputs, states=sim.states,
@@ -221,51 +218,15 @@ def compute_shard(s: dict, index: int, count: int) -> tuple[list[dict], Simulati
 
 
 def save_shard(rows: list[dict], logged: Simulation | None, path: str) -> None:
-    """One shard as a NumPy zip archive (no pickles; written to the ``.npy`` path the Snakefile
-    names): per row its column names, vehicle and cycle and the values of its numeric columns
-    (exact binary floats; which of them are integers), and the logged simulation's arrays, signal names and metadata (JSON)."""
-    import json
-
-    from studies.output.files import atomic_write
-
-    arrays: dict[str, np.ndarray] = {"rows": np.array(len(rows))}
-    for i, row in enumerate(rows):
-        arrays[f"row{i}_keys"] = np.array(list(row), dtype=str)
-        arrays[f"row{i}_text"] = np.array([row["vehicle"], row["cycle"]], dtype=str)
-        arrays[f"row{i}_values"] = np.array([np.nan if k in ("vehicle", "cycle") else float(row[k]) for k in row])
-        arrays[f"row{i}_ints"] = np.array([isinstance(row[k], (int, np.integer)) and not isinstance(row[k], bool)
-                                           for k in row])
-    if logged is not None:
-        for k in _SIM_ARRAYS:
-            arrays[f"sim_{k}"] = np.asarray(getattr(logged, k))
-        for k in _SIM_NAMES:
-            arrays[f"sim_{k}"] = np.array(list(getattr(logged, k)), dtype=str)
-        arrays["sim_meta"] = np.array(json.dumps(logged.meta, sort_keys=True, default=float))
-
-    def write(tmp):
-        with open(tmp, "wb") as f:              # a file object: np.savez would append ".npz" to a name
-            np.savez(f, **arrays)
-
-    atomic_write(path, write)
+    """One shard file: its table rows and the logged simulation, if it has it
+    (:func:`studies.output.shards.save_rows`: exact binary floats, no pickles)."""
+    save_rows(rows, logged, path)
 
 
 def load_shards(paths: list[str], s: dict) -> tuple[pd.DataFrame, Simulation | None]:
     """The shards' rows, in the table's order, and the logged simulation (``None`` if no shard has it)."""
-    import json
-
-    by_combo, logged = {}, None
-    for path in paths:
-        with np.load(path, allow_pickle=False) as z:
-            for i in range(int(z["rows"])):
-                keys, (v, c), values = list(z[f"row{i}_keys"]), list(z[f"row{i}_text"]), z[f"row{i}_values"]
-                ints = z[f"row{i}_ints"]
-                row = {k: (str(v) if k == "vehicle" else str(c) if k == "cycle" else int(x) if is_int else float(x))
-                       for k, x, is_int in zip(map(str, keys), values, ints)}
-                by_combo[(str(v), str(c))] = row
-            if "sim_t" in z:
-                logged = Simulation(**{k: z[f"sim_{k}"] for k in _SIM_ARRAYS},
-                                    **{k: tuple(str(n) for n in z[f"sim_{k}"]) for k in _SIM_NAMES},
-                                    meta=json.loads(str(z["sim_meta"])), system=None)
+    rows, logged = load_rows(paths)
+    by_combo = {(row["vehicle"], row["cycle"]): row for row in rows}
     want = combinations(s)
     if sorted(by_combo) != sorted(want):
         raise ValueError(f"drive_cycles: the shards hold {sorted(by_combo)}, expected {want} (stale shard files?)")

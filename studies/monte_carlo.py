@@ -48,6 +48,7 @@ from model import ensemble
 from model.modes import SWEEP_COLUMNS
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
+from studies.output.shards import load_columns, save_columns
 from studies.output.markdown import md_table
 from studies.settings import ConfigError
 
@@ -65,6 +66,8 @@ PROB_COLUMNS = ["probability", "ci_low", "ci_high", "count"]
 TABLE_COLUMNS = ["kind", "quantity", "unit", "description", *DIST_COLUMNS, *PROB_COLUMNS, "samples"]
 #: results that get a histogram and a sensitivity ranking
 RESULTS = [k for k in ensemble.METRICS if k not in ("pair_complex",)]
+#: The columns of the samples (and of a shard file: :func:`studies.output.shards.save_columns`).
+SAMPLE_COLUMNS = ("sample", *SWEEP_COLUMNS, *ensemble.METRICS)
 ZETA_LOW = 0.5
 
 
@@ -194,45 +197,9 @@ def compute_shard(p: model.Parameters, settings: dict, index: int, count: int) -
 
 
 def _join(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    keys = ["sample", *SWEEP_COLUMNS, *ensemble.METRICS]
     if not parts:
-        return {k: np.empty(0) for k in keys}
-    return {k: np.concatenate([q[k] for q in parts]) for k in keys}
-
-
-def save_shard(samples: dict[str, np.ndarray], path: str) -> None:
-    """One shard as a structured ``.npy`` (exact binary floats; the header names the columns)."""
-    from studies.output.files import atomic_write
-
-    keys = list(samples)
-    arr = np.empty(len(samples[keys[0]]), dtype=[(k, "<f8") for k in keys])
-    for k in keys:
-        arr[k] = samples[k]
-
-    def write(tmp):
-        with open(tmp, "wb") as f:              # a file object: np.save would append ".npy" to a name
-            np.save(f, arr, allow_pickle=False)
-
-    atomic_write(path, write)
-
-
-def load_shards(paths: list[str], head: int | None = None) -> dict[str, np.ndarray]:
-    """The shards' samples in order.  With ``head``, the parameter columns stop after the first
-    ``head`` samples (the samples table and the sensitivities use no more): a merge of 1e8 samples
-    then holds the results and sample numbers only (~14 GB instead of ~22 GB)."""
-    keys = ["sample", *SWEEP_COLUMNS, *ensemble.METRICS]
-    cols: dict[str, list[np.ndarray]] = {k: [] for k in keys}
-    have = 0
-    for path in paths:
-        arr = np.load(path, mmap_mode="r", allow_pickle=False)
-        for k in keys:
-            if k in SWEEP_COLUMNS and head is not None:
-                if have < head:
-                    cols[k].append(np.array(arr[k][:head - have]))
-            else:
-                cols[k].append(np.array(arr[k]))
-        have += len(arr)
-    return {k: np.concatenate(v) if v else np.empty(0) for k, v in cols.items()}
+        return {k: np.empty(0) for k in SAMPLE_COLUMNS}
+    return {k: np.concatenate([q[k] for q in parts]) for k in SAMPLE_COLUMNS}
 
 
 # ------------------------------------------------------------------------------ statistics
@@ -405,8 +372,8 @@ def main(config: dict, outputs: dict, config_text: str | None = None, shards: li
     head = max(int(mc["samples_table_max"]), int(mc["sensitivity_max"]))
     if shards is None:
         summ, table, sens = compute(p, settings)
-    else:
-        summ, table, sens = summarise(p, settings, load_shards(shards, head))
+    else:   # parameters only as far as the samples table and sensitivities use them (1e8 samples: ~14 GB, not ~22)
+        summ, table, sens = summarise(p, settings, load_columns(shards, SAMPLE_COLUMNS, head, SWEEP_COLUMNS))
     write_csv(summ, outputs["table"])
     write_csv(table, outputs["samples"])
     write_csv(sens, outputs["sensitivity"])
@@ -420,7 +387,7 @@ def run_shard(config: dict, index: int, count: int, path: str) -> None:
     settings = STUDY.settings(config)
     if count != int(settings["monte_carlo"]["shards"]):
         raise ValueError(f"shard count {count} != studies.monte_carlo.shards = {settings['monte_carlo']['shards']}")
-    save_shard(compute_shard(p, settings, index, count), path)
+    save_columns(compute_shard(p, settings, index, count), path)
 
 
 if __name__ == "__main__":  # python -m studies.monte_carlo --help
