@@ -151,13 +151,12 @@ def excitation(s: dict, Voc: float, rng: np.random.Generator) -> tuple[np.ndarra
 
 
 def synthesize(p: model.Parameters, s: dict, seed: int | None = None):
-    """The measurement frame (CLI columns, noisy and rounded) and the noise-free simulation."""
+    """The measurement frame (CLI columns, noisy and rounded) and the noise-free signals
+    (``{signal: array}``: the states and the measured outputs, :func:`model.identify.predict` from
+    the equilibrium at the first inputs)."""
     rng = np.random.default_rng(s["seed"] if seed is None else seed)
     t, Voc, T = excitation(s, p.battery.Voc, rng)
-    sys = ident._system(p, s["formulation"])
-    u = np.column_stack([Voc, T])
-    x0 = ident.initial_state(p, u[0], s["formulation"], s["SOC0"])
-    sim = model.simulate(sys, t, u, x0)
+    sim = ident.predict(p, t, Voc, T, ("Vc", "ia", "wm", "SOC", "Vterm"), s["formulation"], s["SOC0"])
     cols = {"t_s": t, "Voc_V": Voc, "T_load_Nm": T}
     for sig in SIGNAL_ORDER:
         col = COLUMNS[sig]
@@ -236,7 +235,7 @@ def compute(p: model.Parameters, s: dict):
 
 def run(p: model.Parameters, s: dict, seed: int | None = None, cases=CASES):
     """``(table, measurements, fits, sim)``: the rows of every case, the measurement frame, the fits by case
-    and the noise-free simulation; ``seed`` replaces the config's (the coverage tests), ``cases`` a subset."""
+    and the noise-free signals; ``seed`` replaces the config's (the coverage tests), ``cases`` a subset."""
     data, sim = synthesize(p, s, seed)
     parts, fits = [], {}
     for case in cases:
