@@ -7,14 +7,15 @@ captions and report section (:mod:`studies.registry`, which finds the studies by
 package).  File output lives in :mod:`studies.output`; the load-step scenario and the logs call
 in :mod:`studies.common`; config validation in :mod:`studies.settings`.
 
-Layers (imports go down only, at every level, functions included; ``tests/test_layout.py``):
-:mod:`studies.registry` (the declarations; imports no module of the package) <- :mod:`studies.settings`
-(generic config rules; runs each study's own ``check_settings`` / ``check_parameters`` through
-the registry) <- the studies (each study's config rules beside its ``STUDY``) <- :mod:`studies.cli`
-(one study on the command line), the report, check and manifest.  :mod:`studies.output` is the
-output layer beside them; in it the logs' schema (:mod:`studies.output.log_schema`) is a leaf
-that the MCAP and Rerun writers import.  No module over 400 lines, no private name imported
-from another module.
+Layers, each importing only those before it (at every level, imports inside functions included;
+``tests/test_layout.py``): :mod:`studies.registry` (the declarations; imports no module of the
+package: it finds the studies by name at run time); :mod:`studies.settings` (the generic config
+rules; it runs each study's own ``check_settings`` / ``check_parameters`` through the registry);
+:mod:`studies.cli` (one study on the command line); the studies (each with its config rules
+beside its ``STUDY``); the report, check and manifest.  :mod:`studies.output` is the output layer
+under the studies; in it the logs' schema (:mod:`studies.output.log_schema`) is a leaf that the
+MCAP and Rerun writers import.  No module over 400 lines, no private name imported from another
+module.
 """
 
 import os as _os
