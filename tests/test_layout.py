@@ -190,7 +190,8 @@ def package_cycles(root: Path, package: str) -> list[list[str]]:
 
 def long_modules(root: Path, package: str, limit: int = MAX_LINES) -> list[tuple[str, int]]:
     """``(module, lines)`` of the modules of ``package`` longer than ``limit`` lines, longest first."""
-    sizes = [(name, len(path.read_text(encoding="utf-8").splitlines())) for name, path in modules(root, [package]).items()]
+    sizes = [(name, len(path.read_text(encoding="utf-8").splitlines()))
+             for name, path in modules(root, [package]).items()]
     return sorted(((n, k) for n, k in sizes if k > limit), key=lambda nk: (-nk[1], nk[0]))
 
 
