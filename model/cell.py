@@ -1,23 +1,26 @@
 """An n-RC equivalent-circuit cell driven by its current: simulated exactly under zero-order hold, and fitted.
 
-The cell is the series Thevenin battery of :func:`model.subsystems.battery` (``"thevenin"``
-formulation) with ``n`` RC pairs instead of one and an open-circuit-voltage function of SOC
-(SI units: V, A, Ohm, F, s, C)::
+The cell is the series Thevenin battery with ``n`` RC pairs of
+:func:`model.subsystems.battery_rc_matrices` (``"thevenin"`` formulation; its one-pair case is
+:func:`model.subsystems.battery`), built from those matrices, with the open-circuit voltage a
+function of SOC (SI units: V, A, Ohm, F, s, C)::
 
     C_j dv_j/dt = i - v_j / R_j              j = 1 .. n   (v_j: voltage across pair j)
     dSOC/dt     = -i / Qnom                                (i positive discharging, Qnom [C])
     Vterm       = OCV(SOC) - sum_j v_j - Rs i
 
 With ``n = 1`` (``R_1 = Rth``, ``C_1 = Cth``, ``v_1 = Vc``) these are the equations of
-:func:`model.subsystems.battery` / :func:`model.subsystems.nonlinear_battery`
-(``tests/test_battery_fit.py`` checks both to rounding).
+:func:`model.subsystems.battery` / :func:`model.subsystems.nonlinear_battery`.
 
-**Exact zero-order hold.**  With ``i = i_k`` on ``[t_k, t_k+1)``, step ``h_k`` and
-``a_jk = exp(-h_k / (R_j C_j))``, the solution at the samples is, in closed form,
+**Exact zero-order hold.**  The pairs' block of ``A`` is diagonal, ``lambda_j = A[j, j] = -1/(R_j C_j)``,
+with ``g_j = B[j, iL] = 1/C_j`` and ``k = B[SOC, iL] = -1/Qnom``.  With ``i = i_k`` on
+``[t_k, t_k+1)``, step ``h_k`` and ``a_jk = exp(lambda_j h_k)``, the solution at the samples is, in
+closed form,
 
-    v_j[k+1] = a_jk v_j[k] + R_j (1 - a_jk) i_k,      SOC[k+1] = SOC[k] - i_k h_k / Qnom,
+    v_j[k+1] = a_jk v_j[k] + g_j (a_jk - 1) / lambda_j i_k,      SOC[k+1] = SOC[k] + k i_k h_k,
 
-and the output at sample ``k`` is ``Vterm[k] = OCV(SOC[k]) - sum_j v_j[k] - Rs i_k`` (the
+(``g_j (a_jk - 1)/lambda_j = R_j (1 - a_jk)``), and the output at sample ``k`` is the ``Vterm`` row of
+``C``, ``D`` with ``Voc = OCV(SOC[k])``: ``Vterm[k] = OCV(SOC[k]) - sum_j v_j[k] - Rs i_k`` (the
 right-hand limit, with ``i_k`` already applied: the convention of :func:`model.simulate`, whose
 ``y[k]`` uses ``u[k]``).  On a uniform grid the recurrence is one ``scipy.signal.lfilter`` per pair
 (C speed: a 1369-sample cycle with two pairs in ~0.1 ms); on a non-uniform grid a loop over the samples.  The
@@ -53,6 +56,7 @@ import scipy.signal
 
 from .identify import Fit, fit
 from .parameters import show_value
+from .subsystems import battery_rc_matrices
 
 __all__ = ["CellResponse", "simulate_cell", "affine_ocv", "polynomial_ocv", "CellFit", "fit_cell", "parameter_names",
            "TAU_STARTS", "BOUNDS", "OCV_MODELS"]
@@ -102,22 +106,25 @@ def simulate_cell(Rs: float, R, C, Qnom: float, t, i, ocv: Callable, soc0: float
 def _simulate(Rs, R, C, Qnom, t, h, i, ocv, soc0, v0) -> CellResponse:
     """:func:`simulate_cell` without the argument checks (``h = diff(t)``): the fit's inner loop."""
     n, N = R.size, t.size
-    tau = R * C
+    A, B, Cm, D = battery_rc_matrices(Rs, list(R), list(C), Qnom, "thevenin")
+    lam, g, k = np.diag(A)[:n], B[:n, 1], B[n, 1]          # pair poles, pair and SOC input gains (of iL)
+    c_v, c_soc, d_voc, d_i = Cm[-1, :n], Cm[-1, n], D[-1, 0], D[-1, 1]     # the Vterm row
     v = np.empty((N, n))
     if h.max() - h.min() <= 1e-12 * h.max():
-        a = np.exp(-h.mean() / tau)
+        a = np.exp(lam * h.mean())
+        b = g * (a - 1.0) / lam
         for j in range(n):
-            # y[k] = a y[k-1] + R (1 - a) x[k-1], y[0] = zi = v0
-            v[:, j], _ = scipy.signal.lfilter([0.0, R[j] * (1.0 - a[j])], [1.0, -a[j]], i, zi=[v0[j]])
+            # y[k] = a y[k-1] + b x[k-1], y[0] = zi = v0
+            v[:, j], _ = scipy.signal.lfilter([0.0, b[j]], [1.0, -a[j]], i, zi=[v0[j]])
     else:
-        a = np.exp(-h[:, None] / tau[None, :])
-        b = R[None, :] * (1.0 - a)
+        a = np.exp(h[:, None] * lam[None, :])
+        b = g[None, :] * (a - 1.0) / lam[None, :]
         v[0] = v0
-        for k in range(N - 1):
-            v[k + 1] = a[k] * v[k] + b[k] * i[k]
-    soc = soc0 - np.concatenate([[0.0], np.cumsum(i[:-1] * h)]) / Qnom
+        for m in range(N - 1):
+            v[m + 1] = a[m] * v[m] + b[m] * i[m]
+    soc = soc0 + k * np.concatenate([[0.0], np.cumsum(i[:-1] * h)])
     E = np.asarray(ocv(soc), float)
-    return CellResponse(t=t, i=i, v=v, SOC=soc, OCV=E, Vterm=E - v.sum(axis=1) - Rs * i)
+    return CellResponse(t=t, i=i, v=v, SOC=soc, OCV=E, Vterm=d_voc * E + v @ c_v + c_soc * soc + d_i * i)
 
 
 def affine_ocv(E0: float, E1: float, soc0: float) -> Callable[[np.ndarray], np.ndarray]:

@@ -39,7 +39,7 @@ from .physics import Physics, Term
 from .system import System, linear, nonlinear
 
 __all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "vehicle_drivetrain", "battery_matrices",
-           "drivetrain_matrices",
+           "battery_rc_matrices", "drivetrain_matrices",
            "FORMULATIONS"]
 
 FORMULATIONS = ("paper", "thevenin")
@@ -80,29 +80,53 @@ def _battery_physics(p: Parameters, formulation: str, voc: str = "Voc", conditio
 def _mat(rows) -> np.ndarray:
     """A matrix from rows of scalars or equal-shape arrays: shape ``(r, c)``, or ``(..., r, c)`` for
     arrays (so the same equations build one system or a batch of them, :func:`model.modes.sweep_poles`)."""
+    if all(isinstance(v, (int, float)) for row in rows for v in row):   # one system (the cell fit builds many)
+        return np.array(rows, dtype=float)
     shape = np.broadcast_shapes(*(np.shape(v) for row in rows for v in row))
     return np.moveaxis(np.array([[np.broadcast_to(np.asarray(v, float), shape) for v in row] for row in rows]),
                        (0, 1), (-2, -1))
 
 
+def battery_rc_matrices(Rs, R, C, Qnom, formulation: str = "thevenin") -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                                 np.ndarray]:
+    """``(A, B, C, D)`` of the battery with ``n = len(R)`` RC pairs: the one place its equations are written.
+
+    ``Rs`` [Ohm], ``R`` [Ohm] and ``C`` [F] (one entry per pair), ``Qnom`` [C]: scalars, or arrays
+    of equal shape for a batch.  States ``[v_1 .. v_n, SOC]``, inputs ``[Voc, iL]``, outputs
+    ``[v_1 .. v_n, SOC, Vterm]``.  ``"thevenin"`` (series circuit, any ``n``)::
+
+        C_j dv_j/dt = iL - v_j / R_j,    dSOC/dt = -iL / Qnom,    Vterm = Voc - sum_j v_j - Rs iL
+
+    ``"paper"`` (Fig. 3, ``n = 1``: ``v_1 = Vc`` the node voltage of the capacitor to ground, fed from
+    ``Voc`` through ``R_1``): ``C_1 dVc/dt = (Voc - Vc)/R_1 - iL``, ``Vterm = Vc - Rs iL``.
+    :func:`battery_matrices` is the one-pair case; :mod:`model.cell` simulates and fits ``n`` pairs.
+    """
+    _check_formulation(formulation)
+    n = len(R)
+    if n < 1 or len(C) != n:
+        raise ValueError(f"R and C: one value each per RC pair, at least one (got {len(R)} and {len(C)})")
+    if formulation == "paper" and n != 1:
+        raise ValueError(f"formulation 'paper' has one RC pair (got {n}); use 'thevenin' for more")
+    tau = [r * c for r, c in zip(R, C)]
+    A = _mat([[-1.0 / tau[j] if k == j else 0.0 for k in range(n)] + [0.0] for j in range(n)] + [[0.0] * (n + 1)])
+    if formulation == "paper":
+        B = _mat([[1.0 / tau[0], -1.0 / C[0]], [0.0, -1.0 / Qnom]])
+        c_vt, d_vt = [1.0, 0.0], [0.0, -Rs]
+    else:
+        B = _mat([[0.0, 1.0 / c] for c in C] + [[0.0, -1.0 / Qnom]])
+        c_vt, d_vt = [-1.0] * n + [0.0], [1.0, -Rs]
+    Cm = _mat([[1.0 if k == j else 0.0 for k in range(n + 1)] for j in range(n + 1)] + [c_vt]) + 0.0 * A[..., :1, :1]
+    D = _mat([[0.0, 0.0]] * (n + 1) + [d_vt])
+    return A, B, Cm, D
+
+
 def battery_matrices(b, formulation: str = "paper") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(A, B, C, D)`` of the battery: the one place its equations are written.
+    """``(A, B, C, D)`` of the battery: :func:`battery_rc_matrices` with its one pair ``Rth || Cth``.
 
     ``b`` has ``Rs``, ``Rth``, ``Cth``, ``Qnom`` [C] (a :class:`model.Battery`, or arrays of equal
     shape for a batch). States ``[Vc, SOC]``, inputs ``[Voc, iL]``, outputs ``[Vc, SOC, Vterm]``.
     """
-    _check_formulation(formulation)
-    tau_th = b.Rth * b.Cth
-    A = _mat([[-1.0 / tau_th, 0.0], [0.0, 0.0]])
-    if formulation == "paper":
-        B = _mat([[1.0 / tau_th, -1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
-        c_vt, d_vt = [1.0, 0.0], [0.0, -b.Rs]
-    else:
-        B = _mat([[0.0, 1.0 / b.Cth], [0.0, -1.0 / b.Qnom]])
-        c_vt, d_vt = [-1.0, 0.0], [1.0, -b.Rs]
-    C = _mat([[1.0, 0.0], [0.0, 1.0], c_vt]) + 0.0 * A[..., :1, :1]
-    D = _mat([[0.0, 0.0], [0.0, 0.0], d_vt])
-    return A, B, C, D
+    return battery_rc_matrices(b.Rs, [b.Rth], [b.Cth], b.Qnom, formulation)
 
 
 def battery(p: Parameters, formulation: str = "paper") -> System:

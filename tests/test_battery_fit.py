@@ -1,9 +1,11 @@
 """The n-RC cell (model.cell), its fit, and the battery_fit study against PyBaMM's shipped cell data.
 
-- n = 1: ``model.cell.simulate_cell`` is ``model.subsystems.battery(p, "thevenin")`` (exact ZOH through
-  ``model.simulate``, a different algorithm: the matrix exponential) to rounding, on a uniform and a
-  non-uniform grid, and ``model.subsystems.nonlinear_battery`` with the Chen2020 OCV curve (Radau at
-  1e-9) to the integrator's tolerance;
+- the n-RC equations (``model.subsystems.battery_rc_matrices``, which the cell is built from): the step
+  response of n pairs from rest against its closed form, through ``model.simulate`` (the matrix
+  exponential) and ``model.cell.simulate_cell`` (the per-pair recurrence) on a uniform and a
+  non-uniform grid; the paper formulation's one pair likewise;
+- n = 1: ``model.cell.simulate_cell`` is ``model.subsystems.nonlinear_battery`` with the Chen2020 OCV
+  curve (Radau at 1e-9) to the integrator's tolerance;
 - n = 2: the closed form against ``model.simulate`` of the same equations written as a ``StateSpace``;
 - the fit recovers known parameters from noise-free synthetic data of the same model to ~1e-6;
 - the study: the 2-RC fit is never worse than the 1-RC fit on the fitting cycle (nested models), and the
@@ -32,7 +34,7 @@ except ImportError:  # running plain `pytest` without an installed project
     sys.path.insert(0, str(ROOT))
     import model
 from model.cell import affine_ocv, fit_cell, polynomial_ocv, simulate_cell
-from model.subsystems import battery, nonlinear_battery
+from model.subsystems import battery_rc_matrices, nonlinear_battery
 from studies import battery_fit as bf
 from studies.settings import ConfigError, load_ocv, load_parameters
 
@@ -53,18 +55,54 @@ def _profile(t: np.ndarray, seed: int = 1) -> np.ndarray:
 
 
 @pytest.mark.parametrize("grid", ["uniform", "nonuniform"])
-def test_one_pair_is_the_projects_battery(p, grid):
-    t = np.arange(0.0, 1500.0, 1.0)
+def test_n_pairs_step_response_is_the_closed_form(grid):
+    # a constant current I from rest: v_j = R_j I (1 - exp(-t / (R_j C_j))), SOC = SOC0 - I t / Qnom,
+    # Vterm = Voc - sum_j v_j - Rs I (each pair is a first-order low-pass of I; the pairs do not interact)
+    Rs, R, C, Q, Voc, I, soc0 = 0.03, [0.008, 0.013, 0.004], [2000.0, 8000.0, 150.0], 5.0 * 3600, 3.9, 7.5, 0.8
+    t = np.arange(0.0, 600.0, 0.5)
     if grid == "nonuniform":
-        t = np.cumsum(np.r_[0.0, np.random.default_rng(3).uniform(0.2, 3.0, 1499)])
-    i = _profile(t)
-    b = p.battery
-    Voc = float(p.battery.Voc)
-    sim = model.simulate(battery(p, "thevenin"), t, np.column_stack([np.full(t.size, Voc), i]), np.array([0.0, 0.9]))
-    r = simulate_cell(b.Rs, [b.Rth], [b.Cth], b.Qnom, t, i, lambda s: np.full(np.shape(s), Voc), 0.9)
-    assert np.max(np.abs(r.v[:, 0] - sim["Vc"])) <= 1e-12 * np.max(np.abs(sim["Vc"]))
-    assert np.max(np.abs(r.SOC - sim["SOC"])) <= 1e-13
-    assert np.max(np.abs(r.Vterm - sim["Vterm"])) <= 1e-12 * Voc
+        t = np.cumsum(np.r_[0.0, np.random.default_rng(5).uniform(0.1, 2.0, 599)])
+    tau = np.multiply(R, C)
+    v = np.asarray(R)[None, :] * I * -np.expm1(-t[:, None] / tau[None, :])
+    soc = soc0 - I * t / Q
+    vterm = Voc - v.sum(axis=1) - Rs * I
+    A, B, Cm, D = battery_rc_matrices(Rs, R, C, Q)
+    assert A.shape == (4, 4) and B.shape == (4, 2) and Cm.shape == (5, 4) and D.shape == (5, 2)
+    sim = model.simulate(ct.ss(A, B, Cm, D), t, np.column_stack([np.full(t.size, Voc), np.full(t.size, I)]),
+                         np.r_[0.0, 0.0, 0.0, soc0])
+    np.testing.assert_allclose(sim.y[:, :3], v, rtol=1e-12, atol=1e-12 * R[1] * I)
+    np.testing.assert_allclose(sim.y[:, 3], soc, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(sim.y[:, 4], vterm, rtol=0, atol=1e-12 * Voc)
+    r = simulate_cell(Rs, R, C, Q, t, np.full(t.size, I), lambda s: np.full(np.shape(s), Voc), soc0)
+    np.testing.assert_allclose(r.v, v, rtol=1e-12, atol=1e-12 * R[1] * I)
+    np.testing.assert_allclose(r.SOC, soc, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(r.Vterm, vterm, rtol=0, atol=1e-12 * Voc)
+
+
+def test_paper_pair_step_response_is_the_closed_form(p):
+    # the paper's node form: Vc starts at Voc and falls to Voc - Rth I with tau = Rth Cth; Vterm = Vc - Rs I
+    b, I = p.battery, 40.0
+    tau = b.Rth * b.Cth
+    t = np.linspace(0.0, 5 * tau, 401)
+    A, B, Cm, D = battery_rc_matrices(b.Rs, [b.Rth], [b.Cth], b.Qnom, "paper")
+    sim = model.simulate(ct.ss(A, B, Cm, D), t, np.column_stack([np.full(t.size, b.Voc), np.full(t.size, I)]),
+                         np.r_[b.Voc, 1.0])
+    Vc = b.Voc + b.Rth * I * np.expm1(-t / tau)
+    np.testing.assert_allclose(sim.y[:, 0], Vc, rtol=1e-12)
+    np.testing.assert_allclose(sim.y[:, 2], Vc - b.Rs * I, rtol=1e-12)
+    np.testing.assert_allclose(sim.y[:, 1], 1.0 - I * t / b.Qnom, rtol=0, atol=1e-13)
+    with pytest.raises(ValueError, match="one RC pair"):
+        battery_rc_matrices(b.Rs, [b.Rth, b.Rth], [b.Cth, b.Cth], b.Qnom, "paper")
+
+
+def test_rc_matrices_build_a_batch_set_by_set():
+    rng = np.random.default_rng(2)
+    Rs, R1, R2, C1, C2, Q = (rng.uniform(0.5, 2.0, 5) * s for s in (0.03, 0.008, 0.013, 2000.0, 8000.0, 18000.0))
+    batch = battery_rc_matrices(Rs, [R1, R2], [C1, C2], Q)
+    for k in range(5):
+        one = battery_rc_matrices(float(Rs[k]), [float(R1[k]), float(R2[k])], [float(C1[k]), float(C2[k])], float(Q[k]))
+        for mb, m1 in zip(batch, one):
+            np.testing.assert_array_equal(mb[k], m1)
 
 
 def test_one_pair_with_ocv_curve_is_the_nonlinear_battery(p):
