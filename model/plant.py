@@ -216,40 +216,22 @@ class SmoothedRoad:
 
 
 class ScalarOCV:
-    """An :class:`model.OCVCurve` evaluated fast at one SOC (float or complex: the same monotone
-    cubic, term for term); arrays go to the curve itself."""
+    """An :class:`model.OCVCurve` for a right-hand side that asks for the OCV at one SOC per call:
+    :meth:`model.OCVCurve.scalar` (float or complex), keeping the last value (one evaluation serves
+    the loop's three calls at the same SOC); arrays go to the curve itself."""
 
     def __init__(self, curve):
         self.curve = curve
-        self._x = [float(v) for v in curve.soc]
-        self._y = [float(v) for v in curve.volts]
-        self._m = [float(v) for v in curve._m]
-        self._n = curve.cells_series
-        self._last = (None, None)            # the last (SOC, volts): one evaluation serves the loop's three calls
+        self._last = (None, None)            # the last (SOC, volts)
 
     def __call__(self, s):
         if np.ndim(s) != 0:
             return self.curve(s)
         if s == self._last[0] and type(s) is type(self._last[0]):
             return self._last[1]
-        v = self._eval(s)
+        v = self.curve.scalar(s)
         self._last = (s, v)
         return v
-
-    def _eval(self, s):
-        x, y, m = self._x, self._y, self._m
-        sr = s.real
-        if sr < x[0]:
-            return self._n * (y[0] + (s - x[0]) * m[0])
-        if sr > x[-1]:
-            return self._n * (y[-1] + (s - x[-1]) * m[-1])
-        k = min(max(bisect.bisect_right(x, sr) - 1, 0), len(x) - 2)
-        h = x[k + 1] - x[k]
-        t = (s - x[k]) / h
-        t2 = t * t
-        t3 = t2 * t
-        return self._n * ((2 * t3 - 3 * t2 + 1) * y[k] + (t3 - 2 * t2 + t) * h * m[k]
-                          + (-2 * t3 + 3 * t2) * y[k + 1] + (t3 - t2) * h * m[k + 1])
 
     def slope(self, s):
         return self.curve.slope(s)

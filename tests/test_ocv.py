@@ -45,6 +45,21 @@ def test_complex_step_gives_the_slope(cell):
     assert pack.slope(0.5) == pytest.approx(96 * cell.slope(0.5), rel=1e-15)
 
 
+def test_scalar_path_is_the_array_curve(cell):
+    # OCVCurve.scalar (plain Python, per right-hand-side call) evaluates the same cubic as __call__: equal to
+    # rounding inside the table and on both end tangents, and its complex step is the closed-form slope
+    pack = model.OCVCurve(cell.soc, cell.volts, 96)
+    s = np.r_[-0.03, cell.soc[0], np.linspace(0.0, 1.0, 997), cell.soc[-1], 1.04]
+    got = np.array([pack.scalar(float(x)) for x in s])
+    np.testing.assert_allclose(got, pack(s), rtol=1e-15, atol=0)
+    h = 1e-30
+    cs = np.array([pack.scalar(complex(x, h)) for x in s])
+    np.testing.assert_allclose(cs.real, pack(s), rtol=1e-15, atol=0)
+    np.testing.assert_allclose(cs.imag / h, pack.slope(s), rtol=1e-12, atol=1e-12 * 96)
+    assert pack.scalar(0.4) == pytest.approx(96 * float(scipy.interpolate.PchipInterpolator(cell.soc, cell.volts)(0.4)),
+                                             rel=1e-13)
+
+
 def test_outside_the_table_the_curve_follows_the_end_tangents(cell):
     for end, s in ((0, -0.01), (-1, 1.02)):
         assert cell(s) == pytest.approx(cell.volts[end] + (s - cell.soc[end]) * cell.slope(cell.soc[end]), rel=1e-12)
