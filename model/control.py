@@ -96,6 +96,7 @@ from .compose import compose
 from .frequency import dc_gain, minimal_channel
 # the margins of a loop realisation: model/margins.py (re-exported: the control study's API)
 from .margins import closes_stable, frequency_grid, loop_response, margins, margins_sweep
+from .modes import participation_factors
 from .parameters import Parameters
 from .plant import clip, inverter, tuning
 from .simulate import Simulation, linearize, simulate, time_grid
@@ -488,12 +489,9 @@ class Analysis:
     @property
     def battery_share(self) -> np.ndarray:
         """Per pole (of :attr:`poles`), the participation of the battery states ``Vc`` and ``SOC``
-        (``|v_k w_k|`` summed over them, normalised over all states; 0 on the ideal DC link)."""
-        lam, V = np.linalg.eig(np.asarray(self.linear.A))
+        (:func:`model.modes.participation_factors` summed over them; 0 on the ideal DC link)."""
+        lam, P = participation_factors(np.asarray(self.linear.A))
         order = [int(np.argmin(np.abs(lam - p_))) for p_ in self.poles]
-        W = np.linalg.inv(V)
-        P = np.abs(V * W.T)
-        P = P / P.sum(axis=0)
         rows = [j for j, n in enumerate(self.linear.state_labels) if n in ("Vc", "SOC")]
         return P[rows][:, order].sum(axis=0) if rows else np.zeros(self.poles.size)
 

@@ -306,6 +306,25 @@ def test_margins_two_ways_agree(params, rule):
         assert L[3][0, 0] == 0 and b["stability_margin"] <= 1.0 + 1e-9     # strictly proper: |1 + L| -> 1
 
 
+@pytest.mark.parametrize("kind", mc.DESIGNS)
+def test_battery_share_marks_the_soc_and_rc_poles(kind):
+    # Analysis.battery_share (model.modes.participation_factors, the SOC integrator deflated) against the
+    # Perez-Arriaga factors of the full matrix by LAPACK (|V * inv(V)^T|, columns normalised): the SOC pole and
+    # the RC pair's pole (-1/(Rth Cth)) are the battery's (share 1), the drive's poles are not (share ~0)
+    a = mc.analyse(P, _design(kind, "unified", "measured"), "unified", W0, T0)
+    lam, V = np.linalg.eig(np.asarray(a.linear.A))
+    full = np.abs(V * np.linalg.inv(V).T)
+    full = full / full.sum(axis=0)
+    rows = [j for j, n in enumerate(a.linear.state_labels) if n in ("Vc", "SOC")]
+    ref = full[rows][:, [int(np.argmin(np.abs(lam - p_))) for p_ in a.poles]].sum(axis=0)
+    share = a.battery_share
+    np.testing.assert_allclose(share, ref, rtol=0, atol=1e-9)
+    rc = int(np.argmin(np.abs(a.poles + 1.0 / (P.battery.Rth * P.battery.Cth))))
+    soc = int(np.argmin(np.abs(a.poles)))
+    assert share[soc] == 1.0 and share[rc] > 0.99
+    assert np.all(np.delete(share, [rc, soc]) < 0.01)
+
+
 def test_loop_transfer_has_no_soc_state_and_its_closed_loop_matches_the_poles():
     # the cut is at the plant input: closing L with unit negative feedback gives back the closed-loop poles
     # (those L can see: SOC, and on the ideal DC link the sensor filter, are removed exactly)
