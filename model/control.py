@@ -90,7 +90,6 @@ from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
-import scipy.optimize
 
 from .compose import compose
 from .frequency import dc_gain, minimal_channel
@@ -100,6 +99,7 @@ from .modes import participation_factors
 from .parameters import Parameters
 from .plant import clip, inverter, tuning
 from .simulate import Simulation, linearize, simulate, time_grid
+from .simulate import equilibrium as solve_equilibrium
 from .system import System, linear, nonlinear
 from .subsystems import battery, drivetrain, source
 
@@ -410,8 +410,9 @@ def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, 
 def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, np.ndarray]:
     """``(x, u)`` of the closed loop ``sys`` (:func:`closed_loop`) at rest at ``wm = wm_ref`` under
     ``T_load``: the plant at its :func:`operating_point`, the controller's integrators where they hold
-    it there, refined by Newton on every state but SOC (which stays at the initial SOC).  Raises
-    ``ValueError`` when the result is not at rest to :data:`EQUILIBRIUM_TOL`."""
+    it there, refined by :func:`model.simulate.equilibrium` (Newton, scaled, on every state but SOC,
+    which stays at the initial SOC).  Raises ``ValueError`` when the result is not at rest to
+    :data:`EQUILIBRIUM_TOL`."""
     d, plant = sys.info["design"], sys.info["plant"]
     op = operating_point(p, plant, wm_ref, T_load, d.formulation)
     Va_cmd = _va_cmd(op, d.rule, d.V_nominal)
@@ -425,24 +426,8 @@ def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.nd
     names = list(sys.state_labels)
     x = np.array([vals[n] for n in names], float)
     u = np.array([p.battery.Voc, T_load, wm_ref] + ([op.duty] if "duty" in sys.input_labels else []))
-    free = [j for j, n in enumerate(names) if n != "SOC"]
-
-    def f(z):
-        xx = x.copy()
-        xx[free] = z
-        return np.asarray(sys.dynamics(0.0, xx, u), float)[free]
-
-    scale = np.maximum(np.abs(x[free]), 1.0)
-    sol = scipy.optimize.root(lambda z: f(z * scale), x[free] / scale, method="hybr", options={"xtol": 1e-14})
-    if sol.success:
-        x[free] = sol.x * scale
-    # hybr often reports "not making good progress" from the analytic start, which is already at rest to
-    # rounding; but a start that is not, with Newton failing, must not be analysed as if it were an equilibrium
-    rest = float(np.max(np.abs(f(x[free])) / np.maximum(np.abs(x[free]), 1.0)))
-    if not rest <= EQUILIBRIUM_TOL:
-        raise ValueError(f"no closed-loop equilibrium of {sys.name} at wm_ref = {wm_ref} rad/s, T_load = {T_load} N m: "
-                         f"the states still move at {rest:.3g} (relative, 1/s) > {EQUILIBRIUM_TOL:g} after Newton "
-                         f"({sol.message.strip()})")
+    x, _ = solve_equilibrium(sys, u, unknowns=[n for n in names if n != "SOC"], x_guess=x, scaled=True, xtol=1e-14,
+                             rest_tol=EQUILIBRIUM_TOL, at=f"at wm_ref = {wm_ref} rad/s, T_load = {T_load} N m")
     return x, u
 
 

@@ -373,16 +373,34 @@ def integrator_states(sys, x=None, u=None) -> list[int]:
     return [j for j in range(A.shape[1]) if not np.any(A[:, j])]
 
 
-def equilibrium(sys: System, u: np.ndarray, integrators: dict[str, float] | None = None) -> tuple[np.ndarray, dict[str, float]]:
-    """Equilibrium of the states that are not pure integrators, for constant inputs ``u``.
+def equilibrium(sys: System, u: np.ndarray, integrators: dict[str, float] | None = None, *,
+                unknowns=None, x_guess=None, scaled: bool = False, xtol: float = 1e-13, rest_tol: float | None = None,
+                at: str | None = None) -> tuple[np.ndarray, dict[str, float]]:
+    """Equilibrium of the states that are not pure integrators, for constant inputs ``u``: the
+    project's one equilibrium solver (its callers state their own unknowns and starts).
 
     Pure integrators (SOC) have no equilibrium under load; they are held at the values given in
     ``integrators`` (default 0) and their constant drift rate ``d/dt`` is returned.
     Returns ``(x_eq, drift)`` with ``drift = {state: rate per second}``.
+
+    A linear system (with none of the keywords below) is solved exactly, ``A_kk x_k = -B_k u`` on the
+    states ``k`` that are not pure integrators.  Otherwise Newton (``scipy.optimize.root``, ``hybr``)
+    on ``sys.dynamics`` (:func:`_equilibrium_nonlinear`), with the keywords:
+
+    ``unknowns``: the names of the states solved for (default: every state but the pure integrators,
+    found on the linearisation, and those named in ``integrators``); every other state is held at
+    its value in ``integrators``, else in ``x_guess``, and its drift returned.
+    ``x_guess``: the start (default zeros, plus a second start one Newton step from it on the exact
+    complex-step Jacobian).  ``scaled``: Newton on ``x / max(|x_start|, 1)`` (states of very different
+    sizes).  ``xtol``: ``hybr``'s relative step tolerance.  ``rest_tol``: accept the result (or, when
+    Newton reports no convergence, the start) when ``max |dx_k/dt| / max(|x_k|, 1)`` over the unknowns
+    is at most ``rest_tol`` [1/s], and raise ``ValueError`` otherwise (default ``None``: raise whenever
+    Newton reports no convergence).  ``at``: the point, for the error message (default ``for u = ...``).
     """
     sys = as_system(sys)
-    if not is_linear(sys):
-        return _equilibrium_nonlinear(sys, u, integrators)
+    if not is_linear(sys) or unknowns is not None or x_guess is not None or scaled or rest_tol is not None:
+        return _equilibrium_nonlinear(sys, u, integrators, x_guess, unknowns=unknowns, scaled=scaled, xtol=xtol,
+                                      rest_tol=rest_tol, at=at)
     A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)
     u = np.asarray(u, float)
     names = list(sys.state_labels)
@@ -399,23 +417,31 @@ def equilibrium(sys: System, u: np.ndarray, integrators: dict[str, float] | None
     return x, {names[j]: float(rate[j]) for j in free}
 
 
-def _equilibrium_nonlinear(sys, u, integrators, x_guess=None):
-    """Newton on the states that are not pure integrators (found on the linearisation) and not
-    named in ``integrators``; those are held at ``integrators``' values (default 0) and their drift
-    is returned: ``(x_eq, drift)`` like :func:`equilibrium`."""
+def _equilibrium_nonlinear(sys, u, integrators, x_guess=None, *, unknowns=None, scaled=False, xtol=1e-13,
+                           rest_tol=None, at=None):
+    """Newton on the unknowns (default: the states that are not pure integrators, found on the
+    linearisation, and not named in ``integrators``); the other states are held (at ``integrators``'
+    values, else ``x_guess``'s, else 0) and their drift is returned: ``(x_eq, drift)`` like
+    :func:`equilibrium`, whose docstring has the keywords."""
     u = np.asarray(u, float)
     names = list(sys.state_labels)
     x = np.zeros(sys.nstates) if x_guess is None else np.asarray(x_guess, float).copy()
     for j, name in enumerate(names):
         if integrators and name in integrators:
             x[j] = integrators[name]
-    # held: the pure integrators, and any state the caller holds by name (SOC under an OCV(SOC)
-    # curve feeds back, so it is no pure integrator, but it still has no equilibrium under load:
-    # a quasi-static operating point holds it)
-    free = sorted(set(integrator_states(sys, x, u)) | {j for j, n in enumerate(names) if integrators and n in integrators})
+    if unknowns is None:
+        # held: the pure integrators, and any state the caller holds by name (SOC under an OCV(SOC)
+        # curve feeds back, so it is no pure integrator, but it still has no equilibrium under load:
+        # a quasi-static operating point holds it)
+        free = sorted(set(integrator_states(sys, x, u)) | {j for j, n in enumerate(names) if integrators and n in integrators})
+        for j in free:
+            x[j] = (integrators or {}).get(names[j], 0.0)
+    else:
+        missing = [n for n in unknowns if n not in names]
+        if missing:
+            raise ValueError(f"unknowns {missing}: not states of {sys.name} (states: {names})")
+        free = [j for j, n in enumerate(names) if n not in unknowns]
     keep = [j for j in range(sys.nstates) if j not in free]
-    for j in free:
-        x[j] = (integrators or {}).get(names[j], 0.0)
 
     def f(xk):
         xx = x.copy()
@@ -433,12 +459,26 @@ def _equilibrium_nonlinear(sys, u, integrators, x_guess=None):
                 starts.insert(0, trial)
         except np.linalg.LinAlgError:
             pass
+    scale = np.maximum(np.abs(starts[0]), 1.0) if scaled else None
     for start in starts:
-        sol = scipy.optimize.root(f, start, method="hybr", options={"xtol": 1e-13})
+        if scale is None:
+            sol = scipy.optimize.root(f, start, method="hybr", options={"xtol": xtol})
+        else:
+            sol = scipy.optimize.root(lambda z: f(z * scale), start / scale, method="hybr", options={"xtol": xtol})
         if sol.success:
             break
-    if not sol.success:
-        raise ValueError(f"{sys.name}: no equilibrium found for u = {u.tolist()}: {sol.message}")
-    x[keep] = sol.x
+    if rest_tol is None:
+        if not sol.success:
+            raise ValueError(f"{sys.name}: no equilibrium found for u = {u.tolist()}: {sol.message}")
+        x[keep] = sol.x if scale is None else sol.x * scale
+    else:
+        # hybr often reports "not making good progress" from a start that is already at rest to rounding
+        # (an analytic one); but a start that is not, with Newton failing, must not pass as an equilibrium
+        if sol.success:
+            x[keep] = sol.x if scale is None else sol.x * scale
+        rest = float(np.max(np.abs(f(x[keep])) / np.maximum(np.abs(x[keep]), 1.0))) if keep else 0.0
+        if not rest <= rest_tol:
+            raise ValueError(f"no equilibrium of {sys.name} {at or f'for u = {u.tolist()}'}: the states still move "
+                             f"at {rest:.3g} (relative, 1/s) > {rest_tol:g} after Newton ({sol.message.strip()})")
     rate = np.asarray(sys.dynamics(0.0, x, u), float)
     return x, {names[j]: float(rate[j]) for j in free}

@@ -19,6 +19,7 @@ import control as ct
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.optimize
 
 import model
 from model import control as mc
@@ -212,9 +213,9 @@ def test_equilibrium_refuses_a_point_that_is_not_at_rest(monkeypatch):
     real_op = mc.operating_point
     monkeypatch.setattr(mc, "operating_point",
                         lambda *a, **k: dataclasses.replace(real_op(*a, **k), ia=1.2 * real_op(*a, **k).ia))
-    monkeypatch.setattr(mc.scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
+    monkeypatch.setattr(scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
         success=False, x=z0, message="did not converge"))
-    with pytest.raises(ValueError, match=r"no closed-loop equilibrium .* wm_ref = 300.0 rad/s, T_load = 50.0 N m"):
+    with pytest.raises(ValueError, match=r"no equilibrium of .* at wm_ref = 300.0 rad/s, T_load = 50.0 N m: the states still move"):
         mc.equilibrium(P, sys, W0, T0)
     monkeypatch.setattr(mc, "operating_point", real_op)
     x, _ = mc.equilibrium(P, sys, W0, T0)                  # the analytic start itself is at rest: accepted

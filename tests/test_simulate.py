@@ -5,11 +5,14 @@ paper-vs-Thevenin formulation contract, and step metrics on known cases.
 
 from __future__ import annotations
 
+import types
+
 import control as ct
 import numpy as np
 import pytest
 import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 
 import model
 from model import transient
@@ -143,6 +146,40 @@ def test_equilibrium_matches_the_hand_dc_solution(paper_params, formulation, T):
     np.testing.assert_allclose(x, [vc, ia, wm, 0.8], rtol=1e-12)
     assert set(drift) == {"SOC"}
     assert drift["SOC"] == pytest.approx(-ia / p.battery.Qnom, rel=1e-12)
+
+
+@pytest.mark.parametrize("scaled", [False, True])
+def test_equilibrium_solves_the_unknowns_it_is_given(paper_params, scaled, monkeypatch):
+    # the one solver with its callers' keywords (model.control.equilibrium's: unknowns, a start, scaling, a
+    # rest tolerance): on the nonlinear battery + drivetrain, every state but SOC from a start 20 % off gives
+    # the hand DC solution; holding wm (unknowns Vc, ia) gives the armature's and the RC pair's balance at that wm
+    p, T = paper_params, 50.0
+    ia, wm = _hand_equilibrium(p, T)
+    b, d = p.battery, p.drivetrain
+    sys = model.compose([model.subsystems.nonlinear_battery(p, "thevenin"), model.drivetrain(p)],
+                        model.statespace.UNIFIED_CONNECTIONS, dict(model.statespace.UNIFIED_INPUTS),
+                        dict(model.statespace.UNIFIED_OUTPUTS), states=model.STATES)
+    u = np.array([VOC, T])
+    start = np.array([1.2 * b.Rth * ia, 0.8 * ia, 1.2 * wm, 0.7])
+    x, drift = model.equilibrium(sys, u, unknowns=["Vc", "ia", "wm"], x_guess=start, scaled=scaled, xtol=1e-14,
+                                 rest_tol=1e-10)
+    np.testing.assert_allclose(x, [b.Rth * ia, ia, wm, 0.7], rtol=1e-10)
+    assert drift["SOC"] == pytest.approx(-ia / b.Qnom, rel=1e-10) and set(drift) == {"SOC"}
+    w = 0.9 * wm                                     # held: Va = Voc - (Rs + Rth) ia = Ra ia + Kv w
+    x, drift = model.equilibrium(sys, u, unknowns=["Vc", "ia"], x_guess=np.r_[0.0, 0.0, w, 0.7], scaled=scaled)
+    i_w = (VOC - d.Kv * w) / (d.Ra + b.Rs + b.Rth)
+    np.testing.assert_allclose(x, [b.Rth * i_w, i_w, w, 0.7], rtol=1e-10)
+    assert drift["wm"] == pytest.approx((d.Kt * i_w - d.Beq * w - T) / d.Jeq, rel=1e-10)
+    # Newton failing: the start is returned when it is at rest to rest_tol, refused when it is not
+    monkeypatch.setattr(scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
+        success=False, x=z0, message="did not converge"))
+    x_eq = np.array([b.Rth * ia, ia, wm, 0.7])
+    x, _ = model.equilibrium(sys, u, unknowns=["Vc", "ia", "wm"], x_guess=x_eq, scaled=scaled, rest_tol=1e-10)
+    np.testing.assert_array_equal(x, x_eq)
+    with pytest.raises(ValueError, match=r"no equilibrium of .* at the test point: the states still move .*"
+                                         r"after Newton \(did not converge\)"):
+        model.equilibrium(sys, u, unknowns=["Vc", "ia", "wm"], x_guess=start, scaled=scaled, rest_tol=1e-10,
+                          at="at the test point")
 
 
 def test_equilibrium_with_kt_not_kv_and_no_friction(paper_params):
