@@ -227,37 +227,39 @@ properties:
         additionalProperties: false
         default: {}
         description: "closed-loop speed control (studies/control.py, model/control.py); every key has a default"
+        # the defaults are the model's (model.control.DEFAULTS, the one copy): studies/settings.py fills them in
+        x-defaults-from: model.control.DEFAULTS
         properties:
-          formulation: {enum: [paper, thevenin], default: thevenin}
-          wm_ref_rad_s: {$ref: "#/definitions/pos", default: 300.0}
-          T_load_Nm: {type: number, minimum: 0, default: 50.0}
-          T_load_step_Nm: {type: number, default: 50.0}
-          t_step_s: {$ref: "#/definitions/pos", default: 0.1}
-          horizon_s: {$ref: "#/definitions/pos", default: 2.0}
-          dt_s: {type: number, minimum: 1.0e-6, default: 0.001}
-          current_bandwidth_factor: {$ref: "#/definitions/pos", default: 10.0}
-          speed_separation: {type: number, exclusiveMinimum: 1, default: 50.0}
-          dc_filter_tau_s: {$ref: "#/definitions/pos", default: 0.0002}
+          formulation: {enum: [paper, thevenin]}
+          wm_ref_rad_s: {$ref: "#/definitions/pos"}
+          T_load_Nm: {type: number, minimum: 0}
+          T_load_step_Nm: {type: number}
+          t_step_s: {$ref: "#/definitions/pos"}
+          horizon_s: {$ref: "#/definitions/pos"}
+          dt_s: {type: number, minimum: 1.0e-6}
+          current_bandwidth_factor: {$ref: "#/definitions/pos"}
+          speed_separation: {type: number, exclusiveMinimum: 1}
+          dc_filter_tau_s: {$ref: "#/definitions/pos"}
           lqr:
             type: object
             additionalProperties: false
             default: {}
             properties:
-              ia_max_A: {$ref: "#/definitions/pos", default: 100.0}
-              wm_max_rad_s: {$ref: "#/definitions/pos", default: 1.0}
-              xi_max_rad: {$ref: "#/definitions/pos", default: 0.1}
-              Va_max_V: {$ref: "#/definitions/pos", default: 50.0}
+              ia_max_A: {$ref: "#/definitions/pos"}
+              wm_max_rad_s: {$ref: "#/definitions/pos"}
+              xi_max_rad: {$ref: "#/definitions/pos"}
+              Va_max_V: {$ref: "#/definitions/pos"}
           saturation:
             type: object
             additionalProperties: false
             default: {}
             properties:
-              wm_ref_rad_s: {$ref: "#/definitions/pos", default: 370.0}
-              T_load_Nm: {type: number, minimum: 0, default: 800.0}
-              t_release_s: {$ref: "#/definitions/pos", default: 1.1}
-              horizon_s: {$ref: "#/definitions/pos", default: 4.0}
-              dt_s: {type: number, minimum: 1.0e-6, default: 0.002}
-              rtol: {type: number, exclusiveMinimum: 0, maximum: 0.001, default: 1.0e-6}
+              wm_ref_rad_s: {$ref: "#/definitions/pos"}
+              T_load_Nm: {type: number, minimum: 0}
+              t_release_s: {$ref: "#/definitions/pos"}
+              horizon_s: {$ref: "#/definitions/pos"}
+              dt_s: {type: number, minimum: 1.0e-6}
+              rtol: {type: number, exclusiveMinimum: 0, maximum: 0.001}
       identification:
         type: object
         additionalProperties: false

@@ -523,7 +523,12 @@ def analyse(p: Parameters, d: Design, plant: str, wm_ref: float, T_load: float) 
 
 
 # ---------------------------------------------------------------------------- scenarios and metrics
-#: the study settings' defaults (config ``studies.control``; ``config/schema.yaml`` has the same)
+#: The control study's settings' defaults (config ``studies.control``): the one copy.  The model is the
+#: source and ``config/schema.yaml`` reads them from here (its ``studies.control`` node says
+#: ``x-defaults-from: model.control.DEFAULTS``; :func:`studies.settings.load_schema` fills them in and
+#: refuses a key either side lacks), not the other way round: ``model/`` does no file I/O and must work
+#: installed without the repository's ``config/`` (callers without a config, :func:`with_defaults`,
+#: :func:`design`, get them from here), while the pipeline always has the model.
 DEFAULTS = {
     "formulation": "thevenin", "wm_ref_rad_s": 300.0, "T_load_Nm": 50.0, "T_load_step_Nm": 50.0, "t_step_s": 0.1,
     "horizon_s": 2.0, "dt_s": 0.001, "current_bandwidth_factor": 10.0, "speed_separation": 50.0,

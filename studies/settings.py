@@ -10,6 +10,7 @@ Three layers, each naming the key, the value and the rule:
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 from pathlib import Path
@@ -73,15 +74,59 @@ def _fill_defaults(schema: dict, config: dict) -> None:
         pass
 
 
+#: a schema node's keyword naming the mapping (``module.NAME``) its properties' defaults are read from
+DEFAULTS_FROM = "x-defaults-from"
+
+
+def load_schema() -> dict:
+    """``config/schema.yaml`` with the defaults it takes from the code filled in: every node with
+    :data:`DEFAULTS_FROM` (e.g. ``studies.control``: ``model.control.DEFAULTS``) gets each property's
+    ``default`` from that mapping, nested mappings into nested objects, so the values are written once,
+    in the code that uses them without a config.  A property without a default there, or a default
+    for a property the schema does not have, is an error naming both."""
+    import importlib
+
+    import yaml
+
+    schema = yaml.safe_load(SCHEMA.read_text())
+
+    def fill(node: dict, defaults: dict, where: str) -> None:
+        props = node.get("properties", {})
+        extra, missing = sorted(set(defaults) - set(props)), sorted(set(props) - set(defaults))
+        if extra or missing:
+            raise ConfigError(f"schema {where}", sorted(props), f"the defaults ({DEFAULTS_FROM}) have keys {extra} "
+                              f"the schema does not, and lack {missing}")
+        for key, value in defaults.items():
+            if isinstance(value, dict):
+                fill(props[key], value, f"{where}.{key}")
+                props[key].setdefault("default", {})
+            else:
+                props[key]["default"] = value
+
+    def walk(node, where: str) -> None:
+        if isinstance(node, dict):
+            if DEFAULTS_FROM in node:
+                module, _, name = node[DEFAULTS_FROM].rpartition(".")
+                fill(node, copy.deepcopy(getattr(importlib.import_module(module), name)), where)
+            for key, sub in node.items():
+                walk(sub, f"{where}.{key}" if where else key)
+        elif isinstance(node, list):
+            for sub in node:
+                walk(sub, where)
+
+    walk(schema, "")
+    return schema
+
+
 def validate_schema(config: dict) -> None:
-    """Validate ``config`` against ``config/schema.yaml`` and fill the schema's defaults (in place).
+    """Validate ``config`` against ``config/schema.yaml`` (:func:`load_schema`) and fill the schema's
+    defaults (in place).
 
     The one schema validation of a run: the Snakefile does not call Snakemake's ``validate`` again.
     """
     import jsonschema
-    import yaml
 
-    schema = yaml.safe_load(SCHEMA.read_text())
+    schema = load_schema()
     validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda e: (len(list(e.absolute_path)), str(list(e.absolute_path))))
     if errors:

@@ -413,26 +413,46 @@ def test_study_table_contract_and_numbers():
     assert (table["speed_dip_rad_s"] > 0).all()
 
 
-def _schema_defaults(node: dict) -> dict:
-    out = {}
-    for key, sub in node.get("properties", {}).items():
-        if "properties" in sub:
-            out[key] = _schema_defaults(sub)
-        elif "default" in sub:
-            out[key] = sub["default"]
-    return out
-
-
-def test_model_defaults_are_the_schemas():
-    # the study's defaults live twice: model.control.DEFAULTS (for callers without a config: the claims audit,
-    # the tests) and config/schema.yaml (what the pipeline fills in); they must be the same values and keys
+def _raw_config() -> dict:
     import yaml
-    from studies.settings import SCHEMA
 
-    schema = yaml.safe_load(SCHEMA.read_text())
-    control = schema["properties"]["studies"]["properties"]["control"]
-    assert _schema_defaults(control) == mc.DEFAULTS
+    return yaml.safe_load(PAPER_YAML.read_text())
 
+
+def test_pipeline_fills_the_models_defaults():
+    # model.control.DEFAULTS is the one copy: the schema names it (x-defaults-from) and has no values of its own;
+    # the pipeline's validation fills a config without studies.control with exactly these, and a partial
+    # section keeps its own values with the rest filled (nested sections included)
+    import yaml
+    from studies.settings import SCHEMA, validate_schema
+
+    node = yaml.safe_load(SCHEMA.read_text())["properties"]["studies"]["properties"]["control"]
+    assert node["x-defaults-from"] == "model.control.DEFAULTS"
+    assert not any("default" in sub for sub in node["properties"].values() if "properties" not in sub)
+    cfg = _raw_config()
+    del cfg["studies"]["control"]
+    validate_schema(cfg)
+    assert cfg["studies"]["control"] == mc.DEFAULTS and cfg["studies"]["control"] is not mc.DEFAULTS
+    cfg = _raw_config()
+    cfg["studies"]["control"] = {"wm_ref_rad_s": 250.0, "lqr": {"ia_max_A": 80.0}}
+    validate_schema(cfg)
+    want = dict(mc.DEFAULTS, wm_ref_rad_s=250.0, lqr=dict(mc.DEFAULTS["lqr"], ia_max_A=80.0))
+    assert cfg["studies"]["control"] == want
+    assert mc.DEFAULTS["wm_ref_rad_s"] == 300.0 and mc.DEFAULTS["lqr"]["ia_max_A"] == 100.0   # not written through
+
+
+@pytest.mark.parametrize("change", ["extra", "missing"])
+def test_schema_and_model_defaults_must_name_the_same_keys(monkeypatch, change):
+    from studies.settings import load_schema
+
+    if change == "extra":
+        monkeypatch.setitem(mc.DEFAULTS, "gain_boost", 2.0)
+        with pytest.raises(ConfigError, match=r"studies\.properties\.control.*keys \['gain_boost'\] the schema does not"):
+            load_schema()
+    else:
+        monkeypatch.setitem(mc.DEFAULTS, "saturation", {k: v for k, v in mc.DEFAULTS["saturation"].items() if k != "rtol"})
+        with pytest.raises(ConfigError, match=r"control\.saturation.*lack \['rtol'\]"):
+            load_schema()
 
 def test_bad_settings_are_refused_with_the_key():
     with pytest.raises(ConfigError, match="studies.control.t_step_s"):
