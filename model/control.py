@@ -90,15 +90,16 @@ from dataclasses import dataclass, field
 
 import control as ct
 import numpy as np
-import scipy.optimize
 
 from .compose import compose
 from .frequency import dc_gain, minimal_channel
 # the margins of a loop realisation: model/margins.py (re-exported: the control study's API)
 from .margins import closes_stable, frequency_grid, loop_response, margins, margins_sweep
+from .modes import participation_factors
 from .parameters import Parameters
 from .plant import clip, inverter, tuning
 from .simulate import Simulation, linearize, simulate, time_grid
+from .simulate import equilibrium as solve_equilibrium
 from .system import System, linear, nonlinear
 from .subsystems import battery, drivetrain, source
 
@@ -409,8 +410,9 @@ def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, 
 def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, np.ndarray]:
     """``(x, u)`` of the closed loop ``sys`` (:func:`closed_loop`) at rest at ``wm = wm_ref`` under
     ``T_load``: the plant at its :func:`operating_point`, the controller's integrators where they hold
-    it there, refined by Newton on every state but SOC (which stays at the initial SOC).  Raises
-    ``ValueError`` when the result is not at rest to :data:`EQUILIBRIUM_TOL`."""
+    it there, refined by :func:`model.simulate.equilibrium` (Newton, scaled, on every state but SOC,
+    which stays at the initial SOC).  Raises ``ValueError`` when the result is not at rest to
+    :data:`EQUILIBRIUM_TOL`."""
     d, plant = sys.info["design"], sys.info["plant"]
     op = operating_point(p, plant, wm_ref, T_load, d.formulation)
     Va_cmd = _va_cmd(op, d.rule, d.V_nominal)
@@ -424,24 +426,8 @@ def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.nd
     names = list(sys.state_labels)
     x = np.array([vals[n] for n in names], float)
     u = np.array([p.battery.Voc, T_load, wm_ref] + ([op.duty] if "duty" in sys.input_labels else []))
-    free = [j for j, n in enumerate(names) if n != "SOC"]
-
-    def f(z):
-        xx = x.copy()
-        xx[free] = z
-        return np.asarray(sys.dynamics(0.0, xx, u), float)[free]
-
-    scale = np.maximum(np.abs(x[free]), 1.0)
-    sol = scipy.optimize.root(lambda z: f(z * scale), x[free] / scale, method="hybr", options={"xtol": 1e-14})
-    if sol.success:
-        x[free] = sol.x * scale
-    # hybr often reports "not making good progress" from the analytic start, which is already at rest to
-    # rounding; but a start that is not, with Newton failing, must not be analysed as if it were an equilibrium
-    rest = float(np.max(np.abs(f(x[free])) / np.maximum(np.abs(x[free]), 1.0)))
-    if not rest <= EQUILIBRIUM_TOL:
-        raise ValueError(f"no closed-loop equilibrium of {sys.name} at wm_ref = {wm_ref} rad/s, T_load = {T_load} N m: "
-                         f"the states still move at {rest:.3g} (relative, 1/s) > {EQUILIBRIUM_TOL:g} after Newton "
-                         f"({sol.message.strip()})")
+    x, _ = solve_equilibrium(sys, u, unknowns=[n for n in names if n != "SOC"], x_guess=x, scaled=True, xtol=1e-14,
+                             rest_tol=EQUILIBRIUM_TOL, at=f"at wm_ref = {wm_ref} rad/s, T_load = {T_load} N m")
     return x, u
 
 
@@ -488,12 +474,9 @@ class Analysis:
     @property
     def battery_share(self) -> np.ndarray:
         """Per pole (of :attr:`poles`), the participation of the battery states ``Vc`` and ``SOC``
-        (``|v_k w_k|`` summed over them, normalised over all states; 0 on the ideal DC link)."""
-        lam, V = np.linalg.eig(np.asarray(self.linear.A))
+        (:func:`model.modes.participation_factors` summed over them; 0 on the ideal DC link)."""
+        lam, P = participation_factors(np.asarray(self.linear.A))
         order = [int(np.argmin(np.abs(lam - p_))) for p_ in self.poles]
-        W = np.linalg.inv(V)
-        P = np.abs(V * W.T)
-        P = P / P.sum(axis=0)
         rows = [j for j, n in enumerate(self.linear.state_labels) if n in ("Vc", "SOC")]
         return P[rows][:, order].sum(axis=0) if rows else np.zeros(self.poles.size)
 
@@ -540,7 +523,12 @@ def analyse(p: Parameters, d: Design, plant: str, wm_ref: float, T_load: float) 
 
 
 # ---------------------------------------------------------------------------- scenarios and metrics
-#: the study settings' defaults (config ``studies.control``; ``config/schema.yaml`` has the same)
+#: The control study's settings' defaults (config ``studies.control``): the one copy.  The model is the
+#: source and ``config/schema.yaml`` reads them from here (its ``studies.control`` node says
+#: ``x-defaults-from: model.control.DEFAULTS``; :func:`studies.settings.load_schema` fills them in and
+#: refuses a key either side lacks), not the other way round: ``model/`` does no file I/O and must work
+#: installed without the repository's ``config/`` (callers without a config, :func:`with_defaults`,
+#: :func:`design`, get them from here), while the pipeline always has the model.
 DEFAULTS = {
     "formulation": "thevenin", "wm_ref_rad_s": 300.0, "T_load_Nm": 50.0, "T_load_step_Nm": 50.0, "t_step_s": 0.1,
     "horizon_s": 2.0, "dt_s": 0.001, "current_bandwidth_factor": 10.0, "speed_separation": 50.0,
