@@ -2,9 +2,9 @@
 
     python benchmarks/compose.py [--calls 20000] [--rounds 7]
 
-The drive cycles' closed loop (:func:`model.plant.closed_loop`: battery with an OCV curve,
-inverter, driver, vehicle drivetrain) is built by :func:`model.compose.compose`, whose
-right-hand side is :class:`model.compose.Wiring` (names resolved once into index arrays, an
+The drive cycles' closed loop (:func:`model.vehicle.plant.closed_loop`: battery with an OCV curve,
+inverter, driver, vehicle drivetrain) is built by :func:`model.core.compose.compose`, whose
+right-hand side is :class:`model.core.compose.Wiring` (names resolved once into index arrays, an
 evaluation order found once).  The reference below is the same loop written by hand, in the loop's
 one order, each part's own functions called directly on positional slices: the code that
 ``model/plant.py`` carried before issue 19, kept here only as the yardstick.  Both are timed
@@ -20,7 +20,7 @@ import time
 from _common import machine  # noqa: I001  (first: sets the BLAS threads before numpy loads)
 import numpy as np
 
-from model import plant
+from model.vehicle import plant
 from studies import drive_cycles as study
 
 
@@ -65,7 +65,7 @@ def main(calls: int = 20000, rounds: int = 7) -> None:
     print(machine())
     print(f"closed loop (bolt): 4 parts, 7 states; {reps * len(X)} calls per round, best of {rounds}")
     print(f"hand-written right-hand side   {best['hand'] * 1e6:8.1f} us per call")
-    print(f"composed (model.compose)       {best['composed'] * 1e6:8.1f} us per call")
+    print(f"composed (model.core.compose)       {best['composed'] * 1e6:8.1f} us per call")
     print(f"ratio composed / hand-written  {best['composed'] / best['hand']:8.2f}x   (target <= 1.5x); "
           f"largest difference {diff:.1e}")
 

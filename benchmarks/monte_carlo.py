@@ -1,12 +1,12 @@
-"""Benchmark: the Monte Carlo study's samples (model.ensemble, batched) against the per-set loop of
+"""Benchmark: the Monte Carlo study's samples (model.analysis.ensemble, batched) against the per-set loop of
 the project's single-system functions, in one process.
 
     python benchmarks/monte_carlo.py [--samples N] [--loop M]
 
 Times ``studies.monte_carlo.compute`` on N samples of the paper's config (every block of 1024 as a
 batch, then the statistics), and the reference on M of the same samples: per set, ``model.unified``,
-``model.bandwidth`` twice, ``model.equilibrium``, ``model.simulate`` of the load step at dt = 1e-4 s
-and ``model.transient.step_metrics``.  Prints both, the ratio (loop time per set x N over the
+``model.bandwidth`` twice, ``model.equilibrium``, ``model.core.simulate`` of the load step at dt = 1e-4 s
+and ``model.analysis.transient.step_metrics``.  Prints both, the ratio (loop time per set x N over the
 batched time, as NNx) and the largest relative difference of the bandwidths, the peak current and
 the sag on the M sets.
 """
@@ -20,8 +20,8 @@ from _common import machine  # noqa: I001  (first: sets the BLAS threads before 
 import numpy as np
 
 import model
-from model import transient
-from model.modes import SWEEP_COLUMNS
+from model.analysis import transient
+from model.analysis.modes import SWEEP_COLUMNS
 from studies import monte_carlo as mc
 from studies import settings as st
 

@@ -1,4 +1,4 @@
-"""Benchmark: model.simulate and model.energy against python-control, in one process.
+"""Benchmark: model.core.simulate and model.analysis.energy against python-control, in one process.
 
     python benchmarks/simulate.py [--steps N] [--nonlinear-steps M]
 
@@ -20,7 +20,8 @@ import control as ct
 import numpy as np
 
 import model
-from model import energy, zoh
+from model.analysis import energy
+from model.core import zoh
 from studies.settings import load_parameters
 
 
@@ -37,17 +38,17 @@ def main(n: int = 1_000_000) -> None:
                for want, got in ((ref.states.T, sim.x), (ref.outputs.T, sim.y)))
     print(machine())
     print(f"steps: {n} (unified model, extended outputs, dt = 1e-4 s, a load step half way)")
-    print(f"model.simulate            {t_ours:8.3f} s   (best of 5)")
-    print(f"control.forced_response   {t_ct:8.3f} s   ({t_ct / t_ours:.0f}x: model.simulate is that many times faster;"
+    print(f"model.core.simulate            {t_ours:8.3f} s   (best of 5)")
+    print(f"control.forced_response   {t_ct:8.3f} s   ({t_ct / t_ours:.0f}x: model.core.simulate is that many times faster;"
           f" target >= 50x)")
-    print(f"model.energy.energies     {t_en:8.3f} s")
+    print(f"model.analysis.energy.energies     {t_en:8.3f} s")
     print(f"max relative difference   {diff:.2e}   (states and outputs, against forced_response; target <= 1e-9)")
 
 
 def nonlinear(n: int = 6_000) -> None:
     """The same load step through the nonlinear path, against the exact LTI one."""
-    from model import subsystems
-    from model.statespace import EXTRA_OUTPUT_SIGNALS, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
+    from model.core import subsystems
+    from model.core.statespace import EXTRA_OUTPUT_SIGNALS, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
 
     p = load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
     lti = model.unified(p, "paper", extended=True)
@@ -60,14 +61,14 @@ def nonlinear(n: int = 6_000) -> None:
     t_nl, sim = best(lambda: model.simulate(nl, t, u, x0), repeat=1)
     err = max(np.max(np.abs(sim[k] - exact[k])) / np.ptp(exact[k]) for k in ("ia", "wm", "Vterm"))
     print(f"nonlinear steps: {n}")
-    print(f"model.simulate, LTI (exact ZOH)       {t_lti:8.3f} s")
-    print(f"model.simulate, nonlinear (Radau)     {t_nl:8.3f} s   (ratio {t_nl / t_lti:6.1f}x the exact LTI run, "
+    print(f"model.core.simulate, LTI (exact ZOH)       {t_lti:8.3f} s")
+    print(f"model.core.simulate, nonlinear (Radau)     {t_nl:8.3f} s   (ratio {t_nl / t_lti:6.1f}x the exact LTI run, "
           f"{sim.meta['nfev']} rhs evaluations)")
     print(f"max error relative to the excursion   {err:.2e}   (rtol {sim.meta['rtol']:g})")
 
 
 def float64_path(n: int = 1_000_000, short: int = 10_000, rounds: int = 5) -> None:
-    """``model.zoh.FLOAT64_ONLY = True`` against the default arithmetic on the benchmark's run."""
+    """``model.core.zoh.FLOAT64_ONLY = True`` against the default arithmetic on the benchmark's run."""
     p = load_parameters(Path(__file__).resolve().parents[1] / "config" / "paper.yaml")
     sys_ = model.unified(p, "paper", extended=True)
     x0 = model.initial_state_vector(p)

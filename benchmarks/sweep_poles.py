@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model.parameters import PAPER
+from model.core.parameters import PAPER
 
 
 def table(n: int, seed: int = 0) -> pd.DataFrame:
@@ -57,9 +57,9 @@ def main(n: int, m: int, n_modes: int = 100_000, m_modes: int = 500) -> None:
     # reference 2: numpy's batched LAPACK eigvals on the same 4x4 matrices (built once, not timed)
     from types import SimpleNamespace
 
-    from model.compose import interconnect_matrices
-    from model.statespace import STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS
-    from model.subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
+    from model.core.compose import interconnect_matrices
+    from model.core.statespace import STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS
+    from model.core.subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
 
     b = SimpleNamespace(Rs=df["Rs"].to_numpy(), Rth=df["Rth"].to_numpy(), Cth=df["Cth"].to_numpy(),
                         Qnom=3600.0 * df["Qnom_Ah"].to_numpy())
@@ -85,7 +85,7 @@ def main(n: int, m: int, n_modes: int = 100_000, m_modes: int = 500) -> None:
 
 
 def modes_benchmark(df: pd.DataFrame, m: int) -> None:
-    """model.sweep_modes on every row of ``df`` against the per-set ``model.modes`` loop on ``m`` rows."""
+    """model.sweep_modes on every row of ``df`` against the per-set ``model.analysis.modes`` loop on ``m`` rows."""
     from _common import best
 
     n = len(df)
@@ -106,7 +106,7 @@ def modes_benchmark(df: pd.DataFrame, m: int) -> None:
         a, b = (x["real"].to_numpy() + 1j * x["imag"].to_numpy() for x in (g, r))
         worst = max(worst, float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-12))))
     print(f"model.sweep_modes ({n} sets)      {t_batch:8.3f} s   (poles, participation factors, labels)")
-    print(f"model.modes loop (per set)        {t_loop * 1e6:8.1f} us   -> {t_loop * n:8.1f} s for {n} sets "
+    print(f"model.analysis.modes loop (per set)        {t_loop * 1e6:8.1f} us   -> {t_loop * n:8.1f} s for {n} sets "
           f"({t_loop * n / t_batch:.0f}x the batched sweep)")
     print(f"on {m} sets: labels {'identical' if same_labels else 'DIFFERENT'}, max relative eigenvalue "
           f"difference {worst:.2e}")
@@ -118,6 +118,6 @@ if __name__ == "__main__":
     ap.add_argument("--loop", type=int, default=2_000, help="sets of the python-control loop (default 2000)")
     ap.add_argument("--mode-sets", type=int, default=100_000,
                     help="parameter sets of the batched model.sweep_modes (default 1e5; at most --sets)")
-    ap.add_argument("--mode-loop", type=int, default=500, help="sets of the per-set model.modes loop (default 500)")
+    ap.add_argument("--mode-loop", type=int, default=500, help="sets of the per-set model.analysis.modes loop (default 500)")
     args = ap.parse_args()
     main(args.sets, args.loop, min(args.mode_sets, args.sets), args.mode_loop)

@@ -84,7 +84,7 @@ studies:
     t_step_s: 0.1
     horizon_s: 2.0
     dt_s: 0.001
-    current_bandwidth_factor: 10.0 # wc_i = factor * Ra/La (model.plant.tuning)
+    current_bandwidth_factor: 10.0 # wc_i = factor * Ra/La (model.vehicle.plant.tuning)
     speed_separation: 50.0         # wc_w = wc_i / separation
     dc_filter_tau_s: 0.0002        # DC-link voltage sensor filter of the "measured" duty rule
     lqr: {ia_max_A: 100.0, wm_max_rad_s: 1.0, xi_max_rad: 0.1, Va_max_V: 50.0}   # Bryson's rule
@@ -116,6 +116,6 @@ studies:
     peers: [dfn, spme]             # data/pybamm/<cycle>_<peer>.csv (tools/generate_pybamm_cell.py); the figure shows the first
     fit_cycle: udds                # fitted on this cycle ...
     held_out_cycle: hwfet          # ... and run unchanged on this one
-    rc_pairs: [1, 2]               # RC pairs of the fitted cells (model.cell); the gain rows compare n with n - 1
-    ocv_models: [affine, quadratic]  # OCV polynomial in SOC - SOC0 (model.cell.OCV_MODELS); the first is the main fit
+    rc_pairs: [1, 2]               # RC pairs of the fitted cells (model.identification.cell); the gain rows compare n with n - 1
+    ocv_models: [affine, quadratic]  # OCV polynomial in SOC - SOC0 (model.identification.cell.OCV_MODELS); the first is the main fit
     level: 0.95                    # confidence level of the intervals

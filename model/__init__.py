@@ -21,17 +21,18 @@ Start here:
                            (the unified model as a residual function: :mod:`model.powertrain_fit`)
 """
 
-from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS, show_value
-from .statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
+from .core.parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS, show_value
+from .core.statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
                          initial_state_vector, node_voltage, unified, unified_matrices)
-from .modes import batched_poles, modes, sweep_modes, sweep_poles
-from .frequency import bandwidth, dc_gain, frequency_response, minimal_channel
-from .simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
-from .compose import compose
-from .system import System, as_system
-from . import energy, subsystems
-from .subsystems import battery, drivetrain, nonlinear_battery, source
-from .ocv import OCVCurve
+from .analysis.modes import batched_poles, modes, sweep_modes, sweep_poles
+from .analysis.frequency import bandwidth, dc_gain, frequency_response, minimal_channel
+from .core.simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
+from .core.compose import compose
+from .core.system import System, as_system
+from .analysis import energy
+from .core import subsystems
+from .core.subsystems import battery, drivetrain, nonlinear_battery, source
+from .core.ocv import OCVCurve
 
 __version__ = "0.1.0"
 

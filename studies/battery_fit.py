@@ -3,9 +3,9 @@
 Reads ``data/pybamm/<cycle>_<peer>.csv`` (written by ``tools/generate_pybamm_cell.py``; PyBaMM's
 SPMe and DFN under the Bolt's UDDS and HWFET battery current scaled to one cell; provenance in
 ``data/pybamm/README.md``; the pipeline never imports PyBaMM) and fits, on the fitting cycle
-(``fit_cycle``, default UDDS), the n-RC cell of :mod:`model.cell` (``rc_pairs``, default 1 and 2:
+(``fit_cycle``, default UDDS), the n-RC cell of :mod:`model.identification.cell` (``rc_pairs``, default 1 and 2:
 ``E0, E1, Rs, Rth, Cth`` and ``E0, E1, Rs, R1, C1, R2, C2``) to the terminal voltage by
-:func:`model.cell.fit_cell` (least squares and 95 % Jacobian intervals by :func:`model.identify.fit`).
+:func:`model.identification.cell.fit_cell` (least squares and 95 % Jacobian intervals by :func:`model.identification.identify.fit`).
 The fitted cell is then run, unchanged, on the held-out cycle (``held_out_cycle``, default HWFET;
 also from rest at SOC 0.7) and its voltage error reported there.
 
@@ -24,13 +24,13 @@ Choices (also in docs/battery_fit.md):
   it from a capacity test.  ``SOC0`` is the file's first SOC.
 - Residual: the voltage error ``Vterm_model - V_V`` at every sample, unweighted [V].  It is model
   error, strongly correlated in time (``residual_lag1_autocorrelation`` rows), so the intervals
-  ``ci_low``, ``ci_high`` are the sandwich intervals of :func:`model.correlated.correlated_intervals`
+  ``ci_low``, ``ci_high`` are the sandwich intervals of :func:`model.identification.correlated.correlated_intervals`
   (``ci_method`` = :data:`CI_METHOD`; the residuals' autocorrelation over Sokal's window): they cover the
   parameters of this circuit's best approximation to the cell over this cycle, given the residual's
-  correlation, not the model error.  The white-residual Jacobian intervals of :func:`model.identify.fit`
+  correlation, not the model error.  The white-residual Jacobian intervals of :func:`model.identification.identify.fit`
   are kept beside them (``ci_low_white``, ``ci_high_white``), with ``ci_inflation`` (how much farther
   out the corrected ends lie, in ``ln theta``) and ``n_eff`` (the residuals' effective sample size
-  ``N / tau``).  ``identifiable`` stays ``model.identify.fit``'s verdict (on the white interval).
+  ``N / tau``).  ``identifiable`` stays ``model.identification.identify.fit``'s verdict (on the white interval).
 - Errors: RMS and peak of ``Vterm_model - V_V`` over each cycle's samples.  ``gain`` rows: the
   reduction of each by the n-th pair, ``100 (1 - err_n / err_(n-1))`` [%].
 
@@ -40,7 +40,7 @@ Choices (also in docs/battery_fit.md):
 ``value``, ``ci_low``, ``ci_high`` (95 % interval under correlated residuals; parameters only, blank where not
 identifiable), ``ci_method``, ``ci_low_white``, ``ci_high_white``, ``ci_inflation``, ``n_eff`` (above),
 ``identifiable`` (parameters only), ``chen2020`` (PyBaMM's Chen2020 OCV table at ``SOC0``: ``E0``, ``E1``,
-``E2`` rows only), ``reason`` (why a parameter is not identifiable, :func:`model.identify.fit`'s words;
+``E2`` rows only), ``reason`` (why a parameter is not identifiable, :func:`model.identification.identify.fit`'s words;
 blank otherwise).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], ``E2`` [V per unit SOC^2], ``Rs``, ``Rth`` /
 ``R1``.. [Ohm], ``Cth`` / ``C1``.. [F] and the derived time constants ``tau_th`` / ``tau1``.. [s]
 (interval by the delta method on the log-parameters' covariance); errors ``rms_error``,
@@ -50,7 +50,7 @@ blank otherwise).  Quantities: parameters ``E0`` [V], ``E1`` [V per unit SOC], `
 added pair, within one OCV model).  ``figures/battery_fit.png``: PyBaMM's voltage and the fitted
 cells' on both cycles, and their errors (the first peer of ``peers``, the first of ``ocv_models``).
 
-Model functions: :func:`model.cell.fit_cell`, :func:`model.cell.simulate_cell`, :func:`model.identify.fit`, :func:`model.correlated.correlated_intervals`.
+Model functions: :func:`model.identification.cell.fit_cell`, :func:`model.identification.cell.simulate_cell`, :func:`model.identification.identify.fit`, :func:`model.identification.correlated.correlated_intervals`.
 """
 
 from __future__ import annotations
@@ -62,8 +62,8 @@ import pandas as pd
 import scipy.stats
 
 import model
-from model.cell import CellFit, fit_cell
-from model.correlated import CorrelatedIntervals, correlated_intervals
+from model.identification.cell import CellFit, fit_cell
+from model.identification.correlated import CorrelatedIntervals, correlated_intervals
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
@@ -78,7 +78,7 @@ MIN_ROWS = 20
 PEERS = {"spme": "SPMe", "dfn": "DFN"}
 TABLE_COLUMNS = ["peer", "ocv", "n_rc", "kind", "quantity", "cycle", "unit", "value", "ci_low", "ci_high", "identifiable",
                  "chen2020", "reason", "ci_method", "ci_low_white", "ci_high_white", "ci_inflation", "n_eff"]
-#: the ``ci_method`` of the ``ci_low``, ``ci_high`` columns (model.correlated.correlated_intervals)
+#: the ``ci_method`` of the ``ci_low``, ``ci_high`` columns (model.identification.correlated.correlated_intervals)
 CI_METHOD = "sandwich_autocorrelation"
 
 
@@ -111,13 +111,13 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     par = d[(d["kind"] == "parameter") & (d["ocv"] == main_ocv)][["peer", "n_rc", "quantity", "unit", "value", "ci_low",
                                                                   "ci_high", "identifiable", "chen2020"]]
     flagged = d[(d["kind"] == "parameter") & (d["identifiable"].astype(str).str.lower() == "false")]
-    why = ([f"Not identifiable by `model.identify.fit`'s rules (no interval given): "
+    why = ([f"Not identifiable by `model.identification.identify.fit`'s rules (no interval given): "
             + "; ".join(f"{r.peer} {r.ocv} {r.n_rc} RC {r.quantity}: {r.reason}" for r in flagged.itertuples()), ""]
            if len(flagged) else [])
     gain = d[d["kind"] == "gain"][["peer", "ocv", "n_rc", "quantity", "cycle", "value"]]
     return ["## Battery fit against PyBaMM (beyond the paper)", "",
-            f"The Thevenin cell (`model.cell`, affine OCV over the visited SOC window) fitted by least squares "
-            f"(`model.identify.fit`) to the terminal voltage of PyBaMM's Chen2020 cell (`data/pybamm/`, SPMe and DFN) "
+            f"The Thevenin cell (`model.identification.cell`, affine OCV over the visited SOC window) fitted by least squares "
+            f"(`model.identification.identify.fit`) to the terminal voltage of PyBaMM's Chen2020 cell (`data/pybamm/`, SPMe and DFN) "
             f"under the Bolt's {s['fit_cycle'].upper()} battery current scaled to one cell, then run unchanged on "
             f"the held-out {s['held_out_cycle'].upper()} cycle. The `quadratic` rows are the check of the affine OCV: "
             "a curvature term fitted to the cycle lowers its error and raises the held-out one "
@@ -125,7 +125,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             md_table(piv), "",
             "What the added RC pair gains (% of the error with one pair fewer):", "", md_table(gain), "",
             f"Fitted values ({main_ocv} OCV) with 95 % intervals that allow for the residuals' autocorrelation "
-            "(`model.correlated`; they cover this circuit's best fit to the cell over this cycle, not the model "
+            "(`model.identification.correlated`; they cover this circuit's best fit to the cell over this cycle, not the model "
             "error; the white-residual intervals are `ci_low_white`, `ci_high_white` in the table; "
             "`chen2020`: PyBaMM's OCV table at the initial SOC):", "",
             md_table(par, digits=6), "", *why, "![battery fit](figures/battery_fit.png)", ""]

@@ -2,8 +2,8 @@
 
 For the unified model in both formulations and the drivetrain-only model.  Bandwidth is the -3 dB
 frequency relative to the exact DC gain of each channel (:func:`model.bandwidth`; the level is
-:data:`model.frequency.BANDWIDTH_LEVEL` = 1/sqrt(2), the figure marks it with
-:data:`model.frequency.BANDWIDTH_DB`; python-control's own ``bandwidth()`` returns ``inf`` here
+:data:`model.analysis.frequency.BANDWIDTH_LEVEL` = 1/sqrt(2), the figure marks it with
+:data:`model.analysis.frequency.BANDWIDTH_DB`; python-control's own ``bandwidth()`` returns ``inf`` here
 because of the SOC integrator).
 
 Reading the numbers: ``unified`` (paper formulation) puts ``Voc`` behind the ``Rth Cth`` low-pass,
@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model.frequency import BANDWIDTH_DB
+from model.analysis.frequency import BANDWIDTH_DB
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
@@ -82,7 +82,7 @@ def compute(p: model.Parameters, s: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
             bode.append(fr[["model", "input", "output", "omega_rad_s", "magnitude_db", "phase_deg"]])
             w = model.bandwidth(sys, u, y)
             bw.append({"model": name, "input": u, "output": y, "dc_gain": model.dc_gain(sys, u, y),
-                       "dc_gain_unit": f"({model.statespace.SIGNAL_UNITS[y]})/({model.statespace.SIGNAL_UNITS[u]})",
+                       "dc_gain_unit": f"({model.core.statespace.SIGNAL_UNITS[y]})/({model.core.statespace.SIGNAL_UNITS[u]})",
                        "bandwidth_rad_s": w, "bandwidth_hz": w / (2 * np.pi)})
     return pd.concat(bode, ignore_index=True), pd.DataFrame(bw)
 
@@ -104,7 +104,7 @@ def figure(bode: pd.DataFrame, bw: pd.DataFrame):
                 axes[0, col].plot([b["bandwidth_rad_s"]], [level], "o", color=color, ms=7, mfc="none")
                 axes[0, col].axvline(b["bandwidth_rad_s"], color=color, ls=ls, lw=0.6)
         axes[0, col].set_title(f"{u} -> {y}")
-        axes[0, col].set_ylabel(f"|G| [dB re 1 ({model.statespace.SIGNAL_UNITS[y]})/({model.statespace.SIGNAL_UNITS[u]})]")
+        axes[0, col].set_ylabel(f"|G| [dB re 1 ({model.core.statespace.SIGNAL_UNITS[y]})/({model.core.statespace.SIGNAL_UNITS[u]})]")
         axes[1, col].set_ylabel("phase [deg]")
         axes[1, col].set_xlabel("omega [rad/s]")
         axes[0, col].legend(fontsize=7, loc="lower left")

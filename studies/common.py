@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model.simulate import Simulation
+from model.core.simulate import Simulation
 
 MODEL_NAMES = {"paper": "unified", "thevenin": "unified_thevenin"}
 FORMULATION_LABEL = {"paper": "unified (paper, Fig. 3)", "thevenin": "unified (series Thevenin)"}

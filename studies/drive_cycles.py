@@ -21,8 +21,8 @@ table row, and the Bolt-on-UDDS simulation for the figure and logs) are merged b
 ``drive_cycles``.  The tables are identical whatever the shard count (a test), and equal to
 :func:`compute` in one process (``python -m studies.drive_cycles``).
 
-Model functions behind it: :func:`model.drive_cycle.setup`, :func:`model.drive_cycle.run`,
-:func:`model.drive_cycle.metrics` (:mod:`model.plant`: the closed loop).
+Model functions behind it: :func:`model.vehicle.drive_cycle.setup`, :func:`model.vehicle.drive_cycle.run`,
+:func:`model.vehicle.drive_cycle.metrics` (:mod:`model.vehicle.plant`: the closed loop).
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ import pandas as pd
 import yaml
 
 import model
-from model import drive_cycle as dc
-from model.simulate import Simulation
+from model.vehicle import drive_cycle as dc
+from model.core.simulate import Simulation
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
@@ -54,7 +54,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             "battery_current_min_A", "soc_end", "wheel_energy_per_km_Wh_km", "battery_energy_per_km_Wh_km",
             "regen_share_of_braking", "friction_brake_energy_J", "time_at_limit_s"]
     return ["## Drive cycles (beyond the paper)", "",
-            "The closed loop (`model.plant`: nonlinear battery with the Chen2020 pack OCV, inverter, speed-following "
+            "The closed loop (`model.vehicle.plant`: nonlinear battery with the Chen2020 pack OCV, inverter, speed-following "
             "driver with a current loop, the vehicle drivetrain with its road load) on the cycles of "
             "`studies.drive_cycles`.", "", md_table(d[cols]), "",
             "Beside FASTSim 3.1.0 (committed reference values; explanations in `tables/fastsim_comparison.csv`):", "",
@@ -177,7 +177,7 @@ def _run_one(v: str, c: str) -> tuple[dict, dc.Setup, Simulation]:
 
 def compute(p, s: dict) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """``(drive_cycles table, fastsim comparison, {(vehicle, cycle): (setup, simulation)})``.
-    ``p`` is unused: each vehicle builds its own parameter set from its file (:func:`model.drive_cycle.setup`)."""
+    ``p`` is unused: each vehicle builds its own parameter set from its file (:func:`model.vehicle.drive_cycle.setup`)."""
     rows, runs = [], {}
     for v, c in combinations(s):
         row, st, sim = _run_one(v, c)

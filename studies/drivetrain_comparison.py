@@ -8,9 +8,9 @@ The battery is added in two steps, and each pole is followed through them:
 
 ``moved_by`` names the element added at that step and ``shift_from_previous_rad_s`` how far the
 pole moved (|delta lambda|).  ``drivetrain_damping_ratio`` is the damping ratio of the drivetrain
-pair's second-order factor (:func:`model.modes.drivetrain_damping_ratio`): < 1 for the complex
+pair's second-order factor (:func:`model.analysis.modes.drivetrain_damping_ratio`): < 1 for the complex
 pair, > 1 once ``Rs`` splits it into two real poles (the per-pole ``damping_ratio`` is then 1).  Output: ``tables/drivetrain_comparison.csv``, ``figures/drivetrain_comparison.png``.
-Model functions: :func:`model.drivetrain_only`, :func:`model.unified`, :func:`model.modes`.
+Model functions: :func:`model.drivetrain_only`, :func:`model.unified`, :func:`model.analysis.modes`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model.modes import drivetrain_damping_ratio
+from model.analysis.modes import drivetrain_damping_ratio
 from studies import registry
 from studies.common import MODE_BLANKS, with_units
 from studies.output import new_figure, save_figure, write_csv

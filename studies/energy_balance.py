@@ -5,7 +5,7 @@ of :mod:`studies.regen`, the start-up of :mod:`studies.startup`), every term of
 
     E_source = E_Rth + E_Rs + E_Ra + E_friction + E_load + E_coupling + dE_Cth + dE_La + dE_Jeq
 
-(J, exact, see :mod:`model.energy`) and the residual; and the charge balance
+(J, exact, see :mod:`model.analysis.energy`) and the residual; and the charge balance
 ``SOC(end) - SOC(0) = -int(ia dt)/Qnom``.  The scenarios are re-simulated here by calling the
 studies' own functions (they are deterministic and take milliseconds).
 
@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model import energy
+from model.analysis import energy
 from studies import registry, regen, startup, step_load
 from studies.common import step_settings, step_simulation
 from studies.output import write_csv

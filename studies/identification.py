@@ -1,7 +1,7 @@
 """Parameter identification from synthetic measurements (beyond the paper, issue 13).
 
 Known parameters (the config's: the paper's set) drive the unified model through a designed load-torque
-excitation; the signals get sensor noise; :func:`model.identify.fit_powertrain` (the method of
+excitation; the signals get sensor noise; :func:`model.identification.identify.fit_powertrain` (the method of
 ``python -m studies.identify``) estimates the parameters back from a start ``start_factor`` away from the
 truth (alternately times and divided by it); the table compares the estimates and their intervals with the
 truth.
@@ -50,7 +50,7 @@ measurement file in the CLI's input format (its provenance: this docstring and t
 ``--config`` giving the same start reproduces the ``full`` rows.  ``figures/identification.png``:
 measured against fitted signals of the ``full`` case, the whole record and a 2 s zoom.
 
-Model functions: :func:`model.identify.predict`, :func:`model.identify.fit_powertrain`, :func:`model.simulate`.
+Model functions: :func:`model.identification.identify.predict`, :func:`model.identification.identify.fit_powertrain`, :func:`model.core.simulate`.
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model import identify as ident
+from model.identification import identify as ident
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
@@ -92,7 +92,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             f"Synthetic measurements ({s['horizon_s']:g} s at {s['dt_s']:g} s; load-torque square wave "
             f"{s['T_load_low_Nm']:g}/{s['T_load_high_Nm']:g} N m plus a +-{s['prbs_amplitude_Nm']:g} N m PRBS; "
             "sensor noise per signal) from the config's parameters, identified back by least squares on the "
-            "simulation (`model.identify`, the method of `python -m studies.identify`). "
+            "simulation (`model.identification.identify`, the method of `python -m studies.identify`). "
             f"{int(covered.sum())} of {len(n_ident)} identifiable estimates have the truth inside their "
             f"{100 * s['level']:g} % interval; the parameters the data cannot determine are flagged, not given "
             "an interval.", "",
@@ -152,7 +152,7 @@ def excitation(s: dict, Voc: float, rng: np.random.Generator) -> tuple[np.ndarra
 
 def synthesize(p: model.Parameters, s: dict, seed: int | None = None):
     """The measurement frame (CLI columns, noisy and rounded) and the noise-free signals
-    (``{signal: array}``: the states and the measured outputs, :func:`model.identify.predict` from
+    (``{signal: array}``: the states and the measured outputs, :func:`model.identification.identify.predict` from
     the equilibrium at the first inputs)."""
     rng = np.random.default_rng(s["seed"] if seed is None else seed)
     t, Voc, T = excitation(s, p.battery.Voc, rng)
@@ -168,7 +168,7 @@ def synthesize(p: model.Parameters, s: dict, seed: int | None = None):
 
 def start_parameters(p: model.Parameters, params, factor: float) -> model.Parameters:
     """The search's start: the true value times ``factor``, divided by it, times it, ... in the order of
-    :data:`model.identify.PARAMETERS` (the parameters not estimated keep their true values)."""
+    :data:`model.identification.identify.PARAMETERS` (the parameters not estimated keep their true values)."""
     flat = {**p.battery.to_mapping(), **p.drivetrain.to_mapping()}
     changes = {n: flat[n] * (factor if i % 2 == 0 else 1.0 / factor)
                for i, n in enumerate(ident.PARAMETERS) if n in params}
@@ -216,7 +216,7 @@ def fit_case(p: model.Parameters, s: dict, data: pd.DataFrame, sim, case) -> tup
 
 
 def _nuisance_start(pf, p_start, d, s):
-    """The start of each nuisance parameter, as :func:`model.identify.fit_powertrain` chose it."""
+    """The start of each nuisance parameter, as :func:`model.identification.identify.fit_powertrain` chose it."""
     out = []
     xeq = ident.initial_state(p_start, [d["Voc_V"].iloc[0], d["T_load_Nm"].iloc[0]], s["formulation"])
     for n in pf.fit.names:

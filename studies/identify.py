@@ -20,18 +20,18 @@ Output (``--out ESTIMATES.csv``, else printed): ``parameter, estimate, ci_low, c
 ``std, rel_halfwidth, linearity, unit, kind, reason``: one row per estimated parameter (physical units, the interval at
 ``--level``, default 95 %), then the nuisance parameters (``kind = nuisance``: ``SOC0`` when SOC is measured,
 ``Vc0``, ``ia0``, ``wm0`` with ``--initial free``).  A parameter the data cannot determine has ``identifiable = False`` and
-blank interval and std (the rule: :mod:`model.identify`; ``reason`` says which part failed).
+blank interval and std (the rule: :mod:`model.identification.identify`; ``reason`` says which part failed).
 
-Method (details and judgement calls: :mod:`model.identify`, docs/identification.md): least squares
+Method (details and judgement calls: :mod:`model.identification.identify`, docs/identification.md): least squares
 (``scipy.optimize.least_squares``) of the simulated against the measured signals; the simulation is
-``model.unified(p, formulation)`` with ``model.simulate`` (exact zero-order hold: each logged input is held
+``model.unified(p, formulation)`` with ``model.core.simulate`` (exact zero-order hold: each logged input is held
 from its sample to the next); initial state the equilibrium at the first inputs (``--initial equilibrium``,
 the drive settled before the record) or estimated (``--initial free``: ``Vc0``, ``ia0``, ``wm0``, for a
 window cut out of a longer drive, whose states carry the history before it); each signal is weighted by its noise level (``--sigma``, else estimated
 from the data); the parameters not estimated, and the start of the search, come from the config
 (``--config``, merged over ``config/paper.yaml`` and validated as a pipeline config is); ``--starts`` (default
-2) runs the search from further starts (:func:`model.powertrain_fit.start_values`) and flags a parameter that an
-equally good start moves outside its interval (:func:`model.powertrain_fit.compare_starts`).
+2) runs the search from further starts (:func:`model.identification.powertrain_fit.start_values`) and flags a parameter that an
+equally good start moves outside its interval (:func:`model.identification.powertrain_fit.compare_starts`).
 
 Bad input (a missing or duplicated column, a non-number, NaN or empty cell, a time that does not increase, an unknown
 ``--params`` name, too few rows, a bad config) prints one ``error:`` line naming the column and the row
@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from model import identify as ident
+from model.identification import identify as ident
 
 __all__ = ["MeasurementError", "OptionError", "REQUIRED", "MEASURED", "MIN_ROWS", "read_measurements", "parse_params",
            "parse_sigma", "estimate", "estimates_table", "main"]
@@ -166,7 +166,7 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
 
 
 def parse_params(text: str | None, signals) -> tuple[str, ...]:
-    """``--params Rs,Rth,...`` (None: :func:`model.identify.default_parameters` for the measured signals)."""
+    """``--params Rs,Rth,...`` (None: :func:`model.identification.identify.default_parameters` for the measured signals)."""
     if text is None:
         return ident.default_parameters(signals)
     names = [n.strip() for n in text.split(",") if n.strip()]
@@ -208,7 +208,7 @@ def parse_sigma(text: str | None, columns) -> dict | None:
 
 def estimate(df: pd.DataFrame, p0, params=None, *, formulation: str = "paper", initial: str = "equilibrium",
              sigma: dict | None = None, level: float = 0.95, starts: int = DEFAULT_STARTS) -> ident.PowertrainFit:
-    """:func:`model.identify.fit_powertrain` on a frame of :func:`read_measurements`."""
+    """:func:`model.identification.identify.fit_powertrain` on a frame of :func:`read_measurements`."""
     measured = {s: df[c].to_numpy() for s, c in MEASURED.items() if c in df}
     params = ident.default_parameters(measured) if params is None else tuple(params)
     n_unknown = len(params) + ("SOC" in measured) + 3 * (initial == "free")

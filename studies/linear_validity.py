@@ -2,8 +2,8 @@
 paper's topology, its Jacobian against the paper's A and B, the SOC pole the OCV curve creates, and
 where the 4th-order linear model stops being accurate.
 
-The plant and every formula: :mod:`model.linear_validity` (battery with the Chen2020 pack OCV curve,
-``data/ocv/chen2020_cell.csv`` x the cells in series of :func:`model.drive_cycle.plant_parts`, scaled
+The plant and every formula: :mod:`model.vehicle.linear_validity` (battery with the Chen2020 pack OCV curve,
+``data/ocv/chen2020_cell.csv`` x the cells in series of :func:`model.vehicle.drive_cycle.plant_parts`, scaled
 to the voltage that holds each operating point with ``Va = Vterm``; the vehicle drivetrain of
 ``config/vehicles/<vehicle>.yaml``; the paper's ``Rs``, ``Rth``, ``Cth``; the vehicle's DC-equivalent
 motor, ``Qnom`` the pack's).
@@ -12,7 +12,7 @@ motor, ``Qnom`` the pack's).
 ``load_pct`` = extra shaft torque in % of the motor's peak torque ``T_max``):
 
 - ``Voc_V``, ``ia_A``, ``wm_rad_s``: the point (the open-circuit voltage that holds it);
-  ``Jeq_kg_m2``, ``Beq_N_m_s_rad``: the mapped lumped parameters (:func:`model.linear_validity.lumped`);
+  ``Jeq_kg_m2``, ``Beq_N_m_s_rad``: the mapped lumped parameters (:func:`model.vehicle.linear_validity.lumped`);
 - ``A_max_abs_diff_flat``, ``B_max_abs_diff_flat``: ``max |A - A_paper|``, ``max |B - B_paper|`` of
   the flat-OCV plant's Jacobian against :func:`model.unified` with the mapped parameters (absolute,
   in the matrices' SI units; rounding level, ~1e-12 against entries up to ~4e5);
@@ -42,7 +42,7 @@ SOC ``soc0``, size and signal (``ia``, ``wm``, ``Vterm``, ``SOC``, ``Vc``):
   standstill torque at the point's voltage, ``Kt Voc0 / (Ra + Rs + Rth)``, in % of ``T_max`` (a
   step above it drives the vehicle backwards);
 - ``max_abs_error`` (signal unit), ``excursion`` (``max |y_nl - y_nl(0)|``), ``error_rel`` (their
-  ratio: the error definition of :mod:`model.linear_validity`);
+  ratio: the error definition of :mod:`model.vehicle.linear_validity`);
 - ``first_above_1pct``, ``first_above_5pct``: per vehicle, experiment and signal, the smallest
   ``size_pct`` with ``error_rel`` above 1 % (5 %); blank when no tested size reaches it.
 
@@ -58,9 +58,9 @@ import numpy as np
 import pandas as pd
 
 import model
-from model import drive_cycle as dc
-from model import linear_validity as lv
-from model.statespace import STATES
+from model.vehicle import drive_cycle as dc
+from model.vehicle import linear_validity as lv
+from model.core.statespace import STATES
 from model.vehicle import kmh
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
@@ -94,7 +94,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
     return ["## Linearisation and linear validity (beyond the paper)", "",
             "The nonlinear vehicle plant in the paper's topology (`Va = Vterm`; battery with the Chen2020 pack OCV "
             "curve scaled to the voltage that holds each point, the vehicle's road load), linearised by complex step "
-            "(`model.linear_validity`). With a flat OCV the Jacobian is the paper's A and B with the mapped `Jeq`, "
+            "(`model.vehicle.linear_validity`). With a flat OCV the Jacobian is the paper's A and B with the mapped `Jeq`, "
             "`Beq`; the real curve's `dVoc/dSOC` moves the SOC pole off zero (here: no load beyond the road load; "
             "every point in `tables/linearisation.csv`):", "",
             md_table(at[cols]), "",
@@ -266,7 +266,7 @@ def validity_rows(name: str, parts, s: dict) -> list[dict]:
 
 def compute(p, s: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
     """``(linearisation table, validity table)``.  ``p`` is unused: each vehicle builds its own
-    parameter set from its file (:func:`model.drive_cycle.plant_parts`)."""
+    parameter set from its file (:func:`model.vehicle.drive_cycle.plant_parts`)."""
     lin_rows, val_rows = [], []
     for name in s["vehicles"]:
         parts = vehicle_parts(name)

@@ -1,7 +1,7 @@
 """Study 10, Monte Carlo tolerances: how far the model's dynamics move when every parameter is off
 by up to its tolerance (beyond the paper; the performance issue's robustness study).
 
-Sampling.  Every parameter of :data:`model.modes.SWEEP_COLUMNS` is drawn uniformly within
+Sampling.  Every parameter of :data:`model.analysis.modes.SWEEP_COLUMNS` is drawn uniformly within
 ``nominal * (1 +/- tolerance)`` (``studies.monte_carlo.tolerance``: one fraction for all, default
 0.2, or a mapping ``{parameter: fraction}`` that lists the parameters that vary, the rest staying
 nominal).  ``Kt`` and ``Kv`` are one physical constant in SI units (a PMSM's torque and back-EMF
@@ -12,7 +12,7 @@ that do not vary, so changing one tolerance changes no other draw), and a shard 
 blocks.  Each block is computed as its own batch, so the merged samples, and every table and
 figure made from them, are bit-identical whatever the shard count (a test).
 
-Per sample (:func:`model.ensemble.metrics`, closed form on the batch): the drivetrain pair and the
+Per sample (:func:`model.analysis.ensemble.metrics`, closed form on the batch): the drivetrain pair and the
 electrochemical pole, the pair's natural frequency and damping ratio, the ``Voc -> wm`` and
 ``T_load -> wm`` bandwidths, and the configured load step (``studies.step_load``: from
 ``T_load_before_Nm`` to ``T_load_step_Nm``, observed for ``horizon_s - t_step_s``) from
@@ -44,8 +44,8 @@ import pandas as pd
 import scipy.stats
 
 import model
-from model import ensemble
-from model.modes import SWEEP_COLUMNS
+from model.analysis import ensemble
+from model.analysis.modes import SWEEP_COLUMNS
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.shards import load_columns, save_columns

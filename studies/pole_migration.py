@@ -7,8 +7,8 @@ paper's is used.  ``drivetrain_damping_ratio`` (same on every row of one paramet
 damping ratio of the drivetrain pair's second-order factor, which, unlike the per-pole damping
 ratio (1 for any real pole), shows how far apart two real poles are.  Output: ``tables/pole_migration.csv`` (tidy: one row per pole per value),
 ``figures/pole_migration.png``.  Model functions: :func:`model.sweep_modes` (one batched call per
-swept parameter: poles, participation factors and labels, the same code path as :func:`model.modes`),
-:func:`model.modes.drivetrain_damping_ratio`.
+swept parameter: poles, participation factors and labels, the same code path as :func:`model.analysis.modes`),
+:func:`model.analysis.modes.drivetrain_damping_ratio`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pandas as pd
 from matplotlib.ticker import FixedLocator, NullFormatter
 
 import model
-from model.modes import drivetrain_damping_ratio
+from model.analysis.modes import drivetrain_damping_ratio
 from studies import registry
 from studies.common import MODE_BLANKS, with_units
 from studies.output import new_figure, save_figure, write_csv
@@ -73,7 +73,7 @@ def check_parameters(p: model.Parameters, s: dict) -> None:
 def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     """One :func:`model.sweep_modes` call per swept parameter (every other parameter from ``p``): the
     poles and labels of every value at once; the drivetrain pair per value from those rows
-    (:func:`model.modes.drivetrain_damping_ratio` on one set's table: the same rule as for one system)."""
+    (:func:`model.analysis.modes.drivetrain_damping_ratio` on one set's table: the same rule as for one system)."""
     frames = []
     for key, (symbol, unit) in SWEEPS.items():
         values = np.array([float(v) for v in settings[key]])

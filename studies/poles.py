@@ -1,7 +1,7 @@
 """Study 1, baseline poles (paper Fig. 12): ``tables/poles.csv`` and ``figures/poles.png``.
 
 Model functions behind it: :func:`model.unified`, :func:`model.drivetrain_only`,
-:func:`model.battery_only`, :func:`model.modes`.
+:func:`model.battery_only`, :func:`model.analysis.modes`.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ shaft above its no-load speed at a fixed ``Voc`` (``max_speed_rad_s``), so the b
 terminal voltage and the current reverses.  There is no vehicle, no inverter control and no
 braking command in the model.
 
-Energies (J) are integrated exactly (:mod:`model.energy`) over the window from the step to the end
+Energies (J) are integrated exactly (:mod:`model.analysis.energy`) over the window from the step to the end
 of the horizon: ``battery_energy_J`` (at the terminals, positive = discharge), ``source_energy_J``
 (out of the ideal ``Voc``), ``losses_J`` (Rth + Rs + Ra + friction), ``mechanical_energy_J``
 (electromagnetic, ``Kt ia wm``), ``load_work_J`` (``T_load wm``, negative when the load drives),
@@ -38,8 +38,8 @@ import numpy as np
 import pandas as pd
 
 import model
-from model import energy
-from model.transient import step_metrics
+from model.analysis import energy
+from model.analysis.transient import step_metrics
 from studies import registry
 from studies.common import MODEL_NAMES, load_step, step_settings, step_simulation, write_study_logs
 from studies.output import new_figure, save_figure, write_csv

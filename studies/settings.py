@@ -41,7 +41,7 @@ MAX_HORIZON_S = 9.0e9
 class ConfigError(ValueError):
     def __init__(self, key: str, value, rule: str):
         self.key, self.value, self.rule = key, value, rule
-        super().__init__(f"{key} = {model.parameters.show_value(value)}: {rule}")
+        super().__init__(f"{key} = {model.core.parameters.show_value(value)}: {rule}")
 
 
 def _schema_error(err) -> ConfigError:
@@ -62,7 +62,7 @@ def _schema_error(err) -> ConfigError:
         missing = re.findall(r"'([^']+)' is a required property", err.message)
         name = f"{key}.{missing[0]}" if missing and key != "(top level)" else (missing[0] if missing else key)
         return ConfigError(name, None, "missing required key")
-    hint = model.parameters.yaml_number_hint(err.instance) if err.validator == "type" else ""
+    hint = model.core.parameters.yaml_number_hint(err.instance) if err.validator == "type" else ""
     return ConfigError(key, err.instance, err.message + hint)
 
 
@@ -289,7 +289,7 @@ def read_config_file(path) -> dict:
                 raise ConfigFileError(path, rule) from None
             raise ConfigFileError(path, rule, mark.line + 1, mark.column + 1) from None
     if not isinstance(data, dict):
-        kind = "an empty file" if data is None else f"a {type(data).__name__} ({model.parameters.show_value(data)})"[:80]
+        kind = "an empty file" if data is None else f"a {type(data).__name__} ({model.core.parameters.show_value(data)})"[:80]
         raise ConfigFileError(path, f"must be a mapping of config keys (battery:, drivetrain:, studies:, ...), got {kind}")
     return data
 

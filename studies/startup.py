@@ -9,7 +9,7 @@ drive, whose inverter would limit the current.  The inrush (``peak_current_A``, 
 amperes at the paper's values) and the terminal-voltage dip (``min_vterm_V``) are properties of
 that idealisation; read them as such.
 Outputs: ``tables/startup.csv`` (one row per formulation), ``figures/startup.png``,
-``logs/startup.{mcap,rrd}``.  Model functions: :func:`model.unified`, :func:`model.simulate`,
+``logs/startup.{mcap,rrd}``.  Model functions: :func:`model.unified`, :func:`model.core.simulate`,
 :func:`model.initial_state_vector`.
 """
 

@@ -8,7 +8,7 @@ first); ``studies.step_load.start`` chooses the one the figures and logs show (d
 the same ``ia``, ``wm``, ``SOC`` and ``Vterm``.
 
 Outputs: ``tables/step_load.csv`` (one row per formulation and start, metrics defined in
-:mod:`model.transient`), ``figures/step_load.png`` (Fig. 10), ``figures/soc.png`` (Fig. 11,
+:mod:`model.analysis.transient`), ``figures/step_load.png`` (Fig. 10), ``figures/soc.png`` (Fig. 11,
 long horizon), ``logs/step_load.{mcap,rrd}``.
 
 Two kinds of column, named as such in the report and the README:
@@ -26,7 +26,7 @@ end-of-horizon value), not on ``wm`` or ``Vterm``.  The terminal-voltage sag fol
 ``Rs`` times the current change, plus the slow RC part), so it builds up on the electromechanical
 time scale, not within the electrical time constant (the timing is in ``tables/regen.csv``:
 ``ia_rise_90pct_s``, ``vterm_sag_at_electrical_tau_V``).
-Model functions: :func:`model.unified`, :func:`model.simulate`, :func:`model.transient.step_metrics`.
+Model functions: :func:`model.unified`, :func:`model.core.simulate`, :func:`model.analysis.transient.step_metrics`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model.transient import step_metrics
+from model.analysis.transient import step_metrics
 from studies import registry
 from studies.common import FORMULATION_LABEL, MODEL_NAMES, step_simulation, write_study_logs
 from studies.output import new_figure, save_figure, write_csv

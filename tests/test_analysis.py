@@ -1,6 +1,6 @@
-"""Tests of the analysis helpers in model/: the drivetrain pair (model.modes.drivetrain_pair, the one
-rule behind drivetrain_damping_ratio), the exact modal split (model.modes.modal_split), the rise
-time (model.transient.rise_time) and the generic load step (model.transient.load_step_response).
+"""Tests of the analysis helpers in model/: the drivetrain pair (model.analysis.modes.drivetrain_pair, the one
+rule behind drivetrain_damping_ratio), the exact modal split (model.analysis.modes.modal_split), the rise
+time (model.analysis.transient.rise_time) and the generic load step (model.analysis.transient.load_step_response).
 
 Reference values are computed independently here: numpy/scipy eigen-decompositions and matrix
 exponentials on matrices written out from the circuit equations, closed forms, bisection.
@@ -18,8 +18,8 @@ import scipy.linalg
 
 import model
 from conftest import fig3_matrices
-from model.modes import drivetrain_damping_ratio, drivetrain_pair, modal_split, pair_damping_ratio
-from model.transient import RISE_SHARE, load_step_response, rise_time
+from model.analysis.modes import drivetrain_damping_ratio, drivetrain_pair, modal_split, pair_damping_ratio
+from model.analysis.transient import RISE_SHARE, load_step_response, rise_time
 from studies import common, pole_migration
 
 
@@ -57,7 +57,7 @@ def test_drivetrain_pair_at_the_papers_parameters_is_the_two_fast_real_poles(pap
     np.testing.assert_allclose(np.sort(pair["real"]), [-81.8535, -8.1532], atol=5e-5)
     np.testing.assert_allclose(np.sort_complex(_poles(pair)), np.sort_complex(_pair_by_brute_force(_paper_A(paper_params))),
                                rtol=1e-9)
-    # the index is that of model.modes' table, so the rows can be looked up there
+    # the index is that of model.analysis.modes' table, so the rows can be looked up there
     table = model.modes(sys)
     assert table.loc[pair.index, "real"].tolist() == pair["real"].tolist()
 

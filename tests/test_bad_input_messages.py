@@ -193,9 +193,9 @@ def test_a_study_command_prints_the_plausibility_warning(tmp_path):
     assert "drivetrain.La = 1.0 H" in warns[0] and "mH typed as H" in warns[0]
 
 
-@pytest.mark.parametrize("name", sorted(model.parameters.PLAUSIBLE))
+@pytest.mark.parametrize("name", sorted(model.core.parameters.PLAUSIBLE))
 def test_every_range_warns_outside_and_not_inside(name):
-    r = model.parameters.PLAUSIBLE[name]
+    r = model.core.parameters.PLAUSIBLE[name]
     p = model.Parameters.paper()
     assert p.plausibility_warnings() == []
     for x, side in ((r.high * 1e3, "above"), *(((r.low / 1e3, "below"),) if r.low else ())):
@@ -214,8 +214,8 @@ def test_no_shipped_config_or_vehicle_warns():
     pack, and the lumped shaft at 50 km/h) and the tests' extreme-but-valid set do not warn."""
     from studies.settings import merged_config
     from test_bad_input import EXTREME
-    from model.drive_cycle import plant_parts
-    from model.linear_validity import lumped
+    from model.vehicle.drive_cycle import plant_parts
+    from model.vehicle.linear_validity import lumped
     from studies import drive_cycles
 
     sets = {str(p.relative_to(REPO)): check_config(merged_config([p])) for p in sorted((REPO / "config").glob("*.yaml"))

@@ -1,15 +1,15 @@
-"""The n-RC cell (model.cell), its fit, and the battery_fit study against PyBaMM's shipped cell data.
+"""The n-RC cell (model.identification.cell), its fit, and the battery_fit study against PyBaMM's shipped cell data.
 
-- the n-RC equations (``model.subsystems.battery_rc_matrices``, which the cell is built from): the step
-  response of n pairs from rest against its closed form, through ``model.simulate`` (the matrix
-  exponential) and ``model.cell.simulate_cell`` (the per-pair recurrence) on a uniform and a
+- the n-RC equations (``model.core.subsystems.battery_rc_matrices``, which the cell is built from): the step
+  response of n pairs from rest against its closed form, through ``model.core.simulate`` (the matrix
+  exponential) and ``model.identification.cell.simulate_cell`` (the per-pair recurrence) on a uniform and a
   non-uniform grid; the paper formulation's one pair likewise;
-- n = 1: ``model.cell.simulate_cell`` is ``model.subsystems.nonlinear_battery`` with the Chen2020 OCV
+- n = 1: ``model.identification.cell.simulate_cell`` is ``model.core.subsystems.nonlinear_battery`` with the Chen2020 OCV
   curve (Radau at 1e-9) to the integrator's tolerance;
-- n = 2: the closed form against ``model.simulate`` of the same equations written as a ``StateSpace``;
+- n = 2: the closed form against ``model.core.simulate`` of the same equations written as a ``StateSpace``;
 - the fit recovers known parameters from noise-free synthetic data of the same model to ~1e-6;
 - the study: the 2-RC fit is never worse than the 1-RC fit on the fitting cycle (nested models), and the
-  held-out errors in the table are recomputed independently (``model.simulate`` of a ``StateSpace`` from
+  held-out errors in the table are recomputed independently (``model.core.simulate`` of a ``StateSpace`` from
   the table's parameters);
 - bad data files and settings: errors naming the file, column and row;
 - (pybamm installed) regenerating ``data/pybamm/hwfet_spme.csv`` reproduces the committed file.
@@ -33,8 +33,8 @@ try:
 except ImportError:  # running plain `pytest` without an installed project
     sys.path.insert(0, str(ROOT))
     import model
-from model.cell import affine_ocv, fit_cell, polynomial_ocv, simulate_cell
-from model.subsystems import battery_rc_matrices, nonlinear_battery
+from model.identification.cell import affine_ocv, fit_cell, polynomial_ocv, simulate_cell
+from model.core.subsystems import battery_rc_matrices, nonlinear_battery
 from studies import battery_fit as bf
 from studies.settings import ConfigError, load_ocv, load_parameters
 
@@ -162,7 +162,7 @@ def test_fit_recovers_known_parameters_from_noise_free_data(udds, n, ocv, truth)
     V = simulate_cell(th[m], th[m + 1::2], th[m + 2::2], Q, t, i, polynomial_ocv(th[:m], 0.7), 0.7).Vterm
     prev = fit_cell(t, i, V, 1, Q, 0.7, ocv=ocv, sigma=1e-6) if n == 2 else None
     # noise-free data: the residual variance is rounding; sigma = 1 uV stands in for a sensor's noise so the
-    # intervals (and model.identify's linearisation check on them) are about a real scale
+    # intervals (and model.identification.identify's linearisation check on them) are about a real scale
     f = fit_cell(t, i, V, n, Q, 0.7, ocv=ocv, start=prev, sigma=1e-6).fit
     assert f.names == tuple(truth)
     rel = np.abs(f.estimate / np.array(th) - 1.0)
@@ -210,7 +210,7 @@ def _rc_ss(R, C, Qnom):
 
 
 def test_held_out_errors_are_what_the_table_says(study):
-    """Recompute from the table's parameters with a different simulator (model.simulate of the linear part,
+    """Recompute from the table's parameters with a different simulator (model.core.simulate of the linear part,
     the OCV polynomial applied to its SOC)."""
     s, table, _ = study
     hc, fc = s["held_out_cycle"], s["fit_cycle"]
@@ -265,9 +265,9 @@ def test_table_contract(study):
 
 
 def test_intervals_account_for_the_residual_correlation(study):
-    """ci_low/ci_high are the sandwich intervals of model.correlated; the white-residual ones are
+    """ci_low/ci_high are the sandwich intervals of model.identification.correlated; the white-residual ones are
     kept beside them and lie inside; the effective sample size is the fitting residuals' N / tau."""
-    from model.correlated import integrated_time
+    from model.identification.correlated import integrated_time
 
     s, table, runs = study
     par = table[(table["kind"] == "parameter") & (table["identifiable"].astype(str).str.lower() == "true")]
@@ -397,12 +397,12 @@ def test_report_section_prints_the_tables_numbers(study):
 
 
 def test_permuting_the_pairs_moves_every_per_parameter_field():
-    """model.cell._permute (pairs put in increasing time constant) must move every per-parameter array of the
+    """model.identification.cell._permute (pairs put in increasing time constant) must move every per-parameter array of the
     Fit, not drop or leave any (linearity was dropped: an empty array after the permutation)."""
     import dataclasses
 
-    from model.cell import _permute
-    from model.identify import fit
+    from model.identification.cell import _permute
+    from model.identification.identify import fit
 
     x = np.linspace(0.0, 1.0, 50)
     y = 1.0 + 2.0 * x + 3.0 * x ** 2 + 4.0 * x ** 3 + 0.01 * np.random.default_rng(0).standard_normal(x.size)

@@ -20,7 +20,7 @@ import pytest
 
 import model
 from conftest import assert_equal_to_rounding, fig3_matrices
-from model.modes import ORIGIN_TOL, drivetrain_damping_ratio, modal_split
+from model.analysis.modes import ORIGIN_TOL, drivetrain_damping_ratio, modal_split
 from studies import claims, common, regen
 from studies.claims import section_6_2, section_6_3, section_6_4_3
 from studies.claims.shared import Claim, Context, b_entry
@@ -520,7 +520,7 @@ def test_regen_mirror_and_energy_numbers():
         assert np.max(np.abs(d_r - k * d_m)) <= 1e-8 * np.max(np.abs(d_m))
     df = _table("paper")
     assert _row(df, "6.4.4-b")["measured"] < 1e-8
-    # battery terminal energy by the trapezoid rule on Vterm * ia (independent of model.energy)
+    # battery terminal energy by the trapezoid rule on Vterm * ia (independent of model.analysis.energy)
     e = {n: np.trapezoid(x["Vterm"] * x["ia"], x.t) for n, x in (("b", base), ("m", mot), ("r", reg))}
     dE_m, dE_r = e["m"] - e["b"], e["r"] - e["b"]
     asym = abs(dE_m - dE_r / k) / max(abs(dE_m), abs(dE_r / k))
@@ -544,16 +544,16 @@ def test_capacitor_voltage_lags_the_current():
 
 
 def test_drivetrain_only_step_uses_step_metrics():
-    # the drivetrain-only load step is measured by model.transient.step_metrics (no Vc/SOC/Vterm there)
+    # the drivetrain-only load step is measured by model.analysis.transient.step_metrics (no Vc/SOC/Vterm there)
     s = common.step_settings(CONFIG)
     sim = Context(P, SETTINGS).drivetrain_step()
-    m = model.transient.step_metrics(sim, s["t_step_s"])
+    m = model.analysis.transient.step_metrics(sim, s["t_step_s"])
     assert "vc_change_V" not in m and "vterm_sag_V" not in m
     d = P.drivetrain
     A = np.array([[-d.Ra / d.La, -d.Kv / d.La], [d.Kt / d.Jeq, -d.Beq / d.Jeq]])
     x_end = np.linalg.solve(A, -np.array([P.battery.Voc / d.La, -s["T_load_step_Nm"] / d.Jeq]))
     assert m["final_current_A"] == pytest.approx(x_end[0], rel=1e-6)
-    m_uni = model.transient.step_metrics(_sim("motoring"), s["t_step_s"])
+    m_uni = model.analysis.transient.step_metrics(_sim("motoring"), s["t_step_s"])
     ratio = abs(m_uni["peak_current_A"]) / abs(m["peak_current_A"])
     assert _row(_table("paper"), "6.4.5-b")["measured"] == pytest.approx(ratio, rel=1e-12)
     assert not hasattr(claims, "_ia_metrics")
@@ -577,7 +577,7 @@ def test_pair_damping_numbers():
     assert _row(df, "6.4.3-d")["measured"] == pytest.approx(-(z_rs[-1] - z_rs[0]) / z_rs[0], rel=1e-6)
     assert _row(df, "6.4.3-c")["measured"] == pytest.approx(-(z_rth[-1] - z_rth[0]) / z_rth[0], rel=1e-3, abs=1e-9)
     assert _row(df, "6.4.3-c")["verdict"] == _row(df, "6.4.3-d")["verdict"] == X
-    # the pair damping is what model.modes.drivetrain_damping_ratio gives
+    # the pair damping is what model.analysis.modes.drivetrain_damping_ratio gives
     assert drivetrain_damping_ratio(model.unified(P)) == pytest.approx(z_rs[2], rel=1e-9)
 
 
@@ -603,7 +603,7 @@ def test_sag_numbers_do_not_depend_on_the_horizon():
 
 def _sag_on_the_horizon(q: model.Parameters, after: float) -> float:
     """Terminal-voltage sag ``after`` seconds after the configured load step, from the equilibrium, by expm
-    on the Fig. 3 matrices (independent of model.simulate): Vterm = Vc - Rs ia."""
+    on the Fig. 3 matrices (independent of model.core.simulate): Vterm = Vc - Rs ia."""
     import scipy.linalg
     s = common.step_settings(CONFIG)
     A, B = _paper_A(q), _paper_B(q)

@@ -79,7 +79,7 @@ def test_operating_point_is_a_steady_state_of_the_unified_plant():
 def test_pi_gains_on_the_drivetrain_only_model_are_the_plant_tuning_rule():
     d = P.drivetrain
     g = _design("pi", "drivetrain_only", "nominal").gains
-    base = model.plant.tuning(d.La, d.Ra, d.Jeq)
+    base = model.vehicle.plant.tuning(d.La, d.Ra, d.Jeq)
     assert g["Kp_i"] == pytest.approx(d.La * base["wc_i"], rel=1e-13)
     assert g["Ki_i"] == pytest.approx(d.Ra * base["wc_i"], rel=1e-13)
     assert g["Kff"] == pytest.approx(d.Kv, rel=1e-13)
@@ -309,7 +309,7 @@ def test_margins_two_ways_agree(params, rule):
 
 @pytest.mark.parametrize("kind", mc.DESIGNS)
 def test_battery_share_marks_the_soc_and_rc_poles(kind):
-    # Analysis.battery_share (model.modes.participation_factors, the SOC integrator deflated) against the
+    # Analysis.battery_share (model.analysis.modes.participation_factors, the SOC integrator deflated) against the
     # Perez-Arriaga factors of the full matrix by LAPACK (|V * inv(V)^T|, columns normalised): the SOC pole and
     # the RC pair's pole (-1/(Rth Cth)) are the battery's (share 1), the drive's poles are not (share ~0)
     a = mc.analyse(P, _design(kind, "unified", "measured"), "unified", W0, T0)

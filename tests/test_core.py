@@ -15,8 +15,9 @@ import pytest
 
 import model
 from conftest import assert_equal_to_rounding, fig3_matrices
-from model import energy, subsystems
-from model.statespace import EXTRA_OUTPUT_SIGNALS, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
+from model.analysis import energy
+from model.core import subsystems
+from model.core.statespace import EXTRA_OUTPUT_SIGNALS, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
 
 VOC = 400.0
 

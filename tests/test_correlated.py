@@ -1,10 +1,10 @@
-"""model.correlated: least-squares intervals under correlated residuals.
+"""model.identification.correlated: least-squares intervals under correlated residuals.
 
 - coverage on a synthetic case with an AR(1) error of known correlation (phi = 0.9 on 1369 samples, the
   battery cycle's length; phi = 0.99 on 10000): over fixed seeds the nominal 95 % sandwich interval of the
   offset covers the truth within the binomial tolerance of 95 %, every other parameter at least that often,
   while the white-residual interval of the offset covers far less;
-- the wrapper on a model.identify.Fit gives the same covariance as the sandwich of the design matrix, and
+- the wrapper on a model.identification.identify.Fit gives the same covariance as the sandwich of the design matrix, and
   about the white interval when the residuals are white;
 - the integrated autocorrelation time of a long AR(1) sequence is (1 + phi) / (1 - phi).
 """
@@ -16,8 +16,8 @@ import pytest
 import scipy.signal
 import scipy.stats
 
-from model.correlated import correlated_intervals, integrated_time, sandwich_covariance
-from model.identify import fit
+from model.identification.correlated import correlated_intervals, integrated_time, sandwich_covariance
+from model.identification.identify import fit
 
 LEVEL = 0.95
 

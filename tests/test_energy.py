@@ -1,4 +1,4 @@
-"""Tests of model.energy: the energy balance closes for both formulations, each power is the product
+"""Tests of model.analysis.energy: the energy balance closes for both formulations, each power is the product
 of the signals it names, exact energies agree with quadrature of the sampled powers, and the
 Kt != Kv coupling term is what an independent integral says it is.
 """
@@ -11,7 +11,7 @@ import pytest
 import scipy.integrate
 
 import model
-from model import energy
+from model.analysis import energy
 
 VOC = 400.0
 SINKS = ("Rth", "Rs", "Ra", "friction", "load", "coupling")

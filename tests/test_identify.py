@@ -1,11 +1,11 @@
-"""model.identify: intervals equal the textbook formulas on problems with known answers; the identifiability
+"""model.identification.identify: intervals equal the textbook formulas on problems with known answers; the identifiability
 rule flags what the data cannot determine; intervals cover the truth at their stated rate."""
 
 import numpy as np
 import pytest
 import scipy.stats
 
-from model.identify import Fit, fit
+from model.identification.identify import Fit, fit
 
 
 def _regression(seed=0, n=40, beta=(2.0, -0.7), noise=0.3):
@@ -247,7 +247,7 @@ def test_a_weak_parameter_moving_one_for_one_along_a_symmetry_is_flagged():
 
 def test_compare_starts_flags_what_an_equally_good_start_moves():
     # y = a^2 x + c: a and -a fit equally well (two separate minima: the local rule cannot see it); c is determined
-    from model.powertrain_fit import compare_starts
+    from model.identification.powertrain_fit import compare_starts
 
     rng = np.random.default_rng(4)
     x = np.linspace(0.0, 1.0, 80)

@@ -1,5 +1,5 @@
 """The nonlinear vehicle plant in the paper's topology, its linearisation and the linear model's validity
-(model.linear_validity, studies/linear_validity.py; issue 12)."""
+(model.vehicle.linear_validity, studies/linear_validity.py; issue 12)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import model
-from model import linear_validity as lv
-from model.statespace import STATES
+from model.vehicle import linear_validity as lv
+from model.core.statespace import STATES
 from model.vehicle import kmh
 from studies import linear_validity as study
 from studies.settings import ConfigError, check_config, merged_config

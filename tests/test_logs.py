@@ -94,9 +94,9 @@ def written(xdg, sim, params, poles, config_text, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def expected(sim, params):
-    """Every logged field computed here from the simulation and model.energy, by topic."""
-    P = model.energy.powers(sim, params, FORMULATION)
-    E = model.energy.energies(sim, params, FORMULATION)
+    """Every logged field computed here from the simulation and model.analysis.energy, by topic."""
+    P = model.analysis.energy.powers(sim, params, FORMULATION)
+    E = model.analysis.energy.energies(sim, params, FORMULATION)
     losses = E["E_Rth_J"].to_numpy() + E["E_Rs_J"].to_numpy() + E["E_Ra_J"].to_numpy() + E["E_friction_J"].to_numpy()
     return {
         "/inputs": {"t": sim.t, "Voc": sim.u[:, 0], "T_load": sim.u[:, 1]},
@@ -161,7 +161,7 @@ def test_mcap_schemas_are_json_schema_with_units_and_messages_validate(mcap_read
     # a field's unit must match the project's unit table where the symbol is a model signal
     units = {f.name: f.unit for f in logs.FIELDS}
     for name in ("Vc", "ia", "wm", "SOC", "Voc", "T_load", "Vterm", "Te"):
-        assert units[name] == model.statespace.SIGNAL_UNITS[name]
+        assert units[name] == model.core.statespace.SIGNAL_UNITS[name]
 
 
 def test_mcap_values_timestamps_and_counts_are_exact(mcap_read, expected, stamps, sim):

@@ -1,4 +1,4 @@
-"""Tests of model.modes and model.frequency: mode table definitions and labels, DC gains against
+"""Tests of model.analysis.modes and model.analysis.frequency: mode table definitions and labels, DC gains against
 the hand-solved DC circuit, bandwidth against closed forms and brute force, and the relation
 between the paper's and the Thevenin formulation's Voc -> wm transfer functions.
 """
@@ -11,7 +11,7 @@ import pytest
 
 import model
 from conftest import fig3_matrices
-from model import frequency
+from model.analysis import frequency
 
 # ------------------------------------------------------------------------------ helpers
 
@@ -216,9 +216,9 @@ def test_drivetrain_bandwidth_closed_form(paper_params):
         sys = model.drivetrain_only(p)
         exact_3db = -10 * np.log10(2.0)  # |G(0)|/sqrt(2) exactly
         assert model.bandwidth(sys, "Voc", "wm", drop_db=exact_3db) == pytest.approx(np.sqrt(x), rel=1e-10)
-        # the default level is |G(0)|/sqrt(2) exactly (model.frequency.BANDWIDTH_LEVEL)
+        # the default level is |G(0)|/sqrt(2) exactly (model.analysis.frequency.BANDWIDTH_LEVEL)
         assert model.bandwidth(sys, "Voc", "wm") == pytest.approx(np.sqrt(x), rel=1e-10)
-        assert model.frequency.BANDWIDTH_DB == pytest.approx(exact_3db, rel=1e-15)
+        assert model.analysis.frequency.BANDWIDTH_DB == pytest.approx(exact_3db, rel=1e-15)
     assert model.bandwidth(model.drivetrain_only(paper_params), "Voc", "wm") == pytest.approx(17.4001, abs=1e-4)
 
 
@@ -316,7 +316,7 @@ def _random_table(n, seed=3):
 
     rng = np.random.default_rng(seed)
     cols = {k: v * rng.uniform(0.3, 1.7, n) for sec in ("battery", "drivetrain")
-            for k, v in model.parameters.PAPER[sec].items()}
+            for k, v in model.core.parameters.PAPER[sec].items()}
     cols["La"] = 1e-3 * 10 ** rng.uniform(-1.0, 1.5, n)      # both real and complex drivetrain pairs
     cols["Kv"] = cols["Kt"]
     return pd.DataFrame(cols)
@@ -374,7 +374,7 @@ def test_dc_gain_of_a_stiff_but_regular_closed_loop_is_finite():
     import scipy.linalg
 
     from model import control as mc
-    from model.frequency import dc_gain, minimal_channel
+    from model.analysis.frequency import dc_gain, minimal_channel
 
     p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
     s = mc.with_defaults({})

@@ -1,7 +1,7 @@
-"""The Monte Carlo tolerance study and the batched analyses behind it (model.ensemble).
+"""The Monte Carlo tolerance study and the batched analyses behind it (model.analysis.ensemble).
 
 Every batched value is checked against the project's single-system functions (model.bandwidth,
-model.simulate + step_metrics, the participation-based pair damping ratio, sweep_poles), and the
+model.core.simulate + step_metrics, the participation-based pair damping ratio, sweep_poles), and the
 study's sharding against the unsharded run, bit for bit.
 """
 
@@ -17,9 +17,9 @@ import pytest
 import scipy.stats
 
 import model
-from model import ensemble, transient
-from model.modes import SWEEP_COLUMNS, drivetrain_damping_ratio
-from model.parameters import PAPER
+from model.analysis import ensemble, transient
+from model.analysis.modes import SWEEP_COLUMNS, drivetrain_damping_ratio
+from model.core.parameters import PAPER
 from studies import monte_carlo as mc
 from studies import settings as st
 
@@ -69,7 +69,7 @@ def test_poles_pair_and_damping_equal_the_single_system_analysis(random_sets):
 
 @pytest.mark.parametrize("formulation", ["paper", "thevenin"])
 def test_step_extremes_equal_a_fine_simulation(random_sets, formulation):
-    """Peak current, sag and speed drop against model.simulate at dt = 1e-5 s and step_metrics.
+    """Peak current, sag and speed drop against model.core.simulate at dt = 1e-5 s and step_metrics.
     (The DC values agree to ~1e-8 only: A's entries span eight decades, 1/Cth ~ 1e-4 against
     1/La ~ 1e3, and the two equilibrium solves round differently.)"""
     df, m = random_sets

@@ -1,4 +1,4 @@
-"""Open-circuit-voltage curves (model.ocv) and what they do to the nonlinear battery's linearisation."""
+"""Open-circuit-voltage curves (model.core.ocv) and what they do to the nonlinear battery's linearisation."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import scipy.interpolate
 
 import model
 from conftest import REPO
-from model import subsystems
-from model.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
+from model.core import subsystems
+from model.core.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
 from studies.settings import load_ocv
 
 CELL = REPO / "data" / "ocv" / "chen2020_cell.csv"

@@ -1,4 +1,4 @@
-"""Contract tests of model.parameters: loading, validation rules, error messages, replace().
+"""Contract tests of model.core.parameters: loading, validation rules, error messages, replace().
 
 Every invalid value must raise ``model.ParameterError`` (a ``ValueError``) whose message names the
 dotted key, e.g. ``battery.Cth``.  Rules (model/parameters.py docstring): finite real numbers
@@ -292,5 +292,5 @@ def test_kt_not_kv_warns_and_is_named(paper_params):
 
 
 def test_the_papers_defaults_agree_with_config_paper_yaml(paper_config):
-    """model.parameters.PAPER (the sweeps' defaults) and config/paper.yaml hold the same values."""
+    """model.core.parameters.PAPER (the sweeps' defaults) and config/paper.yaml hold the same values."""
     assert model.Parameters.paper().to_mapping() == model.Parameters.from_config(paper_config).to_mapping()

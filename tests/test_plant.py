@@ -1,4 +1,4 @@
-"""The closed-loop vehicle (model.plant, model.drive_cycle) and the drive-cycle study (issue 12)."""
+"""The closed-loop vehicle (model.vehicle.plant, model.vehicle.drive_cycle) and the drive-cycle study (issue 12)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import model
-from model import drive_cycle as dc
-from model import plant
+from model.vehicle import drive_cycle as dc
+from model.vehicle import plant
 from studies import drive_cycles as study
 
 

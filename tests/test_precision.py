@@ -1,8 +1,8 @@
-"""Precision without ``np.longdouble``: the float64-only (double-double) path of ``model.zoh``.
+"""Precision without ``np.longdouble``: the float64-only (double-double) path of ``model.core.zoh``.
 
-``np.longdouble`` is plain float64 on Windows and macOS arm64; there ``model.zoh`` carries its extra
+``np.longdouble`` is plain float64 on Windows and macOS arm64; there ``model.core.zoh`` carries its extra
 precision in double-double float64 instead (module docstring of ``model/zoh.py``).  On this machine
-(x86_64, x87 extended ``np.longdouble``) the switch ``model.zoh.FLOAT64_ONLY = True`` (or
+(x86_64, x87 extended ``np.longdouble``) the switch ``model.core.zoh.FLOAT64_ONLY = True`` (or
 ``EV_FLOAT64_ONLY=1``) forces that path, so it is tested here: against an independent reference
 (the exact recurrence in 50-digit ``decimal`` arithmetic, exact integer sums), against the
 ``np.longdouble`` path, with the accuracy tests of ``tests/test_simulate.py`` and
@@ -23,7 +23,8 @@ import test_energy as te
 import test_golden as tg
 import test_simulate as ts
 from conftest import run_entry_point
-from model import energy, zoh
+from model.analysis import energy
+from model.core import zoh
 
 EPS = float(np.finfo(float).eps)
 X87 = np.finfo(np.longdouble).nmant == 63
@@ -47,7 +48,7 @@ def path(request, monkeypatch):
 
 
 class _Spy:
-    """Counts the calls of the two block builders of ``model.zoh._run``."""
+    """Counts the calls of the two block builders of ``model.core.zoh._run``."""
 
     def __init__(self, monkeypatch):
         self.calls = {"dd": 0, "ld": 0}
@@ -161,7 +162,7 @@ def _exact_run(Ad, G, c, O, P, z0, segments, stride):
 
 def _unified_run(p, N=1_000_000, h=1e-4, k_step=400_003):
     """The unified model (extended outputs) from its equilibrium at SOC = 1 and 10 N m, a step to
-    60 N m at sample ``k_step``: ``_run``'s arguments as ``model.simulate`` builds them, and the inputs."""
+    60 N m at sample ``k_step``: ``_run``'s arguments as ``model.core.simulate`` builds them, and the inputs."""
     sys = model.unified(p, "paper", extended=True)
     A, B, C, D = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
     x0, _ = model.equilibrium(sys, np.array([400.0, 10.0]), {"SOC": 1.0})
@@ -205,14 +206,14 @@ def test_plain_float64_misses_that_bound(exact_unified, float64_only, monkeypatc
     assert sample > 3.0 and end > 3.0, (sample, end)
 
 
-# --------------------------------------------------------- the two paths through model.simulate
+# --------------------------------------------------------- the two paths through model.core.simulate
 @pytest.mark.skipif(not X87, reason="np.longdouble is not x87 extended: no second path to compare with")
 def test_float64_path_agrees_with_the_longdouble_path(paper_params, monkeypatch):
     """1e6 steps (the benchmark's run: startup, a load step half way): states and outputs of the
     two arithmetics within 4 ulps of the value plus 8 eps of the signal's excursion (measured: 1 ulp
     of ``Vc`` and SOC, 4e-16 of the excursion of ``ia`` and ``wm``: a quarter of the bound; plain
     float64 breaks it 15- to 130-fold), and the charge drawn (the running sum of
-    :func:`model.zoh.running_sum`) likewise."""
+    :func:`model.core.zoh.running_sum`) likewise."""
     sys = model.unified(paper_params, "paper", extended=True)
     n = 1_000_000
     t = np.linspace(0.0, n * 1e-4, n + 1)
@@ -258,7 +259,7 @@ def test_running_sum_is_within_an_ulp_of_the_exact_sum(path):
     assert zoh.running_sum(np.empty(0)).tolist() == [0.0]
     with np.errstate(all="raise"):                             # a non-finite step propagates, silently
         assert zoh.running_sum(np.array([1.0, np.inf, 2.0])).tolist() == [0.0, 1.0, np.inf, np.inf]
-    np.testing.assert_allclose(energy._cumsum(x[:1000]), got[:1001], rtol=4 * EPS)  # model.energy's running sum
+    np.testing.assert_allclose(energy._cumsum(x[:1000]), got[:1001], rtol=4 * EPS)  # model.analysis.energy's running sum
 
 
 # ---------------------------------------------- the existing accuracy promises, on the float64 path

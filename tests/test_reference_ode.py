@@ -15,7 +15,7 @@ Series Thevenin circuit (Voc, Rs and one Rth || Cth pair in series), its own KCL
     Vterm       = Voc - Vrc - Rs ia            KVL around the battery
     (armature, shaft and SOC as above)
 
-``model.simulate`` (exact zero-order hold) is compared at its sample times with
+``model.core.simulate`` (exact zero-order hold) is compared at its sample times with
 ``solve_ivp(method="Radau", rtol=1e-11)``, dense output, integrated segment by segment so that an
 input step is a segment boundary, never inside a Radau step.
 

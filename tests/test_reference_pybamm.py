@@ -1,7 +1,7 @@
 """Independent reference: the battery-only model against PyBaMM's Thevenin equivalent circuit.
 
 ``model.battery_only(p, formulation)`` (states ``[Vc, SOC]``, inputs ``[Voc, iL]``, ``iL`` positive
-discharging) is simulated exactly (zero-order hold) with ``model.simulate`` and compared with
+discharging) is simulated exactly (zero-order hold) with ``model.core.simulate`` and compared with
 ``pybamm.equivalent_circuit.Thevenin()`` (one RC pair), solved by IDAKLU at rtol = atol = 1e-10,
 for a piecewise-constant current that rests, discharges, rests, charges and rests.
 

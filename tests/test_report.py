@@ -6,7 +6,7 @@
 - a report for parameters other than the paper's says so at the top (the differing keys with
   their paper values, the paper's columns for reference only) and shows the physical warnings;
 - the claims section is a verdict table (one row per claim) followed by the evidence, each claim once;
-- the bandwidth convention is the one constant of ``model.frequency``; the README stands on its own.
+- the bandwidth convention is the one constant of ``model.analysis.frequency``; the README stands on its own.
 """
 
 from __future__ import annotations
@@ -214,7 +214,7 @@ def test_one_line_cuts_at_a_word():
 def test_bode_figure_uses_the_one_bandwidth_convention():
     src = inspect.getsource(bode)
     assert "3.0103" not in src and "BANDWIDTH_DB" in src
-    assert np.isclose(model.frequency.BANDWIDTH_DB, -3.0103, atol=1e-4)
+    assert np.isclose(model.analysis.frequency.BANDWIDTH_DB, -3.0103, atol=1e-4)
 
 
 def test_new_energy_columns_tell_the_formulations_apart(tables, config):

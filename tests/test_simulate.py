@@ -1,4 +1,4 @@
-"""Tests of model.simulate and model.transient: ZOH exactness, agreement with an independent stiff
+"""Tests of model.core.simulate and model.analysis.transient: ZOH exactness, agreement with an independent stiff
 integrator fed the paper's equations, equilibria solved by hand, SOC bookkeeping, linearity, the
 paper-vs-Thevenin formulation contract, and step metrics on known cases.
 """
@@ -15,7 +15,7 @@ import scipy.linalg
 import scipy.optimize
 
 import model
-from model import transient
+from model.analysis import transient
 
 VOC = 400.0
 
@@ -156,9 +156,9 @@ def test_equilibrium_solves_the_unknowns_it_is_given(paper_params, scaled, monke
     p, T = paper_params, 50.0
     ia, wm = _hand_equilibrium(p, T)
     b, d = p.battery, p.drivetrain
-    sys = model.compose([model.subsystems.nonlinear_battery(p, "thevenin"), model.drivetrain(p)],
-                        model.statespace.UNIFIED_CONNECTIONS, dict(model.statespace.UNIFIED_INPUTS),
-                        dict(model.statespace.UNIFIED_OUTPUTS), states=model.STATES)
+    sys = model.compose([model.core.subsystems.nonlinear_battery(p, "thevenin"), model.drivetrain(p)],
+                        model.core.statespace.UNIFIED_CONNECTIONS, dict(model.core.statespace.UNIFIED_INPUTS),
+                        dict(model.core.statespace.UNIFIED_OUTPUTS), states=model.STATES)
     u = np.array([VOC, T])
     start = np.array([1.2 * b.Rth * ia, 0.8 * ia, 1.2 * wm, 0.7])
     x, drift = model.equilibrium(sys, u, unknowns=["Vc", "ia", "wm"], x_guess=start, scaled=scaled, xtol=1e-14,
@@ -504,7 +504,7 @@ def _sequential(Ad, d, x0):
 def test_block_recurrence_equals_the_sequential_loop(paper_params, case):
     """The vectorised block scheme against the step-by-step loop, including a defective matrix (a
     double pole, Jordan block: no eigenvector basis) and a growing mode."""
-    from model.simulate import _phi, _recurrence
+    from model.core.simulate import _phi, _recurrence
 
     if case == "unified":
         A = np.asarray(model.unified(paper_params).A)
@@ -529,7 +529,7 @@ def test_long_run_keeps_the_soc_integral_precise(paper_params):
     t = model.time_grid(30.0, 1e-4, [1.0])
     x0, _ = model.equilibrium(sys, np.array([VOC, 10.0]), {"SOC": 1.0})
     sim = model.simulate(sys, t, model.step_inputs(t, VOC, 10.0, 60.0, 1.0), x0)
-    q = model.energy.charge_drawn(sim)
+    q = model.analysis.energy.charge_drawn(sim)
     dsoc = sim["SOC"] - sim["SOC"][0]
     expected = -q / paper_params.battery.Qnom
     assert np.max(np.abs(dsoc - expected)) <= 1e-13 * abs(expected[-1]) + 4 * np.finfo(float).eps
@@ -615,7 +615,7 @@ def test_a_stretch_radau_cannot_solve_falls_back_to_bdf_and_is_recorded():
     import warnings
 
     from model import control as mc
-    from model.simulate import time_grid
+    from model.core.simulate import time_grid
 
     p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
     with warnings.catch_warnings():

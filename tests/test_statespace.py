@@ -1,4 +1,4 @@
-"""Physics tests of model.statespace: the paper's matrices (Figure 3), its poles (Figure 12), the
+"""Physics tests of model.core.statespace: the paper's matrices (Figure 3), its poles (Figure 12), the
 characteristic polynomial expanded by hand, and the Thevenin formulation's relation to the paper's.
 """
 

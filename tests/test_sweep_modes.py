@@ -15,14 +15,14 @@ import pandas as pd
 import pytest
 
 import model
-from model.modes import drivetrain_damping_ratio
+from model.analysis.modes import drivetrain_damping_ratio
 from studies import pole_migration
 from studies.common import with_units
 
 NUMERIC = ["real", "imag", "natural_freq_rad_s", "damping_ratio", "time_constant_s"]
 PARTICIPATION = [f"participation_{s}" for s in model.STATES]
 #: the module (``model.modes`` is the function)
-modes_module = sys.modules["model.modes"]
+modes_module = sys.modules["model.analysis.modes"]
 
 
 def _random_table(n: int, seed: int) -> pd.DataFrame:
@@ -30,7 +30,7 @@ def _random_table(n: int, seed: int) -> pd.DataFrame:
     (sets with a complex drivetrain pair and sets with two real poles), a few with Kt != Kv."""
     rng = np.random.default_rng(seed)
     cols = {k: v * rng.uniform(0.3, 1.7, n) for sec in ("battery", "drivetrain")
-            for k, v in model.parameters.PAPER[sec].items()}
+            for k, v in model.core.parameters.PAPER[sec].items()}
     cols["La"] = 1e-3 * 10 ** rng.uniform(-1.0, 1.5, n)
     cols["Rs"] = np.where(rng.uniform(size=n) < 0.25, 0.0, cols["Rs"])
     cols["Kv"] = np.where(rng.uniform(size=n) < 0.1, cols["Kv"], cols["Kt"])
@@ -102,7 +102,7 @@ def test_sweep_modes_is_independent_of_the_chunking(monkeypatch):
 
 
 def test_modes_and_sweep_modes_share_one_label_rule(paper_params, monkeypatch):
-    """Replace the label rule once (model.modes._labels): both the single-system and the batched
+    """Replace the label rule once (model.analysis.modes._labels): both the single-system and the batched
     table change with it; so the two cannot drift apart."""
 
     def marked(lam, P, states):

@@ -1,4 +1,4 @@
-"""The project's system type (model.system) and the composition's resolved wiring (model.compose.Wiring).
+"""The project's system type (model.core.system) and the composition's resolved wiring (model.core.compose.Wiring).
 
 Oracles: every factory's declarations (state outputs, feedthrough) against its own functions at
 random points; the composed right-hand side against an independent fixed-point evaluation of the
@@ -17,10 +17,11 @@ import pytest
 
 import model
 from model import control as mc
-from model import linear_validity as lv
-from model import plant, subsystems
-from model.compose import compose
-from model.system import System, as_system, nonlinear
+from model.vehicle import linear_validity as lv
+from model.core import subsystems
+from model.vehicle import plant
+from model.core.compose import compose
+from model.core.system import System, as_system, nonlinear
 from studies import drive_cycles as study
 
 P = model.Parameters.paper()
@@ -85,7 +86,7 @@ def test_declarations_hold_for_every_factory(bolt):
 
 def _reference_rhs(parts, connections, inputs, states, t, x, u):
     """The composition evaluated by sweeping every part's outputs until the connected inputs settle
-    (no plan, no declarations): the independent oracle for :class:`model.compose.Wiring`."""
+    (no plan, no declarations): the independent oracle for :class:`model.core.compose.Wiring`."""
     parts = [as_system(p) for p in parts]
     src = dict(connections)
     ext = {q: k for k, q in enumerate(inputs.values())}

@@ -285,7 +285,7 @@ def test_motor_block_is_dc_motor_of_its_rating(name):
 
 
 def test_docstring_table_is_the_mapping_at_50_kmh():
-    lines = model.vehicle.__doc__.splitlines()
+    lines = model.vehicle.road.__doc__.splitlines()
     for name in VEHICLES:
         s = vehicle(name).shaft(kmh(50.0))
         row = next(l for l in lines if l.strip().startswith(f"{name} ("))

@@ -1,4 +1,4 @@
-"""The nonlinear vehicle plant (model.subsystems.vehicle_drivetrain with a nonlinear battery) and its
+"""The nonlinear vehicle plant (model.core.subsystems.vehicle_drivetrain with a nonlinear battery) and its
 linearisation: with a flat OCV curve and the mapped lumped parameters, the Jacobian is the paper's
 A and B (issue 12); with the real OCV curve the dVoc/dSOC coupling appears."""
 
@@ -10,8 +10,8 @@ import yaml
 
 import model
 from conftest import REPO
-from model import subsystems
-from model.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
+from model.core import subsystems
+from model.core.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
 from model.vehicle import Vehicle, kmh
 from studies.settings import load_ocv
 

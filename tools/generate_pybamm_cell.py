@@ -13,14 +13,14 @@ the internet):
 1. The battery current ``iL`` of the drive-cycle study's closed loop, the Bolt
    (``config/vehicles/bolt.yaml``) on UDDS (fitting cycle) and on HWFET (held-out cycle):
    :func:`studies.drive_cycles.vehicle_setup`, :func:`studies.drive_cycles.load_cycle`,
-   :func:`model.drive_cycle.run` (output every 0.1 s, as the study runs it).
+   :func:`model.vehicle.drive_cycle.run` (output every 0.1 s, as the study runs it).
 2. Held piecewise constant on the cycle's own 1 s samples, each interval at its mean current
    (trapezoid rule on the 0.1 s output: the charge of every interval is kept).
 3. Scaled to one cell: divided by the number of cells in parallel
    ``Np = round(Q_pack / Q_cell)``, with ``Q_pack = energy_capacity / V_nominal`` of the vehicle
-   file's ``pack`` block (the project's pack capacity, :func:`model.drive_cycle.setup`) and ``Q_cell``
+   file's ``pack`` block (the project's pack capacity, :func:`model.vehicle.drive_cycle.setup`) and ``Q_cell``
    Chen2020's ``"Nominal cell capacity [A.h]"`` (5 Ah).  The cells in series,
-   ``Ns = model.drive_cycle.cells_in_series(V_nominal, Chen2020 OCV)``, are recorded; the
+   ``Ns = model.vehicle.drive_cycle.cells_in_series(V_nominal, Chen2020 OCV)``, are recorded; the
    current does not depend on them.
 
 PyBaMM: ``pybamm.lithium_ion.SPMe()`` and ``DFN()`` with ``pybamm.ParameterValues("Chen2020")``
@@ -33,7 +33,7 @@ steps; a sum of 1369 Heavisides gives the same voltages to 5e-8 V but solves 10x
 
 Each file ``data/pybamm/<cycle>_<model>.csv`` has one row per sample ``k`` (the right-hand limit
 at ``t_k``: current ``I_k`` already applied, the zero-order-hold convention of
-:func:`model.simulate`).  The values are read :data:`RIGHT_LIMIT_S` = 1e-9 s after ``t_k``: at the
+:func:`model.core.simulate`).  The values are read :data:`RIGHT_LIMIT_S` = 1e-9 s after ``t_k``: at the
 restart point ``t_k`` itself PyBaMM's DFN solution still holds the algebraic variables (potentials)
 of the previous current, so its voltage there is the left-hand limit (SPMe's is not: its voltage is
 explicit in the current); 1e-9 s later both are the consistent values (checked: the DFN voltage at
@@ -91,7 +91,7 @@ def _pybamm():
 def pack_layout() -> dict:
     """``Ns``, ``Np`` and the numbers behind them (module docstring, step 3)."""
     pybamm = _pybamm()
-    from model import drive_cycle as dc
+    from model.vehicle import drive_cycle as dc
     from studies.drive_cycles import CELL_OCV, load_vehicle
     from studies.settings import load_ocv
 
@@ -114,7 +114,7 @@ def interval_means(t: np.ndarray, y: np.ndarray, t_grid: np.ndarray) -> np.ndarr
 
 def cell_current(cycle: str, layout: dict) -> tuple[np.ndarray, np.ndarray]:
     """``(t_k, I_k)``: the cycle's samples and the cell current held on ``[t_k, t_k+1)`` (``I`` one shorter)."""
-    from model import drive_cycle as dc
+    from model.vehicle import drive_cycle as dc
     from studies.drive_cycles import load_cycle, vehicle_setup
 
     st = vehicle_setup(VEHICLE)
@@ -178,7 +178,7 @@ study reads these files and never imports PyBaMM.
 {rows}
 
 Columns (one row per 1 s sample `t_k`; the values are right-hand limits at `t_k`, i.e. with the current
-`I_k` of `[t_k, t_k+1)` already applied, the zero-order-hold convention of `model.simulate`):
+`I_k` of `[t_k, t_k+1)` already applied, the zero-order-hold convention of `model.core.simulate`):
 `t_s` time [s], `I_A` cell current [A] (positive discharging), `V_V` terminal voltage [V], `OCV_V` PyBaMM's
 "Bulk open-circuit voltage [V]" (the OCV of the particles' average stoichiometries), `SOC` PyBaMM's state of
 charge (negative-electrode average stoichiometry between its 0 % and 100 % values, the SOC of
@@ -191,13 +191,13 @@ charge (negative-electrode average stoichiometry between its 0 % and 100 % value
   `initial_soc={INITIAL_SOC}` from rest (below the 4.2 V cut-off that regen pulses from SOC 0.9 hit).
   Tolerance check (once, when these files were made): at rtol = atol = 1e-10 the HWFET voltages move by at most
   3.2e-8 V (SPMe) and 1.7e-7 V (DFN), the current and SOC not at all (1e-14).
-- Current: the battery current of the project's drive-cycle closed loop (`model.drive_cycle.run`, the
+- Current: the battery current of the project's drive-cycle closed loop (`model.vehicle.drive_cycle.run`, the
   {VEHICLE} of `config/vehicles/{VEHICLE}.yaml` from SOC {layout['pack_soc0']:g}, output every 0.1 s) on UDDS and on HWFET
   (`data/cycles/`), averaged over each 1 s interval of the cycle (trapezoid rule: the charge of each interval is
   kept) and held constant over it, divided by the cells in parallel
   `Np = round(Q_pack / Q_cell) = round({layout['Q_pack_Ah']:.3f} Ah / {layout['Q_cell_Ah']:g} Ah) = {layout['Np']}`
   (`Q_pack` = pack `energy_capacity / V_nominal`, the project's pack capacity; `Q_cell` = Chen2020's "Nominal
-  cell capacity [A.h]"). Cells in series `Ns = model.drive_cycle.cells_in_series({layout['V_nominal']:g} V,
+  cell capacity [A.h]"). Cells in series `Ns = model.vehicle.drive_cycle.cells_in_series({layout['V_nominal']:g} V,
   Chen2020 OCV) = {layout['Ns']}` (recorded; the cell current does not depend on it).
 - The step current is `pybamm.Interpolant(t_k, I_k)(pybamm.Floor(t))` with every `t_k` and the float just
   below it in `t_eval`, so IDAKLU stops and restarts at each jump. Values are read 1e-9 s after `t_k`: at the

@@ -19,7 +19,7 @@ Columns: ``id, section, claim, test, measured, threshold, verdict, formulation, 
 quantity is identical in the two formulations, e.g. poles, ``ia``, ``wm``, ``SOC``, ``Vterm`` at
 constant ``Voc``).  Rows whose claim involves ``Voc`` as an input or the meaning of ``Vc`` come
 twice; the capacitor-voltage rows are evaluated on the internal node voltage in both
-(:func:`model.statespace.node_voltage`), so they compare like with like; 6.3-b adds a ``both`` row
+(:func:`model.core.statespace.node_voltage`), so they compare like with like; 6.3-b adds a ``both`` row
 comparing the two formulations' bandwidths.
 
 Report (:func:`report_section`, section 8 of ``report.md``): a short verdict table first, one row
@@ -28,14 +28,14 @@ judged separately the verdict names each, ``paper: ...; thevenin: ...``), then t
 claim once: its full text and test, then per formulation the measured value, threshold, verdict and
 evidence text.
 
-Model functions behind the rows: :func:`model.modes`, :func:`model.modes.drivetrain_pair` and
-:func:`model.modes.drivetrain_damping_ratio` (the drivetrain pair, one rule for every study),
-:func:`model.modes.modal_split`, :func:`model.bandwidth` / :func:`model.frequency.evaluate` (Bode),
-:func:`model.transient.rise_time`, :func:`model.simulate` via :func:`studies.common.step_simulation`
-and :func:`model.transient.load_step_response` (load steps), :func:`model.equilibrium` (post-step
-steady states, horizon-independent), :func:`model.transient.step_metrics`,
-:func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.energy.energies`,
-:func:`model.frequency.resonant_peak_db` and :func:`model.transient.step_overshoot_pct` (6.3-b: is the
+Model functions behind the rows: :func:`model.analysis.modes`, :func:`model.analysis.modes.drivetrain_pair` and
+:func:`model.analysis.modes.drivetrain_damping_ratio` (the drivetrain pair, one rule for every study),
+:func:`model.analysis.modes.modal_split`, :func:`model.bandwidth` / :func:`model.analysis.frequency.evaluate` (Bode),
+:func:`model.analysis.transient.rise_time`, :func:`model.core.simulate` via :func:`studies.common.step_simulation`
+and :func:`model.analysis.transient.load_step_response` (load steps), :func:`model.equilibrium` (post-step
+steady states, horizon-independent), :func:`model.analysis.transient.step_metrics`,
+:func:`studies.regen.mirror_deviation` (regen vs motoring), :func:`model.analysis.energy.energies`,
+:func:`model.analysis.frequency.resonant_peak_db` and :func:`model.analysis.transient.step_overshoot_pct` (6.3-b: is the
 Voc -> wm response first-order-like?).
 """
 

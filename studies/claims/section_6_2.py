@@ -2,8 +2,8 @@
 
 The current rising to meet the torque demand, the "lightly underdamped" current, the capacitor
 voltage's "immediate drop ... followed by a slower decay" (one row per formulation, judged on the
-internal node voltage, :func:`model.statespace.node_voltage`), the speed dropping and settling
-(:func:`model.modes.modal_split` of the drop), the quasi-constant SOC.
+internal node voltage, :func:`model.core.statespace.node_voltage`), the speed dropping and settling
+(:func:`model.analysis.modes.modal_split` of the drop), the quasi-constant SOC.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import math
 import numpy as np
 
 import model
-from model.modes import modal_split
-from model.statespace import node_voltage
+from model.analysis.modes import modal_split
+from model.core.statespace import node_voltage
 
 from .shared import (CONTRADICTED, IMMEDIATE_SHARE, IMMEDIATE_WINDOW_S, NODE_TEXT, PARTLY, REPRODUCED,
                      SCALE_SEPARATION, SLOW_SHARE, SOC_QUASI_CONSTANT, VISIBLE_OVERSHOOT_PCT, Claim, Context, at,

@@ -3,8 +3,8 @@
 6.3-a: every dynamic mode decays, one pole at the origin (the SOC integrator).  6.3-b: per
 formulation, does the ``Voc -> wm`` bandwidth (:func:`model.bandwidth`) describe how fast ``wm``
 follows a ``Voc`` step in the same model?  1/bandwidth must predict the 63 % rise time
-(:func:`model.transient.rise_time`) tightly, and the response must be first-order-like (no resonant
-peak, :func:`model.frequency.resonant_peak_db`; no overshoot, :func:`model.transient.step_overshoot_pct`); and
+(:func:`model.analysis.transient.rise_time`) tightly, and the response must be first-order-like (no resonant
+peak, :func:`model.analysis.frequency.resonant_peak_db`; no overshoot, :func:`model.analysis.transient.step_overshoot_pct`); and
 whether the two formulations agree on the bandwidth.
 """
 
@@ -15,8 +15,8 @@ import math
 import numpy as np
 
 import model
-from model.modes import LABELS, ORIGIN_TOL
-from model.transient import rise_time
+from model.analysis.modes import LABELS, ORIGIN_TOL
+from model.analysis.transient import rise_time
 
 from .shared import (BANDWIDTH_FACTOR, CONTRADICTED, FIRST_ORDER_OVERSHOOT_PCT, FIRST_ORDER_PEAK_DB, NOT_TESTABLE,
                      PARTLY, REPRODUCED, RESPONSE_TIME_TOL, VOC_STEP_REL, Claim, Context, g, poles_str,

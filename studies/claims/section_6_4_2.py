@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from model.transient import step_metrics
+from model.analysis.transient import step_metrics
 
 from .shared import (CONTRADICTED, LONGER_TIME_CONSTANT, PARTLY, REPRODUCED, SCALE_SEPARATION, Claim, Context, g,
                      poles_str)

@@ -2,9 +2,9 @@
 
 Over the configured pole-migration sweeps (validated parameter sets, ``Parameters.replace``):
 the electrochemical pole against Cth, the voltage sag against Rth on two horizons (6.4.3-b: the
-quasi-static sag between the equilibria, split exactly with :func:`model.modes.modal_split`;
+quasi-static sag between the equilibria, split exactly with :func:`model.analysis.modes.modal_split`;
 6.4.3-b2: the sag within the configured transient horizon), the drivetrain-pair damping ratio
-(:func:`model.modes.drivetrain_damping_ratio`) and the current overshoot against Rth and Rs.
+(:func:`model.analysis.modes.drivetrain_damping_ratio`) and the current overshoot against Rth and Rs.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from model.modes import REAL_TOL, modal_split
-from model.statespace import terminal_voltage_row
+from model.analysis.modes import REAL_TOL, modal_split
+from model.core.statespace import terminal_voltage_row
 
 from .shared import (CONTRADICTED, MONO_TOL, NOT_TESTABLE, OVERSHOOT_TREND_PP, PARTLY, REPRODUCED, SAG_AMPLIFIED,
                      TREND_REL, Claim, Context, g, trend_word)
@@ -76,7 +76,7 @@ def claims(c: Context) -> list[Claim]:
     _, fast_ch = _trend(sag_fast, +1, minimum=SAG_AMPLIFIED)
 
     # the sag on the configured transient horizon: Vterm before the step minus its extreme after it, within
-    # the simulated horizon (model.transient.step_metrics), and how much of the RC part has built up by then
+    # the simulated horizon (model.analysis.transient.step_metrics), and how much of the RC part has built up by then
     after = float(c.s["horizon_s"]) - c.t_step
     sag_hz = np.array([e["metrics"]["vterm_sag_V"] for e in sw])
     hz_ok, hz_ch = _trend(sag_hz, +1, minimum=SAG_AMPLIFIED)
@@ -114,7 +114,7 @@ def claims(c: Context) -> list[Claim]:
     no_zeta = {k: f"not testable: the drivetrain pair has no damping ratio (l1 l2 <= 0, a pole at or right of the "
                   f"origin) somewhere on the {_name(k)} sweep" for k in zeta if not np.isfinite(z_ch[k])}
     zeta_rule = (f"the equivalent damping ratio of the drivetrain pair, -(l1 + l2)/(2 sqrt(l1 l2)) "
-                 f"(model.modes.drivetrain_damping_ratio: < 1 complex pair, > 1 two real poles), decreases "
+                 f"(model.analysis.modes.drivetrain_damping_ratio: < 1 complex pair, > 1 two real poles), decreases "
                  f"monotonically by >= {100 * TREND_REL:g} % (relative)")
     claim_b = ("Higher internal resistance Rth amplifies voltage sag, indirectly reducing electrical damping in the "
                "drivetrain.")
@@ -140,7 +140,7 @@ def claims(c: Context) -> list[Claim]:
         f"judged on the configured transient horizon (the load step's {g(after)} s after the step, as simulated for "
         f"the step-load figures; 6.4.3-b judges the equilibrium): two parts over the Rth sweep: (1) the "
         f"terminal-voltage sag within the horizon, Vterm before the step minus its extreme after it "
-        f"(model.transient.step_metrics), increases monotonically by >= {100 * SAG_AMPLIFIED:g} %; (2) {zeta_rule} "
+        f"(model.analysis.transient.step_metrics), increases monotonically by >= {100 * SAG_AMPLIFIED:g} %; (2) {zeta_rule} "
         "(6.4.3-c); both: reproduced, one: partly, neither: contradicted; measured: the relative increase of the sag "
         "within the horizon",
         hz_ch, SAG_AMPLIFIED, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",

@@ -2,7 +2,7 @@
 
 The node voltage and the current under the regen step (per formulation), the regen study's own
 mirror metric (:func:`studies.regen.mirror_deviation`) and the energy asymmetry
-(:func:`model.energy.energies`).
+(:func:`model.analysis.energy.energies`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 import model
-from model.statespace import node_voltage
+from model.core.statespace import node_voltage
 from studies.regen import mirror_deviation
 
 from .shared import (ROUNDING, CONTRADICTED, ENERGY_ASYMMETRY, ENERGY_ASYMMETRY_MIN, MIRROR_ASYMMETRY, NODE_TEXT, NOT_TESTABLE,
@@ -87,7 +87,7 @@ def claims(c: Context) -> list[Claim]:
     # terminal power Vterm*ia is the same in both formulations at constant Voc (paper used).
     e = {}
     for which in ("baseline", "motoring", "regen"):
-        en = model.energy.energies(c.step("paper", which), c.p, "paper").iloc[-1]
+        en = model.analysis.energy.energies(c.step("paper", which), c.p, "paper").iloc[-1]
         e[which] = (float(en["E_battery_J"]), float(en["E_source_J"]))
 
     def _asym(i):

@@ -4,7 +4,7 @@ Decay rates and pair damping ratios of the drivetrain modes, with each battery e
 6.4.5-a the electrochemical dynamics (``drivetrain_only(include_Rs=True)`` against the unified
 model), 6.4.5-a2 the series resistance ``Rs`` (``drivetrain_only`` against
 ``drivetrain_only(include_Rs=True)``); 6.4.5-b the current stress of the same load step
-(:func:`model.transient.step_metrics` on both, the drivetrain-only step from
+(:func:`model.analysis.transient.step_metrics` on both, the drivetrain-only step from
 :meth:`Context.drivetrain_step`); 6.4.5-d the closed-loop margins of a speed controller designed on
 the drivetrain-only model, evaluated on the drivetrain-only and on the unified model
 (:func:`model.control.margin_comparison`, at the ``studies.control`` operating point; ``docs/control.md``).
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from model import control as mc
-from model.transient import step_metrics
+from model.analysis.transient import step_metrics
 
 from .shared import (CONTRADICTED, CONTROL_MARGINS, CONTROL_OPTIMISTIC_SHARE, MARGIN_REL, NOT_TESTABLE, PARTLY,
                      REPRODUCED, STRESS_REL, Claim, Context, Modes, g)
@@ -46,7 +46,7 @@ def _margin_row(cid: str, claim: str, ignored: Modes, kept: Modes, ignored_name:
     return Claim(
         cid, SECTION, claim,
         f"{what}: {ignored_name} vs {kept_name} drivetrain modes: slowest decay rate ratio {ignored_name}/{kept_name} "
-        f">= {1 + MARGIN_REL:g} and drivetrain-pair damping ratio (model.modes.drivetrain_damping_ratio) "
+        f">= {1 + MARGIN_REL:g} and drivetrain-pair damping ratio (model.analysis.modes.drivetrain_damping_ratio) "
         f"{ignored_name} >= {kept_name} x {1 + MARGIN_REL:g} (both optimistic: reproduced; one: partly; neither: "
         "contradicted); measured: the decay-rate ratio",
         ratio, 1 + MARGIN_REL, {2: REPRODUCED, 1: PARTLY, 0: CONTRADICTED}[n], "both",
@@ -100,7 +100,7 @@ def claims(c: Context) -> list[Claim]:
         n = int(higher_peak) + int(higher_excess)
         rows.append(Claim(
             "6.4.5-b", "6.4.5", claim,
-            f"after the configured load step, each model from its own start (model.transient.step_metrics on both): "
+            f"after the configured load step, each model from its own start (model.analysis.transient.step_metrics on both): "
             f"|peak ia| unified / drivetrain_only >= {1 + STRESS_REL:g} and the transient excess |peak - final| is "
             "larger in the unified model (both: reproduced; one: partly; neither: contradicted); measured: the peak "
             "ratio",
@@ -134,7 +134,7 @@ def _optimistic(a: float, b: float) -> bool:
 def gain_margin_text(m: dict) -> str:
     """The gain margin named and signed so that it cannot be misread: ``no phase crossover (gain margin inf)``,
     ``gain-increase margin 2 (+6.02 dB)`` or ``gain-reduction margin 0.206 (-13.7 dB)`` (a loop that a
-    gain *reduction* by that factor destabilises; ``model.margins``, ``gain_margin_signed_db``)."""
+    gain *reduction* by that factor destabilises; ``model.analysis.margins``, ``gain_margin_signed_db``)."""
     if not np.isfinite(m["gain_margin_db"]):
         return "no phase crossover (gain margin inf)"
     kind = "increase" if m["gain_margin"] >= 1 else "reduction"

@@ -15,9 +15,9 @@ import numpy as np
 import scipy.optimize
 
 import model
-from model.frequency import evaluate, minimal_channel
-from model.modes import ORIGIN_TOL, REAL_TOL, drivetrain_pair, pair_damping_ratio
-from model.transient import load_step_response, step_metrics
+from model.analysis.frequency import evaluate, minimal_channel
+from model.analysis.modes import ORIGIN_TOL, REAL_TOL, drivetrain_pair, pair_damping_ratio
+from model.analysis.transient import load_step_response, step_metrics
 from studies import common
 
 __all__ = ["COLUMNS", "VERDICTS", "REPRODUCED", "PARTLY", "CONTRADICTED", "NOT_TESTABLE", "FORMULATIONS",
@@ -42,7 +42,7 @@ SOC_QUASI_CONSTANT = 0.01
 #: "slower decay": share of Vc's eventual change still to come when the current has risen
 SLOW_SHARE = 0.5
 #: the bandwidth "defines how quickly the system responds" if bandwidth x (63 % rise time of wm
-#: after a Voc step, model.transient.rise_time) lies within [1/BANDWIDTH_FACTOR, BANDWIDTH_FACTOR]
+#: after a Voc step, model.analysis.transient.rise_time) lies within [1/BANDWIDTH_FACTOR, BANDWIDTH_FACTOR]
 #: (1 for a first-order lag); the two formulations' bandwidths "agree" within the same factor
 BANDWIDTH_FACTOR = 2.0
 #: the size of the Voc step of that rise time (relative; the model is linear)
@@ -176,16 +176,16 @@ def trend_word(change: float, rel: float) -> str:
 
 # ---------------------------------------------------------------------------- analysis
 # Model analysis used by 6.3-b, in model/ next to what it extends.
-from model.frequency import PEAK_POINTS_PER_DECADE, resonant_peak_db  # noqa: E402
-from model.transient import OVERSHOOT_POINTS_PER_DECADE, step_overshoot_pct  # noqa: E402
+from model.analysis.frequency import PEAK_POINTS_PER_DECADE, resonant_peak_db  # noqa: E402
+from model.analysis.transient import OVERSHOOT_POINTS_PER_DECADE, step_overshoot_pct  # noqa: E402
 
 
 # ---------------------------------------------------------------------------- modes
 class Modes:
     """The modes table of a model with the selections the claims need (never by position).
 
-    ``drivetrain``: the two rows of :func:`model.modes.drivetrain_pair` (the one rule, shared with
-    :func:`model.modes.drivetrain_damping_ratio`); ``electrochemical``: the dynamic mode with the
+    ``drivetrain``: the two rows of :func:`model.analysis.modes.drivetrain_pair` (the one rule, shared with
+    :func:`model.analysis.modes.drivetrain_damping_ratio`); ``electrochemical``: the dynamic mode with the
     largest ``Vc`` participation (``None`` without ``Vc``); ``electromechanical``: the drivetrain
     mode with the largest ``wm`` participation.
     """
@@ -218,7 +218,7 @@ class Modes:
     @property
     def drivetrain_zeta(self) -> float:
         """The drivetrain-pair damping ratio ``-(l1 + l2) / (2 sqrt(l1 l2))``, the value of
-        :func:`model.modes.drivetrain_damping_ratio`: < 1 for a complex pair, > 1 for two real poles
+        :func:`model.analysis.modes.drivetrain_damping_ratio`: < 1 for a complex pair, > 1 for two real poles
         (growing as they split); ``nan`` when ``l1 l2 <= 0`` (a pole at or right of the origin)."""
         return pair_damping_ratio(*self.drivetrain_poles)
 
@@ -271,7 +271,7 @@ class Context:
 
     def drivetrain_step(self, include_Rs: bool = False) -> model.Simulation:
         """The configured load step on the two-state drivetrain fed by the ideal source ``Voc``
-        (:func:`model.transient.load_step_response`), from the configured ``start``: the paper's
+        (:func:`model.analysis.transient.load_step_response`), from the configured ``start``: the paper's
         initial ``ia``, ``wm``, or the equilibrium under the pre-step load."""
         key = ("drivetrain", include_Rs)
         if key not in self._sims:

@@ -33,10 +33,10 @@ import numpy as np
 import pandas as pd
 
 import model
-from model import energy as _energy
-from model.parameters import Parameters
-from model.simulate import Simulation
-from model.statespace import FORMULATIONS, SIGNAL_UNITS
+from model.analysis import energy as _energy
+from model.core.parameters import Parameters
+from model.core.simulate import Simulation
+from model.core.statespace import FORMULATIONS, SIGNAL_UNITS
 
 __all__ = ["Field", "Known", "CATALOGUE", "FIELDS", "TOPICS", "OTHER_TOPIC", "LOSS_TERMS", "fields_for",
            "log_fields", "log_signals", "time_ns", "to_json", "formulation_text", "LogRecord", "APP_ID", "TIMELINE",
@@ -66,8 +66,8 @@ TOPIC_DOC = {
     "/battery": "Thevenin battery: capacitor state, terminal voltage, state of charge, current, power.",
     "/motor": "DC-equivalent PMSM drivetrain referred to the motor shaft.",
     "/energy": ("Cumulative energies from t[0], exact for piecewise-constant inputs "
-                "(model.energy.energies, Van Loan)."),
-    OTHER_TOPIC: "Signals of the simulated system without a catalogue entry (units from model.statespace).",
+                "(model.analysis.energy.energies, Van Loan)."),
+    OTHER_TOPIC: "Signals of the simulated system without a catalogue entry (units from model.core.statespace).",
 }
 #: Name of each topic's row in the Rerun blueprint.
 TOPIC_ROW = {"/inputs": "inputs", "/battery": "battery", "/motor": "motor", OTHER_TOPIC: "signals"}
@@ -104,7 +104,7 @@ class Known:
     """A catalogue entry: a signal the writer knows, when it applies and how to get its value.
 
     ``needs``: the simulation's signals it requires (all of them); ``energy``: it comes from
-    :mod:`model.energy` and so needs a unified-model formulation; ``description``: text, or
+    :mod:`model.analysis.energy` and so needs a unified-model formulation; ``description``: text, or
     ``{formulation: text}`` with key ``None`` for a system without a formulation.
     """
 

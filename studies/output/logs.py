@@ -17,7 +17,7 @@ Every time-domain study calls one function, and no study writes MCAP or Rerun co
 ``mcap_path``,   where the two logs go, by convention ``{results}/logs/<study>.mcap`` and ``.rrd``
 ``rrd_path``     (parent directories are created);
 ``settings``     the study's settings (JSON-serialisable: str, numbers, bools, lists, dicts);
-``poles``        optional :func:`model.modes` table (columns ``real``, ``imag``, ``mode``) for the
+``poles``        optional :func:`model.analysis.modes` table (columns ``real``, ``imag``, ``mode``) for the
                  pole map;
 ``config_text``  optional text of the config file, stored verbatim;
 ``extra_metadata`` optional ``{key: value}`` added to the MCAP metadata record (strings as they are,
@@ -105,8 +105,8 @@ import numpy as np
 import pandas as pd
 
 import model
-from model.parameters import Parameters
-from model.simulate import Simulation
+from model.core.parameters import Parameters
+from model.core.simulate import Simulation
 
 from .files import atomic_files
 from .log_schema import (APP_ID, CATALOGUE, CHUNK_SIZE, CONFIG_ATTACHMENT, CONFIG_MEDIA_TYPE, FIELDS, LOSS_TERMS,
@@ -157,7 +157,7 @@ def _poles_rows(poles: pd.DataFrame | None) -> list[dict[str, Any]] | None:
         return None
     missing = [c for c in ("real", "imag", "mode") if c not in poles.columns]
     if missing:
-        raise ValueError(f"poles: missing columns {missing} (expected a model.modes table)")
+        raise ValueError(f"poles: missing columns {missing} (expected a model.analysis.modes table)")
     rows = [{"real": float(r), "imag": float(i), "mode": str(m)}
             for r, i, m in zip(poles["real"], poles["imag"], poles["mode"])]
     if not all(math.isfinite(r["real"]) and math.isfinite(r["imag"]) for r in rows):

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from model.parameters import UNITS
+from model.core.parameters import UNITS
 
 from .log_schema import APP_ID, TIMELINE, TOPIC_ROW, LogRecord, to_json
 

@@ -22,7 +22,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from model.simulate import Simulation
+from model.core.simulate import Simulation
 
 from .files import atomic_write
 

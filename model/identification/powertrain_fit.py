@@ -92,9 +92,9 @@ def _system(p, formulation: str):
     matrix builders (:func:`model.modes.unified_batch` on a batch of one: the same equations and wiring,
     ~10x faster than the composition, which matters at hundreds of evaluations per fit; equal to
     ``model.unified`` to rounding, tested)."""
-    from .modes import unified_batch
-    from .statespace import INPUTS, STATES
-    from .system import linear
+    from ..analysis.modes import unified_batch
+    from ..core.statespace import INPUTS, STATES
+    from ..core.system import linear
 
     A, B, C, D = unified_batch({k: np.array([float(v)]) for k, v in _values(p).items()}, formulation, _OUTPUTS)
     return linear(A[..., 0], B[..., 0], C[..., 0], D[..., 0], states=STATES, inputs=INPUTS, outputs=_OUTPUTS,
@@ -110,7 +110,7 @@ def initial_state(p, u0, formulation: str = "paper", soc0: float | None = None, 
     window cut out of a longer record, where the states carry the history before it).  SOC at ``soc0``
     (default ``p.initial_state.SOC``).  ``sys``: the system of ``p`` if the caller has it.
     """
-    from .simulate import equilibrium
+    from ..core.simulate import equilibrium
 
     sys = _system(p, formulation) if sys is None else sys
     if soc0 is None and isinstance(p, dict):
@@ -134,7 +134,7 @@ def predict(p, t, Voc, T_load, signals, formulation: str = "paper", soc0: float 
     Inputs are held constant from one sample to the next (``u[k]`` on ``[t[k], t[k+1])``: exact zero-order
     hold, :func:`model.simulate`); initial state from :func:`initial_state`.
     """
-    from .simulate import simulate
+    from ..core.simulate import simulate
 
     sys = _system(p, formulation)
     u = np.column_stack([np.broadcast_to(np.asarray(Voc, float), np.shape(t)),
@@ -235,7 +235,7 @@ def fit_powertrain(p0, t, Voc, T_load, measured: dict, params=None, *, formulati
     the further ones reuse the first one's final weights, so their costs compare) and their verdict
     (:func:`compare_starts`).  Keywords go to :func:`fit`.
     """
-    from .parameters import Parameters
+    from ..core.parameters import Parameters
 
     if formulation not in ("paper", "thevenin"):
         raise ValueError(f"formulation = {formulation!r}: must be 'paper' or 'thevenin'")

@@ -114,7 +114,7 @@ from typing import Any
 
 import numpy as np
 
-from .parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, _check_keys, _field, _number, show_value,
+from ..core.parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, _check_keys, _field, _number, show_value,
                          _rules)
 
 __all__ = ["Vehicle", "ShaftLoad", "MotorRating", "dc_motor", "wheel_power", "wheel_power_fastsim",

@@ -55,8 +55,8 @@ import numpy as np
 import scipy.signal
 
 from .identify import Fit, fit
-from .parameters import show_value
-from .subsystems import battery_rc_matrices
+from ..core.parameters import show_value
+from ..core.subsystems import battery_rc_matrices
 
 __all__ = ["CellResponse", "simulate_cell", "affine_ocv", "polynomial_ocv", "CellFit", "fit_cell", "parameter_names",
            "TAU_STARTS", "BOUNDS", "OCV_MODELS"]

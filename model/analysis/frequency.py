@@ -21,7 +21,7 @@ import scipy.linalg
 import pandas as pd
 import scipy.optimize
 
-from .system import System
+from ..core.system import System
 
 __all__ = ["channel", "minimal_channel", "dc_gain", "bandwidth", "frequency_response", "evaluate",
            "BANDWIDTH_LEVEL", "BANDWIDTH_DB", "resonant_peak_db", "PEAK_POINTS_PER_DECADE"]

@@ -48,8 +48,8 @@ import scipy.linalg
 from .frequency import BANDWIDTH_LEVEL
 from .eig import cubic_roots
 from .modes import table_values, unified_batch
-from .parameters import show_value
-from .statespace import INPUTS, STATES
+from ..core.parameters import show_value
+from ..core.statespace import INPUTS, STATES
 
 __all__ = ["metrics", "METRICS", "STEP_GRID", "NEAR_DOUBLE"]
 

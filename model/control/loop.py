@@ -91,17 +91,17 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from .compose import compose
-from .frequency import dc_gain, minimal_channel
+from ..core.compose import compose
+from ..analysis.frequency import dc_gain, minimal_channel
 # the margins of a loop realisation: model/margins.py (re-exported: the control study's API)
-from .margins import closes_stable, frequency_grid, loop_response, margins, margins_sweep
-from .modes import participation_factors
-from .parameters import Parameters
-from .plant import clip, inverter, tuning
-from .simulate import Simulation, linearize, simulate, time_grid
-from .simulate import equilibrium as solve_equilibrium
-from .system import System, linear, nonlinear
-from .subsystems import battery, drivetrain, source
+from ..analysis.margins import closes_stable, frequency_grid, loop_response, margins, margins_sweep
+from ..analysis.modes import participation_factors
+from ..core.parameters import Parameters
+from ..vehicle.plant import clip, inverter, tuning
+from ..core.simulate import Simulation, linearize, simulate, time_grid
+from ..core.simulate import equilibrium as solve_equilibrium
+from ..core.system import System, linear, nonlinear
+from ..core.subsystems import battery, drivetrain, source
 
 __all__ = ["DUTY_RULES", "PLANTS", "ELEMENT_PLANTS", "DESIGNS", "LQR_WEIGHTS", "Design", "OperatingPoint", "operating_point",
            "modulator", "cascade_pi", "lqr_controller", "plant_parts", "closed_loop", "design_model", "design_pi",

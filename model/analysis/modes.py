@@ -31,8 +31,8 @@ import pandas as pd
 
 from .eig import (_cubic_eigenvalues, _poles_batch_last, _reduced_eigenvalues, batched_poles,  # noqa: F401
                   characteristic_cubic, cubic_roots)
-from .simulate import equilibrium, integrator_states
-from .system import System
+from ..core.simulate import equilibrium, integrator_states
+from ..core.system import System
 
 __all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",
            "modal_split", "sweep_poles", "sweep_modes", "batched_poles", "table_values", "unified_batch", "cubic_roots",
@@ -289,7 +289,7 @@ def table_values(table, base=None) -> dict[str, np.ndarray]:
     (a DataFrame or a mapping of equal-length arrays; a missing column takes ``base``'s value,
     default the paper's set), validated by the parameters' rules: an unknown column or a bad value
     raises :class:`model.ParameterError` naming the column, the row and the rule."""
-    from .parameters import ParameterError, Parameters, check_value
+    from ..core.parameters import ParameterError, Parameters, check_value
 
     base = base or Parameters.paper()
     columns = list(table.keys())
@@ -333,7 +333,7 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
     :func:`~model.subsystems.drivetrain_matrices`), composed with the unified wiring by
     :func:`model.compose.interconnect_matrices`, then :func:`batched_poles`.
     """
-    from .statespace import STATES
+    from ..core.statespace import STATES
 
     v = table_values(table, base)
     n = v["Rs"].size
@@ -360,7 +360,7 @@ def sweep_modes(table, formulation: str = "paper", base=None) -> pd.DataFrame:
     interconnection and :func:`unified_batch` form the same A by different sums, ~1 ulp apart) and
     carry the same labels.
     """
-    from .statespace import STATES
+    from ..core.statespace import STATES
 
     v = table_values(table, base)
     n = v["Rs"].size
@@ -385,9 +385,9 @@ def unified_batch(values, formulation: str = "paper", outputs=()):
     """
     from types import SimpleNamespace
 
-    from .compose import interconnect_system
-    from .statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
-    from .subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
+    from ..core.compose import interconnect_system
+    from ..core.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
+    from ..core.subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
 
     w = values
     b = SimpleNamespace(Rs=w["Rs"], Rth=w["Rth"], Cth=w["Cth"], Qnom=3600.0 * w["Qnom_Ah"])

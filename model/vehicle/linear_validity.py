@@ -71,15 +71,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compose import compose
-from .ocv import OCVCurve
-from .parameters import Parameters
+from ..core.compose import compose
+from ..core.ocv import OCVCurve
+from ..core.parameters import Parameters
 from .plant import ScalarOCV, SmoothedRoad
-from .simulate import Simulation, equilibrium, linearize, simulate
-from .system import System, linear
-from .statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS, unified
-from .subsystems import nonlinear_battery, vehicle_drivetrain
-from .vehicle import Vehicle
+from ..core.simulate import Simulation, equilibrium, linearize, simulate
+from ..core.system import System, linear
+from ..core.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS, unified
+from ..core.subsystems import nonlinear_battery, vehicle_drivetrain
+from .road import Vehicle
 
 __all__ = ["vehicle_plant", "holding_voltage", "scaled_curve", "lumped", "operating_point",
            "quasi_static_soc_pole", "affine", "compare", "first_above", "OUTPUTS", "SIGNALS", "RTOL", "METHOD", "V_EPS"]

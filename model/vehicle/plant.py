@@ -62,10 +62,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .compose import compose
-from .physics import Physics, Term
-from .system import System, nonlinear
-from .subsystems import nonlinear_battery, vehicle_drivetrain
+from ..core.compose import compose
+from ..core.physics import Physics, Term
+from ..core.system import System, nonlinear
+from ..core.subsystems import nonlinear_battery, vehicle_drivetrain
 
 __all__ = ["inverter", "driver", "DriverLimits", "tuning", "SmoothedRoad", "closed_loop", "cycle_inputs", "CycleGrade",
            "road_grade", "clip", "CONNECTIONS",

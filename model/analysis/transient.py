@@ -45,10 +45,10 @@ import numpy as np
 import scipy.optimize
 
 from .modes import ORIGIN_TOL
-from .simulate import Simulation, equilibrium, simulate, step_inputs, time_grid
-from .zoh import discretise
-from .statespace import INPUTS
-from .system import System, is_linear
+from ..core.simulate import Simulation, equilibrium, simulate, step_inputs, time_grid
+from ..core.zoh import discretise
+from ..core.statespace import INPUTS
+from ..core.system import System, is_linear
 
 __all__ = ["step_metrics", "rise_time", "load_step_response", "step_overshoot_pct", "SETTLING_BAND", "RISE_SHARE",
            "RISE_POINTS_PER_DECADE", "OVERSHOOT_POINTS_PER_DECADE"]

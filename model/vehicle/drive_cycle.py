@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from .ocv import OCVCurve
-from .parameters import Parameters
+from ..core.ocv import OCVCurve
+from ..core.parameters import Parameters
 from .plant import CycleGrade, DriverLimits, closed_loop, cycle_inputs
-from .simulate import Simulation, simulate
-from .vehicle import Vehicle
+from ..core.simulate import Simulation, simulate
+from .road import Vehicle
 
 __all__ = ["Setup", "setup", "plant_parts", "graded_system", "cells_in_series", "run", "metrics", "energy_balance", "RTOL", "ATOL", "DT_OUT"]
 

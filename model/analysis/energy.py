@@ -44,11 +44,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .parameters import Parameters
-from .physics import Physics
-from .simulate import Simulation, is_linear
-from .zoh import expm_balanced, running_sum
-from .statespace import FORMULATIONS, INPUTS, STATES, unified, unified_matrices
+from ..core.parameters import Parameters
+from ..core.physics import Physics
+from ..core.simulate import Simulation, is_linear
+from ..core.zoh import expm_balanced, running_sum
+from ..core.statespace import FORMULATIONS, INPUTS, STATES, unified, unified_matrices
 
 __all__ = ["power_forms", "storage_forms", "powers", "energies", "energy_balance", "charge_drawn", "BALANCE_SOURCES",
            "BALANCE_SINKS", "STORES", "terms"]
