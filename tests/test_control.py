@@ -211,13 +211,13 @@ def test_equilibrium_refuses_a_point_that_is_not_at_rest(monkeypatch):
     sys = mc.closed_loop(P, _design("pi", "drivetrain_only", "nominal"), "unified")
     x_ok, _ = mc.equilibrium(P, sys, W0, T0)
     real_op = mc.operating_point
-    monkeypatch.setattr(mc, "operating_point",
+    monkeypatch.setattr(mc.loop, "operating_point",
                         lambda *a, **k: dataclasses.replace(real_op(*a, **k), ia=1.2 * real_op(*a, **k).ia))
     monkeypatch.setattr(scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
         success=False, x=z0, message="did not converge"))
     with pytest.raises(ValueError, match=r"no equilibrium of .* at wm_ref = 300.0 rad/s, T_load = 50.0 N m: the states still move"):
         mc.equilibrium(P, sys, W0, T0)
-    monkeypatch.setattr(mc, "operating_point", real_op)
+    monkeypatch.setattr(mc.loop, "operating_point", real_op)
     x, _ = mc.equilibrium(P, sys, W0, T0)                  # the analytic start itself is at rest: accepted
     np.testing.assert_allclose(x, x_ok, rtol=1e-9)
 

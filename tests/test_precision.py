@@ -48,7 +48,7 @@ def path(request, monkeypatch):
 
 
 class _Spy:
-    """Counts the calls of the two block builders of ``model.core.zoh._run``."""
+    """Counts the calls of the two block builders of ``model.core.zoh.run_blocks``."""
 
     def __init__(self, monkeypatch):
         self.calls = {"dd": 0, "ld": 0}
@@ -136,7 +136,7 @@ def _mpow(X, k):
 def _exact_run(Ad, G, c, O, P, z0, segments, stride):
     """The recurrence ``s[k+1] = Ad s[k] + G u + c`` from ``s[0] = 0`` in 50-digit decimal arithmetic,
     the float64 inputs taken as exact, ``u`` constant on each ``(start, end, u)`` segment; sampled as
-    ``z = O s + P u + z0`` every ``stride`` steps and at the end (no ``P u`` there, as ``_run``).
+    ``z = O s + P u + z0`` every ``stride`` steps and at the end (no ``P u`` there, as ``run_blocks``).
     Powers of ``[[Ad, G u + c], [0, 1]]`` by squaring: no numpy, no blocks.  Returns (k, z, s[N])."""
     n = Ad.shape[0]
     with localcontext() as ctx:
@@ -162,11 +162,11 @@ def _exact_run(Ad, G, c, O, P, z0, segments, stride):
 
 def _unified_run(p, N=1_000_000, h=1e-4, k_step=400_003):
     """The unified model (extended outputs) from its equilibrium at SOC = 1 and 10 N m, a step to
-    60 N m at sample ``k_step``: ``_run``'s arguments as ``model.core.simulate`` builds them, and the inputs."""
+    60 N m at sample ``k_step``: ``run_blocks``'s arguments as ``model.core.simulate`` builds them, and the inputs."""
     sys = model.unified(p, "paper", extended=True)
     A, B, C, D = (np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
     x0, _ = model.equilibrium(sys, np.array([400.0, 10.0]), {"SOC": 1.0})
-    Ad, phi1 = zoh._phi(A, h)
+    Ad, phi1 = zoh.phi_matrices(A, h)
     n = A.shape[0]
     O, P = np.vstack([np.eye(n), C[n:]]), np.vstack([np.zeros((n, B.shape[1])), D[n:]])
     u = np.empty((N, 2))
@@ -183,7 +183,7 @@ def exact_unified(paper_params):
 def _excess(args, u, exact):
     """Worst sample error over the bound (<= 1 passes), and the end state's error over its bound."""
     ks, zref, sref = exact
-    Z, s_end = zoh._run(*args, np.zeros(4), u)
+    Z, s_end = zoh.run_blocks(*args, np.zeros(4), u)
     bound = ULPS * np.spacing(np.abs(zref)) + EXCURSION_EPS * EPS * np.abs(zref - zref[0]).max(axis=0)
     x_end = args[5][:4]                      # z0's state rows: x0
     end_bound = ULPS * np.spacing(np.abs(x_end + sref)) + EXCURSION_EPS * EPS * np.abs(sref)

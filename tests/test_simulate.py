@@ -504,7 +504,7 @@ def _sequential(Ad, d, x0):
 def test_block_recurrence_equals_the_sequential_loop(paper_params, case):
     """The vectorised block scheme against the step-by-step loop, including a defective matrix (a
     double pole, Jordan block: no eigenvector basis) and a growing mode."""
-    from model.core.simulate import _phi, _recurrence
+    from model.core.simulate import phi_matrices, recurrence
 
     if case == "unified":
         A = np.asarray(model.unified(paper_params).A)
@@ -512,12 +512,12 @@ def test_block_recurrence_equals_the_sequential_loop(paper_params, case):
         A = np.array([[-2.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, 0.0]])
     else:
         A = np.array([[0.3, 1.0], [0.0, -5.0]])
-    Ad, phi1 = _phi(A, 1e-3 if case != "unified" else 1e-4)
+    Ad, phi1 = phi_matrices(A, 1e-3 if case != "unified" else 1e-4)
     rng = np.random.default_rng(1)
     n_steps = 150_000 if case == "unified" else 20_000
     d = rng.normal(size=(n_steps, A.shape[0])) * 1e-3 + 1e-3      # a random drive with a bias (drift)
     x0 = rng.normal(size=A.shape[0])
-    got, ref = _recurrence(Ad, d, x0), _sequential(Ad, d, x0)
+    got, ref = recurrence(Ad, d, x0), _sequential(Ad, d, x0)
     scale = np.abs(ref).max(axis=0).astype(float)
     assert np.max(np.abs(got - ref.astype(float)) / scale) < 1e-13
 

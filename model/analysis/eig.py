@@ -1,11 +1,11 @@
 """Eigenvalues of batches of small matrices: the one eigenvalue computation of :mod:`model.modes`.
 
-:func:`batched_poles` (batch first) and :func:`_poles_batch_last` (batch last, as
+:func:`batched_poles` (batch first) and :func:`poles_batch_last` (batch last, as
 :func:`model.compose.interconnect_matrices` builds them) deflate the states whose column is zero
 in every matrix (pure integrators such as SOC: an exact pole 0) and solve a remaining 3x3 block in
 closed form (:func:`characteristic_cubic`, :func:`cubic_roots`); other sizes go to
 ``numpy.linalg.eigvals``.  :func:`model.modes.modes`, :func:`model.modes.sweep_poles`,
-:func:`model.modes.sweep_modes` and :mod:`model.ensemble` all call :func:`_reduced_eigenvalues`, so a
+:func:`model.modes.sweep_modes` and :mod:`model.ensemble` all call :func:`reduced_eigenvalues`, so a
 single system, a sweep and a Monte Carlo batch get the same numbers.
 """
 
@@ -32,19 +32,19 @@ def batched_poles(A: np.ndarray) -> np.ndarray:
     A = np.asarray(A, float)
     if A.ndim == 2:
         A = A[None]
-    return _poles_batch_last(np.moveaxis(A, 0, -1))
+    return poles_batch_last(np.moveaxis(A, 0, -1))
 
 
-def _poles_batch_last(A: np.ndarray) -> np.ndarray:
+def poles_batch_last(A: np.ndarray) -> np.ndarray:
     """:func:`batched_poles` of ``A`` in batch-last layout ``(k, k, n)`` (each entry a vector over the
     batch, as :func:`model.compose.interconnect_matrices` builds them); returns ``(n, k)``."""
-    _, zero, lam = _reduced_eigenvalues(A)
+    _, zero, lam = reduced_eigenvalues(A)
     if zero:
         lam = np.concatenate([lam, np.zeros((lam.shape[0], len(zero)), complex)], axis=1)
     return np.sort(lam, axis=1)          # complex sort: by real part, then imaginary part
 
 
-def _reduced_eigenvalues(A: np.ndarray) -> tuple[list[int], list[int], np.ndarray]:
+def reduced_eigenvalues(A: np.ndarray) -> tuple[list[int], list[int], np.ndarray]:
     """``(keep, zero, lam)`` for a batch-last ``A (k, k, n)``: the states whose column is zero in every
     matrix (``zero``: each an exact pole 0), the others (``keep``) and the eigenvalues of the block
     ``A[keep, keep]`` (``(n, len(keep))``, unsorted): the closed-form cubic for a 3x3 block, else
@@ -55,7 +55,7 @@ def _reduced_eigenvalues(A: np.ndarray) -> tuple[list[int], list[int], np.ndarra
     keep = [j for j in range(k) if j not in zero]
     m = len(keep)
     if m == 3:
-        lam = _cubic_eigenvalues([[np.ascontiguousarray(A[i, j]) for j in keep] for i in keep])
+        lam = cubic_eigenvalues([[np.ascontiguousarray(A[i, j]) for j in keep] for i in keep])
     elif m:
         lam = np.linalg.eigvals(np.moveaxis(A[keep][:, keep], -1, 0)).astype(complex)
     else:
@@ -63,7 +63,7 @@ def _reduced_eigenvalues(A: np.ndarray) -> tuple[list[int], list[int], np.ndarra
     return keep, zero, lam
 
 
-def _cubic_eigenvalues(R) -> np.ndarray:
+def cubic_eigenvalues(R) -> np.ndarray:
     """Eigenvalues of a batch of 3x3 matrices in closed form, in real arithmetic (see :func:`batched_poles`).
 
     ``R[i][j]`` is entry ``(i, j)`` as a vector over the batch.
@@ -88,7 +88,7 @@ def characteristic_cubic(R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def cubic_roots(a, b, c) -> np.ndarray:
     """Roots ``(n, 3)`` of ``s^3 + a s^2 + b s + c`` for vectors of coefficients, in closed form
-    (the method of :func:`_cubic_eigenvalues`); real roots are exactly real, a complex pair exact
+    (the method of :func:`cubic_eigenvalues`); real roots are exactly real, a complex pair exact
     conjugates (columns 1 and 2, imaginary part positive first)."""
     a, b, c = (np.asarray(v, float) for v in (a, b, c))
     p = b - a * a / 3.0

@@ -29,7 +29,7 @@ import itertools
 import numpy as np
 import pandas as pd
 
-from .eig import (_cubic_eigenvalues, _poles_batch_last, _reduced_eigenvalues, batched_poles,  # noqa: F401
+from .eig import (cubic_eigenvalues, poles_batch_last, reduced_eigenvalues, batched_poles,  # noqa: F401
                   characteristic_cubic, cubic_roots)
 from ..core.simulate import equilibrium, integrator_states
 from ..core.system import System
@@ -70,9 +70,9 @@ def modes(sys: System, model: str | None = None) -> pd.DataFrame:
 def _mode_arrays(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues ``lam (n, k)`` and participation factors ``P (n, k, k)`` of a batch of matrices in
     batch-last layout ``(k, k, n)``; ``P[s, j, i]`` is the share of state ``j`` in mode ``i`` of set
-    ``s`` (each column sums to 1).  Modes in :func:`_reduced_eigenvalues`'s order (unsorted).
+    ``s`` (each column sums to 1).  Modes in :func:`reduced_eigenvalues`'s order (unsorted).
 
-    Eigenvalues: :func:`sweep_poles`'s, bit for bit (the same :func:`_reduced_eigenvalues` on the same
+    Eigenvalues: :func:`sweep_poles`'s, bit for bit (the same :func:`reduced_eigenvalues` on the same
     matrices); ``numpy.linalg.eig`` is used only for the eigenvectors.  So a sweep's poles are the same
     numbers whether asked for with or without labels, real roots are exactly real and complex ones
     exact conjugates (by the cubic's discriminant: one rule, where LAPACK and the closed form could
@@ -93,7 +93,7 @@ def _mode_arrays(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     eigenvectors are ill-conditioned for any method).
     """
     k, _, n = A.shape
-    keep, zero, lam_r = _reduced_eigenvalues(A)
+    keep, zero, lam_r = reduced_eigenvalues(A)
     m = len(keep)
     lam = np.zeros((n, k), complex)
     P = np.zeros((n, k, k))
@@ -340,7 +340,7 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
     out = np.empty((n, len(STATES)), complex)
     for a in range(0, n, SWEEP_CHUNK):              # chunks: the working arrays stay in cache
         A, _, _, _ = unified_batch({k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}, formulation)
-        out[a:a + SWEEP_CHUNK] = _poles_batch_last(A)
+        out[a:a + SWEEP_CHUNK] = poles_batch_last(A)
     return out
 
 

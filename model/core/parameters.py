@@ -112,7 +112,7 @@ def yaml_number_hint(value: Any) -> str:
     return ""
 
 
-def _number(key: str, value: Any, rule: str) -> float:
+def number(key: str, value: Any, rule: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(key, value, f"must be a real number, got {type(value).__name__}" + yaml_number_hint(value))
     x = float(value)
@@ -129,10 +129,10 @@ def _number(key: str, value: Any, rule: str) -> float:
 
 def check_value(key: str, value: Any, rule: str) -> float:
     """``value`` as a float if it obeys ``rule`` (the parameters' rules), else :class:`ParameterError`."""
-    return _number(key, value, rule)
+    return number(key, value, rule)
 
 
-def _rules(cls) -> dict[str, str]:
+def section_rules(cls) -> dict[str, str]:
     return {f.name: f.metadata["rule"] for f in fields(cls)}
 
 
@@ -142,7 +142,7 @@ def _suggest(key: str, allowed: list[str]) -> list[str]:
     return same_case or difflib.get_close_matches(key, allowed, n=1)
 
 
-def _check_keys(section: str, mapping: Any, allowed: Mapping[str, str]) -> None:
+def check_keys(section: str, mapping: Any, allowed: Mapping[str, str]) -> None:
     if not isinstance(mapping, Mapping):
         raise ParameterError(section, mapping, f"must be a mapping with keys {sorted(allowed)}")
     for key in mapping:
@@ -155,7 +155,7 @@ def _check_keys(section: str, mapping: Any, allowed: Mapping[str, str]) -> None:
             raise ParameterError(f"{section}.{key}", None, "missing required key")
 
 
-def _field(rule: str, doc: str):
+def parameter_field(rule: str, doc: str):
     return dataclasses.field(metadata={"rule": rule, "doc": doc})
 
 
@@ -166,9 +166,9 @@ class _Section:
 
     @classmethod
     def from_mapping(cls, mapping: Any):
-        rules = _rules(cls)
-        _check_keys(cls.SECTION, mapping, rules)
-        return cls(**{k: _number(f"{cls.SECTION}.{k}", mapping[k], r) for k, r in rules.items()})
+        rules = section_rules(cls)
+        check_keys(cls.SECTION, mapping, rules)
+        return cls(**{k: number(f"{cls.SECTION}.{k}", mapping[k], r) for k, r in rules.items()})
 
     def to_mapping(self) -> dict[str, float]:
         return dataclasses.asdict(self)
@@ -179,11 +179,11 @@ class Battery(_Section):
     """Thevenin battery: ``Voc`` behind ``Rs`` and one ``Rth || Cth`` pair, SOC over ``Qnom``."""
 
     SECTION = "battery"
-    Voc: float = _field(POSITIVE, "open-circuit voltage [V]")
-    Rs: float = _field(NON_NEGATIVE, "series resistance [Ohm]")
-    Rth: float = _field(POSITIVE, "Thevenin resistance [Ohm]")
-    Cth: float = _field(POSITIVE, "Thevenin capacitance [F]")
-    Qnom_Ah: float = _field(POSITIVE, "nominal capacity [Ah]")
+    Voc: float = parameter_field(POSITIVE, "open-circuit voltage [V]")
+    Rs: float = parameter_field(NON_NEGATIVE, "series resistance [Ohm]")
+    Rth: float = parameter_field(POSITIVE, "Thevenin resistance [Ohm]")
+    Cth: float = parameter_field(POSITIVE, "Thevenin capacitance [F]")
+    Qnom_Ah: float = parameter_field(POSITIVE, "nominal capacity [Ah]")
 
     @property
     def Qnom(self) -> float:
@@ -196,12 +196,12 @@ class Drivetrain(_Section):
     """DC-equivalent PMSM drivetrain referred to the motor shaft."""
 
     SECTION = "drivetrain"
-    Ra: float = _field(NON_NEGATIVE, "armature resistance [Ohm]")
-    La: float = _field(POSITIVE, "armature inductance [H]")
-    Kt: float = _field(POSITIVE, "torque constant [N m/A]")
-    Kv: float = _field(POSITIVE, "back-EMF constant [V s/rad]")
-    Jeq: float = _field(POSITIVE, "equivalent inertia [kg m^2]")
-    Beq: float = _field(NON_NEGATIVE, "equivalent viscous friction [N m s/rad]")
+    Ra: float = parameter_field(NON_NEGATIVE, "armature resistance [Ohm]")
+    La: float = parameter_field(POSITIVE, "armature inductance [H]")
+    Kt: float = parameter_field(POSITIVE, "torque constant [N m/A]")
+    Kv: float = parameter_field(POSITIVE, "back-EMF constant [V s/rad]")
+    Jeq: float = parameter_field(POSITIVE, "equivalent inertia [kg m^2]")
+    Beq: float = parameter_field(NON_NEGATIVE, "equivalent viscous friction [N m s/rad]")
 
 
 @dataclass(frozen=True)
@@ -209,10 +209,10 @@ class InitialState(_Section):
     """Initial state in the paper's convention (``Vc`` is the capacitor-node voltage, ~Voc at rest)."""
 
     SECTION = "initial_state"
-    Vc: float = _field(ANY_FINITE, "Thevenin capacitor voltage [V]")
-    ia: float = _field(ANY_FINITE, "armature current [A]")
-    wm: float = _field(ANY_FINITE, "motor speed [rad/s]")
-    SOC: float = _field(UNIT_INTERVAL, "state of charge [-]")
+    Vc: float = parameter_field(ANY_FINITE, "Thevenin capacitor voltage [V]")
+    ia: float = parameter_field(ANY_FINITE, "armature current [A]")
+    wm: float = parameter_field(ANY_FINITE, "motor speed [rad/s]")
+    SOC: float = parameter_field(UNIT_INTERVAL, "state of charge [-]")
 
 
 _SECTIONS = {"battery": Battery, "drivetrain": Drivetrain, "initial_state": InitialState}
@@ -308,7 +308,7 @@ class Parameters:
     @staticmethod
     def rules() -> dict[str, tuple[str, str]]:
         """``{symbol: (section, rule)}`` for every parameter and initial-state value."""
-        return {k: (sec, r) for sec, c in _SECTIONS.items() for k, r in _rules(c).items()}
+        return {k: (sec, r) for sec, c in _SECTIONS.items() for k, r in section_rules(c).items()}
 
     def to_mapping(self) -> dict[str, dict[str, float]]:
         return {k: getattr(self, k).to_mapping() for k in _SECTIONS}
@@ -357,9 +357,9 @@ class Parameters:
         """
         m = self.to_mapping()
         for name, value in changes.items():
-            owners = [s for s, c in _SECTIONS.items() if name in _rules(c)]
+            owners = [s for s, c in _SECTIONS.items() if name in section_rules(c)]
             if not owners:
-                every = [n for c in _SECTIONS.values() for n in _rules(c)]
+                every = [n for c in _SECTIONS.values() for n in section_rules(c)]
                 close = difflib.get_close_matches(name, every, n=1)
                 hint = f"; did you mean '{close[0]}'?" if close else ""
                 raise ParameterError(name, value, f"unknown parameter{hint}")

@@ -40,7 +40,7 @@ import scipy.optimize
 from .system import System, as_system, is_linear
 from .parameters import show_value
 from .statespace import SIGNAL_UNITS
-from .zoh import _phi, _recurrence, _run, discretise, expm_balanced  # noqa: F401 (re-exported)
+from .zoh import phi_matrices, recurrence, run_blocks, discretise, expm_balanced  # noqa: F401 (re-exported)
 
 __all__ = ["Simulation", "simulate", "time_grid", "step_inputs", "equilibrium", "integrator_states",
            "discretise", "linearize", "is_linear", "RTOL", "ATOL", "METHOD"]
@@ -186,7 +186,7 @@ def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | Non
     # Propagate the deviation s = x - x0: s[k+1] = Ad s[k] + Phi1 (A x0 + B u[k]), since
     # Ad - I = Phi1 A and Bd = Phi1 B.  A state that moves little relative to its size (SOC near 1,
     # Vc near Voc) keeps its full precision, and an equilibrium start (A x0 + B u = 0 up to
-    # rounding) injects no drift.  Each run is one blocked matrix product (:func:`model.zoh._run`)
+    # rounding) injects no drift.  Each run is one blocked matrix product (:func:`model.zoh.run_blocks`)
     # that writes the states and the outputs that are not states, side by side, once.
     p0 = _state_prefix(C, D)             # outputs[:p0] are the states[:p0] themselves
     Cq, Dq = C[p0:], D[p0:]
@@ -201,9 +201,9 @@ def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | Non
         step = (t[b] - t[a]) / (b - a)
         key = round(step / h.max(), 12)
         if key not in mats:
-            mats[key] = _phi(A, step)
+            mats[key] = phi_matrices(A, step)
         Ad, phi1 = mats[key]
-        Zr, s = _run(Ad, phi1 @ B, phi1 @ (A @ x0), O, P, z0, s, u[a:b])
+        Zr, s = run_blocks(Ad, phi1 @ B, phi1 @ (A @ x0), O, P, z0, s, u[a:b])
         if a == 0 and b == N:
             Z = Zr[:N + 1]
         else:

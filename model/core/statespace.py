@@ -34,7 +34,7 @@ import control as ct
 import numpy as np
 
 from . import subsystems
-from .subsystems import FORMULATIONS, _check_formulation
+from .subsystems import FORMULATIONS, check_formulation
 from .compose import compose
 from .system import System
 from .parameters import Parameters
@@ -62,7 +62,7 @@ EXTRA_OUTPUT_SIGNALS = {"Vterm": "battery.Vterm", "Te": "drivetrain.Te"}
 
 @functools.lru_cache(maxsize=256)
 def _unified(p: Parameters, formulation: str, extended: bool) -> System:
-    _check_formulation(formulation)
+    check_formulation(formulation)
     outputs = dict(UNIFIED_OUTPUTS, **(EXTRA_OUTPUT_SIGNALS if extended else {}))
     return compose([subsystems.battery(p, formulation), subsystems.drivetrain(p)], UNIFIED_CONNECTIONS,
                    UNIFIED_INPUTS, outputs, states=STATES, name=f"unified_{formulation}")
@@ -138,7 +138,7 @@ def initial_state_vector(p: Parameters, formulation: str = "paper") -> np.ndarra
     The Thevenin formulation's ``Vc`` is the RC-pair voltage, ``Voc - Vc_paper``, so the same
     physical state maps to ``Vc = Voc - Vc0`` there.
     """
-    _check_formulation(formulation)
+    check_formulation(formulation)
     s = p.initial_state
     vc = s.Vc if formulation == "paper" else p.battery.Voc - s.Vc
     return np.array([vc, s.ia, s.wm, s.SOC])
@@ -151,5 +151,5 @@ def node_voltage(Vc, Voc, formulation: str = "paper"):
     the RC-pair voltage and the node sits at ``Voc - Vc``.  Works on scalars and arrays (e.g.
     ``node_voltage(sim["Vc"], sim["Voc"], f)``).
     """
-    _check_formulation(formulation)
+    check_formulation(formulation)
     return Vc if formulation == "paper" else Voc - Vc

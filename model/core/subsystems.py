@@ -38,7 +38,7 @@ from .parameters import ParameterWarning, Parameters, show_value
 from .physics import Physics, Term
 from .system import System, linear, nonlinear
 
-__all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "vehicle_drivetrain", "battery_matrices",
+__all__ = ["battery", "drivetrain", "source", "nonlinear_battery", "vehicle_drivetrain", "inverter", "clip", "battery_matrices",
            "battery_rc_matrices", "drivetrain_matrices",
            "FORMULATIONS"]
 
@@ -48,7 +48,7 @@ BATTERY_SIGNALS = (("Vc", "SOC"), ("Voc", "iL"), ("Vc", "SOC", "Vterm"))
 DRIVETRAIN_SIGNALS = (("ia", "wm"), ("Va", "T_load"), ("ia", "wm", "Te"))
 
 
-def _check_formulation(formulation: str) -> None:
+def check_formulation(formulation: str) -> None:
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation = {formulation!r}: must be one of {list(FORMULATIONS)}")
 
@@ -101,7 +101,7 @@ def battery_rc_matrices(Rs, R, C, Qnom, formulation: str = "thevenin") -> tuple[
     ``Voc`` through ``R_1``): ``C_1 dVc/dt = (Voc - Vc)/R_1 - iL``, ``Vterm = Vc - Rs iL``.
     :func:`battery_matrices` is the one-pair case; :mod:`model.cell` simulates and fits ``n`` pairs.
     """
-    _check_formulation(formulation)
+    check_formulation(formulation)
     n = len(R)
     if n < 1 or len(C) != n:
         raise ValueError(f"R and C: one value each per RC pair, at least one (got {len(R)} and {len(C)})")
@@ -204,7 +204,7 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
     complex arguments (plain arithmetic or numpy ufuncs do) for the exact complex-step
     linearisation of :func:`model.simulate.linearize`; otherwise central differences are used.
     """
-    _check_formulation(formulation)
+    check_formulation(formulation)
     b = p.battery
     tau_th, Cth, Rs, Qnom = b.Rth * b.Cth, b.Cth, b.Rs, b.Qnom
     paper = formulation == "paper"
@@ -277,3 +277,25 @@ def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> Sys
                      name="drivetrain", physics=_drivetrain_physics(d, J, road=True),
                      feedthrough={"Te": (), "T_road": ["grade"] if grade_input else ()},
                      info={"vehicle": vehicle})
+
+
+def clip(x, lo, hi):
+    """``clip`` on the real part (scalars), passing a complex perturbation through where not clipped."""
+    xr = x.real
+    return hi if xr > hi else (lo if xr < lo else x)
+
+
+def inverter() -> System:
+    """The averaged, lossless inverter: ``Va = duty Vdc``, ``idc = duty ia``, ``duty`` in ``[-1, 1]``."""
+
+    def out(t, x, u):
+        d = clip(u[0], -1.0, 1.0)
+        return np.array([d * u[1], d * u[2], d])
+
+    physics = Physics(terms={
+        "dc": Term("port", {("Vdc", "idc"): 1.0}, "from the DC link, Vdc idc", port_input="Vdc", direction=-1),
+        "ac": Term("port", {("Va", "ia"): 1.0}, "to the motor, Va ia", port_input="ia", direction=+1)})
+    # idc reads no Vdc: the loop DC link -> inverter -> DC link has no algebraic part
+    return nonlinear(None, out, inputs=["duty_cmd", "Vdc", "ia"], outputs=["Va", "idc", "duty"], name="inverter",
+                     physics=physics, feedthrough={"Va": ["duty_cmd", "Vdc"], "idc": ["duty_cmd", "ia"],
+                                                   "duty": ["duty_cmd"]})

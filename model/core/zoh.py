@@ -3,7 +3,7 @@ block recurrence that propagates it (no file, no system objects: arrays in, arra
 
 Precision, and the two arithmetics
 ----------------------------------
-:func:`_run` writes every sample as one float64 dot product on top of a block start, so float64
+:func:`run_blocks` writes every sample as one float64 dot product on top of a block start, so float64
 rounding does not accumulate along a run; what needs more than float64 is small: the powers
 ``Ad^j`` the block matrices are built from (the block starts follow the same recurrence with
 ``Ad^16``, then ``Ad^256``, ...; a power built by ``j`` float64 products carries ~``j`` eps in the
@@ -96,11 +96,11 @@ def extended_precision() -> bool:
 
 def discretise(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation ``(Ad, Bd)`` of ``(A, B)`` for step ``h`` [s]."""
-    Ad, phi1 = _phi(A, h)
+    Ad, phi1 = phi_matrices(A, h)
     return Ad, phi1 @ B
 
 
-def _phi(A: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+def phi_matrices(A: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """``e^{A h}`` and ``Phi1 = int_0^h e^{A s} ds`` from one block exponential."""
     n = A.shape[0]
     M = np.zeros((2 * n, 2 * n))
@@ -214,18 +214,18 @@ def running_sum(steps: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------- the block recurrence
 
-#: Length up to which :func:`_recurrence` runs a plain loop in ``np.longdouble``.
+#: Length up to which :func:`recurrence` runs a plain loop in ``np.longdouble``.
 BASE = 512
 
 
-def _recurrence(Ad, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
+def recurrence(Ad, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """``x[k+1] = Ad x[k] + d[k]`` for ``k < N`` from ``x[0] = x0``; returns ``x[1:]``, shape ``(N, n)``.
 
     ``Ad``: float64 (the arithmetic then chosen by :func:`extended_precision`), ``np.longdouble``,
-    or a double-double pair ``(hi, lo)`` (the inner levels of :func:`_run`).  In ``np.longdouble``:
-    up to :data:`BASE` steps, a plain loop; longer, the blocked product of :func:`_run` (whose own
+    or a double-double pair ``(hi, lo)`` (the inner levels of :func:`run_blocks`).  In ``np.longdouble``:
+    up to :data:`BASE` steps, a plain loop; longer, the blocked product of :func:`run_blocks` (whose own
     block starts come back here, ``RUN_BLOCK`` times fewer, until the loop takes them).  In
-    double-double always :func:`_run`, down to a single block (no loop).  Only the short loop
+    double-double always :func:`run_blocks`, down to a single block (no loop).  Only the short loop
     accumulates along the run; every other value is one dot product on top of an
     extended-precision start: a few ulps of each value over 1e6 steps (module docstring), where a
     plain float64 loop drifts by ~1e-11 in a running sum such as SOC.
@@ -243,7 +243,7 @@ def _recurrence(Ad, d: np.ndarray, x0: np.ndarray) -> np.ndarray:
             out[k] = xi
         return out.astype(float)
     eye, zero = np.eye(n), np.zeros(n)
-    Z, _ = _run(Ad, eye, zero, eye, np.zeros((n, n)), zero, x0, d, end=False)
+    Z, _ = run_blocks(Ad, eye, zero, eye, np.zeros((n, n)), zero, x0, d, end=False)
     return Z[1:N + 1]
 
 
@@ -256,12 +256,12 @@ def _is_dd(Ad) -> bool:
     return not extended_precision()
 
 
-#: Samples per block of :func:`_run`: the product costs ~2 N W (RUN_BLOCK m + n + 1) flops, the
+#: Samples per block of :func:`run_blocks`: the product costs ~2 N W (RUN_BLOCK m + n + 1) flops, the
 #: block starts N / RUN_BLOCK; 16 measured best on a 1e6-step run of the unified model (8 to 64 tried).
 RUN_BLOCK = 16
 
 
-def _run(Ad, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndarray, z0: np.ndarray,
+def run_blocks(Ad, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndarray, z0: np.ndarray,
          s0: np.ndarray, u: np.ndarray, L: int = RUN_BLOCK, end: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """One run of equal steps: ``s[k+1] = Ad s[k] + G u[k] + c`` from ``s[0] = s0`` for the ``N = len(u)``
     steps, sampled as ``z[k] = O s[k] + P u[k] + z0``.
@@ -276,7 +276,7 @@ def _run(Ad, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndarray, z0: np.
     matrix product ``[u_b, 1, S[b]] @ M`` (BLAS, a single pass that writes the result once), with
     ``M`` built from the powers ``Ad^j``, ``j <= L``, in extended precision.  The block starts obey
     ``S[b+1] = Ad^L S[b] + e_b`` with ``e_b = [u_b, 1] @ E``: the same recurrence ``L`` times shorter
-    (:func:`_recurrence`, which blocks it again until a short loop or a single block is left).
+    (:func:`recurrence`, which blocks it again until a short loop or a single block is left).
     No eigen-decomposition: a defective or nearly defective ``Ad`` (a double pole) is no special
     case.  Rounding: each sample is one dot product of ``L m + n + 1`` float64 terms on top of an
     extended-precision block start, so nothing accumulates along the run but the float64 rounding
@@ -304,13 +304,13 @@ def _run(Ad, G: np.ndarray, c: np.ndarray, O: np.ndarray, P: np.ndarray, z0: np.
     S[0] = s0
     if B > 1:
         e = U[:-1, :L * m + 1] @ E
-        S[1:] = _recurrence(AdL, e, s0)       # Ad^L kept in extended precision
+        S[1:] = recurrence(AdL, e, s0)       # Ad^L kept in extended precision
     Z = (U @ M).reshape(B * L, W)
     return Z, (tail(S[-1], r, u[full * L:]) if end else None)
 
 
 def _blocks_ld(Ad, G, c, O, P, z0, L):
-    """:func:`_run`'s block matrices ``M`` and ``E`` (float64), ``Ad^L`` and the end state
+    """:func:`run_blocks`'s block matrices ``M`` and ``E`` (float64), ``Ad^L`` and the end state
     ``(S[B-1], r, inputs after it) -> s[N]``, all computed in ``np.longdouble``."""
     n, m, W = Ad.shape[0], G.shape[1], O.shape[0]
     ld = np.longdouble

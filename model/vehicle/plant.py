@@ -65,7 +65,8 @@ import numpy as np
 from ..core.compose import compose
 from ..core.physics import Physics, Term
 from ..core.system import System, nonlinear
-from ..core.subsystems import nonlinear_battery, vehicle_drivetrain
+from ..control.blocks import tuning
+from ..core.subsystems import clip, inverter, nonlinear_battery, vehicle_drivetrain
 
 __all__ = ["inverter", "driver", "DriverLimits", "tuning", "SmoothedRoad", "closed_loop", "cycle_inputs", "CycleGrade",
            "road_grade", "clip", "CONNECTIONS",
@@ -81,22 +82,6 @@ CLOSED_LOOP_OUTPUTS = {
 }
 
 
-def inverter() -> System:
-    """The averaged, lossless inverter: ``Va = duty Vdc``, ``idc = duty ia``, ``duty`` in ``[-1, 1]``."""
-
-    def out(t, x, u):
-        d = clip(u[0], -1.0, 1.0)
-        return np.array([d * u[1], d * u[2], d])
-
-    physics = Physics(terms={
-        "dc": Term("port", {("Vdc", "idc"): 1.0}, "from the DC link, Vdc idc", port_input="Vdc", direction=-1),
-        "ac": Term("port", {("Va", "ia"): 1.0}, "to the motor, Va ia", port_input="ia", direction=+1)})
-    # idc reads no Vdc: the loop DC link -> inverter -> DC link has no algebraic part
-    return nonlinear(None, out, inputs=["duty_cmd", "Vdc", "ia"], outputs=["Va", "idc", "duty"], name="inverter",
-                     physics=physics, feedthrough={"Va": ["duty_cmd", "Vdc"], "idc": ["duty_cmd", "ia"],
-                                                   "duty": ["duty_cmd"]})
-
-
 @dataclass(frozen=True)
 class DriverLimits:
     """The limits the driver respects: motor ``T_max`` [N m], ``P_max`` [W]; battery discharge and
@@ -106,21 +91,6 @@ class DriverLimits:
     P_max: float
     I_discharge: float
     I_charge: float
-
-
-def tuning(La: float, Ra: float, J: float, current_bandwidth_factor: float = 10.0,
-           speed_separation: float = 50.0) -> dict[str, float]:
-    """PI gains by the rule of the module docstring: ``wc_i = factor Ra/La``, ``wc_w = wc_i / separation``."""
-    wc_i = current_bandwidth_factor * Ra / La
-    wc_w = wc_i / speed_separation
-    return {"wc_i": wc_i, "Kp_i": La * wc_i, "Ki_i": Ra * wc_i, "Tt_i": 1.0 / wc_i,
-            "wc_w": wc_w, "Kp_w": J * wc_w, "Ki_w": J * wc_w ** 2 / 4.0, "Tt_w": 1.0 / wc_w}
-
-
-def clip(x, lo, hi):
-    """``clip`` on the real part (scalars), passing a complex perturbation through where not clipped."""
-    xr = x.real
-    return hi if xr > hi else (lo if xr < lo else x)
 
 
 def driver(p, vehicle, limits: DriverLimits, gains: dict[str, float] | None = None) -> System:

@@ -114,8 +114,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, _check_keys, _field, _number, show_value,
-                         _rules)
+from ..core.parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, check_keys, parameter_field, number, show_value,
+                         section_rules)
 
 __all__ = ["Vehicle", "ShaftLoad", "MotorRating", "dc_motor", "wheel_power", "wheel_power_fastsim",
            "wheel_energy_fastsim", "wheel_energy_continuous", "UNITS", "kmh"]
@@ -139,8 +139,8 @@ def kmh(speed_km_h: float) -> float:
 def _checked(section: str, cls, mapping: Any) -> dict[str, Any]:
     """The values of ``mapping`` checked against the fields' rules (``model.parameters`` rules plus
     ``EFFICIENCY`` and ``WHOLE_POSITIVE``), keys checked by ``model.parameters``."""
-    rules = _rules(cls)
-    _check_keys(section, mapping, rules)
+    rules = section_rules(cls)
+    check_keys(section, mapping, rules)
     out: dict[str, Any] = {}
     for key, rule in rules.items():
         name, value = f"{section}.{key}", mapping[key]
@@ -150,12 +150,12 @@ def _checked(section: str, cls, mapping: Any) -> dict[str, Any]:
                 raise ParameterError(name, value, WHOLE_POSITIVE)
             out[key] = int(value)
         elif rule == EFFICIENCY:
-            x = _number(name, value, ANY_FINITE)
+            x = number(name, value, ANY_FINITE)
             if not 0.0 < x <= 1.0:
                 raise ParameterError(name, value, EFFICIENCY)
             out[key] = x
         else:
-            out[key] = _number(name, value, rule)
+            out[key] = number(name, value, rule)
     return out
 
 
@@ -177,19 +177,19 @@ class Vehicle:
     """A road vehicle with a single-reduction drive (module docstring: symbols, units, formulas)."""
 
     SECTION = "vehicle"
-    mass: float = _field(POSITIVE, "total vehicle mass [kg]")
-    wheel_radius: float = _field(POSITIVE, "wheel rolling radius [m]")
-    num_wheels: int = _field(WHOLE_POSITIVE, "number of wheels [-]")
-    wheel_inertia: float = _field(NON_NEGATIVE, "inertia of one wheel [kg m^2]")
-    gear_ratio: float = _field(POSITIVE, "motor speed / wheel speed [-]")
-    transmission_efficiency: float = _field(EFFICIENCY, "efficiency of the reduction [-]")
-    motor_inertia: float = _field(NON_NEGATIVE, "rotor inertia [kg m^2]")
-    drag_coef: float = _field(NON_NEGATIVE, "drag coefficient [-]")
-    frontal_area: float = _field(NON_NEGATIVE, "frontal area [m^2]")
-    rr_coef: float = _field(NON_NEGATIVE, "rolling-resistance coefficient [-]")
-    air_density: float = _field(NON_NEGATIVE, "air density [kg/m^3]")
-    gravity: float = _field(POSITIVE, "gravitational acceleration [m/s^2]")
-    grade: float = _field(ANY_FINITE, "road grade, rise over run [-]")
+    mass: float = parameter_field(POSITIVE, "total vehicle mass [kg]")
+    wheel_radius: float = parameter_field(POSITIVE, "wheel rolling radius [m]")
+    num_wheels: int = parameter_field(WHOLE_POSITIVE, "number of wheels [-]")
+    wheel_inertia: float = parameter_field(NON_NEGATIVE, "inertia of one wheel [kg m^2]")
+    gear_ratio: float = parameter_field(POSITIVE, "motor speed / wheel speed [-]")
+    transmission_efficiency: float = parameter_field(EFFICIENCY, "efficiency of the reduction [-]")
+    motor_inertia: float = parameter_field(NON_NEGATIVE, "rotor inertia [kg m^2]")
+    drag_coef: float = parameter_field(NON_NEGATIVE, "drag coefficient [-]")
+    frontal_area: float = parameter_field(NON_NEGATIVE, "frontal area [m^2]")
+    rr_coef: float = parameter_field(NON_NEGATIVE, "rolling-resistance coefficient [-]")
+    air_density: float = parameter_field(NON_NEGATIVE, "air density [kg/m^3]")
+    gravity: float = parameter_field(POSITIVE, "gravitational acceleration [m/s^2]")
+    grade: float = parameter_field(ANY_FINITE, "road grade, rise over run [-]")
 
     @classmethod
     def from_mapping(cls, mapping: Any) -> "Vehicle":
@@ -255,7 +255,7 @@ class Vehicle:
 
     def shaft(self, v0: float, grade=None) -> ShaftLoad:
         """``Jeq``, ``Beq``, the load torque and its constant part at the cruise speed ``v0`` >= 0 [m/s]."""
-        v0 = _number("v0", v0, NON_NEGATIVE)
+        v0 = number("v0", v0, NON_NEGATIVE)
         F = float(self.road_load_force(v0, grade))
         k = self.wheel_radius / self.gear_ratio
         # eta^s: the loss is on the motor side when motoring (F >= 0), on the road side otherwise
@@ -278,12 +278,12 @@ class MotorRating:
     """
 
     SECTION = "motor.rating"
-    V_nominal: float = _field(POSITIVE, "pack nominal voltage [V]")
-    v_top: float = _field(POSITIVE, "vehicle speed of the no-load motor speed at V_nominal [m/s]")
-    P_max: float = _field(POSITIVE, "peak mechanical power [W]")
-    T_max: float = _field(POSITIVE, "peak torque [N m]")
-    efficiency_at_P_max: float = _field(EFFICIENCY, "motor efficiency at P_max [-]")
-    tau_a: float = _field(POSITIVE, "armature time constant La/Ra [s]")
+    V_nominal: float = parameter_field(POSITIVE, "pack nominal voltage [V]")
+    v_top: float = parameter_field(POSITIVE, "vehicle speed of the no-load motor speed at V_nominal [m/s]")
+    P_max: float = parameter_field(POSITIVE, "peak mechanical power [W]")
+    T_max: float = parameter_field(POSITIVE, "peak torque [N m]")
+    efficiency_at_P_max: float = parameter_field(EFFICIENCY, "motor efficiency at P_max [-]")
+    tau_a: float = parameter_field(POSITIVE, "armature time constant La/Ra [s]")
 
     @classmethod
     def from_mapping(cls, mapping: Any) -> "MotorRating":
