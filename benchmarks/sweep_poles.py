@@ -57,7 +57,7 @@ def main(n: int, m: int, n_modes: int = 100_000, m_modes: int = 500) -> None:
     # reference 2: numpy's batched LAPACK eigvals on the same 4x4 matrices (built once, not timed)
     from types import SimpleNamespace
 
-    from model.core.compose import interconnect_matrices
+    from model.core.interconnect import interconnect_matrices
     from model.core.statespace import STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS
     from model.core.subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
 

@@ -59,7 +59,7 @@ import numpy as np
 import pandas as pd
 
 import model
-from model.identification import identify as ident
+from model.identification import powertrain_fit as ident
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table

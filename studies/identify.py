@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from model.identification import identify as ident
+from model.identification import powertrain_fit as ident
 
 __all__ = ["MeasurementError", "OptionError", "REQUIRED", "MEASURED", "MIN_ROWS", "read_measurements", "parse_params",
            "parse_sigma", "estimate", "estimates_table", "main"]

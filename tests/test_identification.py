@@ -7,7 +7,7 @@ import pytest
 import scipy.stats
 
 import model
-from model.identification import identify as ident
+from model.identification import powertrain_fit as ident
 from studies import identification as st
 from studies import settings
 

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from model.identification import identify as ident
+from model.identification import powertrain_fit as ident
 from studies import identification as st
 from studies import identify as cli
 from studies import settings

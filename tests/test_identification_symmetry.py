@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import model
-from model.identification import identify as ident
+from model.identification import powertrain_fit as ident
 from studies.identification import start_parameters
 
 SIX = ("Rs", "Rth", "Cth", "Ra", "La", "Kt")

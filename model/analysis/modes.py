@@ -385,7 +385,7 @@ def unified_batch(values, formulation: str = "paper", outputs=()):
     """
     from types import SimpleNamespace
 
-    from ..core.compose import interconnect_system
+    from ..core.interconnect import interconnect_system
     from ..core.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
     from ..core.subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
 

@@ -78,13 +78,13 @@ such), a trial point where the model cannot be evaluated (no equilibrium) answer
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-import pandas as pd
 import scipy.optimize
 import scipy.stats
+
+from .result import Fit
 
 __all__ = ["Fit", "fit", "RANK_RTOL", "NULL_TOL", "MAX_REL_HALFWIDTH"]
 
@@ -94,61 +94,6 @@ WIDEN_MAX = 16.0
 RANK_RTOL, NULL_TOL, MAX_REL_HALFWIDTH, LINEARITY_TOL = 1e-6, 0.01, 0.5, 2.0
 #: Rule 1's reason: j is named beside i when their projections onto the null space correlate above this.
 PARTNER_CORR = 0.1
-
-
-@dataclass(frozen=True)
-class Fit:
-    """Result of :func:`fit`; arrays are per parameter in the order of ``names``, physical units."""
-
-    names: tuple[str, ...]
-    estimate: np.ndarray      # physical units
-    std: np.ndarray           # standard errors (nan where not identifiable)
-    ci_low: np.ndarray        # confidence interval at `level` (nan where not identifiable)
-    ci_high: np.ndarray
-    identifiable: np.ndarray  # bool
-    covariance: np.ndarray    # physical units; nan rows/columns where not identifiable
-    residual_rms: float       # RMS of the (weighted) residuals at the estimate
-    dof: int                  # residuals minus fitted parameters
-    level: float
-    success: bool
-    message: str
-    nfev: int
-    #: relative half-width of the interval before the identifiability verdict (inf where structurally not)
-    rel_halfwidth: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    #: why a parameter is not identifiable ("" where it is)
-    reason: tuple[str, ...] = ()
-    #: singular values of the column-normalised Jacobian, largest first
-    singular_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    #: the (weighted) residual vector at the estimate
-    residuals: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
-    #: rule 4: actual / predicted rise of the sum of squares at the worse interval end (NaN: not checked)
-    linearity: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    #: the central-difference Jacobian at the estimate in the search coordinates (``ln theta`` where
-    #: ``log_scale``), residuals x parameters (model.correlated builds its sandwich intervals from it)
-    jacobian: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
-    #: per parameter: searched as ``ln theta`` (True) or linearly
-    log_scale: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
-
-    def __getitem__(self, name: str) -> float:
-        """The estimate of one parameter by name."""
-        return float(self.estimate[self.names.index(name)])
-
-    def table(self) -> pd.DataFrame:
-        """One row per parameter: ``parameter, estimate, ci_low, ci_high, identifiable, std, rel_halfwidth,
-        linearity, reason``."""
-        n = len(self.names)
-        return pd.DataFrame({
-            "parameter": list(self.names),
-            "estimate": np.asarray(self.estimate, float),
-            "ci_low": np.asarray(self.ci_low, float),
-            "ci_high": np.asarray(self.ci_high, float),
-            "identifiable": np.asarray(self.identifiable, bool),
-            "std": np.asarray(self.std, float),
-            "rel_halfwidth": (np.asarray(self.rel_halfwidth, float) if len(self.rel_halfwidth) == n
-                              else np.full(n, np.nan)),
-            "linearity": np.asarray(self.linearity, float) if len(self.linearity) == n else np.full(n, np.nan),
-            "reason": list(self.reason) if len(self.reason) == n else [""] * n,
-        })
 
 
 def _as_vector(value, n: int, what: str, default: float) -> np.ndarray:
@@ -411,14 +356,3 @@ def fit(residuals: Callable[[np.ndarray], np.ndarray], names: Sequence[str], x0,
                success=bool(res.success), message=str(res.message), nfev=int(nfev),
                rel_halfwidth=rel_hw, reason=tuple(reasons), singular_values=sv_full, residuals=r,
                linearity=linearity, jacobian=J, log_scale=logs)
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# The unified powertrain model as a residual function lives in model/powertrain_fit.py; its names are reachable
-# here too (model.identify.fit_powertrain, ...), loaded on first use (PEP 562: no import cycle).
-def __getattr__(name: str):
-    from . import powertrain_fit
-
-    if name in powertrain_fit.__all__ or name == "_system":
-        return getattr(powertrain_fit, name)
-    raise AttributeError(f"module 'model.identify' has no attribute {name!r}")
