@@ -21,7 +21,7 @@ import numpy as np
 
 import model
 from model.analysis import transient
-from model.analysis.modes import SWEEP_COLUMNS
+from model.analysis.sweeps import SWEEP_COLUMNS
 from studies import monte_carlo as mc
 from studies import settings as st
 

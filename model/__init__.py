@@ -24,7 +24,8 @@ Start here:
 from .core.parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS, show_value
 from .core.statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
                          initial_state_vector, node_voltage, unified, unified_matrices)
-from .analysis.modes import batched_poles, modes, sweep_modes, sweep_poles
+from .analysis.modes import batched_poles, modes
+from .analysis.sweeps import sweep_modes, sweep_poles
 from .analysis.frequency import bandwidth, dc_gain, frequency_response, minimal_channel
 from .core.simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
 from .core.compose import compose

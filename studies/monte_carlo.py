@@ -1,7 +1,7 @@
 """Study 10, Monte Carlo tolerances: how far the model's dynamics move when every parameter is off
 by up to its tolerance (beyond the paper; the performance issue's robustness study).
 
-Sampling.  Every parameter of :data:`model.analysis.modes.SWEEP_COLUMNS` is drawn uniformly within
+Sampling.  Every parameter of :data:`model.analysis.sweeps.SWEEP_COLUMNS` is drawn uniformly within
 ``nominal * (1 +/- tolerance)`` (``studies.monte_carlo.tolerance``: one fraction for all, default
 0.2, or a mapping ``{parameter: fraction}`` that lists the parameters that vary, the rest staying
 nominal).  ``Kt`` and ``Kv`` are one physical constant in SI units (a PMSM's torque and back-EMF
@@ -45,7 +45,7 @@ import scipy.stats
 
 import model
 from model.analysis import ensemble
-from model.analysis.modes import SWEEP_COLUMNS
+from model.analysis.sweeps import SWEEP_COLUMNS
 from studies import registry
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.shards import load_columns, save_columns

@@ -18,7 +18,8 @@ import scipy.stats
 
 import model
 from model.analysis import ensemble, transient
-from model.analysis.modes import SWEEP_COLUMNS, drivetrain_damping_ratio
+from model.analysis.modes import drivetrain_damping_ratio
+from model.analysis.sweeps import SWEEP_COLUMNS
 from model.core.parameters import PAPER
 from studies import monte_carlo as mc
 from studies import settings as st

@@ -97,7 +97,7 @@ def test_sweep_modes_eigenvalues_are_sweep_poles_bit_for_bit():
 def test_sweep_modes_is_independent_of_the_chunking(monkeypatch):
     table = _random_table(40, seed=8)
     whole = model.sweep_modes(table)
-    monkeypatch.setattr(modes_module, "SWEEP_CHUNK", 7)
+    monkeypatch.setattr(sys.modules["model.analysis.sweeps"], "SWEEP_CHUNK", 7)
     pd.testing.assert_frame_equal(model.sweep_modes(table), whole, check_exact=False, rtol=1e-13, atol=1e-15)
 
 

@@ -4,8 +4,8 @@
 :func:`model.compose.interconnect_matrices` builds them) deflate the states whose column is zero
 in every matrix (pure integrators such as SOC: an exact pole 0) and solve a remaining 3x3 block in
 closed form (:func:`characteristic_cubic`, :func:`cubic_roots`); other sizes go to
-``numpy.linalg.eigvals``.  :func:`model.modes.modes`, :func:`model.modes.sweep_poles`,
-:func:`model.modes.sweep_modes` and :mod:`model.ensemble` all call :func:`reduced_eigenvalues`, so a
+``numpy.linalg.eigvals``.  :func:`model.modes.modes`, :func:`model.analysis.sweeps.sweep_poles`,
+:func:`model.analysis.sweeps.sweep_modes` and :mod:`model.ensemble` all call :func:`reduced_eigenvalues`, so a
 single system, a sweep and a Monte Carlo batch get the same numbers.
 """
 

@@ -1,7 +1,7 @@
 """Batched analyses of the unified model over many parameter sets at once (Monte Carlo, dense sweeps).
 
-For every row of a parameter table (the columns of :data:`model.modes.SWEEP_COLUMNS`, validated by
-:func:`model.modes.table_values`), :func:`metrics` gives the quantities a tolerance study needs,
+For every row of a parameter table (the columns of :data:`model.analysis.sweeps.SWEEP_COLUMNS`, validated by
+:func:`model.analysis.sweeps.table_values`), :func:`metrics` gives the quantities a tolerance study needs,
 computed in closed form on the batch, with no python-control system per set:
 
 - the poles (``model.sweep_poles``'s closed-form cubic), the electrochemical pole (the slowest
@@ -47,7 +47,7 @@ import scipy.linalg
 
 from .frequency import BANDWIDTH_LEVEL
 from .eig import cubic_roots
-from .modes import table_values, unified_batch
+from .sweeps import table_values, unified_batch
 from ..core.parameters import show_value
 from ..core.statespace import INPUTS, STATES
 

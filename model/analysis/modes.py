@@ -10,7 +10,7 @@ depend on the states' units.  Labels by the state that dominates a mode:
 
 and a mode in which both ``ia`` and ``wm`` take at least ``COUPLED_SHARE`` is
 "electromechanical" (the drivetrain's complex pair).  Labels are never assigned by position.
-The rule and the table's columns are written once (:func:`_mode_frame`, :func:`_labels`), for a
+The rule and the table's columns are written once (:func:`mode_frame`, :func:`_labels`), for a
 batch: :func:`modes` is one system, :func:`sweep_modes` the unified model for every row of a
 parameter table (the sets of :func:`sweep_poles`, the same eigenvalues), on the same code path.
 
@@ -29,14 +29,13 @@ import itertools
 import numpy as np
 import pandas as pd
 
-from .eig import (cubic_eigenvalues, poles_batch_last, reduced_eigenvalues, batched_poles,  # noqa: F401
-                  characteristic_cubic, cubic_roots)
+from .eig import batched_poles, cubic_roots, reduced_eigenvalues  # noqa: F401 (batched_poles, cubic_roots: re-exported)
 from ..core.simulate import equilibrium, integrator_states
 from ..core.system import System
 
 __all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",
-           "modal_split", "sweep_poles", "sweep_modes", "batched_poles", "table_values", "unified_batch", "cubic_roots",
-           "SWEEP_COLUMNS", "LABELS", "COUPLED_SHARE", "ORIGIN_TOL", "REAL_TOL"]
+           "modal_split", "mode_arrays", "mode_frame", "batched_poles", "cubic_roots", "LABELS", "COUPLED_SHARE",
+           "ORIGIN_TOL", "REAL_TOL"]
 
 LABELS = {"Vc": "electrochemical", "ia": "electrical", "wm": "electromechanical", "SOC": "energy (SOC)"}
 COUPLED_SHARE = 0.25
@@ -49,9 +48,9 @@ REAL_TOL = 1e-9
 def participation_factors(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues and the participation matrix ``P`` (``P[k, i]``: state k in mode i, columns sum to 1).
 
-    The one computation behind :func:`modes` and :func:`sweep_modes` (:func:`_mode_arrays`) on a
+    The one computation behind :func:`modes` and :func:`sweep_modes` (:func:`mode_arrays`) on a
     batch of one: the eigenvalues are :func:`batched_poles`'s (unsorted here)."""
-    lam, P = _mode_arrays(np.asarray(A, dtype=float)[:, :, None])
+    lam, P = mode_arrays(np.asarray(A, dtype=float)[:, :, None])
     return lam[0], P[0]
 
 
@@ -60,14 +59,14 @@ def modes(sys: System, model: str | None = None) -> pd.DataFrame:
 
     Columns: ``model, real, imag, natural_freq_rad_s, damping_ratio, time_constant_s, mode,``
     ``dominant_state`` and ``participation_<state>`` for every state.  This is :func:`sweep_modes`'s
-    code path on a batch of one (:func:`_mode_arrays`, then :func:`_mode_frame`, which owns the
+    code path on a batch of one (:func:`mode_arrays`, then :func:`mode_frame`, which owns the
     label rule), so a single system and a sweep cannot be labelled differently.
     """
     A = np.asarray(sys.A, dtype=float)
-    return _mode_frame(*_mode_arrays(A[:, :, None]), list(sys.state_labels), model or sys.name)
+    return mode_frame(*mode_arrays(A[:, :, None]), list(sys.state_labels), model or sys.name)
 
 
-def _mode_arrays(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def mode_arrays(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues ``lam (n, k)`` and participation factors ``P (n, k, k)`` of a batch of matrices in
     batch-last layout ``(k, k, n)``; ``P[s, j, i]`` is the share of state ``j`` in mode ``i`` of set
     ``s`` (each column sums to 1).  Modes in :func:`reduced_eigenvalues`'s order (unsorted).
@@ -138,8 +137,8 @@ def _pair_up(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([linear_sum_assignment(d)[1] for d in D]).reshape(n, m)
 
 
-def _mode_frame(lam: np.ndarray, P: np.ndarray, states, name: str, sets: np.ndarray | None = None) -> pd.DataFrame:
-    """The table of :func:`modes` for a batch (``lam (n, k)``, ``P (n, k, k)`` from :func:`_mode_arrays`):
+def mode_frame(lam: np.ndarray, P: np.ndarray, states, name: str, sets: np.ndarray | None = None) -> pd.DataFrame:
+    """The table of :func:`modes` for a batch (``lam (n, k)``, ``P (n, k, k)`` from :func:`mode_arrays`):
     ``k`` rows per set, set after set, each set's rows fastest first (conjugates together, positive
     imaginary part first); with ``sets``, a first column ``set``.  Owns the label rule
     (:func:`_labels`) and the definitions of the derived columns."""
@@ -275,129 +274,3 @@ def modal_split(sys: System, x0: np.ndarray, u: np.ndarray, row: np.ndarray,
 
 def _poles(df: pd.DataFrame) -> np.ndarray:
     return (df["real"] + 1j * df["imag"]).to_numpy()
-
-
-# ---------------------------------------------------------------------------- batched sweeps
-#: The parameters a sweep table may set, one column each (SI units as in :mod:`model.parameters`).
-SWEEP_COLUMNS = ("Voc", "Rs", "Rth", "Cth", "Qnom_Ah", "Ra", "La", "Kt", "Kv", "Jeq", "Beq")
-#: Parameter sets per chunk of :func:`sweep_poles` (the working arrays of a chunk fit in cache).
-SWEEP_CHUNK = 16384
-
-
-def table_values(table, base=None) -> dict[str, np.ndarray]:
-    """``{column: float array}`` for every name of :data:`SWEEP_COLUMNS` from a parameter table
-    (a DataFrame or a mapping of equal-length arrays; a missing column takes ``base``'s value,
-    default the paper's set), validated by the parameters' rules: an unknown column or a bad value
-    raises :class:`model.ParameterError` naming the column, the row and the rule."""
-    from ..core.parameters import ParameterError, Parameters, check_value
-
-    base = base or Parameters.paper()
-    columns = list(table.keys())
-    rules = Parameters.rules()
-    for c in columns:
-        if c not in SWEEP_COLUMNS:
-            import difflib
-
-            close = difflib.get_close_matches(str(c), SWEEP_COLUMNS, n=1)
-            raise ParameterError(str(c), None, "not a sweep parameter" + (f"; did you mean '{close[0]}'?" if close
-                                                                           else f"; allowed: {list(SWEEP_COLUMNS)}"))
-    n = len(table[columns[0]]) if columns else 1
-    v = {}
-    for k in SWEEP_COLUMNS:
-        section, rule = rules[k]
-        if k in table:
-            arr = np.asarray(table[k], dtype=float).reshape(-1)
-            if arr.size != n:
-                raise ParameterError(k, None, f"has {arr.size} rows, the table {n}")
-            bad = ~np.isfinite(arr) | ((arr <= 0) if rule == "must be > 0" else (arr < 0) if rule == "must be >= 0"
-                                       else np.zeros(arr.shape, bool))
-            if bad.any():
-                i = int(np.argmax(bad))
-                check_value(f"{section}.{k} (row {i})", float(arr[i]), rule)   # raises with the rule named
-            v[k] = arr
-        else:
-            v[k] = np.full(n, float(getattr(getattr(base, section), k)))
-    return v
-
-
-def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
-    """Poles of the unified model for every row of ``table``: an ``(n, 4)`` complex array, each row
-    sorted by real part, then imaginary part.
-
-    ``table`` (a pandas DataFrame, or a mapping of equal-length arrays) has one column per parameter
-    of :data:`SWEEP_COLUMNS`; a missing column takes the value of ``base`` (default: the paper's
-    Section 5.3 set, :meth:`model.Parameters.paper`).  Values are validated by the parameters'
-    rules first (a bad value raises :class:`model.ParameterError` naming the column, the row and
-    the rule).  The poles are those of ``model.unified(p, formulation)`` (the same in both
-    formulations): the subsystems' own matrix builders on arrays (:func:`model.subsystems.battery_matrices`,
-    :func:`~model.subsystems.drivetrain_matrices`), composed with the unified wiring by
-    :func:`model.compose.interconnect_matrices`, then :func:`batched_poles`.
-    """
-    from ..core.statespace import STATES
-
-    v = table_values(table, base)
-    n = v["Rs"].size
-    out = np.empty((n, len(STATES)), complex)
-    for a in range(0, n, SWEEP_CHUNK):              # chunks: the working arrays stay in cache
-        A, _, _, _ = unified_batch({k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}, formulation)
-        out[a:a + SWEEP_CHUNK] = poles_batch_last(A)
-    return out
-
-
-def sweep_modes(table, formulation: str = "paper", base=None) -> pd.DataFrame:
-    """:func:`modes` of the unified model for every row of ``table``, batched: one DataFrame with the
-    columns of ``model.modes(model.unified(p, formulation))`` and, first, ``set`` (the row's position
-    in ``table``, 0 to n - 1; ``table.iloc[set]`` is its parameter set), four rows per set, set after
-    set, each set's rows in :func:`modes`'s order (fastest first).
-
-    ``table``, ``base``, the defaults and the validation are those of :func:`sweep_poles`
-    (:func:`table_values`: a bad value raises :class:`model.ParameterError` naming the column, the
-    row and the rule).  The matrices are built as there (:func:`unified_batch`, the same chunks), and
-    :func:`modes`'s own code path runs on each chunk (:func:`_mode_arrays`: the eigenvalues are
-    :func:`sweep_poles`'s bit for bit, eigenvectors by batched ``numpy.linalg.eig``, left ones by
-    batched inverse; :func:`_mode_frame`: the label rule and the derived columns).  So every set's
-    rows equal ``model.modes`` of that set to rounding (``model.unified``'s python-control
-    interconnection and :func:`unified_batch` form the same A by different sums, ~1 ulp apart) and
-    carry the same labels.
-    """
-    from ..core.statespace import STATES
-
-    v = table_values(table, base)
-    n = v["Rs"].size
-    lam = np.empty((n, len(STATES)), complex)
-    P = np.empty((n, len(STATES), len(STATES)))
-    for a in range(0, n, SWEEP_CHUNK):              # the chunks of sweep_poles: the same matrices
-        A, _, _, _ = unified_batch({k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}, formulation)
-        lam[a:a + SWEEP_CHUNK], P[a:a + SWEEP_CHUNK] = _mode_arrays(A)
-    # the name model.unified(p, formulation) gives its system (model.statespace.unified)
-    return _mode_frame(lam, P, STATES, f"unified_{formulation}", sets=np.arange(n))
-
-
-def unified_batch(values, formulation: str = "paper", outputs=()):
-    """``(A, B, C, D)`` of the unified model for a batch of parameter sets, batch axis last
-    (``A (4, 4, n)``: every entry a contiguous vector over the batch).
-
-    ``values``: ``{column: array}`` of every :data:`SWEEP_COLUMNS` name (:func:`table_values`);
-    ``outputs``: names of the unified model's outputs (``"ia"``, ``"wm"``, ``"Vterm"``, ... of
-    ``model.unified(p, extended=True)``), the rows of ``C`` and ``D``.  The subsystems' own matrix
-    builders on arrays, composed with the unified wiring by :func:`model.compose.interconnect_system`:
-    the same equations as ``model.unified``, for many parameter sets at once.
-    """
-    from types import SimpleNamespace
-
-    from ..core.interconnect import interconnect_system
-    from ..core.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS
-    from ..core.subsystems import BATTERY_SIGNALS, DRIVETRAIN_SIGNALS, battery_matrices, drivetrain_matrices
-
-    w = values
-    b = SimpleNamespace(Rs=w["Rs"], Rth=w["Rth"], Cth=w["Cth"], Qnom=3600.0 * w["Qnom_Ah"])
-    d = SimpleNamespace(Ra=w["Ra"], La=w["La"], Kt=w["Kt"], Kv=w["Kv"], Jeq=w["Jeq"], Beq=w["Beq"])
-    parts = [("battery", *BATTERY_SIGNALS, battery_matrices(b, formulation)),
-             ("drivetrain", *DRIVETRAIN_SIGNALS, drivetrain_matrices(d))]
-    known = dict(UNIFIED_OUTPUTS, **EXTRA_OUTPUT_SIGNALS)
-    unknown = [o for o in outputs if o not in known]
-    if unknown:
-        raise ValueError(f"outputs {unknown}: not outputs of the unified model; have {list(known)}")
-    A, B, C, D, _ = interconnect_system(parts, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, {o: known[o] for o in outputs},
-                                        STATES, batch_last=True)
-    return A, B, C, D

@@ -1,7 +1,7 @@
 """Composition of *batches* of linear parts in plain numpy: thousands of parameter sets composed at once.
 
 The single-system path is :func:`model.core.compose.compose` (python-control's ``interconnect``);
-this is the same algebra on arrays of matrices, for :func:`model.analysis.modes.sweep_poles` and the
+this is the same algebra on arrays of matrices, for :func:`model.analysis.sweeps.sweep_poles` and the
 identification's fast unified model.  The wiring is given as for ``compose``.
 """
 
@@ -65,7 +65,7 @@ def interconnect_system(parts, connections: Sequence[tuple[str, str]], inputs: M
     python-control's: ``u_int = K y + E u``, ``y = C x + D u_int``, so
     ``A = A_blk + B_blk M K C_blk`` and ``B = B_blk M E`` with ``M = (I - K D_blk)^-1`` (a finite
     series when there is no algebraic loop).  Used where thousands of parameter sets are composed
-    at once (:func:`model.modes.sweep_poles`); :func:`compose` is the single-system path.
+    at once (:func:`model.analysis.sweeps.sweep_poles`); :func:`compose` is the single-system path.
     ``outputs`` maps output names to qualified part outputs (``{"Vterm": "battery.Vterm"}``), as
     for :func:`compose`: ``y = C x + D u`` with ``C = (C_blk + D_blk M K C_blk)[rows]`` and
     ``D = (D_blk M E)[rows]``.  Returns ``A (..., n, n)``, ``B (..., n, m)``, ``C (..., p, n)``,

@@ -252,7 +252,7 @@ PLAUSIBLE: dict[str, Plausible] = {
 }
 
 #: The paper's Section 5.3 parameter set (Fig. 2), the defaults of :meth:`Parameters.paper` and of
-#: sweeps (:func:`model.modes.sweep_poles`).  ``config/paper.yaml`` holds the same values for the
+#: sweeps (:func:`model.analysis.sweeps.sweep_poles`).  ``config/paper.yaml`` holds the same values for the
 #: pipeline (a test checks that the two agree).
 PAPER = {
     "battery": {"Voc": 400.0, "Rs": 0.04, "Rth": 0.02, "Cth": 10000.0, "Qnom_Ah": 100.0},

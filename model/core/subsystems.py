@@ -79,7 +79,7 @@ def _battery_physics(p: Parameters, formulation: str, voc: str = "Voc", conditio
 
 def _mat(rows) -> np.ndarray:
     """A matrix from rows of scalars or equal-shape arrays: shape ``(r, c)``, or ``(..., r, c)`` for
-    arrays (so the same equations build one system or a batch of them, :func:`model.modes.sweep_poles`)."""
+    arrays (so the same equations build one system or a batch of them, :func:`model.analysis.sweeps.sweep_poles`)."""
     if all(isinstance(v, (int, float)) for row in rows for v in row):   # one system (the cell fit builds many)
         return np.array(rows, dtype=float)
     shape = np.broadcast_shapes(*(np.shape(v) for row in rows for v in row))

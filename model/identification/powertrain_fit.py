@@ -89,10 +89,10 @@ def _values(p) -> dict:
 
 def _system(p, formulation: str):
     """``model.unified(p, formulation, extended=True)`` as a plain ``StateSpace``, built by the subsystems'
-    matrix builders (:func:`model.modes.unified_batch` on a batch of one: the same equations and wiring,
+    matrix builders (:func:`model.analysis.sweeps.unified_batch` on a batch of one: the same equations and wiring,
     ~10x faster than the composition, which matters at hundreds of evaluations per fit; equal to
     ``model.unified`` to rounding, tested)."""
-    from ..analysis.modes import unified_batch
+    from ..analysis.sweeps import unified_batch
     from ..core.statespace import INPUTS, STATES
     from ..core.system import linear
 

@@ -114,7 +114,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, check_keys, parameter_field, number, show_value,
+from ..core.parameters import (ANY_FINITE, NON_NEGATIVE, POSITIVE, ParameterError, check_keys, number, parameter_field,
                          section_rules)
 
 __all__ = ["Vehicle", "ShaftLoad", "MotorRating", "dc_motor", "UNITS", "kmh"]
