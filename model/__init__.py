@@ -1,24 +1,24 @@
 """Unified state-space model of an EV powertrain: Thevenin battery + DC-equivalent PMSM drivetrain.
 
 Start here:
-- :mod:`model.parameters`  the parameters, their units and validation (``Parameters.from_mapping``)
-- :mod:`model.subsystems`  each subsystem's equations and energy declarations, once: ``battery``,
+- :mod:`model.core.parameters`  the parameters, their units and validation (``Parameters.from_mapping``)
+- :mod:`model.core.subsystems`  each subsystem's equations and energy declarations, once: ``battery``,
                            ``drivetrain``, ``source``, ``nonlinear_battery``
-- :mod:`model.compose`     joining subsystems by signal name (python-control ``interconnect``)
-- :mod:`model.statespace`  the paper's models as compositions: ``unified``, ``drivetrain_only``, ``battery_only``
-- :mod:`model.modes`       poles, damping, time constants, physical labels; batched sweeps
-                           (``sweep_poles``, ``sweep_modes``; eigenvalue kernels in :mod:`model.eig`)
-- :mod:`model.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
-- :mod:`model.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
-                           linearisation, input scenarios (its exact ZOH kernels: :mod:`model.zoh`)
-- :mod:`model.energy`      power, energy and the energy balance
-- :mod:`model.ocv`         open-circuit-voltage curves Voc(SOC) for the nonlinear battery
-- :mod:`model.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
-- :mod:`model.linear_validity`  the nonlinear vehicle plant in the paper's topology, its linearisation
+- :mod:`model.core.compose`     joining subsystems by signal name (python-control ``interconnect``)
+- :mod:`model.core.statespace`  the paper's models as compositions: ``unified``, ``drivetrain_only``, ``battery_only``
+- :mod:`model.analysis.modes`       poles, damping, time constants, physical labels; batched sweeps
+                           (``sweep_poles``, ``sweep_modes``; eigenvalue kernels in :mod:`model.analysis.eig`)
+- :mod:`model.analysis.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
+- :mod:`model.core.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
+                           linearisation, input scenarios (its exact ZOH kernels: :mod:`model.core.zoh`)
+- :mod:`model.analysis.energy`      power, energy and the energy balance
+- :mod:`model.core.ocv`         open-circuit-voltage curves Voc(SOC) for the nonlinear battery
+- :mod:`model.analysis.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
+- :mod:`model.vehicle.linear_validity`  the nonlinear vehicle plant in the paper's topology, its linearisation
                            and the linear model's validity (issue 12)
-- :mod:`model.margins`     gain, phase, delay and vector margins of a loop (closed-loop control)
-- :mod:`model.identify`    least-squares parameter identification: Jacobian intervals, identifiability rule,
-                           (the unified model as a residual function: :mod:`model.powertrain_fit`)
+- :mod:`model.analysis.margins`     gain, phase, delay and vector margins of a loop (closed-loop control)
+- :mod:`model.identification.identify`    least-squares parameter identification: Jacobian intervals, identifiability rule,
+                           (the unified model as a residual function: :mod:`model.identification.powertrain_fit`)
 """
 
 from .core.parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS, show_value

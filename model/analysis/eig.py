@@ -1,11 +1,11 @@
-"""Eigenvalues of batches of small matrices: the one eigenvalue computation of :mod:`model.modes`.
+"""Eigenvalues of batches of small matrices: the one eigenvalue computation of :mod:`model.analysis.modes`.
 
 :func:`batched_poles` (batch first) and :func:`poles_batch_last` (batch last, as
-:func:`model.compose.interconnect_matrices` builds them) deflate the states whose column is zero
+:func:`model.core.compose.interconnect_matrices` builds them) deflate the states whose column is zero
 in every matrix (pure integrators such as SOC: an exact pole 0) and solve a remaining 3x3 block in
 closed form (:func:`characteristic_cubic`, :func:`cubic_roots`); other sizes go to
-``numpy.linalg.eigvals``.  :func:`model.modes.modes`, :func:`model.analysis.sweeps.sweep_poles`,
-:func:`model.analysis.sweeps.sweep_modes` and :mod:`model.ensemble` all call :func:`reduced_eigenvalues`, so a
+``numpy.linalg.eigvals``.  :func:`model.analysis.modes.modes`, :func:`model.analysis.sweeps.sweep_poles`,
+:func:`model.analysis.sweeps.sweep_modes` and :mod:`model.analysis.ensemble` all call :func:`reduced_eigenvalues`, so a
 single system, a sweep and a Monte Carlo batch get the same numbers.
 """
 
@@ -37,7 +37,7 @@ def batched_poles(A: np.ndarray) -> np.ndarray:
 
 def poles_batch_last(A: np.ndarray) -> np.ndarray:
     """:func:`batched_poles` of ``A`` in batch-last layout ``(k, k, n)`` (each entry a vector over the
-    batch, as :func:`model.compose.interconnect_matrices` builds them); returns ``(n, k)``."""
+    batch, as :func:`model.core.compose.interconnect_matrices` builds them); returns ``(n, k)``."""
     _, zero, lam = reduced_eigenvalues(A)
     if zero:
         lam = np.concatenate([lam, np.zeros((lam.shape[0], len(zero)), complex)], axis=1)

@@ -1,7 +1,7 @@
 """Power, energy and the energy balance of any system whose subsystems declare their energy, exactly for LTI.
 
 Each subsystem declares its power flows and stored energies where its equations are
-(:mod:`model.subsystems`, format in :mod:`model.physics`); this module only evaluates them.
+(:mod:`model.core.subsystems`, format in :mod:`model.core.physics`); this module only evaluates them.
 Terms of the unified model (power W, energy J; names as in the tables):
 
 - ``source``: out of the ideal ``Voc`` source.  Paper formulation: ``Voc (Voc - Vc)/Rth`` (the
@@ -62,7 +62,7 @@ STORES = ("Cth", "La", "Jeq")
 # ---------------------------------------------------------------------------- declarations
 def _resolve(sim_or_sys, p: Parameters | None, formulation: str | None):
     """``(system with declarations, (A, B) or None)``: the simulation's own system, or the unified
-    model at ``p`` (old form; its dynamics from :func:`model.statespace.unified_matrices`)."""
+    model at ``p`` (old form; its dynamics from :func:`model.core.statespace.unified_matrices`)."""
     if p is not None or formulation is not None:
         formulation = formulation or "paper"
         if formulation not in FORMULATIONS:
@@ -74,8 +74,8 @@ def _resolve(sim_or_sys, p: Parameters | None, formulation: str | None):
     sys = sim_or_sys.system if isinstance(sim_or_sys, Simulation) else sim_or_sys
     ph = getattr(sys, "physics", None)
     if ph is None or not (ph.terms or ph.stores):
-        raise ValueError(f"{getattr(sys, 'name', sys)!r}: declares no energy terms (build it from model.subsystems "
-                         "with model.compose, or pass (p, formulation) for the unified model)")
+        raise ValueError(f"{getattr(sys, 'name', sys)!r}: declares no energy terms (build it from model.core.subsystems "
+                         "with model.core.compose, or pass (p, formulation) for the unified model)")
     return sys, None
 
 
@@ -359,5 +359,5 @@ def capacity(sim_or_sys) -> float:
 
 def _cumsum(steps: np.ndarray) -> np.ndarray:
     """Running sum from 0 in extended precision (float64 round-off grows with the step count):
-    ``np.longdouble`` or compensated float64, as :func:`model.zoh.running_sum` chooses."""
+    ``np.longdouble`` or compensated float64, as :func:`model.core.zoh.running_sum` chooses."""
     return running_sum(steps)

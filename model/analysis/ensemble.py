@@ -8,12 +8,12 @@ computed in closed form on the batch, with no python-control system per set:
   non-zero one, ``-1/(Rth Cth)`` shifted by the coupling), the drivetrain pair (the other two) with
   its natural frequency ``wn`` and damping ratio ``zeta`` (``s^2 + 2 zeta wn s + wn^2`` through the
   pair: ``zeta < 1`` a complex pair, ``zeta > 1`` two real poles, as
-  :func:`model.modes.pair_damping_ratio` defines it);
-- the bandwidths ``Voc -> wm`` and ``T_load -> wm`` at :data:`model.frequency.BANDWIDTH_LEVEL`
+  :func:`model.analysis.modes.pair_damping_ratio` defines it);
+- the bandwidths ``Voc -> wm`` and ``T_load -> wm`` at :data:`model.analysis.frequency.BANDWIDTH_LEVEL`
   (the lowest ``w`` with ``|G(jw)| = |G(0)|/sqrt 2``, as :func:`model.bandwidth`);
 - a load-torque step from equilibrium (``T_before -> T_after`` at constant ``Voc``): the current
   before, its extreme after the step over the horizon (``peak_current_A``, in the direction of the
-  change, as :func:`model.transient.step_metrics`), the terminal-voltage sag (``Vterm(before) -
+  change, as :func:`model.analysis.transient.step_metrics`), the terminal-voltage sag (``Vterm(before) -
   extreme Vterm``) and the speed drop at the horizon end.
 
 Method.  The SOC state feeds nothing back, so every channel to ``ia``, ``wm``, ``Vterm`` is that of

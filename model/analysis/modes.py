@@ -252,7 +252,7 @@ def modal_split(sys: System, x0: np.ndarray, u: np.ndarray, row: np.ndarray,
     conjugate if complex).  ``total - slow`` is the part done by the other modes.
 
     Exact: ``x(t) - x_eq = sum_i v_i exp(lambda_i t) z_i`` on the states that are not pure
-    integrators (:func:`model.simulate.integrator_states`, e.g. SOC: they feed nothing back), so
+    integrators (:func:`model.core.simulate.integrator_states`, e.g. SOC: they feed nothing back), so
     ``row`` must not read an integrator state (``ValueError``).
     """
     A = np.asarray(sys.A, float)

@@ -13,7 +13,7 @@ from .modes import mode_arrays, mode_frame
 __all__ = ["SWEEP_COLUMNS", "SWEEP_CHUNK", "table_values", "sweep_poles", "sweep_modes", "unified_batch"]
 
 
-#: The parameters a sweep table may set, one column each (SI units as in :mod:`model.parameters`).
+#: The parameters a sweep table may set, one column each (SI units as in :mod:`model.core.parameters`).
 SWEEP_COLUMNS = ("Voc", "Rs", "Rth", "Cth", "Qnom_Ah", "Ra", "La", "Kt", "Kv", "Jeq", "Beq")
 #: Parameter sets per chunk of :func:`sweep_poles` (the working arrays of a chunk fit in cache).
 SWEEP_CHUNK = 16384
@@ -64,9 +64,9 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
     Section 5.3 set, :meth:`model.Parameters.paper`).  Values are validated by the parameters'
     rules first (a bad value raises :class:`model.ParameterError` naming the column, the row and
     the rule).  The poles are those of ``model.unified(p, formulation)`` (the same in both
-    formulations): the subsystems' own matrix builders on arrays (:func:`model.subsystems.battery_matrices`,
-    :func:`~model.subsystems.drivetrain_matrices`), composed with the unified wiring by
-    :func:`model.compose.interconnect_matrices`, then :func:`batched_poles`.
+    formulations): the subsystems' own matrix builders on arrays (:func:`model.core.subsystems.battery_matrices`,
+    :func:`~model.core.subsystems.drivetrain_matrices`), composed with the unified wiring by
+    :func:`model.core.compose.interconnect_matrices`, then :func:`batched_poles`.
     """
     from ..core.statespace import STATES
 
@@ -81,7 +81,7 @@ def sweep_poles(table, formulation: str = "paper", base=None) -> np.ndarray:
 
 def sweep_modes(table, formulation: str = "paper", base=None) -> pd.DataFrame:
     """:func:`modes` of the unified model for every row of ``table``, batched: one DataFrame with the
-    columns of ``model.modes(model.unified(p, formulation))`` and, first, ``set`` (the row's position
+    columns of ``model.analysis.modes(model.unified(p, formulation))`` and, first, ``set`` (the row's position
     in ``table``, 0 to n - 1; ``table.iloc[set]`` is its parameter set), four rows per set, set after
     set, each set's rows in :func:`modes`'s order (fastest first).
 
@@ -91,7 +91,7 @@ def sweep_modes(table, formulation: str = "paper", base=None) -> pd.DataFrame:
     :func:`modes`'s own code path runs on each chunk (:func:`mode_arrays`: the eigenvalues are
     :func:`sweep_poles`'s bit for bit, eigenvectors by batched ``numpy.linalg.eig``, left ones by
     batched inverse; :func:`mode_frame`: the label rule and the derived columns).  So every set's
-    rows equal ``model.modes`` of that set to rounding (``model.unified``'s python-control
+    rows equal ``model.analysis.modes`` of that set to rounding (``model.unified``'s python-control
     interconnection and :func:`unified_batch` form the same A by different sums, ~1 ulp apart) and
     carry the same labels.
     """
@@ -104,7 +104,7 @@ def sweep_modes(table, formulation: str = "paper", base=None) -> pd.DataFrame:
     for a in range(0, n, SWEEP_CHUNK):              # the chunks of sweep_poles: the same matrices
         A, _, _, _ = unified_batch({k: x[a:a + SWEEP_CHUNK] for k, x in v.items()}, formulation)
         lam[a:a + SWEEP_CHUNK], P[a:a + SWEEP_CHUNK] = mode_arrays(A)
-    # the name model.unified(p, formulation) gives its system (model.statespace.unified)
+    # the name model.unified(p, formulation) gives its system (model.core.statespace.unified)
     return mode_frame(lam, P, STATES, f"unified_{formulation}", sets=np.arange(n))
 
 
@@ -115,7 +115,7 @@ def unified_batch(values, formulation: str = "paper", outputs=()):
     ``values``: ``{column: array}`` of every :data:`SWEEP_COLUMNS` name (:func:`table_values`);
     ``outputs``: names of the unified model's outputs (``"ia"``, ``"wm"``, ``"Vterm"``, ... of
     ``model.unified(p, extended=True)``), the rows of ``C`` and ``D``.  The subsystems' own matrix
-    builders on arrays, composed with the unified wiring by :func:`model.compose.interconnect_system`:
+    builders on arrays, composed with the unified wiring by :func:`model.core.compose.interconnect_system`:
     the same equations as ``model.unified``, for many parameter sets at once.
     """
     from types import SimpleNamespace

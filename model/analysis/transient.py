@@ -29,7 +29,7 @@ drivetrain-only model is measured with the same function.)
   post-step inputs (SOC held at its value at the step; horizon-independent);
   ``equilibrium_speed_drop_rad_s`` ``wm(before) - wm_eq``; ``equilibrium_vterm_sag_V``
   ``Vterm(before) - Vterm_eq`` (the quasi-static sag, through ``Rs + Rth``).  Present when the
-  simulation carries its system (``model.simulate`` sets it).
+  simulation carries its system (``model.core.simulate`` sets it).
 
 Also here: :func:`rise_time` (the time an output takes to do a share, default 63 %, of its change
 between two equilibria after an input step, from the exact solution rather than the samples) and

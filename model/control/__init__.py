@@ -1,15 +1,15 @@
 """Closed-loop speed control of the paper's plant (issue 13): controllers as subsystems, designed on one
 model and evaluated on another.
 
-The plant (composed with :func:`model.compose`, signals named as in :mod:`model.subsystems`)::
+The plant (composed with :func:`model.compose`, signals named as in :mod:`model.core.subsystems`)::
 
-    DC link --Vterm--> inverter (model.plant.inverter) --Va--> drivetrain (model.subsystems.drivetrain)
+    DC link --Vterm--> inverter (model.core.subsystems.inverter) --Va--> drivetrain (model.core.subsystems.drivetrain)
        ^                  |  Va = duty Vterm, idc = duty ia, duty = clip(duty_cmd, -1, 1)
        +-------idc--------+
 
-with the DC link either the paper's battery (:func:`model.subsystems.battery`, ``"unified"``: the DC
+with the DC link either the paper's battery (:func:`model.core.subsystems.battery`, ``"unified"``: the DC
 link is the battery's terminal voltage and the battery carries ``idc``) or an ideal source
-(:func:`model.subsystems.source`, ``"drivetrain_only"``: ``Vterm = Voc``, the setting of
+(:func:`model.core.subsystems.source`, ``"drivetrain_only"``: ``Vterm = Voc``, the setting of
 :func:`model.drivetrain_only`); for the element split of claim 6.4.5-d also the source with only the
 series resistance (``"drivetrain_with_Rs"``: ``Vterm = Voc - Rs idc``, :data:`ELEMENT_PLANTS`).  The armature voltage is the controlled input, through the inverter's
 voltage limit ``|Va| <= Vterm`` (``|duty| <= 1``).
@@ -49,7 +49,7 @@ Design rules, each applied to the *design model* (:func:`design_model`: the plan
 design is "designed on", with its modulator, linearised at the operating point, input ``Va_cmd``;
 for the drivetrain-only model this is exactly :func:`model.drivetrain_only`, ``Va = Va_cmd``):
 
-a) cascaded PI (:func:`design_pi`), the rule of :func:`model.plant.tuning` generalised to the design
+a) cascaded PI (:func:`design_pi`), the rule of :func:`model.control.blocks.tuning` generalised to the design
    model's local armature dynamics ``dia/dt = a_ii ia + a_iw wm + b_i Va_cmd (+ battery states)``:
    the current PI cancels the armature pole, ``Kp_i = wc_i / b_i``, ``Ki_i = -a_ii wc_i / b_i``
    (drivetrain-only: ``La wc_i``, ``Ra wc_i``), the back-EMF feed-forward ``Kff = -a_iw / b_i``
@@ -57,7 +57,7 @@ a) cascaded PI (:func:`design_pi`), the rule of :func:`model.plant.tuning` gener
    sees ``k_m / s`` with ``k_m = dwm/dt per A`` (``Kt / Jeq``): ``Kp_w = wc_w / k_m``,
    ``Ki_w = wc_w^2 / (4 k_m)`` (a double real pole at ``-wc_w/2`` for an instantaneous current
    loop); bandwidth separation ``wc_i = current_bandwidth_factor Ra/La`` (default 10: 500 rad/s),
-   ``wc_w = wc_i / speed_separation`` (default 50: 10 rad/s), as :func:`model.plant.tuning`.  On
+   ``wc_w = wc_i / speed_separation`` (default 50: 10 rad/s), as :func:`model.control.blocks.tuning`.  On
    the drivetrain-only model the closed-loop poles are then exactly ``-Ra/La`` (cancelled) and the
    roots of ``s (s + wc_i)(J s + Beq) + wc_i Kt (Kp_w s + Ki_w) = 0`` (``tests/test_control.py``).
 b) LQR with integral action (:func:`design_lqr`): ``control.lqr`` on the design model without SOC
@@ -78,7 +78,7 @@ Analysis (:func:`analyse`): closed-loop poles of the linearisation (:func:`model
 complex step, exact) at the equilibrium; loop transfer function at the *plant input* (the duty
 cycle: the loop is cut between the modulator's ``duty_cmd`` and the inverter, ``L = -G`` with ``G``
 from the inverter's duty to the modulator's ``duty_cmd``), with the states it cannot see removed
-exactly (:func:`model.frequency.minimal_channel`: SOC, whose pole at the origin would otherwise
+exactly (:func:`model.analysis.frequency.minimal_channel`: SOC, whose pole at the origin would otherwise
 sit, cancelled, in ``L``); gain, phase and delay margins by ``control.stability_margins``
 (``returnall``: the smallest of each; delay margin = min over gain crossovers of ``PM / w_gc``).
 """

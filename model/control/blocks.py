@@ -24,7 +24,7 @@ __all__ = ["DUTY_RULES", "PLANTS", "ELEMENT_PLANTS", "DESIGNS", "LQR_WEIGHTS", "
 DUTY_RULES = ("nominal", "measured")
 PLANTS = ("drivetrain_only", "unified")
 #: the plants of the element split (claim 6.4.5-d): :data:`PLANTS` with, between them, the DC link with only the
-#: battery's series resistance (``model.subsystems.source(include_Rs=True)``: ``Vterm = Voc - Rs idc``, no state;
+#: battery's series resistance (``model.core.subsystems.source(include_Rs=True)``: ``Vterm = Voc - Rs idc``, no state;
 #: named as in ``tables/drivetrain_comparison.csv``). Removing the RC pair alone is ``unified`` ->
 #: ``drivetrain_with_Rs``; removing ``Rs`` then is ``drivetrain_with_Rs`` -> ``drivetrain_only``.
 ELEMENT_PLANTS = ("drivetrain_only", "drivetrain_with_Rs", "unified")
@@ -161,7 +161,7 @@ def lqr_controller(K: dict, kI: float, K_ref: float, Tt: float, anti_windup: boo
 
 def plant_parts(p: Parameters, plant: str, formulation: str = "thevenin") -> list:
     """``[dc, inverter, drivetrain]``: the DC link (``battery`` or the ideal ``source``, both named
-    ``dc``), :func:`model.plant.inverter` and :func:`model.subsystems.drivetrain`."""
+    ``dc``), :func:`model.core.subsystems.inverter` and :func:`model.core.subsystems.drivetrain`."""
     check_choice("plant", plant, ELEMENT_PLANTS)
     src = battery(p, formulation) if plant == "unified" else source(p, include_Rs=plant == "drivetrain_with_Rs")
     dc = linear(src.A, src.B, src.C, src.D, states=src.state_labels, inputs=src.input_labels,

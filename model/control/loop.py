@@ -65,7 +65,7 @@ def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, 
 def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, np.ndarray]:
     """``(x, u)`` of the closed loop ``sys`` (:func:`closed_loop`) at rest at ``wm = wm_ref`` under
     ``T_load``: the plant at its :func:`operating_point`, the controller's integrators where they hold
-    it there, refined by :func:`model.simulate.equilibrium` (Newton, scaled, on every state but SOC,
+    it there, refined by :func:`model.core.simulate.equilibrium` (Newton, scaled, on every state but SOC,
     which stays at the initial SOC).  Raises ``ValueError`` when the result is not at rest to
     :data:`EQUILIBRIUM_TOL`."""
     d, plant = sys.info["design"], sys.info["plant"]
@@ -99,7 +99,7 @@ def closed_loop_poles(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple
 
 def loop_transfer(p: Parameters, d: Design, plant: str, wm_ref: float, T_load: float):
     """The loop transfer function at the plant input, ``L = -G`` (module docstring), as a minimal
-    ``(A, b, c, d)`` realisation (:func:`model.frequency.minimal_channel`: SOC removed)."""
+    ``(A, b, c, d)`` realisation (:func:`model.analysis.frequency.minimal_channel`: SOC removed)."""
     sys = (closed_loop(p, d, plant, break_loop=True))
     x, u = equilibrium(p, sys, wm_ref, T_load)
     lin = linearize(sys, x, u)
@@ -129,7 +129,7 @@ class Analysis:
     @property
     def battery_share(self) -> np.ndarray:
         """Per pole (of :attr:`poles`), the participation of the battery states ``Vc`` and ``SOC``
-        (:func:`model.modes.participation_factors` summed over them; 0 on the ideal DC link)."""
+        (:func:`model.analysis.modes.participation_factors` summed over them; 0 on the ideal DC link)."""
         lam, P = participation_factors(np.asarray(self.linear.A))
         order = [int(np.argmin(np.abs(lam - p_))) for p_ in self.poles]
         rows = [j for j, n in enumerate(self.linear.state_labels) if n in ("Vc", "SOC")]
@@ -161,13 +161,13 @@ class Analysis:
     @property
     def speed_error_per_load(self) -> float:
         """The closed loop's DC gain ``T_load -> wm`` [rad/s per N m] (SOC removed,
-        :func:`model.frequency.dc_gain`): 0 with integral action (zero steady-state speed error)."""
+        :func:`model.analysis.frequency.dc_gain`): 0 with integral action (zero steady-state speed error)."""
         return dc_gain(self.linear, "T_load", "wm")
 
 
 def analyse(p: Parameters, d: Design, plant: str, wm_ref: float, T_load: float) -> Analysis:
     """Poles and margins of design ``d`` on ``plant`` at ``(wm_ref, T_load)`` (the closed loop
-    linearised, :func:`model.simulate.linearize`)."""
+    linearised, :func:`model.core.simulate.linearize`)."""
     sys = closed_loop(p, d, plant)
     x, u = equilibrium(p, sys, wm_ref, T_load)
     lin = linearize(sys, x, u)

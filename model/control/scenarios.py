@@ -22,7 +22,7 @@ def linear_step(a: Analysis, dT: float, t_step: float, horizon: float, dt: float
     """The load step ``T_load -> T_load + dT`` at ``t_step`` on the linearised closed loop of ``a``
     (exact zero-order hold, :func:`model.simulate`), returned in absolute values (equilibrium plus
     deviation) with the closed loop's signal names; its ``system`` is the linearised closed loop
-    (``meta["deviation"] = False``: :meth:`model.simulate.Simulation.signal` adds the operating
+    (``meta["deviation"] = False``: :meth:`model.core.simulate.Simulation.signal` adds the operating
     point's values to a qualified signal's deviation)."""
     lin = a.linear
     t = time_grid(horizon, dt, [t_step])

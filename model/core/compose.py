@@ -14,12 +14,12 @@ one is (an output may also be a subsystem *input*, e.g. the battery current ``ba
 ``states`` fixes the state order (short names when unique, else ``subsystem.state``); default:
 subsystem order.
 
-The result is a :class:`model.system.System`: around a ``StateSpace`` when every part is linear
+The result is a :class:`model.core.system.System`: around a ``StateSpace`` when every part is linear
 (python-control's ``interconnect``), else around a ``NonlinearIOSystem`` whose right-hand side is
 the :class:`Wiring` (names resolved once into index arrays, an evaluation order found once), and
 carries
 
-- ``physics``: the parts' :class:`model.physics.Physics`, names qualified, connected inputs noted;
+- ``physics``: the parts' :class:`model.core.physics.Physics`, names qualified, connected inputs noted;
 - ``signals``: every qualified signal of every part (its inputs, outputs and states), and
   ``signal_rows`` (linear systems: ``signal = row @ [x; u]``, exact) or ``signal_fn(t, x, u)``
   (nonlinear: all signals at once, one vector), which the energy balance, logs and metrics read;
@@ -77,7 +77,7 @@ def _merge_physics(parts, connected: set[str]) -> Physics:
 def compose(parts: Sequence, connections: Sequence[tuple[str, str]], inputs: Mapping[str, str],
             outputs: Mapping[str, str], states: Sequence[str] | None = None, name: str | None = None,
             info: Mapping | None = None) -> System:
-    """Interconnect ``parts`` (:class:`model.system.System`, or python-control systems) by name; see
+    """Interconnect ``parts`` (:class:`model.core.system.System`, or python-control systems) by name; see
     the module docstring.  ``info``: the composed system's :attr:`System.info`."""
     parts = [as_system(s) for s in parts]
     names = [s.name for s in parts]
@@ -146,12 +146,12 @@ class Wiring:
     One buffer holds every signal: the parts' outputs, the external (and unconnected) inputs, and
     the parts' states; a connected input *is* the slot of the output it is connected to, so no
     value is copied along a connection.  An evaluation plan, found once from the parts'
-    :attr:`model.system.System.feedthrough` declarations, lists the parts' output functions in an
+    :attr:`model.core.system.System.feedthrough` declarations, lists the parts' output functions in an
     order where each one reads only known signals (a part whose outputs are needed at two stages
     of a loop, such as a battery's OCV before and its terminal voltage after the inverter, is
     called twice); an output named like a state is read from the state.  A loop with no order is an
     algebraic loop: ``ValueError``.  Complex numbers pass through (the buffer takes the arguments'
-    type), so the complex-step linearisation of :func:`model.simulate.linearize` is exact.
+    type), so the complex-step linearisation of :func:`model.core.simulate.linearize` is exact.
     ``benchmarks/compose.py`` compares the right-hand side with the same loop written by hand.
     """
 
@@ -258,7 +258,7 @@ class Wiring:
                 left = sorted(f"{self.parts[owner[s][0]].name}.{owner[s][1]}" for s in need - known if s in owner)
                 raise ValueError(f"the interconnection has an algebraic loop through {left}: no output in it "
                                  "can be evaluated first; break it with a state, or declare the part's "
-                                 "feedthrough (model.system.nonlinear)")
+                                 "feedthrough (model.core.system.nonlinear)")
             i, can = step
             p = self.parts[i]
             plan.append(i)

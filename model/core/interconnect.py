@@ -60,7 +60,7 @@ def interconnect_system(parts, connections: Sequence[tuple[str, str]], inputs: M
     """``(A, B, C, D, state_names)`` of the composition of *batches* of linear parts, in plain numpy.
 
     ``parts``: ``[(name, states, inputs, outputs, (A, B, C, D))]`` with matrices of shape
-    ``(..., rows, cols)`` (a batch of parameter sets, e.g. from :func:`model.subsystems.battery_matrices`
+    ``(..., rows, cols)`` (a batch of parameter sets, e.g. from :func:`model.core.subsystems.battery_matrices`
     on arrays); ``connections``, ``inputs`` and ``states`` as for :func:`compose`.  The algebra is
     python-control's: ``u_int = K y + E u``, ``y = C x + D u_int``, so
     ``A = A_blk + B_blk M K C_blk`` and ``B = B_blk M E`` with ``M = (I - K D_blk)^-1`` (a finite

@@ -1,13 +1,13 @@
 """Energy declarations of a subsystem: its power flows and stored energies, written beside its equations.
 
-A subsystem (:mod:`model.subsystems`) states, in its own signal names, every power that crosses
+A subsystem (:mod:`model.core.subsystems`) states, in its own signal names, every power that crosses
 or is dissipated in it and every energy it stores, as a *bilinear form with constant
 coefficients* in its signals (inputs, states, outputs)::
 
     P = sum_k c_k * s_a(k) * s_b(k)        e.g. the Rs loss  {("iL", "iL"): Rs}
 
 That is exact for every linear system (each signal is then a linear function of the composed
-system's ``z = [x; u]``, so each power is the quadratic form ``z^T Q z``: see :mod:`model.energy`)
+system's ``z = [x; u]``, so each power is the quadratic form ``z^T Q z``: see :mod:`model.analysis.energy`)
 and plain arithmetic on sampled signals for a nonlinear one.  A subsystem whose power is not a
 bilinear form of its signals declares the extra output it needs (the nonlinear battery outputs
 ``OCV``).
@@ -65,7 +65,7 @@ class Physics:
     """What a (sub)system declares about its energy, in signal names.
 
     For a single subsystem the names are its own signal names; after composition
-    (:func:`model.compose.compose`) they are qualified by the subsystem (``battery.iL``), and
+    (:func:`model.core.compose.compose`) they are qualified by the subsystem (``battery.iL``), and
     ``terms``/``stores`` keys stay the short names (``Rs``, ``Cth``) unless two subsystems use the
     same one (then ``battery.Rs``).
 

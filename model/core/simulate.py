@@ -1,7 +1,7 @@
 """One simulation API for linear and nonlinear systems, equilibria, linearisation and the studies' input scenarios.
 
 :func:`simulate` takes a python-control ``StateSpace`` (exact zero-order hold, below) or any
-``NonlinearIOSystem`` (the project's :func:`model.subsystems.nonlinear_battery`, a composition
+``NonlinearIOSystem`` (the project's :func:`model.core.subsystems.nonlinear_battery`, a composition
 with one, or a system a user builds with ``ct.nlsys``), and returns the same :class:`Simulation`
 with named signals.  :func:`linearize` turns a nonlinear system into the ``StateSpace`` that the
 analysis functions (:func:`model.modes`, :func:`model.frequency_response`, :func:`model.bandwidth`,
@@ -186,7 +186,7 @@ def simulate(sys, t: np.ndarray, u: np.ndarray, x0: np.ndarray, meta: dict | Non
     # Propagate the deviation s = x - x0: s[k+1] = Ad s[k] + Phi1 (A x0 + B u[k]), since
     # Ad - I = Phi1 A and Bd = Phi1 B.  A state that moves little relative to its size (SOC near 1,
     # Vc near Voc) keeps its full precision, and an equilibrium start (A x0 + B u = 0 up to
-    # rounding) injects no drift.  Each run is one blocked matrix product (:func:`model.zoh.run_blocks`)
+    # rounding) injects no drift.  Each run is one blocked matrix product (:func:`model.core.zoh.run_blocks`)
     # that writes the states and the outputs that are not states, side by side, once.
     p0 = _state_prefix(C, D)             # outputs[:p0] are the states[:p0] themselves
     Cq, Dq = C[p0:], D[p0:]

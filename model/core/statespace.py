@@ -1,4 +1,4 @@
-"""The paper's state-space models, each the composition of the subsystems of :mod:`model.subsystems`.
+"""The paper's state-space models, each the composition of the subsystems of :mod:`model.core.subsystems`.
 
 State ``x = [Vc, ia, wm, SOC]`` (V, A, rad/s, 1), input ``u = [Voc, T_load]`` (V, N m).
 
@@ -76,13 +76,13 @@ def _copy(sys: System, name: str | None = None, **info) -> System:
 
 
 def unified(p: Parameters, formulation: str = "paper", extended: bool = False) -> System:
-    """The unified 4th-order model: :func:`model.subsystems.battery` and :func:`model.subsystems.drivetrain`
-    joined by ``Va = Vterm`` and ``iL = ia`` (:func:`model.compose.compose`).
+    """The unified 4th-order model: :func:`model.core.subsystems.battery` and :func:`model.core.subsystems.drivetrain`
+    joined by ``Va = Vterm`` and ``iL = ia`` (:func:`model.core.compose.compose`).
 
     States ``STATES``, inputs ``INPUTS``.  Outputs are the four states (``C = I``, ``D = 0``, as in
     the paper); with ``extended=True`` also ``Vterm`` [V] and the electromagnetic torque
     ``Te = Kt ia`` [N m].  Battery and mechanical *power* are products of signals, not linear
-    outputs: see :mod:`model.energy`, which reads the subsystems' declarations (``sys.physics``).
+    outputs: see :mod:`model.analysis.energy`, which reads the subsystems' declarations (``sys.physics``).
     """
     return _copy(_unified(p, formulation, bool(extended)), formulation=formulation)
 
@@ -111,7 +111,7 @@ def _drivetrain_only(p: Parameters, include_Rs: bool) -> System:
 
 def drivetrain_only(p: Parameters, include_Rs: bool = False) -> System:
     """The two-state drivetrain of Section 4.3.1 fed by an ideal voltage source: the same
-    :func:`model.subsystems.drivetrain` as in :func:`unified`, joined to :func:`model.subsystems.source`.
+    :func:`model.core.subsystems.drivetrain` as in :func:`unified`, joined to :func:`model.core.subsystems.source`.
 
     States ``[ia, wm]``; inputs ``[Voc, T_load]``: with an ideal source the motor voltage ``Va``
     equals ``Voc``, so the input carries the unified model's name and channels compare directly.
@@ -124,7 +124,7 @@ def drivetrain_only(p: Parameters, include_Rs: bool = False) -> System:
 
 def battery_only(p: Parameters, formulation: str = "paper") -> System:
     """Thevenin battery with SOC (Section 4.3.2) driven by a load current ``iL`` [A]:
-    :func:`model.subsystems.battery` on its own (named ``battery_<formulation>``).
+    :func:`model.core.subsystems.battery` on its own (named ``battery_<formulation>``).
 
     States ``[Vc, SOC]``, inputs ``[Voc, iL]``, outputs ``[Vc, SOC, Vterm]``.
     """

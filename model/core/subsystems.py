@@ -1,12 +1,12 @@
 """The physical subsystems, each owning its equations once, as python-control systems with named signals.
 
-Every factory returns a :class:`model.system.System` (around a ``StateSpace`` for the linear parts,
+Every factory returns a :class:`model.core.system.System` (around a ``StateSpace`` for the linear parts,
 a ``NonlinearIOSystem`` for :func:`nonlinear_battery` and :func:`vehicle_drivetrain`) whose ``physics``
-(:class:`model.physics.Physics`) declares its power flows and stored energies in its own signal
-names.  :func:`model.compose.compose` joins them by signal name; :func:`model.statespace.unified`
+(:class:`model.core.physics.Physics`) declares its power flows and stored energies in its own signal
+names.  :func:`model.core.compose.compose` joins them by signal name; :func:`model.core.statespace.unified`
 is ``battery`` + ``drivetrain`` with ``Va = Vterm`` and ``iL = ia``.
 
-Signals and units (SI, defined once here and in :data:`model.statespace.SIGNAL_UNITS`):
+Signals and units (SI, defined once here and in :data:`model.core.statespace.SIGNAL_UNITS`):
 
 battery (Thevenin: ``Voc`` behind ``Rs`` and one ``Rth || Cth`` pair, SOC over ``Qnom``)
     inputs   ``Voc`` [V] open-circuit voltage, ``iL`` [A] load current (positive discharging)
@@ -99,7 +99,7 @@ def battery_rc_matrices(Rs, R, C, Qnom, formulation: str = "thevenin") -> tuple[
 
     ``"paper"`` (Fig. 3, ``n = 1``: ``v_1 = Vc`` the node voltage of the capacitor to ground, fed from
     ``Voc`` through ``R_1``): ``C_1 dVc/dt = (Voc - Vc)/R_1 - iL``, ``Vterm = Vc - Rs iL``.
-    :func:`battery_matrices` is the one-pair case; :mod:`model.cell` simulates and fits ``n`` pairs.
+    :func:`battery_matrices` is the one-pair case; :mod:`model.identification.cell` simulates and fits ``n`` pairs.
     """
     check_formulation(formulation)
     n = len(R)
@@ -153,7 +153,7 @@ def drivetrain_matrices(d) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
 def drivetrain(p: Parameters) -> System:
     """The DC-equivalent PMSM drivetrain (paper Section 4.3.1) fed by its armature voltage ``Va``.
 
-    Warns (:class:`model.parameters.ParameterWarning`) when ``Kt != Kv``: the model then creates or
+    Warns (:class:`model.core.parameters.ParameterWarning`) when ``Kt != Kv``: the model then creates or
     destroys energy (:meth:`model.Parameters.physical_warnings`).
     """
     d = p.drivetrain
@@ -202,7 +202,7 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
     ``ocv`` a function of SOC returning volts: the open-circuit voltage is ``ocv(SOC)``; the system
     then has the single input ``iL`` and the extra output ``OCV`` [V].  ``ocv`` should accept
     complex arguments (plain arithmetic or numpy ufuncs do) for the exact complex-step
-    linearisation of :func:`model.simulate.linearize`; otherwise central differences are used.
+    linearisation of :func:`model.core.simulate.linearize`; otherwise central differences are used.
     """
     check_formulation(formulation)
     b = p.battery
@@ -252,7 +252,7 @@ def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> Sys
 
     ``grade_input=True``: a third input ``grade`` [1] (rise over run, + uphill) replaces the
     vehicle's constant ``grade`` in the road load (a road whose grade changes along a drive cycle:
-    :func:`model.plant.closed_loop`); the default is the two-input system above, unchanged.
+    :func:`model.vehicle.plant.closed_loop`); the default is the two-input system above, unchanged.
     """
     d = p.drivetrain
     J = float(vehicle.Jeq)

@@ -9,13 +9,13 @@ would drop those silently).
 A :class:`System` carries
 
 - ``ct``: the python-control ``StateSpace`` (linear) or ``NonlinearIOSystem``;
-- ``physics``: its power flows and stored energies (:class:`model.physics.Physics`) in signal names;
+- ``physics``: its power flows and stored energies (:class:`model.core.physics.Physics`) in signal names;
 - ``signals``: every signal it can report: a single subsystem's own inputs, outputs and states; a
   composed system's every part signal, qualified (``battery.iL``);
 - ``signal_rows`` (linear: ``signal = row @ [x; u]``, exact) or ``signal_fn(t, x, u)``
   (nonlinear: all :attr:`signals` at once, as one vector in that order);
 - ``feedthrough``: for each output, the inputs it reads directly (``None``: every input).  A
-  declaration a nonlinear part makes so that :func:`model.compose.compose` can order the
+  declaration a nonlinear part makes so that :func:`model.core.compose.compose` can order the
   evaluation of a loop once; an output that reads no input (``frozenset()``) breaks an algebraic
   loop.  Linear parts derive it from ``D``.  An output named like one of the system's states *is*
   that state (a convention every factory keeps: ``tests/test_system.py`` checks them all);
@@ -55,7 +55,7 @@ class System:
     parts: tuple[str, ...] = ()
     info: Mapping[str, Any] = field(default_factory=dict)
     #: nonlinear: the raw update and output functions ``(t, x, u) -> array`` (no ``params``): what
-    #: :func:`model.compose.compose` calls, without python-control's per-call argument handling
+    #: :func:`model.core.compose.compose` calls, without python-control's per-call argument handling
     f: Callable | None = None
     h: Callable | None = None
 

@@ -19,7 +19,7 @@ plain float64 (``np.float64`` for ``np.longdouble`` in this code), the 1e6-step 
 * Double-double arithmetic in float64 alone everywhere else: where ``np.longdouble`` is plain
   float64 (Windows, macOS arm64) or software binary128 (aarch64 Linux: precise, but each
   operation a library call), or when forced by the environment variable ``EV_FLOAT64_ONLY=1`` or
-  ``model.zoh.FLOAT64_ONLY = True`` (the setting, when not ``None``, wins over the variable; both
+  ``model.core.zoh.FLOAT64_ONLY = True`` (the setting, when not ``None``, wins over the variable; both
   are read at every call).  :func:`extended_precision` says which one a call uses.
 
 Double-double (Dekker 1971; Knuth's TwoSum): a value is an unevaluated sum ``hi + lo`` of two
@@ -55,7 +55,7 @@ the exact exponential more closely than the rounded ``Ad`` does, but it is anoth
 the ``np.longdouble`` path's, so the two could not be checked against each other to rounding
 level, and the default output would move).
 
-:func:`running_sum` is the running sum :mod:`model.energy` integrates power and charge with, under
+:func:`running_sum` is the running sum :mod:`model.analysis.energy` integrates power and charge with, under
 the same switch: ``np.cumsum`` in ``np.longdouble``, or float64 ``np.cumsum`` plus the running sum
 of the exactly computed rounding errors of its additions (TwoSum; they telescope, so it holds
 however ``np.cumsum`` associates): within an ulp of the exact sum plus ``N eps^2`` of the sum of

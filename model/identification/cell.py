@@ -1,8 +1,8 @@
 """An n-RC equivalent-circuit cell driven by its current: simulated exactly under zero-order hold, and fitted.
 
 The cell is the series Thevenin battery with ``n`` RC pairs of
-:func:`model.subsystems.battery_rc_matrices` (``"thevenin"`` formulation; its one-pair case is
-:func:`model.subsystems.battery`), built from those matrices, with the open-circuit voltage a
+:func:`model.core.subsystems.battery_rc_matrices` (``"thevenin"`` formulation; its one-pair case is
+:func:`model.core.subsystems.battery`), built from those matrices, with the open-circuit voltage a
 function of SOC (SI units: V, A, Ohm, F, s, C)::
 
     C_j dv_j/dt = i - v_j / R_j              j = 1 .. n   (v_j: voltage across pair j)
@@ -10,7 +10,7 @@ function of SOC (SI units: V, A, Ohm, F, s, C)::
     Vterm       = OCV(SOC) - sum_j v_j - Rs i
 
 With ``n = 1`` (``R_1 = Rth``, ``C_1 = Cth``, ``v_1 = Vc``) these are the equations of
-:func:`model.subsystems.battery` / :func:`model.subsystems.nonlinear_battery`.
+:func:`model.core.subsystems.battery` / :func:`model.core.subsystems.nonlinear_battery`.
 
 **Exact zero-order hold.**  The pairs' block of ``A`` is diagonal, ``lambda_j = A[j, j] = -1/(R_j C_j)``,
 with ``g_j = B[j, iL] = 1/C_j`` and ``k = B[SOC, iL] = -1/Qnom``.  With ``i = i_k`` on
@@ -27,7 +27,7 @@ right-hand limit, with ``i_k`` already applied: the convention of :func:`model.s
 last sample's output uses ``i[-1]`` (the current from then on).
 
 **Fit** (:func:`fit_cell`): the terminal-voltage residual ``Vterm_model - V_measured`` [V],
-unweighted, minimised by :func:`model.identify.fit` over the OCV coefficients, ``Rs``,
+unweighted, minimised by :func:`model.identification.identify.fit` over the OCV coefficients, ``Rs``,
 ``R_1, C_1, ..., R_n, C_n``.  The OCV is a polynomial in ``SOC - SOC0`` (:data:`OCV_MODELS`):
 ``affine`` (default) ``E0 + E1 (SOC - SOC0)``, or ``quadratic`` with a further ``E2 (SOC - SOC0)^2``.
 All parameters but ``E2`` are log-scaled (positive: an OCV that rises with SOC); ``E2`` may take
@@ -43,7 +43,7 @@ Starts: ``E0`` the first measured voltage, ``E1`` 1 V per unit SOC, ``E2`` 0, ``
 with a new slow pair of small resistance, and the better of the two starts is kept.  Pairs are
 reported in increasing time constant.  Search bounds :data:`BOUNDS` (wide: resistances 1 uOhm to
 1 Ohm, capacitances 0.01 F to 1e8 F); a parameter that ends at one is flagged by
-:func:`model.identify.fit` as not identifiable ("at a bound").
+:func:`model.identification.identify.fit` as not identifiable ("at a bound").
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ def polynomial_ocv(coefs, soc0: float) -> Callable[[np.ndarray], np.ndarray]:
 
 @dataclass(frozen=True)
 class CellFit:
-    """:func:`fit_cell`'s result: the :class:`model.identify.Fit` (parameters in :func:`parameter_names`
+    """:func:`fit_cell`'s result: the :class:`model.identification.identify.Fit` (parameters in :func:`parameter_names`
     order, pairs in increasing time constant), the setting it was fitted in, and its response."""
 
     n: int
@@ -226,7 +226,7 @@ def fit_cell(t, i, V, n: int, Qnom: float, soc0: float, *, ocv: str = "affine", 
     """Fit the n-RC cell with a polynomial OCV (``ocv``: :data:`OCV_MODELS`, default affine) to the terminal
     voltage ``V`` [V] under the current ``i`` (module docstring: residual, parametrisation, starts).
     ``start``: a fit with ``n - 1`` pairs and the same ``ocv`` to start from as well.  Keywords go to
-    :func:`model.identify.fit` (and on to ``least_squares``)."""
+    :func:`model.identification.identify.fit` (and on to ``least_squares``)."""
     t, i, V = (np.asarray(x, float).reshape(-1) for x in (t, i, V))
     if not (t.size == i.size == V.size):
         raise ValueError(f"t, i, V: equal lengths (got {t.size}, {i.size}, {V.size})")
@@ -269,7 +269,7 @@ def fit_cell(t, i, V, n: int, Qnom: float, soc0: float, *, ocv: str = "affine", 
 
 def _permute(f: Fit, perm: np.ndarray) -> Fit:
     """The same fit with the pair parameters' values moved to the pair order ``perm`` (names stay): every
-    per-parameter field of the :class:`model.identify.Fit` (a field left out would keep its default)."""
+    per-parameter field of the :class:`model.identification.identify.Fit` (a field left out would keep its default)."""
     import dataclasses
 
     take = lambda a: np.asarray(a)[perm] if np.size(a) == perm.size else a

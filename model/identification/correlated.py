@@ -1,7 +1,7 @@
 """Least-squares intervals when the residuals are correlated in time: the sandwich covariance with the
 residuals' own autocorrelation.
 
-:func:`model.identify.fit` computes its intervals as if the residuals were white: ``C_z = s^2 (J^T J)^-1``.
+:func:`model.identification.identify.fit` computes its intervals as if the residuals were white: ``C_z = s^2 (J^T J)^-1``.
 When the residuals ``r_k`` are a stationary sequence correlated over samples (model error of an equivalent
 circuit fitted to a physics-based cell, a drifting sensor), the covariance of the least-squares estimate is the
 sandwich
@@ -167,14 +167,14 @@ class CorrelatedIntervals:
 
 
 def correlated_intervals(f: Fit, c: float = WINDOW_C) -> CorrelatedIntervals:
-    """The sandwich intervals (module docstring) of a :class:`model.identify.Fit` at its ``level``, from the
+    """The sandwich intervals (module docstring) of a :class:`model.identification.identify.Fit` at its ``level``, from the
     Jacobian and residuals it carries.  Parameters the fit found not identifiable get NaN (they are left out
     of the sandwich, as their directions are of the white covariance)."""
     J, r = np.asarray(f.jacobian, float), np.asarray(f.residuals, float)
     n = len(f.names)
     if J.shape != (r.size, n) or len(f.log_scale) != n:
         raise ValueError(f"fit: carries no Jacobian / log_scale of shape ({r.size}, {n}) (got {J.shape}); "
-                         "it must come from model.identify.fit")
+                         "it must come from model.identification.identify.fit")
     ok = np.asarray(f.identifiable, bool)
     logs = np.asarray(f.log_scale, bool)
     theta = np.asarray(f.estimate, float)

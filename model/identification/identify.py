@@ -65,11 +65,11 @@ Method (judgement calls, also in docs/identification.md)
      half-width widened to ~8 %.)  A ratio above ``linearity_tol`` is always flagged.
 
 These rules are local (one minimum and its neighbourhood): two separate minima of equal depth are not detected
-here; :func:`model.powertrain_fit.compare_starts` (``fit_powertrain(starts=N)``) is the multi-start check.
+here; :func:`model.identification.powertrain_fit.compare_starts` (``fit_powertrain(starts=N)``) is the multi-start check.
 
-The powertrain layer (:mod:`model.powertrain_fit`: ``fit_powertrain``, ``predict``, ``initial_state``; also
-reachable as ``model.identify.<name>``) turns the unified model
-into such a residual function: ``model.unified`` simulated by ``model.simulate`` (exact zero-order hold of the
+The powertrain layer (:mod:`model.identification.powertrain_fit`: ``fit_powertrain``, ``predict``, ``initial_state``; also
+reachable as ``model.identification.identify.<name>``) turns the unified model
+into such a residual function: ``model.unified`` simulated by ``model.core.simulate`` (exact zero-order hold of the
 logged inputs), each signal divided by its noise level, physical parameters searched within
 ``SEARCH_DECADES`` = 3 decades either side of the start (a parameter that ends at that bound is reported as
 such), a trial point where the model cannot be evaluated (no equilibrium) answered with a large residual

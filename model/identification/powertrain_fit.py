@@ -1,11 +1,11 @@
-"""The unified powertrain model as a residual function for :func:`model.identify.fit`.
+"""The unified powertrain model as a residual function for :func:`model.identification.identify.fit`.
 
 :func:`fit_powertrain` estimates the unified model's parameters (:data:`PARAMETERS`) and nuisance
 parameters (:data:`NUISANCE`: the initial SOC, and with ``initial="free"`` the initial states) from
 measured signals (:data:`SIGNALS`) under logged inputs ``Voc`` and ``T_load``; :func:`predict` simulates
 the signals for a parameter set; :func:`initial_state` the start.  Used by :mod:`studies.identify` (the
 command line) and :mod:`studies.identification` (the study); the method is in ``docs/identification.md``.
-Its names are also reachable as ``model.identify.<name>``.
+Its names are also reachable as ``model.identification.identify.<name>``.
 """
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ class Fit:
     #: rule 4: actual / predicted rise of the sum of squares at the worse interval end (NaN: not checked)
     linearity: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: the central-difference Jacobian at the estimate in the search coordinates (``ln theta`` where
-    #: ``log_scale``), residuals x parameters (model.correlated builds its sandwich intervals from it)
+    #: ``log_scale``), residuals x parameters (model.identification.correlated builds its sandwich intervals from it)
     jacobian: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
     #: per parameter: searched as ``ln theta`` (True) or linearly
     log_scale: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))

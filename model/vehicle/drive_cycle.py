@@ -1,10 +1,10 @@
-"""A vehicle on a drive cycle: the closed loop of :mod:`model.plant` through :func:`model.simulate`, and its metrics.
+"""A vehicle on a drive cycle: the closed loop of :mod:`model.vehicle.plant` through :func:`model.simulate`, and its metrics.
 
 :func:`setup` turns a vehicle file's contents (``config/vehicles/*.yaml``, read by the caller) and a
 cell OCV curve into the parameter set, the pack OCV curve, the driver's limits and the closed
 loop.  :func:`run` simulates a speed trace: the input ``a_ref`` is the slope of each sample
 interval (the reference is the trace linear between samples, the integration broken at every
-sample, :func:`model.plant.cycle_inputs`), output on a grid ``dt_out`` (default 0.1 s) inside
+sample, :func:`model.vehicle.plant.cycle_inputs`), output on a grid ``dt_out`` (default 0.1 s) inside
 the intervals.  :func:`metrics` computes the table row; :func:`energy_balance` the balance of
 the whole loop from the sampled signals (trapezoid rule).
 
@@ -56,7 +56,7 @@ class Setup:
 
 def plant_parts(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None):
     """``(p, vehicle, pack ocv, limits)`` for the vehicle file ``doc``, as :func:`setup` uses them
-    (no closed loop built: :mod:`model.linear_validity` composes its own plant from the same parts)."""
+    (no closed loop built: :mod:`model.vehicle.linear_validity` composes its own plant from the same parts)."""
     veh = Vehicle.from_mapping(doc["vehicle"])
     pack, m = doc["pack"], doc["motor"]
     V = float(pack["V_nominal"])
@@ -87,7 +87,7 @@ def setup(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None, 
 
 def graded_system(s: Setup, t_cycle, grade_cycle):
     """``s``'s closed loop on a road whose grade [1] is ``grade_cycle`` at the samples ``t_cycle``
-    [s], linear between them like the speed (:class:`model.plant.CycleGrade`)."""
+    [s], linear between them like the speed (:class:`model.vehicle.plant.CycleGrade`)."""
     return closed_loop(s.p, s.vehicle, s.ocv, s.limits, s.formulation, grade=CycleGrade(t_cycle, grade_cycle))
 
 
@@ -97,7 +97,7 @@ def run(s: Setup, t_cycle, v_cycle, dt_out: float | None = DT_OUT, rtol: float =
 
     ``grade``: ``None`` (the vehicle's constant grade: ``s.system``) or the road grade [1] at the
     samples (:func:`graded_system`; the simulation then has an output ``grade``).  ``x0``: another
-    start state (:data:`model.plant.CLOSED_LOOP_STATES`)."""
+    start state (:data:`model.vehicle.plant.CLOSED_LOOP_STATES`)."""
     t, u = cycle_inputs(t_cycle, v_cycle, dt_out)
     if x0 is None:
         x0 = np.zeros(7)

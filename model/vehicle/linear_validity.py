@@ -1,13 +1,13 @@
 """The nonlinear vehicle plant in the paper's topology, its linearisation, and where the linear model holds (issue 12).
 
 The plant (:func:`vehicle_plant`) is the paper's Fig. 3 with its two parts made nonlinear:
-:func:`model.subsystems.nonlinear_battery` (``Voc = ocv(SOC)``, a pack OCV curve) and
-:func:`model.subsystems.vehicle_drivetrain` (the vehicle's road load: drag quadratic in speed,
+:func:`model.core.subsystems.nonlinear_battery` (``Voc = ocv(SOC)``, a pack OCV curve) and
+:func:`model.core.subsystems.vehicle_drivetrain` (the vehicle's road load: drag quadratic in speed,
 rolling resistance, grade, transmission efficiency), joined as the paper joins them:
 ``Va = Vterm``, ``iL = ia`` (no inverter).  States ``[Vc, ia, wm, SOC]`` (the paper's), input
 ``T_load`` [N m] (a torque at the shaft beyond the road load) and, with ``ocv=None``, ``Voc`` [V]
 first; outputs ``Vc, ia, wm, SOC, Vterm, Te`` (SI units: V, A, rad/s, 1, V, N m).  The road load is
-the drive cycles' (:class:`model.plant.SmoothedRoad`, :data:`V_EPS`): the vehicle's, with the
+the drive cycles' (:class:`model.vehicle.plant.SmoothedRoad`, :data:`V_EPS`): the vehicle's, with the
 rolling resistance's sign smoothed through a standstill.
 
 Operating points (:func:`operating_point`).  With ``Va = Vterm`` the speed is set by the battery
@@ -88,7 +88,7 @@ __all__ = ["vehicle_plant", "holding_voltage", "scaled_curve", "lumped", "operat
 OUTPUTS = ["Vc", "ia", "wm", "SOC", "Vterm", "Te"]
 #: the signals whose errors :func:`compare` reports
 SIGNALS = ("ia", "wm", "Vterm", "SOC", "Vc")
-#: the rolling-resistance smoothing speed [m/s] of the road load (:class:`model.plant.SmoothedRoad`)
+#: the rolling-resistance smoothing speed [m/s] of the road load (:class:`model.vehicle.plant.SmoothedRoad`)
 V_EPS = 0.02
 #: the nonlinear integrator (:func:`model.simulate`'s ``method``) and its tolerance (relative and
 #: absolute, on the deviation from the start): LSODA, stiff where the plant is (BDF) and Adams where
@@ -104,9 +104,9 @@ def _road(vehicle, v_eps):
 def vehicle_plant(p: Parameters, vehicle: Vehicle, ocv=None, formulation: str = "paper",
                   v_eps: float | None = V_EPS) -> System:
     """The plant of the module docstring, composed by :func:`model.compose` in the unified model's
-    wiring: :func:`model.subsystems.nonlinear_battery` and :func:`model.subsystems.vehicle_drivetrain`
+    wiring: :func:`model.core.subsystems.nonlinear_battery` and :func:`model.core.subsystems.vehicle_drivetrain`
     with ``Va = Vterm`` and ``iL = ia``.  ``ocv``: ``None`` (input ``Voc``) or a curve
-    (:class:`model.OCVCurve`).  ``v_eps``: the road load of :class:`model.plant.SmoothedRoad` (the
+    (:class:`model.OCVCurve`).  ``v_eps``: the road load of :class:`model.vehicle.plant.SmoothedRoad` (the
     drive cycles' plant: the rolling resistance's sign is ``tanh(v / v_eps)``, identical to the
     step in floating point above ~0.4 m/s, and smooth through a standstill); ``None``: the
     :class:`model.vehicle.Vehicle`'s own step (same numbers above standstill, 2x slower per call)."""

@@ -1,7 +1,7 @@
 """The closed-loop vehicle: battery + inverter + driver + vehicle drivetrain, for drive cycles (issue 12).
 
 Subsystems (each a python-control ``NonlinearIOSystem`` with named signals and a ``physics``
-declaration, like :mod:`model.subsystems`):
+declaration, like :mod:`model.core.subsystems`):
 
 inverter (lossless, averaged; no states)
     inputs  ``duty_cmd`` [1], ``Vdc`` [V] DC-link (battery terminal) voltage, ``ia`` [A] motor current
@@ -44,7 +44,7 @@ driver (a speed-following driver and the motor's current controller; states ``v_
     (a double real closed-loop pole at ``-wc_w/2`` for the fast-current approximation) with
     ``wc_w = wc_i / speed_separation`` (default 50: 10 rad/s).  Tracking times ``Tt = 1/wc``.
 
-Vehicle: :func:`model.subsystems.vehicle_drivetrain` on a :class:`SmoothedRoad` vehicle: the
+Vehicle: :func:`model.core.subsystems.vehicle_drivetrain` on a :class:`SmoothedRoad` vehicle: the
 rolling resistance's sign at rest is ``tanh(v / v_eps)`` (``v_eps`` = 0.02 m/s) instead of a
 jump, so a vehicle held at rest by the driver is an equilibrium and the stiff integrator does not
 chatter across ``v = 0``; above 0.06 m/s it differs from the step by less than 2.5e-5 relative.

@@ -136,8 +136,8 @@ def kmh(speed_km_h: float) -> float:
 
 
 def _checked(section: str, cls, mapping: Any) -> dict[str, Any]:
-    """The values of ``mapping`` checked against the fields' rules (``model.parameters`` rules plus
-    ``EFFICIENCY`` and ``WHOLE_POSITIVE``), keys checked by ``model.parameters``."""
+    """The values of ``mapping`` checked against the fields' rules (``model.core.parameters`` rules plus
+    ``EFFICIENCY`` and ``WHOLE_POSITIVE``), keys checked by ``model.core.parameters``."""
     rules = section_rules(cls)
     check_keys(section, mapping, rules)
     out: dict[str, Any] = {}
