@@ -84,7 +84,7 @@ studies:
     t_step_s: 0.1
     horizon_s: 2.0
     dt_s: 0.001
-    current_bandwidth_factor: 10.0 # wc_i = factor * Ra/La (model.vehicle.plant.tuning)
+    current_bandwidth_factor: 10.0 # wc_i = factor * Ra/La (model.control.blocks.tuning)
     speed_separation: 50.0         # wc_w = wc_i / separation
     dc_filter_tau_s: 0.0002        # DC-link voltage sensor filter of the "measured" duty rule
     lqr: {ia_max_A: 100.0, wm_max_rad_s: 1.0, xi_max_rad: 0.1, Va_max_V: 50.0}   # Bryson's rule

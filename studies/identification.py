@@ -1,7 +1,7 @@
 """Parameter identification from synthetic measurements (beyond the paper, issue 13).
 
 Known parameters (the config's: the paper's set) drive the unified model through a designed load-torque
-excitation; the signals get sensor noise; :func:`model.identification.identify.fit_powertrain` (the method of
+excitation; the signals get sensor noise; :func:`model.identification.powertrain_fit.fit_powertrain` (the method of
 ``python -m studies.identify``) estimates the parameters back from a start ``start_factor`` away from the
 truth (alternately times and divided by it); the table compares the estimates and their intervals with the
 truth.
@@ -50,7 +50,7 @@ measurement file in the CLI's input format (its provenance: this docstring and t
 ``--config`` giving the same start reproduces the ``full`` rows.  ``figures/identification.png``:
 measured against fitted signals of the ``full`` case, the whole record and a 2 s zoom.
 
-Model functions: :func:`model.identification.identify.predict`, :func:`model.identification.identify.fit_powertrain`, :func:`model.core.simulate`.
+Model functions: :func:`model.identification.powertrain_fit.predict`, :func:`model.identification.powertrain_fit.fit_powertrain`, :func:`model.core.simulate`.
 """
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ def excitation(s: dict, Voc: float, rng: np.random.Generator) -> tuple[np.ndarra
 
 def synthesize(p: model.Parameters, s: dict, seed: int | None = None):
     """The measurement frame (CLI columns, noisy and rounded) and the noise-free signals
-    (``{signal: array}``: the states and the measured outputs, :func:`model.identification.identify.predict` from
+    (``{signal: array}``: the states and the measured outputs, :func:`model.identification.powertrain_fit.predict` from
     the equilibrium at the first inputs)."""
     rng = np.random.default_rng(s["seed"] if seed is None else seed)
     t, Voc, T = excitation(s, p.battery.Voc, rng)
@@ -216,7 +216,7 @@ def fit_case(p: model.Parameters, s: dict, data: pd.DataFrame, sim, case) -> tup
 
 
 def _nuisance_start(pf, p_start, d, s):
-    """The start of each nuisance parameter, as :func:`model.identification.identify.fit_powertrain` chose it."""
+    """The start of each nuisance parameter, as :func:`model.identification.powertrain_fit.fit_powertrain` chose it."""
     out = []
     xeq = ident.initial_state(p_start, [d["Voc_V"].iloc[0], d["T_load_Nm"].iloc[0]], s["formulation"])
     for n in pf.fit.names:

@@ -166,7 +166,7 @@ def read_measurements(path) -> tuple[pd.DataFrame, list[str]]:
 
 
 def parse_params(text: str | None, signals) -> tuple[str, ...]:
-    """``--params Rs,Rth,...`` (None: :func:`model.identification.identify.default_parameters` for the measured signals)."""
+    """``--params Rs,Rth,...`` (None: :func:`model.identification.powertrain_fit.default_parameters` for the measured signals)."""
     if text is None:
         return ident.default_parameters(signals)
     names = [n.strip() for n in text.split(",") if n.strip()]
@@ -208,7 +208,7 @@ def parse_sigma(text: str | None, columns) -> dict | None:
 
 def estimate(df: pd.DataFrame, p0, params=None, *, formulation: str = "paper", initial: str = "equilibrium",
              sigma: dict | None = None, level: float = 0.95, starts: int = DEFAULT_STARTS) -> ident.PowertrainFit:
-    """:func:`model.identification.identify.fit_powertrain` on a frame of :func:`read_measurements`."""
+    """:func:`model.identification.powertrain_fit.fit_powertrain` on a frame of :func:`read_measurements`."""
     measured = {s: df[c].to_numpy() for s, c in MEASURED.items() if c in df}
     params = ident.default_parameters(measured) if params is None else tuple(params)
     n_unknown = len(params) + ("SOC" in measured) + 3 * (initial == "free")

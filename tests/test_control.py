@@ -79,7 +79,7 @@ def test_operating_point_is_a_steady_state_of_the_unified_plant():
 def test_pi_gains_on_the_drivetrain_only_model_are_the_plant_tuning_rule():
     d = P.drivetrain
     g = _design("pi", "drivetrain_only", "nominal").gains
-    base = model.vehicle.plant.tuning(d.La, d.Ra, d.Jeq)
+    base = model.control.blocks.tuning(d.La, d.Ra, d.Jeq)
     assert g["Kp_i"] == pytest.approx(d.La * base["wc_i"], rel=1e-13)
     assert g["Ki_i"] == pytest.approx(d.Ra * base["wc_i"], rel=1e-13)
     assert g["Kff"] == pytest.approx(d.Kv, rel=1e-13)

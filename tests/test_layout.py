@@ -34,8 +34,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-#: The packages the layout rules hold for ("model" joins when model/ is split into layers).
-PACKAGES = ("studies",)
+#: The packages the layout rules hold for.
+PACKAGES = ("model", "studies")
+#: The layers of ``model/``, lowest first: a module may import its own layer and the ones below, never one
+#: above (nor a sibling of the same rank: control and identification are independent applications).
+MODEL_LAYERS = {"model.core": 0, "model.analysis": 1, "model.control": 2, "model.identification": 2,
+                "model.vehicle": 3}
 MAX_LINES = 400
 
 
@@ -266,6 +270,39 @@ def test_no_module_over_the_line_limit(package):
 def test_no_private_name_imported_across_modules(package):
     found = private_imports(ROOT, package)
     assert not found, "private names imported across modules:\n" + "\n".join(found)
+
+
+def layer_violations(root: Path, layers: dict[str, int]) -> list[str]:
+    """``importer -> imported`` edges of the graph that go up the layer order or sideways between two
+    layers of the same rank; modules outside every layer (the package ``__init__``) are not ranked."""
+    def layer(m):
+        return next((k for k in layers if m == k or m.startswith(k + ".")), None)
+
+    out = []
+    for a, targets in graph(root).items():
+        la = layer(a)
+        for b in targets:
+            lb = layer(b)
+            if la and lb and la != lb and layers[lb] >= layers[la]:
+                out.append(f"{a} ({la}) imports {b} ({lb})")
+    return sorted(out)
+
+
+def test_model_layers_import_only_downwards():
+    found = layer_violations(ROOT, MODEL_LAYERS)
+    assert not found, "imports against the layer order of model/:\n" + "\n".join(found)
+    # every module of model/ but the package's own __init__ sits in a layer
+    loose = [m for m in modules(ROOT, ("model",)) if m != "model" and not any(m == k or m.startswith(k + ".")
+                                                                             for k in MODEL_LAYERS)]
+    assert not loose, f"modules of model/ outside its layers: {loose}"
+
+
+def test_the_layer_rule_can_fail(tmp_path):
+    _write(tmp_path, {"pkg/__init__.py": "", "pkg/low/__init__.py": "", "pkg/high/__init__.py": "",
+                      "pkg/low/a.py": "def f():\n    from ..high import b\n", "pkg/high/b.py": "from ..low import a\n"})
+    found = layer_violations(tmp_path, {"pkg.low": 0, "pkg.high": 1})
+    assert "pkg.low.a (pkg.low) imports pkg.high.b (pkg.high)" in found            # inside a function too
+    assert all(f.startswith("pkg.low.a ") for f in found)                          # b imports downwards: allowed
 
 
 # ------------------------------------------------------------------------------ the checker can fail
