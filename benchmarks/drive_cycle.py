@@ -28,8 +28,8 @@ from _common import machine  # noqa: I001  (first: sets the BLAS threads before 
 import numpy as np
 
 import model
-from model import drive_cycle as dc
-from model.plant import cycle_inputs
+from model.vehicle import drive_cycle as dc
+from model.vehicle.plant import cycle_inputs
 from studies import drive_cycles as study
 
 KEYS = ("distance_m", "speed_error_rms_m_s", "speed_error_max_m_s", "battery_current_max_A", "soc_end",
@@ -60,17 +60,20 @@ def _restart_run(st, t_cycle, v_cycle):
 
 
 def in_situ(st, t_cycle, v_cycle, grade) -> tuple[dict[str, tuple[int, float]], float]:
-    """One more run of :func:`model.drive_cycle.run` with the loop's update and output functions
-    timed where they are called (CPU seconds, less the timer's own cost): ``({"rhs": (calls,
-    seconds), "output": ...}, total seconds)``; the output function serves both the outputs on
-    the 0.1 s grid and the power integrands at the stages (:func:`model.drive_cycle.signal_function`)."""
-    sys = st.system if grade is None else dc.graded_system(st, t_cycle, grade)
+    """One more run of :func:`model.vehicle.drive_cycle.run` with the loop's update, output and
+    signal functions timed where they are called (CPU seconds, less the timer's own cost):
+    ``({"rhs": (calls, seconds), "output": ..., "signals": ...}, total seconds)``; the signal
+    function serves the power integrands at the stages (:func:`model.vehicle.drive_cycle.signal_function`)."""
+    import dataclasses
+
+    if grade is not None:
+        raise NotImplementedError("in_situ: level roads only")
     pc = time.process_time
     t0 = pc()
     for _ in range(20000):
         pc()
     tick = (pc() - t0) / 20000
-    acc = {"rhs": [0, 0.0], "output": [0, 0.0]}
+    acc = {"rhs": [0, 0.0], "output": [0, 0.0], "signals": [0, 0.0]}
 
     def timed(fn, key):
         def g(*a):
@@ -81,18 +84,13 @@ def in_situ(st, t_cycle, v_cycle, grade) -> tuple[dict[str, tuple[int, float]], 
             return r
         return g
 
-    upd, out = sys.updfcn, sys.outfcn
-    sys.updfcn, sys.outfcn = timed(upd, "rhs"), timed(out, "output")
-    try:
-        if grade is None:
-            t0 = pc()
-            dc.run(st, t_cycle, v_cycle)
-        else:                                # run builds the graded loop itself: time that one
-            raise NotImplementedError("in_situ: level roads only")
-        total = pc() - t0
-    finally:
-        sys.updfcn, sys.outfcn = upd, out
-    return {k: (n, sec - 2 * n * tick) for k, (n, sec) in acc.items()}, total
+    sys = st.system
+    timed_sys = sys.replace(f=timed(sys.f or sys.dynamics, "rhs"), h=timed(sys.h or sys.output, "output"),
+                            signal_fn=timed(sys.signal_fn, "signals") if sys.signal_fn else None)
+    t0 = pc()
+    dc.run(dataclasses.replace(st, system=timed_sys), t_cycle, v_cycle)
+    total = pc() - t0
+    return {k: (n, sec - 2 * n * tick) for k, (n, sec) in acc.items() if n}, total
 
 
 def main(vehicles=("bolt", "model3"), cycles=("udds", "hwfet"), repeat: int = 1, tight: bool = True,
@@ -146,9 +144,11 @@ def main(vehicles=("bolt", "model3"), cycles=("udds", "hwfet"), repeat: int = 1,
     print(f"target: >= 1000x real time ({tot['cycle'] / 1000:.2f} s of CPU for these runs)")
     ev = tot.get("evals")
     if ev:
-        print(f"\nwhere the CPU goes (a timed run each; the output function serves the 0.1 s outputs and the power "
-              f"integrands at the stages): right-hand side {ev['rhs']:.2f} s, output function {ev['output']:.2f} s, "
-              f"solver and the rest {ev['total'] - ev['rhs'] - ev['output']:.2f} s of {ev['total']:.2f} s")
+        spent = sum(v for k, v in ev.items() if k != "total")
+        print(f"\nwhere the CPU goes (a timed run each: the update function, the output function on the 0.1 s grid, "
+              f"the signal vector for the power integrands at the stages): "
+              + ", ".join(f"{k} {v:.2f} s" for k, v in ev.items() if k != "total")
+              + f", solver and the rest {ev['total'] - spent:.2f} s of {ev['total']:.2f} s")
         print("\n".join(split))
     if not tight:
         return

@@ -1,36 +1,39 @@
 """Unified state-space model of an EV powertrain: Thevenin battery + DC-equivalent PMSM drivetrain.
 
 Start here:
-- :mod:`model.parameters`  the parameters, their units and validation (``Parameters.from_mapping``)
-- :mod:`model.subsystems`  each subsystem's equations and energy declarations, once: ``battery``,
+- :mod:`model.core.parameters`  the parameters, their units and validation (``Parameters.from_mapping``)
+- :mod:`model.core.subsystems`  each subsystem's equations and energy declarations, once: ``battery``,
                            ``drivetrain``, ``source``, ``nonlinear_battery``
-- :mod:`model.compose`     joining subsystems by signal name (python-control ``interconnect``)
-- :mod:`model.statespace`  the paper's models as compositions: ``unified``, ``drivetrain_only``, ``battery_only``
-- :mod:`model.modes`       poles, damping, time constants, physical labels; batched sweeps
-                           (``sweep_poles``, ``sweep_modes``; eigenvalue kernels in :mod:`model.eig`)
-- :mod:`model.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
-- :mod:`model.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
-                           linearisation, input scenarios (its exact ZOH kernels: :mod:`model.zoh`)
-- :mod:`model.energy`      power, energy and the energy balance
-- :mod:`model.ocv`         open-circuit-voltage curves Voc(SOC) for the nonlinear battery
-- :mod:`model.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
-- :mod:`model.linear_validity`  the nonlinear vehicle plant in the paper's topology, its linearisation
+- :mod:`model.core.compose`     joining subsystems by signal name (python-control ``interconnect``)
+- :mod:`model.core.statespace`  the paper's models as compositions: ``unified``, ``drivetrain_only``, ``battery_only``
+- :mod:`model.analysis.modes`       poles, damping, time constants, physical labels; batched sweeps
+                           (``sweep_poles``, ``sweep_modes``; eigenvalue kernels in :mod:`model.analysis.eig`)
+- :mod:`model.analysis.frequency`   frequency response, DC gain and bandwidth that survive the SOC integrator
+- :mod:`model.core.simulate`    one simulation API (exact for LTI, stiff integrator for nonlinear), equilibria,
+                           linearisation, input scenarios (its exact ZOH kernels: :mod:`model.core.zoh`)
+- :mod:`model.analysis.energy`      power, energy and the energy balance
+- :mod:`model.core.ocv`         open-circuit-voltage curves Voc(SOC) for the nonlinear battery
+- :mod:`model.analysis.ensemble`    batched analyses over many parameter sets (the Monte Carlo study)
+- :mod:`model.vehicle.linear_validity`  the nonlinear vehicle plant in the paper's topology, its linearisation
                            and the linear model's validity (issue 12)
-- :mod:`model.margins`     gain, phase, delay and vector margins of a loop (closed-loop control)
-- :mod:`model.identify`    least-squares parameter identification: Jacobian intervals, identifiability rule,
-                           (the unified model as a residual function: :mod:`model.powertrain_fit`)
+- :mod:`model.analysis.margins`     gain, phase, delay and vector margins of a loop (closed-loop control)
+- :mod:`model.identification.identify`    least-squares parameter identification: Jacobian intervals, identifiability rule,
+                           (the unified model as a residual function: :mod:`model.identification.powertrain_fit`)
 """
 
-from .parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS, show_value
-from .statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
+from .core.parameters import Battery, Drivetrain, InitialState, ParameterError, ParameterWarning, Parameters, UNITS, show_value
+from .core.statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, battery_only, drivetrain_only,
                          initial_state_vector, node_voltage, unified, unified_matrices)
-from .modes import batched_poles, modes, sweep_modes, sweep_poles
-from .frequency import bandwidth, dc_gain, frequency_response, minimal_channel
-from .simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
-from .compose import compose
-from . import energy, subsystems
-from .subsystems import battery, drivetrain, nonlinear_battery, source
-from .ocv import OCVCurve
+from .analysis.modes import batched_poles, modes
+from .analysis.sweeps import sweep_modes, sweep_poles
+from .analysis.frequency import bandwidth, dc_gain, frequency_response, minimal_channel
+from .core.simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
+from .core.compose import compose
+from .core.system import System, as_system
+from .analysis import energy
+from .core import subsystems
+from .core.subsystems import battery, drivetrain, nonlinear_battery, source
+from .core.ocv import OCVCurve
 
 __version__ = "0.1.0"
 
@@ -41,5 +44,5 @@ __all__ = [
     "frequency_response", "minimal_channel", "Simulation", "equilibrium", "simulate", "step_inputs",
     "time_grid", "energy", "__version__", "linearize", "compose", "subsystems", "battery",
     "drivetrain", "nonlinear_battery", "source", "node_voltage", "sweep_poles", "sweep_modes", "batched_poles",
-    "OCVCurve",
+    "OCVCurve", "System", "as_system",
 ]

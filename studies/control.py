@@ -310,9 +310,11 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
     write_logs(_plain(runs[("saturation", "pi", True)]), p, None, "control_saturation", outputs["mcap_saturation"],
                outputs["rrd_saturation"],
                settings={**s, **logged, "evaluated_on": "unified", "anti_windup": True,
-                         "simulation": "nonlinear closed loop (model.control.fast_closed_loop), Radau"},
+                         "simulation": "nonlinear closed loop (model.control.closed_loop), Radau"},
                config_text=config_text)
 
 
 if __name__ == "__main__":  # python -m studies.control --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

@@ -7,8 +7,8 @@ paper's is used.  ``drivetrain_damping_ratio`` (same on every row of one paramet
 damping ratio of the drivetrain pair's second-order factor, which, unlike the per-pole damping
 ratio (1 for any real pole), shows how far apart two real poles are.  Output: ``tables/pole_migration.csv`` (tidy: one row per pole per value),
 ``figures/pole_migration.png``.  Model functions: :func:`model.sweep_modes` (one batched call per
-swept parameter: poles, participation factors and labels, the same code path as :func:`model.modes`),
-:func:`model.modes.drivetrain_damping_ratio`.
+swept parameter: poles, participation factors and labels, the same code path as :func:`model.analysis.modes`),
+:func:`model.analysis.modes.drivetrain_damping_ratio`.
 """
 
 from __future__ import annotations
@@ -18,11 +18,12 @@ import pandas as pd
 from matplotlib.ticker import FixedLocator, NullFormatter
 
 import model
-from model.modes import drivetrain_damping_ratio
+from model.analysis.modes import drivetrain_damping_ratio
 from studies import registry
 from studies.common import MODE_BLANKS, with_units
 from studies.output import new_figure, save_figure, write_csv
 from studies.output.markdown import md_table
+from studies.settings import ConfigError
 
 
 def report_section(t: dict, ctx: dict) -> list[str]:
@@ -55,10 +56,24 @@ COLUMNS = ["parameter", "unit", "value", "real", "imag", "real_1_s", "imag_rad_s
            "time_constant_s", "mode", "drivetrain_damping_ratio"]
 
 
+def check_parameters(p: model.Parameters, s: dict) -> None:
+    """The rules of ``studies.pole_migration`` that need the parameters (``STUDY.check``): every swept
+    value a valid parameter beside the others of ``p`` (its physical rules), and distinct values."""
+    for key, (symbol, _unit) in SWEEPS.items():
+        values = s[key]
+        for i, v in enumerate(values):
+            try:
+                p.replace(**{symbol: v})
+            except model.ParameterError as e:
+                raise ConfigError(f"studies.pole_migration.{key}[{i}]", v, e.rule) from None
+        if len(set(values)) != len(values):
+            raise ConfigError(f"studies.pole_migration.{key}", values, "values must be distinct")
+
+
 def compute(p: model.Parameters, settings: dict) -> pd.DataFrame:
     """One :func:`model.sweep_modes` call per swept parameter (every other parameter from ``p``): the
     poles and labels of every value at once; the drivetrain pair per value from those rows
-    (:func:`model.modes.drivetrain_damping_ratio` on one set's table: the same rule as for one system)."""
+    (:func:`model.analysis.modes.drivetrain_damping_ratio` on one set's table: the same rule as for one system)."""
     frames = []
     for key, (symbol, unit) in SWEEPS.items():
         values = np.array([float(v) for v in settings[key]])
@@ -196,4 +211,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.pole_migration --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

@@ -1,7 +1,7 @@
 """Study 1, baseline poles (paper Fig. 12): ``tables/poles.csv`` and ``figures/poles.png``.
 
 Model functions behind it: :func:`model.unified`, :func:`model.drivetrain_only`,
-:func:`model.battery_only`, :func:`model.modes`.
+:func:`model.battery_only`, :func:`model.analysis.modes`.
 """
 
 from __future__ import annotations
@@ -103,4 +103,6 @@ def main(config: dict, outputs: dict, config_text: str | None = None) -> None:
 
 
 if __name__ == "__main__":  # python -m studies.poles --help
-    raise SystemExit(registry.cli(STUDY))
+    from studies import cli
+
+    raise SystemExit(cli.main(STUDY))

@@ -4,17 +4,30 @@ Three layers, each naming the key, the value and the rule:
 1. :class:`model.Parameters` (the physical rules of the parameters, with "did you mean");
 2. the JSON schema ``config/schema.yaml`` (types, required and unknown keys, signs), which also
    fills the schema's defaults: the one schema validation of a run;
-3. the cross-field rules below (a step inside its horizon, a grid that increases, a sample
-   budget), which a schema cannot express.
+3. the cross-field rules a schema cannot express (a step inside its horizon, a grid that
+   increases, a sample budget).
+
+Where the rules live: this module is generic.  It holds the rules of no particular study, only
+those of the whole config (every number finite, the results path, the ``vehicle`` section) and
+the rule of any time grid (:func:`check_time_grid`, which a study calls on its own grids).  Each
+study's cross-field rules live in its own module, beside its ``STUDY`` declaration, as
+``check_settings(settings)`` and, for rules that need the parameters, ``check_parameters(p,
+settings)``; :func:`check_config` runs them through the registry
+(:meth:`studies.registry.Study.check`), in study order.  So the imports go one way: the studies
+import this module (:class:`ConfigError`, the limits), this module imports the registry, and the
+registry imports neither (it finds the studies by name at run time).  The command line of one
+study, which needs both, is :mod:`studies.cli`.
 """
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 from pathlib import Path
 
 import model
+from studies import registry
 
 SCHEMA = Path(__file__).resolve().parent.parent / "config" / "schema.yaml"
 #: Upper bound on samples per simulation: keeps a typo in dt from filling the disk.
@@ -28,7 +41,7 @@ MAX_HORIZON_S = 9.0e9
 class ConfigError(ValueError):
     def __init__(self, key: str, value, rule: str):
         self.key, self.value, self.rule = key, value, rule
-        super().__init__(f"{key} = {model.parameters.show_value(value)}: {rule}")
+        super().__init__(f"{key} = {model.core.parameters.show_value(value)}: {rule}")
 
 
 def _schema_error(err) -> ConfigError:
@@ -49,7 +62,7 @@ def _schema_error(err) -> ConfigError:
         missing = re.findall(r"'([^']+)' is a required property", err.message)
         name = f"{key}.{missing[0]}" if missing and key != "(top level)" else (missing[0] if missing else key)
         return ConfigError(name, None, "missing required key")
-    hint = model.parameters.yaml_number_hint(err.instance) if err.validator == "type" else ""
+    hint = model.core.parameters.yaml_number_hint(err.instance) if err.validator == "type" else ""
     return ConfigError(key, err.instance, err.message + hint)
 
 
@@ -73,15 +86,59 @@ def _fill_defaults(schema: dict, config: dict) -> None:
         pass
 
 
+#: a schema node's keyword naming the mapping (``module.NAME``) its properties' defaults are read from
+DEFAULTS_FROM = "x-defaults-from"
+
+
+def load_schema() -> dict:
+    """``config/schema.yaml`` with the defaults it takes from the code filled in: every node with
+    :data:`DEFAULTS_FROM` (e.g. ``studies.control``: ``model.control.DEFAULTS``) gets each property's
+    ``default`` from that mapping, nested mappings into nested objects, so the values are written once,
+    in the code that uses them without a config.  A property without a default there, or a default
+    for a property the schema does not have, is an error naming both."""
+    import importlib
+
+    import yaml
+
+    schema = yaml.safe_load(SCHEMA.read_text())
+
+    def fill(node: dict, defaults: dict, where: str) -> None:
+        props = node.get("properties", {})
+        extra, missing = sorted(set(defaults) - set(props)), sorted(set(props) - set(defaults))
+        if extra or missing:
+            raise ConfigError(f"schema {where}", sorted(props), f"the defaults ({DEFAULTS_FROM}) have keys {extra} "
+                              f"the schema does not, and lack {missing}")
+        for key, value in defaults.items():
+            if isinstance(value, dict):
+                fill(props[key], value, f"{where}.{key}")
+                props[key].setdefault("default", {})
+            else:
+                props[key]["default"] = value
+
+    def walk(node, where: str) -> None:
+        if isinstance(node, dict):
+            if DEFAULTS_FROM in node:
+                module, _, name = node[DEFAULTS_FROM].rpartition(".")
+                fill(node, copy.deepcopy(getattr(importlib.import_module(module), name)), where)
+            for key, sub in node.items():
+                walk(sub, f"{where}.{key}" if where else key)
+        elif isinstance(node, list):
+            for sub in node:
+                walk(sub, where)
+
+    walk(schema, "")
+    return schema
+
+
 def validate_schema(config: dict) -> None:
-    """Validate ``config`` against ``config/schema.yaml`` and fill the schema's defaults (in place).
+    """Validate ``config`` against ``config/schema.yaml`` (:func:`load_schema`) and fill the schema's
+    defaults (in place).
 
     The one schema validation of a run: the Snakefile does not call Snakemake's ``validate`` again.
     """
     import jsonschema
-    import yaml
 
-    schema = yaml.safe_load(SCHEMA.read_text())
+    schema = load_schema()
     validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda e: (len(list(e.absolute_path)), str(list(e.absolute_path))))
     if errors:
@@ -141,9 +198,29 @@ def check_results_path(results: str) -> None:
                                                   "folder, new or existing)")
 
 
+def check_time_grid(section: str, s: dict, horizon_key: str = "horizon_s", dt_key: str = "dt_s") -> None:
+    """The rules of any simulated time grid ``s[horizon_key]`` / ``s[dt_key]`` of the config section
+    ``studies.<section>`` (a study's ``check_settings`` calls it for each grid it has): the step
+    within the horizon, at least :data:`MIN_DT_S`, the horizon at most :data:`MAX_HORIZON_S`, at
+    most :data:`MAX_SAMPLES` samples."""
+    h, dt = s[horizon_key], s[dt_key]
+    if dt > h:
+        raise ConfigError(f"studies.{section}.{dt_key}", dt, f"must not exceed studies.{section}.{horizon_key} = {h} s")
+    if dt < MIN_DT_S:
+        raise ConfigError(f"studies.{section}.{dt_key}", dt, f"must be >= {MIN_DT_S:g} s (the logs time-stamp in integer ns)")
+    if h > MAX_HORIZON_S:
+        raise ConfigError(f"studies.{section}.{horizon_key}", h, f"must be <= {MAX_HORIZON_S:g} s (int64 nanosecond time stamps)")
+    if h / dt > MAX_SAMPLES:
+        raise ConfigError(f"studies.{section}.{dt_key}", dt, f"gives {h / dt:.3g} samples; at most {MAX_SAMPLES} allowed")
+
+
 def check_config(config: dict) -> model.Parameters:
     """Raise :class:`ConfigError` or :class:`model.ParameterError` on the first broken rule; on a
-    valid config, fill the schema's defaults (in place) and return the parameters."""
+    valid config, fill the schema's defaults (in place) and return the parameters.
+
+    The rules here are generic (parameters, schema, results path, every number finite, the
+    ``vehicle`` section); each study's own rules run last, in study order, through its
+    declaration (:meth:`studies.registry.Study.check`)."""
     # physical rules first: their messages are the most specific ("did you mean", units)
     p = model.Parameters.from_config(config)
     validate_schema(config)
@@ -151,66 +228,12 @@ def check_config(config: dict) -> model.Parameters:
     for key, value in _numbers(config.get("studies", {}), "studies"):
         if not math.isfinite(value):
             raise ConfigError(key, value, "must be finite (not NaN or inf)")
-    s = config["studies"]
-    step = s["step_load"]
-    for horizon_key in ("horizon_s", "soc_horizon_s"):
-        if not step["t_step_s"] < step[horizon_key]:
-            raise ConfigError("studies.step_load.t_step_s", step["t_step_s"],
-                              f"the load step must happen inside the horizon (< studies.step_load.{horizon_key} = {step[horizon_key]})")
-    for name, h_key, dt_key in (("step_load", "horizon_s", "dt_s"), ("step_load", "soc_horizon_s", "soc_dt_s"),
-                                ("startup", "horizon_s", "dt_s")):
-        h, dt = s[name][h_key], s[name][dt_key]
-        if dt > h:
-            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"must not exceed studies.{name}.{h_key} = {h} s")
-        if dt < MIN_DT_S:
-            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"must be >= {MIN_DT_S:g} s (the logs time-stamp in integer ns)")
-        if h > MAX_HORIZON_S:
-            raise ConfigError(f"studies.{name}.{h_key}", h, f"must be <= {MAX_HORIZON_S:g} s (int64 nanosecond time stamps)")
-        if h / dt > MAX_SAMPLES:
-            raise ConfigError(f"studies.{name}.{dt_key}", dt, f"gives {h / dt:.3g} samples; at most {MAX_SAMPLES} allowed")
-    if not step["dt_s"] < step["t_step_s"]:
-        raise ConfigError("studies.step_load.dt_s", step["dt_s"], "must be smaller than t_step_s so the pre-step state is sampled")
-    b = s["bode"]
-    if not b["omega_min_rad_s"] < b["omega_max_rad_s"]:
-        raise ConfigError("studies.bode.omega_max_rad_s", b["omega_max_rad_s"],
-                          f"the frequency grid must increase (> omega_min_rad_s = {b['omega_min_rad_s']})")
     if config.get("vehicle") is not None:            # optional (the paper has no vehicle): its own rules
         from model.vehicle import Vehicle
 
         Vehicle.from_mapping(config["vehicle"])
-    from studies.monte_carlo import BLOCK, blocks
-
-    mc = s["monte_carlo"]
-    if mc["shards"] > blocks(mc["samples"]):
-        raise ConfigError("studies.monte_carlo.shards", mc["shards"],
-                          f"more shards than blocks of {BLOCK} samples ({blocks(mc['samples'])} for samples = "
-                          f"{mc['samples']}); use at most {blocks(mc['samples'])}")
-    for key, (symbol, _unit) in {"Cth_F": ("Cth", "F"), "Rth_Ohm": ("Rth", "Ohm"), "Rs_Ohm": ("Rs", "Ohm")}.items():
-        values = s["pole_migration"][key]
-        for i, v in enumerate(values):
-            try:
-                p.replace(**{symbol: v})
-            except model.ParameterError as e:
-                raise ConfigError(f"studies.pole_migration.{key}[{i}]", v, e.rule) from None
-        if len(set(values)) != len(values):
-            raise ConfigError(f"studies.pole_migration.{key}", values, "values must be distinct")
-    lvs = s.get("linear_validity")
-    if lvs:                                          # studies/linear_validity.py (issue 12)
-        if lvs["step_dt_s"] > lvs["step_horizon_s"]:
-            raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
-                              f"must not exceed studies.linear_validity.step_horizon_s = {lvs['step_horizon_s']} s")
-        if lvs["step_horizon_s"] / lvs["step_dt_s"] > MAX_SAMPLES:
-            raise ConfigError("studies.linear_validity.step_dt_s", lvs["step_dt_s"],
-                              f"gives {lvs['step_horizon_s'] / lvs['step_dt_s']:.3g} samples; at most {MAX_SAMPLES} allowed")
-        deepest = max(lvs["soc_excursion_pct"]) / 100.0
-        for i, soc0 in enumerate(lvs["excursion_soc"]):
-            if soc0 - deepest < 0.0:
-                raise ConfigError(f"studies.linear_validity.excursion_soc[{i}]", soc0,
-                                  f"must be >= the largest soc_excursion_pct / 100 = {deepest:g} (SOC cannot fall below 0)")
-    from studies import registry
-
-    for study in registry.studies():                 # each study's own rules (STUDY.check: check_settings)
-        study.check(config)
+    for study in registry.studies():                 # each study's own rules (check_settings, check_parameters)
+        study.check(config, p)
     return p
 
 
@@ -266,7 +289,7 @@ def read_config_file(path) -> dict:
                 raise ConfigFileError(path, rule) from None
             raise ConfigFileError(path, rule, mark.line + 1, mark.column + 1) from None
     if not isinstance(data, dict):
-        kind = "an empty file" if data is None else f"a {type(data).__name__} ({model.parameters.show_value(data)})"[:80]
+        kind = "an empty file" if data is None else f"a {type(data).__name__} ({model.core.parameters.show_value(data)})"[:80]
         raise ConfigFileError(path, f"must be a mapping of config keys (battery:, drivetrain:, studies:, ...), got {kind}")
     return data
 

@@ -19,6 +19,7 @@ import control as ct
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.optimize
 
 import model
 from model import control as mc
@@ -78,7 +79,7 @@ def test_operating_point_is_a_steady_state_of_the_unified_plant():
 def test_pi_gains_on_the_drivetrain_only_model_are_the_plant_tuning_rule():
     d = P.drivetrain
     g = _design("pi", "drivetrain_only", "nominal").gains
-    base = model.plant.tuning(d.La, d.Ra, d.Jeq)
+    base = model.control.blocks.tuning(d.La, d.Ra, d.Jeq)
     assert g["Kp_i"] == pytest.approx(d.La * base["wc_i"], rel=1e-13)
     assert g["Ki_i"] == pytest.approx(d.Ra * base["wc_i"], rel=1e-13)
     assert g["Kff"] == pytest.approx(d.Kv, rel=1e-13)
@@ -187,26 +188,8 @@ def test_unified_lqr_excludes_soc_and_feeds_back_only_what_the_plant_has():
     dsg = _design("lqr", "unified", "measured")
     assert dsg.extra["states"] == ["Vc", "ia", "wm", "Vf", "xi"]
     sys = mc.closed_loop(P, dsg, "drivetrain_only")
-    assert set(sys.feedback) == {"ia", "wm", "Vf"}                 # no Vc on the ideal DC link
-    assert set(mc.closed_loop(P, dsg, "unified").feedback) == {"Vc", "ia", "wm", "Vf"}
-
-
-# ---------------------------------------------------------------------------- the composed loop
-@pytest.mark.parametrize("kind", mc.DESIGNS)
-@pytest.mark.parametrize("rule", mc.DUTY_RULES)
-@pytest.mark.parametrize("plant", mc.PLANTS)
-def test_fast_evaluator_equals_the_composition(kind, rule, plant):
-    rng = np.random.default_rng(7)
-    dsg = _design(kind, "unified", rule)
-    for broken in (False, True):
-        sys = mc.closed_loop(P, dsg, plant, break_loop=broken)
-        fast = mc.fast_closed_loop(sys)
-        x0, u0 = mc.equilibrium(P, fast, W0, T0)
-        for _ in range(3):
-            x = x0 * (1 + 0.05 * rng.standard_normal(x0.size))
-            u = u0 + 0.1 * rng.standard_normal(u0.size)
-            np.testing.assert_allclose(fast.dynamics(0, x, u), sys.dynamics(0, x, u), rtol=1e-12, atol=1e-9)
-            np.testing.assert_allclose(fast.output(0, x, u), sys.output(0, x, u), rtol=1e-12, atol=1e-9)
+    assert set(sys.info["feedback"]) == {"ia", "wm", "Vf"}         # no Vc on the ideal DC link
+    assert set(mc.closed_loop(P, dsg, "unified").info["feedback"]) == {"Vc", "ia", "wm", "Vf"}
 
 
 @pytest.mark.parametrize("kind", mc.DESIGNS)
@@ -228,13 +211,13 @@ def test_equilibrium_refuses_a_point_that_is_not_at_rest(monkeypatch):
     sys = mc.closed_loop(P, _design("pi", "drivetrain_only", "nominal"), "unified")
     x_ok, _ = mc.equilibrium(P, sys, W0, T0)
     real_op = mc.operating_point
-    monkeypatch.setattr(mc, "operating_point",
+    monkeypatch.setattr(mc.loop, "operating_point",
                         lambda *a, **k: dataclasses.replace(real_op(*a, **k), ia=1.2 * real_op(*a, **k).ia))
-    monkeypatch.setattr(mc.scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
+    monkeypatch.setattr(scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
         success=False, x=z0, message="did not converge"))
-    with pytest.raises(ValueError, match=r"no closed-loop equilibrium .* wm_ref = 300.0 rad/s, T_load = 50.0 N m"):
+    with pytest.raises(ValueError, match=r"no equilibrium of .* at wm_ref = 300.0 rad/s, T_load = 50.0 N m: the states still move"):
         mc.equilibrium(P, sys, W0, T0)
-    monkeypatch.setattr(mc, "operating_point", real_op)
+    monkeypatch.setattr(mc.loop, "operating_point", real_op)
     x, _ = mc.equilibrium(P, sys, W0, T0)                  # the analytic start itself is at rest: accepted
     np.testing.assert_allclose(x, x_ok, rtol=1e-9)
 
@@ -324,6 +307,25 @@ def test_margins_two_ways_agree(params, rule):
         assert L[3][0, 0] == 0 and b["stability_margin"] <= 1.0 + 1e-9     # strictly proper: |1 + L| -> 1
 
 
+@pytest.mark.parametrize("kind", mc.DESIGNS)
+def test_battery_share_marks_the_soc_and_rc_poles(kind):
+    # Analysis.battery_share (model.analysis.modes.participation_factors, the SOC integrator deflated) against the
+    # Perez-Arriaga factors of the full matrix by LAPACK (|V * inv(V)^T|, columns normalised): the SOC pole and
+    # the RC pair's pole (-1/(Rth Cth)) are the battery's (share 1), the drive's poles are not (share ~0)
+    a = mc.analyse(P, _design(kind, "unified", "measured"), "unified", W0, T0)
+    lam, V = np.linalg.eig(np.asarray(a.linear.A))
+    full = np.abs(V * np.linalg.inv(V).T)
+    full = full / full.sum(axis=0)
+    rows = [j for j, n in enumerate(a.linear.state_labels) if n in ("Vc", "SOC")]
+    ref = full[rows][:, [int(np.argmin(np.abs(lam - p_))) for p_ in a.poles]].sum(axis=0)
+    share = a.battery_share
+    np.testing.assert_allclose(share, ref, rtol=0, atol=1e-9)
+    rc = int(np.argmin(np.abs(a.poles + 1.0 / (P.battery.Rth * P.battery.Cth))))
+    soc = int(np.argmin(np.abs(a.poles)))
+    assert share[soc] == 1.0 and share[rc] > 0.99
+    assert np.all(np.delete(share, [rc, soc]) < 0.01)
+
+
 def test_loop_transfer_has_no_soc_state_and_its_closed_loop_matches_the_poles():
     # the cut is at the plant input: closing L with unit negative feedback gives back the closed-loop poles
     # (those L can see: SOC, and on the ideal DC link the sensor filter, are removed exactly)
@@ -411,26 +413,46 @@ def test_study_table_contract_and_numbers():
     assert (table["speed_dip_rad_s"] > 0).all()
 
 
-def _schema_defaults(node: dict) -> dict:
-    out = {}
-    for key, sub in node.get("properties", {}).items():
-        if "properties" in sub:
-            out[key] = _schema_defaults(sub)
-        elif "default" in sub:
-            out[key] = sub["default"]
-    return out
-
-
-def test_model_defaults_are_the_schemas():
-    # the study's defaults live twice: model.control.DEFAULTS (for callers without a config: the claims audit,
-    # the tests) and config/schema.yaml (what the pipeline fills in); they must be the same values and keys
+def _raw_config() -> dict:
     import yaml
-    from studies.settings import SCHEMA
 
-    schema = yaml.safe_load(SCHEMA.read_text())
-    control = schema["properties"]["studies"]["properties"]["control"]
-    assert _schema_defaults(control) == mc.DEFAULTS
+    return yaml.safe_load(PAPER_YAML.read_text())
 
+
+def test_pipeline_fills_the_models_defaults():
+    # model.control.DEFAULTS is the one copy: the schema names it (x-defaults-from) and has no values of its own;
+    # the pipeline's validation fills a config without studies.control with exactly these, and a partial
+    # section keeps its own values with the rest filled (nested sections included)
+    import yaml
+    from studies.settings import SCHEMA, validate_schema
+
+    node = yaml.safe_load(SCHEMA.read_text())["properties"]["studies"]["properties"]["control"]
+    assert node["x-defaults-from"] == "model.control.DEFAULTS"
+    assert not any("default" in sub for sub in node["properties"].values() if "properties" not in sub)
+    cfg = _raw_config()
+    del cfg["studies"]["control"]
+    validate_schema(cfg)
+    assert cfg["studies"]["control"] == mc.DEFAULTS and cfg["studies"]["control"] is not mc.DEFAULTS
+    cfg = _raw_config()
+    cfg["studies"]["control"] = {"wm_ref_rad_s": 250.0, "lqr": {"ia_max_A": 80.0}}
+    validate_schema(cfg)
+    want = dict(mc.DEFAULTS, wm_ref_rad_s=250.0, lqr=dict(mc.DEFAULTS["lqr"], ia_max_A=80.0))
+    assert cfg["studies"]["control"] == want
+    assert mc.DEFAULTS["wm_ref_rad_s"] == 300.0 and mc.DEFAULTS["lqr"]["ia_max_A"] == 100.0   # not written through
+
+
+@pytest.mark.parametrize("change", ["extra", "missing"])
+def test_schema_and_model_defaults_must_name_the_same_keys(monkeypatch, change):
+    from studies.settings import load_schema
+
+    if change == "extra":
+        monkeypatch.setitem(mc.DEFAULTS, "gain_boost", 2.0)
+        with pytest.raises(ConfigError, match=r"studies\.properties\.control.*keys \['gain_boost'\] the schema does not"):
+            load_schema()
+    else:
+        monkeypatch.setitem(mc.DEFAULTS, "saturation", {k: v for k, v in mc.DEFAULTS["saturation"].items() if k != "rtol"})
+        with pytest.raises(ConfigError, match=r"control\.saturation.*lack \['rtol'\]"):
+            load_schema()
 
 def test_bad_settings_are_refused_with_the_key():
     with pytest.raises(ConfigError, match="studies.control.t_step_s"):

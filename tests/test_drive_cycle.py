@@ -1,6 +1,6 @@
 """Drive cycles fast and balanced (issue 19, items 5 and 6): the carried Radau integrator
-(model.radau, simulate(carry=True)), the quadratures integrated with the loop
-(simulate(quadratures=...)) and the drive-cycle energy balance built on them (model.drive_cycle)."""
+(model.core.radau, simulate(carry=True)), the quadratures integrated with the loop
+(simulate(quadratures=...)) and the drive-cycle energy balance built on them (model.vehicle.drive_cycle)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import model
-from model import drive_cycle as dc
-from model.plant import cycle_inputs
+from model.vehicle import drive_cycle as dc
+from model.vehicle.plant import cycle_inputs
 from studies import drive_cycles as study
 
 
@@ -22,7 +22,7 @@ def bolt():
 # ------------------------------------------------------------------------------ simulate: quadratures
 def _first_order(a=3.0, b=2.0):
     """``dx/dt = -a x + b u`` as a nonlinear I/O system (so simulate integrates it numerically)."""
-    return ct.nlsys(lambda t, x, u, params=None: np.array([-a * x[0] + b * u[0]]), None,
+    return ct.nlsys(lambda t, x, u, params=None: np.array([-a * x[0] + b * u[0]]), lambda t, x, u, params=None: x,
                     states=["x"], inputs=["u"], outputs=["x"], name="first_order")
 
 
@@ -77,7 +77,8 @@ def _stiff():
     def rhs(t, x, u, params=None):
         return np.array([-2000.0 * (x[0] - np.sin(x[1])), x[2], -x[1] - 0.3 * x[2] * (1 + x[0] ** 2) + u[0]])
 
-    return ct.nlsys(rhs, None, states=["f", "p", "v"], inputs=["u"], outputs=["f", "p", "v"], name="stiff")
+    return ct.nlsys(rhs, lambda t, x, u, params=None: x, states=["f", "p", "v"], inputs=["u"], outputs=["f", "p", "v"],
+                    name="stiff")
 
 
 def test_carried_radau_agrees_with_a_tight_run_and_saves_the_restarts():
@@ -104,7 +105,7 @@ def test_carried_radau_agrees_with_a_tight_run_and_saves_the_restarts():
 def test_a_stretch_the_carried_integrator_cannot_make_falls_back_to_bdf(monkeypatch):
     """A StepFailure on one stretch: that stretch is solved by BDF (recorded in meta, as for
     scipy's Radau), the carried state is reset, and the run goes on to the same answer."""
-    from model import radau
+    from model.core import radau
 
     sys = _stiff()
     t = np.linspace(0.0, 10.0, 101)
@@ -137,7 +138,7 @@ def test_carried_radau_solves_the_pulse_scipys_radau_cannot():
     import warnings
 
     from model import control as mc
-    from model.simulate import time_grid
+    from model.core.simulate import time_grid
 
     p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
     with warnings.catch_warnings():
@@ -145,7 +146,7 @@ def test_carried_radau_solves_the_pulse_scipys_radau_cannot():
         d = mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", mc.with_defaults({}))
         loop = mc.closed_loop(p, d, "unified", anti_windup=True)
         x0, u0 = mc.equilibrium(p, loop, 370.0, 50.0)
-    fast = mc.fast_closed_loop(loop)
+    fast = loop
     t = time_grid(4.0, 0.002, [0.1, 1.1])
     u = np.tile(u0, (t.size, 1))
     u[(t >= 0.1) & (t < 1.1), 1] = 800.0

@@ -1,5 +1,5 @@
 """The nonlinear vehicle plant in the paper's topology, its linearisation and the linear model's validity
-(model.linear_validity, studies/linear_validity.py; issue 12)."""
+(model.vehicle.linear_validity, studies/linear_validity.py; issue 12)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import model
-from model import linear_validity as lv
-from model.statespace import STATES
+from model.vehicle import linear_validity as lv
+from model.core.statespace import STATES
 from model.vehicle import kmh
 from studies import linear_validity as study
 from studies.settings import ConfigError, check_config, merged_config
@@ -24,20 +24,6 @@ def parts(request):
 @pytest.fixture(scope="module")
 def bolt():
     return study.vehicle_parts("bolt")
-
-
-def test_fast_plant_equals_the_composed_one(bolt):
-    p, veh, pack, lim = bolt
-    rng = np.random.default_rng(3)
-    for formulation in ("paper", "thevenin"):
-        for ocv in (None, lv.scaled_curve(pack, 0.6, 130.0)):
-            fast = lv.vehicle_plant(p, veh, ocv, formulation)
-            ref = fast.composed
-            for _ in range(10):
-                x = np.array([rng.uniform(100, 140), rng.uniform(-200, 900), rng.uniform(1, 600), rng.uniform(0.05, 1)])
-                u = np.array([rng.uniform(100, 140), rng.uniform(-50, 300)]) if ocv is None else rng.uniform(-50, 300, 1)
-                np.testing.assert_allclose(fast.dynamics(0.0, x, u), ref.dynamics(0.0, x, u), rtol=1e-13, atol=1e-10)
-                np.testing.assert_allclose(fast.output(0.0, x, u), ref.output(0.0, x, u), rtol=1e-13, atol=1e-10)
 
 
 @pytest.mark.parametrize("formulation", ["paper", "thevenin"])

@@ -1,18 +1,21 @@
-"""Tests of model.simulate and model.transient: ZOH exactness, agreement with an independent stiff
+"""Tests of model.core.simulate and model.analysis.transient: ZOH exactness, agreement with an independent stiff
 integrator fed the paper's equations, equilibria solved by hand, SOC bookkeeping, linearity, the
 paper-vs-Thevenin formulation contract, and step metrics on known cases.
 """
 
 from __future__ import annotations
 
+import types
+
 import control as ct
 import numpy as np
 import pytest
 import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 
 import model
-from model import transient
+from model.analysis import transient
 
 VOC = 400.0
 
@@ -143,6 +146,40 @@ def test_equilibrium_matches_the_hand_dc_solution(paper_params, formulation, T):
     np.testing.assert_allclose(x, [vc, ia, wm, 0.8], rtol=1e-12)
     assert set(drift) == {"SOC"}
     assert drift["SOC"] == pytest.approx(-ia / p.battery.Qnom, rel=1e-12)
+
+
+@pytest.mark.parametrize("scaled", [False, True])
+def test_equilibrium_solves_the_unknowns_it_is_given(paper_params, scaled, monkeypatch):
+    # the one solver with its callers' keywords (model.control.equilibrium's: unknowns, a start, scaling, a
+    # rest tolerance): on the nonlinear battery + drivetrain, every state but SOC from a start 20 % off gives
+    # the hand DC solution; holding wm (unknowns Vc, ia) gives the armature's and the RC pair's balance at that wm
+    p, T = paper_params, 50.0
+    ia, wm = _hand_equilibrium(p, T)
+    b, d = p.battery, p.drivetrain
+    sys = model.compose([model.core.subsystems.nonlinear_battery(p, "thevenin"), model.drivetrain(p)],
+                        model.core.statespace.UNIFIED_CONNECTIONS, dict(model.core.statespace.UNIFIED_INPUTS),
+                        dict(model.core.statespace.UNIFIED_OUTPUTS), states=model.STATES)
+    u = np.array([VOC, T])
+    start = np.array([1.2 * b.Rth * ia, 0.8 * ia, 1.2 * wm, 0.7])
+    x, drift = model.equilibrium(sys, u, unknowns=["Vc", "ia", "wm"], x_guess=start, scaled=scaled, xtol=1e-14,
+                                 rest_tol=1e-10)
+    np.testing.assert_allclose(x, [b.Rth * ia, ia, wm, 0.7], rtol=1e-10)
+    assert drift["SOC"] == pytest.approx(-ia / b.Qnom, rel=1e-10) and set(drift) == {"SOC"}
+    w = 0.9 * wm                                     # held: Va = Voc - (Rs + Rth) ia = Ra ia + Kv w
+    x, drift = model.equilibrium(sys, u, unknowns=["Vc", "ia"], x_guess=np.r_[0.0, 0.0, w, 0.7], scaled=scaled)
+    i_w = (VOC - d.Kv * w) / (d.Ra + b.Rs + b.Rth)
+    np.testing.assert_allclose(x, [b.Rth * i_w, i_w, w, 0.7], rtol=1e-10)
+    assert drift["wm"] == pytest.approx((d.Kt * i_w - d.Beq * w - T) / d.Jeq, rel=1e-10)
+    # Newton failing: the start is returned when it is at rest to rest_tol, refused when it is not
+    monkeypatch.setattr(scipy.optimize, "root", lambda fun, z0, **kw: types.SimpleNamespace(
+        success=False, x=z0, message="did not converge"))
+    x_eq = np.array([b.Rth * ia, ia, wm, 0.7])
+    x, _ = model.equilibrium(sys, u, unknowns=["Vc", "ia", "wm"], x_guess=x_eq, scaled=scaled, rest_tol=1e-10)
+    np.testing.assert_array_equal(x, x_eq)
+    with pytest.raises(ValueError, match=r"no equilibrium of .* at the test point: the states still move .*"
+                                         r"after Newton \(did not converge\)"):
+        model.equilibrium(sys, u, unknowns=["Vc", "ia", "wm"], x_guess=start, scaled=scaled, rest_tol=1e-10,
+                          at="at the test point")
 
 
 def test_equilibrium_with_kt_not_kv_and_no_friction(paper_params):
@@ -467,7 +504,7 @@ def _sequential(Ad, d, x0):
 def test_block_recurrence_equals_the_sequential_loop(paper_params, case):
     """The vectorised block scheme against the step-by-step loop, including a defective matrix (a
     double pole, Jordan block: no eigenvector basis) and a growing mode."""
-    from model.simulate import _phi, _recurrence
+    from model.core.simulate import phi_matrices, recurrence
 
     if case == "unified":
         A = np.asarray(model.unified(paper_params).A)
@@ -475,12 +512,12 @@ def test_block_recurrence_equals_the_sequential_loop(paper_params, case):
         A = np.array([[-2.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, 0.0]])
     else:
         A = np.array([[0.3, 1.0], [0.0, -5.0]])
-    Ad, phi1 = _phi(A, 1e-3 if case != "unified" else 1e-4)
+    Ad, phi1 = phi_matrices(A, 1e-3 if case != "unified" else 1e-4)
     rng = np.random.default_rng(1)
     n_steps = 150_000 if case == "unified" else 20_000
     d = rng.normal(size=(n_steps, A.shape[0])) * 1e-3 + 1e-3      # a random drive with a bias (drift)
     x0 = rng.normal(size=A.shape[0])
-    got, ref = _recurrence(Ad, d, x0), _sequential(Ad, d, x0)
+    got, ref = recurrence(Ad, d, x0), _sequential(Ad, d, x0)
     scale = np.abs(ref).max(axis=0).astype(float)
     assert np.max(np.abs(got - ref.astype(float)) / scale) < 1e-13
 
@@ -492,7 +529,7 @@ def test_long_run_keeps_the_soc_integral_precise(paper_params):
     t = model.time_grid(30.0, 1e-4, [1.0])
     x0, _ = model.equilibrium(sys, np.array([VOC, 10.0]), {"SOC": 1.0})
     sim = model.simulate(sys, t, model.step_inputs(t, VOC, 10.0, 60.0, 1.0), x0)
-    q = model.energy.charge_drawn(sim)
+    q = model.analysis.energy.charge_drawn(sim)
     dsoc = sim["SOC"] - sim["SOC"][0]
     expected = -q / paper_params.battery.Qnom
     assert np.max(np.abs(dsoc - expected)) <= 1e-13 * abs(expected[-1]) + 4 * np.finfo(float).eps
@@ -509,7 +546,7 @@ def test_agrees_with_forced_response_on_a_long_horizon(paper_params):
                   1000, axis=0)[:t.size]
     x0 = model.initial_state_vector(paper_params)
     sim = model.simulate(sys, t, u, x0)
-    ref = ct.forced_response(ct.c2d(sys, 1e-4, "zoh"), T=t, U=u.T, X0=x0)
+    ref = ct.forced_response(ct.c2d(sys.ct, 1e-4, "zoh"), T=t, U=u.T, X0=x0)
     for got, want in ((sim.x, ref.states.T), (sim.y, ref.outputs.T)):
         err = np.max(np.abs(got - want), axis=0) / np.max(np.abs(want), axis=0)
         assert np.all(err < 1e-9), err
@@ -578,7 +615,7 @@ def test_a_stretch_radau_cannot_solve_falls_back_to_bdf_and_is_recorded():
     import warnings
 
     from model import control as mc
-    from model.simulate import time_grid
+    from model.core.simulate import time_grid
 
     p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
     with warnings.catch_warnings():
@@ -586,7 +623,7 @@ def test_a_stretch_radau_cannot_solve_falls_back_to_bdf_and_is_recorded():
         d = mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", mc.with_defaults({}))
         sys = mc.closed_loop(p, d, "unified", anti_windup=True)
         x0, u0 = mc.equilibrium(p, sys, 370.0, 50.0)
-    fast = mc.fast_closed_loop(sys)
+    fast = sys
     t = time_grid(4.0, 0.002, [0.1, 1.1])
     u = np.tile(u0, (t.size, 1))
     u[(t >= 0.1) & (t < 1.1), 1] = 800.0

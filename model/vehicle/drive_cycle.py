@@ -1,0 +1,296 @@
+"""A vehicle on a drive cycle: the closed loop of :mod:`model.vehicle.plant` through :func:`model.simulate`, and its metrics.
+
+:func:`setup` turns a vehicle file's contents (``config/vehicles/*.yaml``, read by the caller) and a
+cell OCV curve into the parameter set, the pack OCV curve, the driver's limits and the closed
+loop.  :func:`run` simulates a speed trace: the input ``a_ref`` is the slope of each sample
+interval (the reference is the trace linear between samples, the integration broken at every
+sample, :func:`model.vehicle.plant.cycle_inputs`), output on a grid ``dt_out`` (default 0.1 s) inside
+the intervals.  :func:`metrics` computes the table row; :func:`energy_balance` the balance of
+the whole loop.
+
+Solver (judgement calls, issue 19):
+
+- Radau (the loop is stiff: current loop ~500 rad/s against the ~0.1 rad/s road load), with
+  :data:`RTOL` = 1e-3 and the per-state absolute tolerances :data:`ATOL` (V, 1, A, rad/s, m/s,
+  N m, V), unchanged by issue 19 (looser ``ia``/``xi_i`` tolerances saved 12-23 % of the calls
+  but brought the net battery energy to 7-8e-5 of the tight run's, too near the 1e-4 bound).
+- ``simulate(carry=True)``: one Radau IIA integration carried across the ~1 s stretches of
+  constant ``a_ref`` (:class:`model.core.radau.CarriedRadau`: each stretch still ends exactly at its
+  sample, but the step size, the Jacobian (complex step, re-evaluated only when Newton converges
+  slowly or fails with it: 195 evaluations on UDDS instead of one per stretch), its factors and
+  Newton's rate go on), instead of a fresh ``solve_ivp`` per stretch (a first-step search, a
+  finite-difference Jacobian and scipy's per-step overhead on each of UDDS's 1 080 stretches).
+  Same method and tolerances, other steps (4 714 on UDDS instead of 7 364, 37 400 right-hand-side
+  calls instead of 54 095): against an rtol 1e-7 run, SOC agrees to <= 2e-7 relative and the
+  energies to <= 6.4e-5 (the net battery energy, a difference; the others <= 3.4e-5), within the
+  issue's 1e-4 but looser than the restarting solver's ~5e-6, whose fresh small first step at
+  every sample over-resolved each input change.  Printed to 4 digits, the speed errors and the
+  FASTSim comparison's energies and percentages move in their last digit.
+  ``benchmarks/drive_cycle.py`` prints the CPU time, the calls and that comparison;
+  ``tests/test_drive_cycle.py`` checks the bounds.
+- The inputs are not evaluated inside the right-hand side over a whole cycle: every sample is a
+  kink of ``v_ref``, and a step across it is rejected or inexact; stopping at the samples keeps
+  each one exact.
+
+Energy balance (the table's ``energy_balance_residual_rel``): :func:`run` integrates the loop's
+power terms *with* the loop (``simulate(quadratures=...)``): the integrands are the subsystems'
+own declarations (:func:`power_integrands`: every term of ``system.physics`` with a balance role,
+a bilinear form over signal names, read through :func:`signal_function`), integrated by the
+Radau quadrature on each step's collocation stages, the method's own quadrature.  ``residual =
+source - sum(sinks) - change of the stores`` (``Cth Vc^2/2 + La ia^2/2 + J wm^2/2``, from the end
+states), and the column is ``residual / source``: how far the *numerical* trajectory is from
+conserving energy (the model conserves it exactly: every power is ``grad E . f``).  It is the
+Newton and quadrature error of the steps, not their local error: <= 4e-7 on the four default runs
+(Newton's tolerance is a third of scipy's for this, :mod:`model.core.radau`), ~1e-12 at rtol 1e-7.
+Before issue 19 the balance was the trapezoid rule on the 0.1 s output grid and closed to 2.3e-3;
+the copper and battery losses of the table (``motor_copper_loss_J``, ``battery_loss_J``) are now
+these integrals too (they moved by 0.06-0.17 %, the trapezoid's error).  ``run(balance=False)`` skips
+the integrals (then :func:`energy_balance` falls back to the trapezoid rule).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..core.ocv import OCVCurve
+from ..core.parameters import Parameters
+from .plant import CycleGrade, DriverLimits, closed_loop, cycle_inputs
+from ..core.simulate import Simulation, simulate
+from .road import Vehicle
+
+__all__ = ["Setup", "setup", "plant_parts", "graded_system", "cells_in_series", "run", "metrics", "energy_balance",
+           "signal_function", "power_integrands", "RTOL", "ATOL", "DT_OUT"]
+
+RTOL = 1e-3
+#: absolute tolerances per state ``[Vc, SOC, ia, wm, v_ref, xi_w, xi_i]`` at :data:`RTOL`
+ATOL = (1e-2, 1e-6, 1e-1, 1e-1, 1e-3, 1e-1, 1e-2)
+DT_OUT = 0.1
+
+
+def cells_in_series(V_nominal: float, cell: OCVCurve) -> int:
+    """``round(V_nominal / mean cell OCV over SOC in [0, 1])``: the cell's energy-average voltage."""
+    mean = float(np.mean(cell(np.linspace(0.0, 1.0, 2001))))
+    return int(round(V_nominal / mean))
+
+
+@dataclass(frozen=True)
+class Setup:
+    name: str
+    p: Parameters
+    vehicle: Vehicle
+    ocv: OCVCurve
+    limits: DriverLimits
+    soc0: float
+    P_aux: float
+    system: Any
+    formulation: str = "thevenin"
+
+
+def plant_parts(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None):
+    """``(p, vehicle, pack ocv, limits)`` for the vehicle file ``doc``, as :func:`setup` uses them
+    (no closed loop built: :mod:`model.vehicle.linear_validity` composes its own plant from the same parts)."""
+    veh = Vehicle.from_mapping(doc["vehicle"])
+    pack, m = doc["pack"], doc["motor"]
+    V = float(pack["V_nominal"])
+    ocv = OCVCurve(cell.soc, cell.volts, cells_in_series(V, cell), name=f"{name} pack")
+    base = base or Parameters.paper()
+    p = base.replace(Voc=V, Qnom_Ah=float(pack["energy_capacity"]) / V / 3600.0, Kt=m["Kt"], Kv=m["Kv"], Ra=m["Ra"],
+                     La=m["La"], Beq=0.0)
+    I = float(pack["P_out_max"]) / V
+    lim = DriverLimits(T_max=float(m["rating"]["T_max"]), P_max=float(m["rating"]["P_max"]), I_discharge=I, I_charge=I)
+    return p, veh, ocv, lim
+
+
+def setup(name: str, doc: dict, cell: OCVCurve, base: Parameters | None = None, formulation: str = "thevenin") -> Setup:
+    """The closed loop for the vehicle file ``doc`` (its ``vehicle``, ``pack`` and ``motor`` sections).
+
+    Battery: ``base``'s (default the paper's) ``Rs``, ``Rth``, ``Cth``; ``Qnom = energy_capacity /
+    V_nominal``; OCV ``cells_in_series(V_nominal) x cell``.  Motor: the file's DC-equivalent
+    ``Kt = Kv``, ``Ra``, ``La``; ``Beq = 0`` (the road load carries the vehicle's losses).  Limits:
+    ``T_max``, ``P_max`` of the motor rating; battery discharge and charge current
+    ``P_out_max / V_nominal`` (FASTSim's pack has one power limit both ways).  SOC starts at the
+    pack's ``max_soc`` (FASTSim's start).
+    """
+    p, veh, ocv, lim = plant_parts(name, doc, cell, base)
+    pack = doc["pack"]
+    return Setup(name, p, veh, ocv, lim, float(pack["max_soc"]), float(pack.get("P_aux", 0.0)),
+                 closed_loop(p, veh, ocv, lim, formulation), formulation)
+
+
+def graded_system(s: Setup, t_cycle, grade_cycle):
+    """``s``'s closed loop on a road whose grade [1] is ``grade_cycle`` at the samples ``t_cycle``
+    [s], linear between them like the speed (:class:`model.vehicle.plant.CycleGrade`)."""
+    return closed_loop(s.p, s.vehicle, s.ocv, s.limits, s.formulation, grade=CycleGrade(t_cycle, grade_cycle))
+
+
+def signal_function(system, names):
+    """``(t, x, u) -> array`` of the qualified signals ``names`` (``battery.iL``, ...) of the closed
+    loop ``system``: the one adapter through which the energy integrands read the loop's signals.
+
+    The composed system's signal vector (:attr:`model.core.system.System.signal_fn`: every signal
+    at once, in :attr:`~model.core.system.System.signals` order), picked at the names' indices,
+    resolved once; a system without one goes through ``system.probe`` (a dict per call)."""
+    names = list(names)
+    fn = getattr(system, "signal_fn", None)
+    if fn is not None:
+        idx = np.array([list(system.signals).index(q) for q in names], int)
+        return lambda t, x, u: np.asarray(fn(t, x, u), float)[idx]
+    probe = system.probe
+    return lambda t, x, u: np.array([probe(t, x, u)[q] for q in names], dtype=float)
+
+
+@dataclass(frozen=True)
+class PowerIntegrands:
+    """The loop's balanced power terms as one vector integrand (:func:`power_integrands`)."""
+
+    terms: tuple[str, ...]              # physics term names (``source``, ``Rs``, ...)
+    roles: tuple[int, ...]              # +1 source, -1 sink (:meth:`model.core.physics.Physics.balance_roles`)
+    stores: tuple[str, ...]             # stored-energy names (``Cth``, ``La``, ``Jeq``)
+    powers: Any                         # (t, x, u) -> array over ``terms`` [W]
+    energies: Any                       # (t, x, u) -> array over ``stores`` [J]
+
+
+def _forms(forms, signals):
+    """``(t, x, u) -> [sum c s_a s_b for each form]`` through one :func:`signal_function` call."""
+    names = sorted({n for f in forms for pair in f for n in pair})
+    sig = signals(names)
+    ia = np.array([names.index(a) for f in forms for (a, b) in f], int)
+    ib = np.array([names.index(b) for f in forms for (a, b) in f], int)
+    c = np.array([c for f in forms for c in f.values()], float)
+    k = np.array([j for j, f in enumerate(forms) for _ in f], int)
+    m = len(forms)
+
+    def value(t, x, u):
+        v = sig(t, x, u)
+        return np.bincount(k, c * v[ia] * v[ib], minlength=m)
+
+    return value
+
+
+def power_integrands(system) -> PowerIntegrands:
+    """The power terms that enter ``system``'s energy balance (its ``physics``: the bilinear forms
+    over signal names each subsystem declares beside its equations, :mod:`model.core.physics`), and its
+    stored energies, as vector functions of ``(t, x, u)``.  Terms whose balance role is 0 (internal
+    ports, reported information) are left out."""
+    ph = system.physics
+    roles = ph.balance_roles()
+    terms = tuple(k for k in ph.terms if roles[k] != 0)
+    sig = lambda names: signal_function(system, names)
+    return PowerIntegrands(terms=terms, roles=tuple(roles[k] for k in terms), stores=tuple(ph.stores),
+                           powers=_forms([ph.terms[k].form for k in terms], sig),
+                           energies=_forms([ph.stores[k] for k in ph.stores], sig))
+
+
+def run(s: Setup, t_cycle, v_cycle, dt_out: float | None = DT_OUT, rtol: float = RTOL, atol=ATOL,
+        grade=None, x0=None, balance: bool = True) -> Simulation:
+    """The closed loop on the speed trace ``(t_cycle, v_cycle)`` [s, m/s] from rest at ``s.soc0``.
+
+    ``grade``: ``None`` (the vehicle's constant grade: ``s.system``) or the road grade [1] at the
+    samples (:func:`graded_system`; the simulation then has an output ``grade``).  ``x0``: another
+    start state (:data:`model.vehicle.plant.CLOSED_LOOP_STATES`).  ``balance``: integrate the power terms
+    with the loop (:func:`power_integrands`; ``meta["energy"]``, read by :func:`energy_balance`)."""
+    t, u = cycle_inputs(t_cycle, v_cycle, dt_out)
+    if x0 is None:
+        x0 = np.zeros(7)
+        x0[1] = s.soc0
+        x0[4] = float(v_cycle[0])
+        x0[3] = float(s.vehicle.motor_speed(v_cycle[0]))
+    system = s.system if grade is None else graded_system(s, t_cycle, grade)
+    pw = power_integrands(system) if balance else None
+    sim = simulate(system, t, u, x0, meta={"vehicle": s.name}, rtol=rtol, atol=np.asarray(atol, float), carry=True,
+                   quadratures=pw.powers if pw else None)
+    if pw:
+        e0, e1 = pw.energies(t[0], sim.x[0], u[0]), pw.energies(t[-1], sim.x[-1], u[-1])
+        sim.meta["energy"] = {"terms": dict(zip(pw.terms, sim.meta.pop("quadratures"))),
+                              "roles": dict(zip(pw.terms, pw.roles)),
+                              "stored": {k: float(b - a) for k, a, b in zip(pw.stores, e0, e1)}}
+    return sim
+
+
+def _trapz(y, t):
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _pos(y):
+    return np.maximum(y, 0.0)
+
+
+#: the balance's names for the physics terms of the closed loop (the rest keep their own)
+_BALANCE_NAMES = {"load": "brakes"}
+
+
+def energy_balance(s: Setup, sim: Simulation) -> dict[str, float]:
+    """The loop's energy balance [J] over the run: ``source = losses + road + brakes + d(stores)``.
+
+    ``source`` = integral ``OCV iL`` (the battery's chemical energy); losses ``Rs iL^2``,
+    ``Vc^2 / Rth`` (thevenin), ``Ra ia^2``; ``road`` = integral ``T_road wm``; ``brakes`` = integral
+    ``T_brake wm``; stores ``Cth Vc^2/2``, ``La ia^2/2``, ``J wm^2/2`` (end minus start).
+    ``residual`` = source minus the rest.
+
+    From the integrals taken with the loop (:func:`run`, ``sim.meta["energy"]``: every term the
+    subsystems declare, so also ``friction`` and ``coupling``, zero here) when the simulation has
+    them; else the trapezoid rule on the output grid (a simulation run with ``balance=False``)."""
+    e = sim.meta.get("energy")
+    if e:
+        out = {_BALANCE_NAMES.get(k, k): float(v) for k, v in e["terms"].items()}
+        src = sum(v for k, v in e["terms"].items() if e["roles"][k] > 0)
+        sinks = sum(v for k, v in e["terms"].items() if e["roles"][k] < 0)
+        out["source"] = float(src)
+        out["stored"] = float(sum(e["stored"].values()))
+        out["residual"] = float(src - sinks - out["stored"])
+        return out
+    t = sim.t
+    b, d = s.p.battery, s.p.drivetrain
+    J = float(s.vehicle.Jeq)
+    iL, Vc, ia, wm = sim["iL"], sim["Vc"], sim["ia"], sim["wm"]
+    out = {"source": _trapz(sim["OCV"] * iL, t), "Rs": _trapz(b.Rs * iL ** 2, t), "Rth": _trapz(Vc ** 2 / b.Rth, t),
+           "Ra": _trapz(d.Ra * ia ** 2, t), "road": _trapz(sim["T_road"] * wm, t),
+           "brakes": _trapz(sim["T_brake"] * wm, t)}
+    store = lambda k: 0.5 * b.Cth * Vc[k] ** 2 + 0.5 * d.La * ia[k] ** 2 + 0.5 * J * wm[k] ** 2
+    out["stored"] = float(store(-1) - store(0))
+    out["residual"] = out["source"] - sum(out[k] for k in ("Rs", "Rth", "Ra", "road", "brakes", "stored"))
+    return out
+
+
+def metrics(s: Setup, sim: Simulation) -> dict[str, float]:
+    """One row of ``tables/drive_cycles.csv`` (units in the keys)."""
+    t = sim.t
+    veh = s.vehicle
+    v = veh.vehicle_speed(sim["wm"])
+    err = v - sim["v_ref"]
+    P_b = sim["Vterm"] * sim["iL"]
+    dist = _trapz(v, t)
+    km = dist / 1000.0
+    J = float(veh.Jeq)
+    # wheel (tractive) power, FASTSim's definition on the simulated motion: (m + n Jw/r^2) a v + F(v) v
+    a = veh.vehicle_speed((sim["Te"] - sim["T_road"] - sim["T_brake"]) / J)
+    grade = sim["grade"] if "grade" in sim.outputs else None        # a graded run: the grade it drove on
+    P_w = veh.equivalent_mass * a * v + np.asarray(veh.road_load_force(v, grade), float) * v
+    E_w_pos, E_w_neg = _trapz(_pos(P_w), t), -_trapz(_pos(-P_w), t)
+    E_out, E_in = _trapz(_pos(P_b), t), _trapz(_pos(-P_b), t)
+    E_brake = _trapz(sim["T_brake"] * sim["wm"], t)
+    bal = energy_balance(s, sim)
+    return {
+        "duration_s": float(t[-1] - t[0]), "distance_m": dist,
+        "speed_error_rms_m_s": float(np.sqrt(_trapz(err ** 2, t) / (t[-1] - t[0]))),
+        "speed_error_max_m_s": float(np.max(np.abs(err))),
+        "battery_current_max_A": float(np.max(sim["iL"])), "battery_current_min_A": float(np.min(sim["iL"])),
+        "battery_power_max_W": float(np.max(P_b)), "battery_power_min_W": float(np.min(P_b)),
+        "motor_current_max_A": float(np.max(np.abs(sim["ia"]))),
+        "vterm_min_V": float(np.min(sim["Vterm"])), "vterm_max_V": float(np.max(sim["Vterm"])),
+        "soc_start": float(sim["SOC"][0]), "soc_end": float(sim["SOC"][-1]),
+        "wheel_energy_positive_J": E_w_pos, "wheel_energy_negative_J": E_w_neg,
+        "wheel_energy_per_km_Wh_km": E_w_pos / 3600.0 / km,
+        "battery_energy_out_J": E_out, "battery_energy_in_J": E_in,
+        "battery_energy_net_J": E_out - E_in, "battery_energy_per_km_Wh_km": (E_out - E_in) / 3600.0 / km,
+        "regenerated_energy_J": E_in,
+        "regen_share_of_braking": E_in / -E_w_neg if E_w_neg < 0 else float("nan"),
+        "friction_brake_energy_J": E_brake,
+        "time_at_limit_s": _trapz(sim["at_limit"], t),
+        "motor_copper_loss_J": bal["Ra"], "battery_loss_J": bal["Rs"] + bal.get("Rth", 0.0),
+        "energy_balance_residual_rel": bal["residual"] / bal["source"] if bal["source"] else float("nan"),
+        "solver_nfev": int(sim.meta.get("nfev", 0)),
+    }
