@@ -27,7 +27,8 @@ from .core.statespace import (EXTRA_OUTPUTS, FORMULATIONS, INPUTS, STATES, batte
 from .analysis.modes import batched_poles, modes
 from .analysis.sweeps import sweep_modes, sweep_poles
 from .analysis.frequency import bandwidth, dc_gain, frequency_response, minimal_channel
-from .core.simulate import Simulation, equilibrium, linearize, simulate, step_inputs, time_grid
+from .core.equilibria import equilibrium, linearize
+from .core.simulate import Simulation, simulate, step_inputs, time_grid
 from .core.compose import compose
 from .core.system import System, as_system
 from .analysis import energy

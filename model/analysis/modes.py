@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from .eig import batched_poles, cubic_roots, reduced_eigenvalues  # noqa: F401 (batched_poles, cubic_roots: re-exported)
-from ..core.simulate import equilibrium, integrator_states
+from ..core.equilibria import equilibrium, integrator_states
 from ..core.system import System
 
 __all__ = ["modes", "participation_factors", "pair_damping_ratio", "drivetrain_pair", "drivetrain_damping_ratio",

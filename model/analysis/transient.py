@@ -45,7 +45,8 @@ import numpy as np
 import scipy.optimize
 
 from .modes import ORIGIN_TOL
-from ..core.simulate import Simulation, equilibrium, simulate, step_inputs, time_grid
+from ..core.equilibria import equilibrium
+from ..core.simulate import Simulation, simulate, step_inputs, time_grid
 from ..core.zoh import discretise
 from ..core.statespace import INPUTS
 from ..core.system import System, is_linear

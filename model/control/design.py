@@ -10,7 +10,7 @@ import numpy as np
 
 from ..core.compose import compose
 from ..core.parameters import Parameters
-from ..core.simulate import linearize
+from ..core.equilibria import linearize
 from ..core.system import System
 from .blocks import (DC_FILTER_TAU, DEFAULTS, DESIGNS, LQR_WEIGHTS, PLANT_CONNECTIONS, OperatingPoint, check_choice,
                      modulator, operating_point, plant_parts, tuning)

@@ -13,8 +13,8 @@ from ..analysis.margins import closes_stable, frequency_grid, loop_response, mar
 from ..analysis.modes import participation_factors
 from ..core.compose import compose
 from ..core.parameters import Parameters
-from ..core.simulate import equilibrium as solve_equilibrium
-from ..core.simulate import linearize
+from ..core.equilibria import equilibrium as solve_equilibrium
+from ..core.equilibria import linearize
 from ..core.system import System
 from .blocks import OUTPUTS, PLANT_CONNECTIONS, cascade_pi, lqr_controller, modulator, operating_point, plant_parts
 from .design import Design, va_cmd

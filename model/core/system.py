@@ -239,6 +239,7 @@ def as_system(sys) -> System:
                       outputs=sys.output_labels, name=sys.name)
     if isinstance(sys, ct.NonlinearIOSystem):
         f = (lambda t, x, u: sys.updfcn(t, x, u, None)) if sys.nstates else None
-        return nonlinear(f, lambda t, x, u: sys.outfcn(t, x, u, None), states=sys.state_labels,
+        h = (lambda t, x, u: sys.outfcn(t, x, u, None)) if sys.outfcn is not None else (lambda t, x, u: np.asarray(x))
+        return nonlinear(f, h, states=sys.state_labels,
                          inputs=sys.input_labels, outputs=sys.output_labels, name=sys.name)
     raise TypeError(f"{sys!r}: not a model.System or a python-control system")

@@ -110,7 +110,7 @@ def initial_state(p, u0, formulation: str = "paper", soc0: float | None = None, 
     window cut out of a longer record, where the states carry the history before it).  SOC at ``soc0``
     (default ``p.initial_state.SOC``).  ``sys``: the system of ``p`` if the caller has it.
     """
-    from ..core.simulate import equilibrium
+    from ..core.equilibria import equilibrium
 
     sys = _system(p, formulation) if sys is None else sys
     if soc0 is None and isinstance(p, dict):

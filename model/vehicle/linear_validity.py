@@ -75,7 +75,8 @@ from ..core.compose import compose
 from ..core.ocv import OCVCurve
 from ..core.parameters import Parameters
 from .plant import ScalarOCV, SmoothedRoad
-from ..core.simulate import Simulation, equilibrium, linearize, simulate
+from ..core.equilibria import equilibrium, linearize
+from ..core.simulate import Simulation, simulate
 from ..core.system import System, linear
 from ..core.statespace import EXTRA_OUTPUT_SIGNALS, STATES, UNIFIED_CONNECTIONS, UNIFIED_INPUTS, UNIFIED_OUTPUTS, unified
 from ..core.subsystems import nonlinear_battery, vehicle_drivetrain
