@@ -210,6 +210,10 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
     paper = formulation == "paper"
 
     def split(x, u):
+        if type(x) is np.ndarray and x.dtype == float:      # real: Python floats (faster, same arithmetic)
+            x = x.tolist()
+            if type(u) is np.ndarray and u.dtype == float:
+                u = u.tolist()
         if ocv is None:
             return x[0], x[1], u[0], u[1]
         return x[0], x[1], ocv(x[1]), u[0]
@@ -264,13 +268,22 @@ def vehicle_drivetrain(p: Parameters, vehicle, grade_input: bool = False) -> Sys
         def road(wm, u):
             return vehicle.load_torque(k * wm)
 
+    Ra, Kv, La, Kt, Beq = d.Ra, d.Kv, d.La, d.Kt, d.Beq
+
+    def real(x, u):                              # real arrays as Python floats (faster, same arithmetic)
+        if type(x) is np.ndarray and x.dtype == float and type(u) is np.ndarray and u.dtype == float:
+            return x.tolist(), u.tolist()
+        return x, u
+
     def rhs(t, x, u):
+        x, u = real(x, u)
         ia, wm = x[0], x[1]
-        return np.array([(u[0] - d.Ra * ia - d.Kv * wm) / d.La,
-                         (d.Kt * ia - d.Beq * wm - road(wm, u) - u[1]) / J])
+        return np.array([(u[0] - Ra * ia - Kv * wm) / La,
+                         (Kt * ia - Beq * wm - road(wm, u) - u[1]) / J])
 
     def out(t, x, u):
-        return np.array([x[0], x[1], d.Kt * x[0], road(x[1], u)])
+        x, u = real(x, u)
+        return np.array([x[0], x[1], Kt * x[0], road(x[1], u)])
 
     inputs = ["Va", "T_load"] + (["grade"] if grade_input else [])
     return nonlinear(rhs, out, states=["ia", "wm"], inputs=inputs, outputs=["ia", "wm", "Te", "T_road"],

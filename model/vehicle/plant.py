@@ -105,37 +105,50 @@ def driver(p, vehicle, limits: DriverLimits, gains: dict[str, float] | None = No
     Kp_w, Kp_i = g["Kp_w"], g["Kp_i"]
     ff = J * k * float(g.get("feedforward", 0.0))
 
+    I_dis, I_ch, T_max, P_max = limits.I_discharge, limits.I_charge, limits.T_max, limits.P_max
+    Ki_w, Tt_w, Ki_i, Tt_i, Kt, Kv = g["Ki_w"], g["Tt_w"], g["Ki_i"], g["Tt_i"], d.Kt, d.Kv
+    last = [None, None]                              # the last real (x, u) and its law: out and rhs share it
+
     def law(x, u):
-        v_ref, xi_w, xi_i = x[0], x[1], x[2]
-        a_ref, wm, ia, V = u[0], u[1], u[2], u[3]
+        """``(e_w, T_req, T_cmd, T_brake, i_ref, e_i, Va_cmd, duty, lim, T_hi, T_lo, V)``; real
+        arguments as Python floats (a tuple, cached: the loop's output and update calls at one point
+        share one evaluation), complex ones (the complex step) as they come."""
+        if isinstance(x, np.ndarray) and x.dtype == float and isinstance(u, np.ndarray) and u.dtype == float:
+            key = (*x.tolist(), *u.tolist())
+            if key == last[0]:
+                return last[1]
+            v_ref, xi_w, xi_i, a_ref, wm, ia, V = key
+        else:
+            key = None
+            v_ref, xi_w, xi_i = x[0], x[1], x[2]
+            a_ref, wm, ia, V = u[0], u[1], u[2], u[3]
         wr, Vr = wm.real, V.real
         aw = math.sqrt(wr * wr + w_eps * w_eps)     # the limits: real (they switch, not differentiate)
         e_w = k * v_ref - wm
         T_req = Kp_w * e_w + xi_w + ff * a_ref
-        P_dis = limits.I_discharge * Vr
-        T_hi = min(limits.T_max, limits.P_max / aw, 2 * P_dis / (aw + math.sqrt(aw * aw + 4 * a * P_dis)))
-        T_lo = -min(limits.T_max, limits.P_max / aw, limits.I_charge * Vr / aw)
+        P_dis = I_dis * Vr
+        T_hi = min(T_max, P_max / aw, 2 * P_dis / (aw + math.sqrt(aw * aw + 4 * a * P_dis)))
+        T_lo = -min(T_max, P_max / aw, I_ch * Vr / aw)
         T_cmd = clip(T_req, T_lo, T_hi)
         T_brake = T_cmd - T_req if T_req.real < T_lo else 0.0 * T_req
-        i_ref = T_cmd / d.Kt
+        i_ref = T_cmd / Kt
         e_i = i_ref - ia
-        Va_cmd = Kp_i * e_i + xi_i + d.Kv * wm
+        Va_cmd = Kp_i * e_i + xi_i + Kv * wm
         m = Va_cmd / V
         duty = clip(m, -1.0, 1.0)
         lim = 1.0 if (T_req.real > T_hi or T_req.real < T_lo or abs(m.real) > 1.0) else 0.0
-        return dict(e_w=e_w, T_req=T_req, T_cmd=T_cmd, T_brake=T_brake, i_ref=i_ref, e_i=e_i, Va_cmd=Va_cmd,
-                    duty=duty, lim=lim, T_hi=T_hi, T_lo=T_lo, V=V)
+        s = (e_w, T_req, T_cmd, T_brake, i_ref, e_i, Va_cmd, duty, lim, T_hi, T_lo, V, v_ref)
+        if key is not None:
+            last[0], last[1] = key, s
+        return s
 
     def rhs(t, x, u):
-        s = law(x, u)
-        return np.array([u[0],
-                         g["Ki_w"] * s["e_w"] + (s["T_cmd"] + s["T_brake"] - s["T_req"]) / g["Tt_w"],
-                         g["Ki_i"] * s["e_i"] + (s["duty"] * s["V"] - s["Va_cmd"]) / g["Tt_i"]])
+        e_w, T_req, T_cmd, T_brake, _, e_i, Va_cmd, duty, _, _, _, V, _ = law(x, u)
+        return np.array([u[0], Ki_w * e_w + (T_cmd + T_brake - T_req) / Tt_w, Ki_i * e_i + (duty * V - Va_cmd) / Tt_i])
 
     def out(t, x, u):
-        s = law(x, u)
-        return np.array([s["duty"], s["T_req"], s["T_cmd"], s["T_brake"], s["i_ref"], x[0], s["lim"],
-                         s["T_hi"], s["T_lo"]])
+        _, T_req, T_cmd, T_brake, i_ref, _, _, duty, lim, T_hi, T_lo, _, v_ref = law(x, u)
+        return np.array([duty, T_req, T_cmd, T_brake, i_ref, v_ref, lim, T_hi, T_lo])
 
     # a controller: no power flows of its own (the brake torque it commands does work in the drivetrain)
     physics = Physics(terms={
@@ -156,6 +169,7 @@ class SmoothedRoad:
         self._c = 0.5 * vehicle.air_density * vehicle.drag_coef * vehicle.frontal_area
         self._rr, self._gr = self._grade_forces(float(vehicle.grade))
         self._k = vehicle.wheel_radius / vehicle.gear_ratio
+        self._eta = vehicle.transmission_efficiency
 
     def _grade_forces(self, grade):
         """``(rolling, grade)`` forces [N] at a scalar ``grade`` [1]: ``Crr m g cos(theta)``, ``m g sin(theta)``."""
@@ -168,6 +182,8 @@ class SmoothedRoad:
         return getattr(self._v, name)
 
     def road_load_force(self, v, grade=None):
+        if type(v) is float and grade is None:      # the loop's call: a real speed on the vehicle's grade
+            return self._c * v * v * (-1.0 if v < 0 else 1.0) + self._rr * math.tanh(v / self.v_eps) + self._gr
         if np.ndim(v) == 0 and np.ndim(grade) == 0:
             vr = v.real
             tanh = math.tanh(vr / self.v_eps) if isinstance(v, float) else np.tanh(v / self.v_eps)
@@ -179,7 +195,9 @@ class SmoothedRoad:
 
     def load_torque(self, v, grade=None):
         F = self.road_load_force(v, grade)
-        eta = self._v.transmission_efficiency
+        eta = self._eta
+        if type(F) is float:
+            return F * self._k * (1.0 / eta if F >= 0 else eta)
         if np.ndim(F) == 0:
             return F * self._k * (1.0 / eta if F.real >= 0 else eta)
         return F * self._k * np.where(np.real(F) >= 0, 1.0 / eta, eta)
@@ -195,7 +213,7 @@ class ScalarOCV:
         self._last = (None, None)            # the last (SOC, volts)
 
     def __call__(self, s):
-        if np.ndim(s) != 0:
+        if type(s) is not float and np.ndim(s) != 0:
             return self.curve(s)
         if s == self._last[0] and type(s) is type(self._last[0]):
             return self._last[1]
