@@ -211,6 +211,24 @@ class Wiring:
         self.sig = np.array([slot[q] for q in signals], int)
         self.out_sel = np.array([slot[q] for q in out_q], int)
         self.sources = src
+        # what _fill and rhs index with: a slice where the slots are contiguous (a view, no copy)
+        sl = self._index
+        self._x, self._in, self._out = [sl(a) for a in self.x_slots], [sl(a) for a in self.in_slots], \
+            [sl(a) for a in self.out_slots]
+        self._at, self._ext, self._state = [sl(a) for a in self.dx_index], sl(self.ext), sl(self.state_dst)
+        self._so = len(so_dst) > 0
+        self._rhs_steps = [(self.funcs[i], self._x[i], self._in[i], self._out[i]) for i in self.rhs_plan]
+        self._all_steps = [(self.funcs[i], self._x[i], self._in[i], self._out[i]) for i in self.all_plan]
+        self._dyn_steps = [(self.dyns[i], self._x[i], self._in[i], self._at[i]) for i in self.dyn_parts]
+        self._steps = {id(self.rhs_plan): self._rhs_steps, id(self.all_plan): self._all_steps}
+
+    @staticmethod
+    def _index(a):
+        """``a`` (an index array) as a slice when its entries are consecutive, else as it is."""
+        a = np.asarray(a, int)
+        if a.size and np.array_equal(a, np.arange(a[0], a[0] + a.size)):
+            return slice(int(a[0]), int(a[0]) + a.size)
+        return a
 
     @staticmethod
     def _is_state_output(p, o) -> bool:
@@ -269,21 +287,24 @@ class Wiring:
     def _fill(self, t, x, u, plan):
         x = np.asarray(x)
         u = np.asarray(u)
-        buf = np.zeros(self.size, np.result_type(x, u, float))
-        buf[self.ext] = u
-        buf[self.state_dst] = x
-        buf[self.so_dst] = buf[self.so_src]
-        funcs, xs, ins, outs = self.funcs, self.x_slots, self.in_slots, self.out_slots
-        for i in plan:
-            buf[outs[i]] = funcs[i](t, buf[xs[i]], buf[ins[i]])
+        dt = float if x.dtype == float and u.dtype == float else np.result_type(x, u, float)
+        buf = np.zeros(self.size, dt)
+        buf[self._ext] = u
+        buf[self._state] = x
+        if self._so:
+            buf[self.so_dst] = buf[self.so_src]
+        steps = self._steps.get(id(plan))
+        if steps is None:
+            steps = [(self.funcs[i], self._x[i], self._in[i], self._out[i]) for i in plan]
+        for fn, xs, ins, outs in steps:
+            buf[outs] = fn(t, buf[xs], buf[ins])
         return buf
 
     def rhs(self, t, x, u):
         buf = self._fill(t, x, u, self.rhs_plan)
         dx = np.empty(len(self.perm), buf.dtype)
-        dyns, xs, ins, at = self.dyns, self.x_slots, self.in_slots, self.dx_index
-        for i in self.dyn_parts:
-            dx[at[i]] = dyns[i](t, buf[xs[i]], buf[ins[i]])
+        for fn, xs, ins, at in self._dyn_steps:
+            dx[at] = fn(t, buf[xs], buf[ins])
         return dx
 
     def out(self, t, x, u):
