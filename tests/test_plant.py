@@ -37,6 +37,42 @@ def test_tuning_rule():
     assert g["wc_w"] == pytest.approx(10.0) and g["Kp_w"] == pytest.approx(30.0)
 
 
+def test_the_parts_float_fast_paths_equal_their_generic_paths_and_pass_the_complex_step(bolt):
+    """The driver's law (cached between the loop's output and update calls), the battery, the
+    drivetrain and the road load take Python floats on real arrays (issue 19's speed): the same
+    numbers as the generic path bit for bit (the complex path to rounding: numpy's tanh), and a complex call after a real one at the same
+    point is not served from the cache (the closed loop's complex-step Jacobian against central
+    differences)."""
+    bat, inv, drv, dtr = plant.closed_loop_parts(bolt.p, bolt.vehicle, bolt.ocv, bolt.limits)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        xd, ud = rng.normal(size=3) * [10, 50, 5], np.array([rng.normal(), rng.uniform(0, 900), rng.normal() * 100, 380.0])
+        for f in (drv.f, drv.h):
+            real, generic = f(0.0, xd, ud), f(0.0, list(xd), list(ud))        # lists take the generic path
+            assert np.array_equal(real, np.asarray(generic, float))
+            assert np.array_equal(f(0.0, xd, ud), real)                        # a cache hit: the same numbers
+        xt, ut = np.array([rng.normal() * 100, rng.uniform(-50, 900)]), np.array([rng.normal() * 100, 0.0])
+        for f in (dtr.f, dtr.h, bat.h):
+            x, u = (xt, ut) if f is not bat.h else (np.array([0.1, 0.5]), np.array([20.0]))
+            # the complex path takes numpy's tanh, the real one math's: equal to rounding
+            assert np.allclose(f(0.0, x, u), np.asarray(f(0.0, x.astype(complex), u.astype(complex))).real,
+                               rtol=1e-14, atol=0)
+    f = bolt.system.f
+    x = _x0(bolt, 12.0, 0.7) + [0.5, 0, 30, 0, 0, 20, 2]
+    u = np.array([0.4])
+    f(0.0, x, u)                                                               # fill the caches at x
+    for j in range(7):
+        z = x.astype(complex)
+        z[j] += 1e-30j
+        col = np.asarray(f(0.0, z, u)).imag * 1e30
+        d = 1e-6 * max(1.0, abs(x[j]))
+        xp, xm = x.copy(), x.copy()
+        xp[j] += d
+        xm[j] -= d
+        fd = (f(0.0, xp, u) - f(0.0, xm, u)) / (2 * d)
+        assert np.allclose(col, fd, rtol=1e-5, atol=1e-6 * np.max(np.abs(fd)))
+
+
 def test_driver_holds_a_constant_speed_with_zero_steady_error(bolt):
     v0 = 50 / 3.6
     t = np.linspace(0.0, 20.0, 201)
