@@ -152,6 +152,9 @@ class Wiring:
     called twice); an output named like a state is read from the state.  A loop with no order is an
     algebraic loop: ``ValueError``.  Complex numbers pass through (the buffer takes the arguments'
     type), so the complex-step linearisation of :func:`model.core.simulate.linearize` is exact.
+    Slots that are contiguous are read and written as slices (views, no copies), and each plan's
+    ``(function, slots)`` are resolved once; the parts get numpy arrays (a part may take their
+    ``tolist()`` for plain-float arithmetic, as the drive cycle's parts do).
     ``benchmarks/compose.py`` compares the right-hand side with the same loop written by hand.
     """
 

@@ -226,7 +226,7 @@ def nonlinear_battery(p: Parameters, formulation: str = "thevenin",
     def out(t, x, u):
         Vc, SOC, E, iL = split(x, u)
         Vterm = Vc - Rs * iL if paper else E - Vc - Rs * iL
-        return np.array([Vc, SOC, Vterm] + ([] if ocv is None else [E]))
+        return np.array([Vc, SOC, Vterm]) if ocv is None else np.array([Vc, SOC, Vterm, E])
 
     inputs = ["Voc", "iL"] if ocv is None else ["iL"]
     outputs = ["Vc", "SOC", "Vterm"] + ([] if ocv is None else ["OCV"])
