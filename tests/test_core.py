@@ -35,7 +35,7 @@ def _step(sys, p, horizon=4.0, dt=1e-3, T0=20.0, T1=70.0, t_step=0.5):
     u = model.step_inputs(t, VOC, T0, T1, t_step)
     if sys.ninputs == 1:
         u = u[:, 1:]
-    x0, _ = model.equilibrium(model.unified(p, getattr(sys, "formulation", "paper")), np.array([VOC, T0]),
+    x0, _ = model.equilibrium(model.unified(p, sys.info.get("formulation", "paper")), np.array([VOC, T0]),
                               {"SOC": 0.9})
     return t, u, x0
 

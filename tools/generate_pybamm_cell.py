@@ -13,7 +13,7 @@ the internet):
 1. The battery current ``iL`` of the drive-cycle study's closed loop, the Bolt
    (``config/vehicles/bolt.yaml``) on UDDS (fitting cycle) and on HWFET (held-out cycle):
    :func:`studies.drive_cycles.vehicle_setup`, :func:`studies.drive_cycles.load_cycle`,
-   :func:`model.vehicle.drive_cycle.run` (output every 0.1 s, as the study runs it).
+   :func:`model.vehicle.drive_cycle.run` (output every 0.1 s, as the study runs it, at rtol 1e-7).
 2. Held piecewise constant on the cycle's own 1 s samples, each interval at its mean current
    (trapezoid rule on the 0.1 s output: the charge of every interval is kept).
 3. Scaled to one cell: divided by the number of cells in parallel
@@ -72,10 +72,12 @@ RIGHT_LIMIT_S = 1e-9
 #: columns of every file, in order, with the PyBaMM variable behind each
 COLUMNS = {"t_s": "Time [s]", "I_A": "Current [A]", "V_V": "Voltage [V]", "OCV_V": "Bulk open-circuit voltage [V]",
            "SOC": "Average negative particle stoichiometry (scaled)", "Q_Ah": "Discharge capacity [A.h]"}
-#: --check tolerances.  The current comes from the drive-cycle closed loop (Radau at rtol 1e-3): a change
-#: of the plant code that only reorders floating-point sums (the grade input, for one) moves it by ~1e-8
-#: relative, so it is compared to 1e-6 A (a 3e-8 V effect through Rs, far inside the voltages' 2e-6 V);
-#: the PyBaMM outputs to well inside the solver tolerance's effect
+#: The drive-cycle run behind the current: rtol 1e-7 (the default run's 1e-3 moved the current by up to
+#: 4e-4 relative when issue 19 changed the integrator; at 1e-7 the current is the loop's to ~1e-7).
+TIGHT_RTOL = 1e-7
+#: --check tolerances.  The current comes from the drive-cycle closed loop at TIGHT_RTOL: a change of the
+#: plant code that only reorders floating-point sums moves it by far less than 1e-6 A (a 3e-8 V effect
+#: through Rs, far inside the voltages' 2e-6 V); the PyBaMM outputs to well inside the solver tolerance's effect
 CHECK_TOL = {"t_s": 0.0, "I_A": 1e-6, "V_V": 2e-6, "OCV_V": 2e-6, "SOC": 1e-7, "Q_Ah": 1e-7}
 
 
@@ -119,7 +121,9 @@ def cell_current(cycle: str, layout: dict) -> tuple[np.ndarray, np.ndarray]:
 
     st = vehicle_setup(VEHICLE)
     t_c, v_c = load_cycle(cycle)
-    sim = dc.run(st, t_c, v_c)
+    # a tight run (rtol TIGHT_RTOL, atol scaled alike), not the table's rtol 1e-3: the data then holds the
+    # closed loop's current to ~1e-7 relative, whatever the speed/accuracy trade-off of the default run
+    sim = dc.run(st, t_c, v_c, rtol=TIGHT_RTOL, atol=np.asarray(dc.ATOL) * TIGHT_RTOL / dc.RTOL, balance=False)
     if not np.allclose(t_c, np.round(t_c), rtol=0, atol=1e-12) or np.any(np.diff(t_c) <= 0):
         raise ValueError(f"{cycle}: the cycle's samples must be whole, increasing seconds (Floor(t) step function)")
     return t_c, interval_means(sim.t, sim["iL"], t_c) / layout["Np"]
@@ -192,7 +196,7 @@ charge (negative-electrode average stoichiometry between its 0 % and 100 % value
   Tolerance check (once, when these files were made): at rtol = atol = 1e-10 the HWFET voltages move by at most
   3.2e-8 V (SPMe) and 1.7e-7 V (DFN), the current and SOC not at all (1e-14).
 - Current: the battery current of the project's drive-cycle closed loop (`model.vehicle.drive_cycle.run`, the
-  {VEHICLE} of `config/vehicles/{VEHICLE}.yaml` from SOC {layout['pack_soc0']:g}, output every 0.1 s) on UDDS and on HWFET
+  {VEHICLE} of `config/vehicles/{VEHICLE}.yaml` from SOC {layout['pack_soc0']:g}, at rtol {TIGHT_RTOL:g}, output every 0.1 s) on UDDS and on HWFET
   (`data/cycles/`), averaged over each 1 s interval of the cycle (trapezoid rule: the charge of each interval is
   kept) and held constant over it, divided by the cells in parallel
   `Np = round(Q_pack / Q_cell) = round({layout['Q_pack_Ah']:.3f} Ah / {layout['Q_cell_Ah']:g} Ah) = {layout['Np']}`
