@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import pathlib
 import tempfile
@@ -15,13 +16,12 @@ os.environ.setdefault("MPLCONFIGDIR", tempfile.mkdtemp(prefix="ev-powertrain-mpl
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import numpy as np
 import pytest
 import yaml
 
 import model
 from studies.settings import load_parameters
-
-import numpy as np
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 PAPER_YAML = REPO / "config" / "paper.yaml"
@@ -363,3 +363,28 @@ def run_entry_point(*args: str, cwd: pathlib.Path = REPO):
         sys.argv = argv0
         os.chdir(old_cwd)
     return subprocess.CompletedProcess(["python", *args], code, out.getvalue(), err.getvalue())
+
+
+@functools.lru_cache(maxsize=None)
+def stiff_pulse():
+    """The control study's saturation pulse at La = 1 uH (a 5e5 rad/s current loop, Cth = 1e7 F), the
+    case where scipy's Radau overflows after the release: ``(p, loop, x0, t, u, bdf)`` with the
+    BDF-only run (rtol = atol = 1e-6) that ``tests/test_simulate.py`` and ``tests/test_drive_cycle.py``
+    compare against."""
+    import warnings
+
+    import model
+    from model import control as mc
+    from model.core.simulate import time_grid
+
+    p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", mc.with_defaults({}))
+        loop = mc.closed_loop(p, d, "unified", anti_windup=True)
+        x0, u0 = mc.equilibrium(p, loop, 370.0, 50.0)
+    t = time_grid(4.0, 0.002, [0.1, 1.1])
+    u = np.tile(u0, (t.size, 1))
+    u[(t >= 0.1) & (t < 1.1), 1] = 800.0
+    bdf = model.simulate(loop, t, u, x0, rtol=1e-6, atol=1e-6, method="BDF")
+    return p, loop, x0, t, u, bdf

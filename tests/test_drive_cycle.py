@@ -12,6 +12,7 @@ import model
 from model.vehicle import drive_cycle as dc
 from model.vehicle.plant import cycle_inputs
 from studies import drive_cycles as study
+from conftest import stiff_pulse
 
 
 @pytest.fixture(scope="module")
@@ -135,23 +136,8 @@ def test_carried_radau_solves_the_pulse_scipys_radau_cannot():
     """The control study's saturation pulse at La = 1 uH (a 5e5 rad/s current loop), where scipy's
     Radau overflows after the release and falls back to BDF (tests/test_simulate.py): the carried
     integrator makes it, back at the pre-pulse equilibrium and within 1e-5 of BDF alone."""
-    import warnings
-
-    from model import control as mc
-    from model.core.simulate import time_grid
-
-    p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        d = mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", mc.with_defaults({}))
-        loop = mc.closed_loop(p, d, "unified", anti_windup=True)
-        x0, u0 = mc.equilibrium(p, loop, 370.0, 50.0)
-    fast = loop
-    t = time_grid(4.0, 0.002, [0.1, 1.1])
-    u = np.tile(u0, (t.size, 1))
-    u[(t >= 0.1) & (t < 1.1), 1] = 800.0
-    sim = model.simulate(fast, t, u, x0, rtol=1e-6, atol=1e-6, carry=True)
-    bdf = model.simulate(fast, t, u, x0, rtol=1e-6, atol=1e-6, method="BDF")
+    p, loop, x0, t, u, bdf = stiff_pulse()
+    sim = model.simulate(loop, t, u, x0, rtol=1e-6, atol=1e-6, carry=True)
     assert "BDF_fallback" not in sim.meta
     assert sim["wm"][-1] == pytest.approx(370.0, rel=1e-6) and sim["ia"][-1] == pytest.approx(x0[2], rel=1e-6)
     np.testing.assert_allclose(sim["wm"], bdf["wm"], rtol=1e-5)
@@ -220,15 +206,19 @@ def test_power_integrals_match_a_fine_trapezoid(bolt):
     assert bal["source"] > 1e5 and abs(bal["residual"]) <= 1e-6 * bal["source"]
 
 
-@pytest.mark.pipeline          # slow lane: the whole UDDS, ~2-4 s
+@pytest.mark.pipeline          # slow lane: the whole UDDS, then its first 400 s twice, ~6-8 s
 def test_energy_balance_closes_to_1e6_on_udds_and_agrees_with_a_tight_run(bolt):
     """Issue 19: the balance of the whole UDDS closes to <= 1e-6 of the source energy (the table's
-    column), and SOC and the energies agree with an rtol 1e-7 run to 1e-4 (SOC to 1e-5)."""
+    column), and SOC and the energies agree with an rtol 1e-7 run to 1e-4 (SOC to 1e-5): compared on
+    the cycle's first 400 s (its hill and three stops; the rtol 1e-7 run of the whole cycle costs
+    ~20 s, and ``benchmarks/drive_cycle.py`` prints that comparison for all four runs)."""
     t, v = study.load_cycle("udds")
     sim = dc.run(bolt, t, v)
-    m = dc.metrics(bolt, sim)
-    assert 0 < abs(m["energy_balance_residual_rel"]) <= 1e-6
+    assert 0 < abs(dc.metrics(bolt, sim)["energy_balance_residual_rel"]) <= 1e-6
     assert sim.meta["carried"] and sim.meta["njev"] < 400 and "BDF_fallback" not in sim.meta
+    t, v = t[:401], v[:401]
+    m = dc.metrics(bolt, dc.run(bolt, t, v))
+    assert 0 < abs(m["energy_balance_residual_rel"]) <= 1e-6
     tight = dc.metrics(bolt, dc.run(bolt, t, v, rtol=1e-7, atol=np.array(dc.ATOL) * 1e-4))
     assert abs(tight["energy_balance_residual_rel"]) < 1e-10
     assert m["soc_end"] == pytest.approx(tight["soc_end"], rel=1e-5)

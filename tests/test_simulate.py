@@ -16,6 +16,7 @@ import scipy.optimize
 
 import model
 from model.analysis import transient
+from conftest import stiff_pulse
 
 VOC = 400.0
 
@@ -612,21 +613,7 @@ def test_a_stretch_radau_cannot_solve_falls_back_to_bdf_and_is_recorded():
     Radau's Newton iteration overflows after the release; BDF solves that stretch.  The result is
     physical: back at the pre-pulse equilibrium, the voltage limit held, SOC falling by the charge
     drawn (to the solver's tolerance), and the fallback named in meta."""
-    import warnings
-
-    from model import control as mc
-    from model.core.simulate import time_grid
-
-    p = model.Parameters.paper().replace(Cth=1e7, Qnom_Ah=1e5, La=1e-6)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        d = mc.design("pi", p, "drivetrain_only", "nominal", 300.0, 50.0, "thevenin", mc.with_defaults({}))
-        sys = mc.closed_loop(p, d, "unified", anti_windup=True)
-        x0, u0 = mc.equilibrium(p, sys, 370.0, 50.0)
-    fast = sys
-    t = time_grid(4.0, 0.002, [0.1, 1.1])
-    u = np.tile(u0, (t.size, 1))
-    u[(t >= 0.1) & (t < 1.1), 1] = 800.0
+    p, fast, x0, t, u, bdf = stiff_pulse()
     sim = model.simulate(fast, t, u, x0, rtol=1e-6, atol=1e-6)
     fb = sim.meta["BDF_fallback"]
     assert len(fb) >= 1 and all(f["t_start_s"] >= 1.1 - 1e-12 for f in fb) and fb[0]["reason"]
@@ -634,6 +621,5 @@ def test_a_stretch_radau_cannot_solve_falls_back_to_bdf_and_is_recorded():
     assert np.all(np.abs(sim["Va"]) <= sim["Vterm"] * (1 + 1e-12))
     charge = np.sum(sim["iL"][:-1] * np.diff(sim.t))                      # rectangle rule on the output grid
     assert (sim["SOC"][0] - sim["SOC"][-1]) * p.battery.Qnom == pytest.approx(charge, rel=2e-3)
-    bdf = model.simulate(fast, t, u, x0, rtol=1e-6, atol=1e-6, method="BDF")   # asked for: no fallback
     assert "BDF_fallback" not in bdf.meta and bdf.meta["solver"] == "BDF"
     np.testing.assert_allclose(sim["wm"], bdf["wm"], rtol=1e-4)           # Radau + BDF agrees with BDF alone
