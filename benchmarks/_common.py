@@ -23,13 +23,14 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
-def best(f, repeat: int = 3):
-    """``(smallest wall time [s] of repeat calls of f, the last result)``."""
+def best(f, repeat: int = 3, clock=time.perf_counter):
+    """``(smallest time [s] of repeat calls of f, the last result)``: wall time, or ``clock`` (e.g.
+    ``time.process_time``: CPU time, robust against other jobs on a shared machine)."""
     times, out = [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = f()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return min(times), out
 
 

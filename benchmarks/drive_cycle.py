@@ -24,7 +24,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from _common import machine  # noqa: I001  (first: sets the BLAS threads before numpy loads)
+from _common import best, machine  # noqa: I001  (first: sets the BLAS threads before numpy loads)
 import numpy as np
 
 import model
@@ -43,12 +43,7 @@ BOUNDED = ("soc_end", "wheel_energy_positive_J", "battery_energy_out_J", "batter
 
 def cpu(f, repeat: int):
     """``(smallest CPU time [s] of repeat calls of f, the last result)``."""
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        out = f()
-        times.append(time.process_time() - t0)
-    return min(times), out
+    return best(f, repeat, clock=time.process_time)
 
 
 def _restart_run(st, t_cycle, v_cycle):
