@@ -192,7 +192,7 @@ for _study in STUDIES:
 if FASTSIM_LIVE:
 
     rule fastsim_live:
-        input: "tools/import_fastsim.py", "studies/fastsim_live.py", "model/vehicle.py",
+        input: "tools/import_fastsim.py", "studies/fastsim_live.py", "model/vehicle/road.py", "model/vehicle/wheel_energy.py",
                "tests/reference/fastsim_reference.csv", "config/vehicles/bolt.yaml", "config/vehicles/model3.yaml"
         output: FASTSIM_LIVE[0]
         log: f"{PIPELINE}/logs/fastsim_live.log"

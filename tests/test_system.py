@@ -125,23 +125,62 @@ def test_the_closed_loop_equals_a_fixed_point_evaluation_of_its_parts(bolt):
         np.testing.assert_allclose(sys.dynamics(0.0, x, u), ref, rtol=1e-14, atol=1e-12)
 
 
+@pytest.mark.parametrize("broken", [False, True])
 @pytest.mark.parametrize("plant_name", ["drivetrain_only", "unified"])
 @pytest.mark.parametrize("kind", mc.DESIGNS)
-def test_the_control_loop_equals_a_fixed_point_evaluation_of_its_parts(plant_name, kind):
+def test_the_control_loop_equals_a_fixed_point_evaluation_of_its_parts(plant_name, kind, broken):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         d = mc.design(kind, P, "unified", "measured", 300.0, 50.0, "thevenin", mc.with_defaults({}))
-    sys = mc.closed_loop(P, d, plant_name)
+    parts, conns, inputs, outputs, _ = mc.loop_wiring(P, d, plant_name, break_loop=broken)
+    sys = mc.closed_loop(P, d, plant_name, break_loop=broken)
     x0, u0 = mc.equilibrium(P, sys, 300.0, 50.0)
-    # the parts and wiring the composition was given, rebuilt from the composed system's own record
-    assert sys.parts[:4] == ("dc", "inverter", "drivetrain", "modulator")
     rng = np.random.default_rng(9)
-    lin = model.linearize(sys, x0, u0)
-    for _ in range(3):
-        dx = 1e-6 * np.maximum(np.abs(x0), 1.0) * rng.standard_normal(x0.size)
-        # the composed right-hand side is linear to first order about the equilibrium: A dx
-        f = np.asarray(sys.dynamics(0.0, x0 + dx, u0)) - np.asarray(sys.dynamics(0.0, x0, u0))
-        np.testing.assert_allclose(f, np.asarray(lin.A) @ dx, rtol=1e-4, atol=1e-9 * np.max(np.abs(f)))
+    for _ in range(5):
+        x = x0 * (1 + 0.05 * rng.standard_normal(x0.size))
+        u = u0 + 0.1 * rng.standard_normal(u0.size)
+        ref = _reference_rhs(parts, conns, inputs, sys.state_labels, 0.0, x, u)
+        np.testing.assert_allclose(sys.dynamics(0.0, x, u), ref, rtol=1e-13, atol=1e-9)
+
+
+def test_python_control_parameters_reach_a_wrapped_system():
+    """A user's ``ct.nlsys`` with ``params``: wrapped, its functions get the system's own parameters."""
+    nl = ct.nlsys(lambda t, x, u, params: -params["k"] * x + u, lambda t, x, u, params: x, states=["x"],
+                  inputs=["u"], outputs=["x"], name="lag", params={"k": 2.0})
+    t = np.linspace(0.0, 1.0, 11)
+    sim = model.simulate(nl, t, np.zeros((t.size, 1)), np.array([1.0]), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(sim["x"], np.exp(-2.0 * t), rtol=1e-8)
+
+
+def test_compose_refuses_wiring_the_linear_path_would_refuse(bolt):
+    parts = plant.closed_loop_parts(bolt.p, bolt.vehicle, bolt.ocv, bolt.limits)
+    ext = {"a_ref": "driver.a_ref"}
+    with pytest.raises(ValueError, match="'battery.Vterm' is not an input"):
+        compose(parts, plant.CONNECTIONS + [("battery.Vterm", "drivetrain.wm")], ext, {})
+    with pytest.raises(ValueError, match="'driver.a_ref' is not an output"):
+        compose(parts, [c for c in plant.CONNECTIONS if c[0] != "inverter.ia"] + [("inverter.ia", "driver.a_ref")], ext, {})
+    with pytest.raises(ValueError, match="connected once"):
+        compose(parts, plant.CONNECTIONS, {"a_ref": "driver.a_ref", "iL": "battery.iL"}, {})
+
+
+def test_the_energy_of_a_linearisation_is_refused(bolt):
+    """A linearised system's signals are deviations: its declared powers are not physical ones."""
+    from model.analysis import energy
+
+    x = np.array([0.3, 0.7, 80.0, 400.0, 12.0, 20.0, 2.0])
+    lin = model.linearize(bolt.system, x, np.array([0.4]))
+    t = np.linspace(0.0, 0.1, 11)
+    sim = model.simulate(lin, t, np.zeros((t.size, 1)), np.zeros(7))
+    with pytest.raises(ValueError, match="a linearisation"):
+        energy.energy_balance(sim)
+
+
+def test_an_equilibrium_holds_an_integrator_at_the_guess():
+    """SOC (a pure integrator) is held at ``x_guess``'s value when ``integrators`` does not name it."""
+    bat = subsystems.nonlinear_battery(P, "thevenin")
+    x, drift = model.equilibrium(bat, np.array([400.0, 100.0]), x_guess=np.array([0.5, 0.8]))
+    assert x[1] == 0.8 and drift["SOC"] == pytest.approx(-100.0 / P.battery.Qnom, rel=1e-14)
+    assert x[0] == pytest.approx(100.0 * P.battery.Rth, rel=1e-12)       # thevenin: Vc = iL Rth at rest
 
 
 def test_an_algebraic_loop_is_refused_with_the_signals_named():

@@ -209,7 +209,7 @@ def vehicle_yaml(key: str, data: dict, cycles: dict) -> str:
     out = io.StringIO()
     w = out.write
     w(f"# {data['name']}: road load and drive from FASTSim {FASTSIM_VERSION}'s own vehicle file, plus public data.\n")
-    w("# Written by tools/import_fastsim.py (do not edit by hand: rerun it). SI units (model/vehicle.py).\n")
+    w("# Written by tools/import_fastsim.py (do not edit by hand: rerun it). SI units (model/vehicle/road.py).\n")
     w("# The pipeline reads this file; it never needs FASTSim.\n")
     w(f"name: {data['name']}\n\n")
     w("vehicle:                         # a config `vehicle:` section (model.vehicle.Vehicle.from_mapping)\n")

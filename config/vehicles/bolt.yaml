@@ -1,5 +1,5 @@
 # 2020 Chevrolet Bolt EV: road load and drive from FASTSim 3.1.0's own vehicle file, plus public data.
-# Written by tools/import_fastsim.py (do not edit by hand: rerun it). SI units (model/vehicle.py).
+# Written by tools/import_fastsim.py (do not edit by hand: rerun it). SI units (model/vehicle/road.py).
 # The pipeline reads this file; it never needs FASTSim.
 name: 2020 Chevrolet Bolt EV
 

@@ -72,6 +72,10 @@ def _resolve(sim_or_sys, p: Parameters | None, formulation: str | None):
                              f"(states {STATES}, inputs {INPUTS}); got states {sim_or_sys.states}")
         return unified(p, formulation, extended=True), unified_matrices(p, formulation)
     sys = sim_or_sys.system if isinstance(sim_or_sys, Simulation) else sim_or_sys
+    if "operating_point" in getattr(sys, "info", {}):
+        raise ValueError(f"{sys.name!r}: a linearisation (its signals are deviations from an operating point, so "
+                         "its declared power terms are not the physical powers); take the energy balance of the "
+                         "nonlinear system")
     ph = getattr(sys, "physics", None)
     if ph is None or not (ph.terms or ph.stores):
         raise ValueError(f"{getattr(sys, 'name', sys)!r}: declares no energy terms (build it from model.core.subsystems "

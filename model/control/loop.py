@@ -19,17 +19,14 @@ from ..core.system import System
 from .blocks import OUTPUTS, PLANT_CONNECTIONS, cascade_pi, lqr_controller, modulator, operating_point, plant_parts
 from .design import Design, va_cmd
 
-__all__ = ["closed_loop", "equilibrium", "EQUILIBRIUM_TOL", "closed_loop_poles", "loop_transfer", "Analysis", "analyse",
+__all__ = ["closed_loop", "loop_wiring", "equilibrium", "EQUILIBRIUM_TOL", "closed_loop_poles", "loop_transfer", "Analysis", "analyse",
            "margins", "margins_sweep", "closes_stable", "frequency_grid", "loop_response"]
 
 
 # ---------------------------------------------------------------------------- closed loop
-def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, break_loop: bool = False):
-    """The controller ``d`` on ``plant`` (:data:`ELEMENT_PLANTS`), composed by :func:`model.compose`: inputs
-    ``Voc, T_load, wm_ref`` (``break_loop``: also ``duty``, the inverter's duty command, the
-    modulator's ``duty_cmd`` then only an output), outputs ``wm, ia, Te, Va, duty, iL, Vterm, Va_cmd,
-    Va_lim, duty_cmd`` (and ``Vc``, ``SOC`` on the unified plant, ``i_ref`` for the PI, ``Vf`` for the
-    measured rule)."""
+def loop_wiring(p: Parameters, d: Design, plant: str, anti_windup: bool = True, break_loop: bool = False):
+    """``(parts, connections, inputs, outputs, feedback)``: what :func:`closed_loop` composes (``feedback``:
+    the LQR's ``{state: gain}`` of the states it feeds back, ``None`` for the PI)."""
     parts = plant_parts(p, plant, d.formulation) + [modulator(d.rule, d.V_nominal, d.tau_f)]
     conns = list(PLANT_CONNECTIONS) + [("modulator.Vdc", "dc.Vterm"), ("controller.Va_lim", "modulator.Va_lim"),
                                        ("modulator.Va_cmd", "controller.Va_cmd"), ("controller.wm", "drivetrain.wm")]
@@ -58,8 +55,20 @@ def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, 
         inputs["duty"] = "inverter.duty_cmd"
     else:
         conns.append(("inverter.duty_cmd", "modulator.duty_cmd"))
+    return parts, conns, inputs, outputs, (K if d.kind == "lqr" else None)
+
+
+
+
+def closed_loop(p: Parameters, d: Design, plant: str, anti_windup: bool = True, break_loop: bool = False):
+    """The controller ``d`` on ``plant`` (:data:`ELEMENT_PLANTS`), composed by :func:`model.compose`
+    (:func:`loop_wiring`): inputs ``Voc, T_load, wm_ref`` (``break_loop``: also ``duty``, the inverter's
+    duty command, the modulator's ``duty_cmd`` then only an output), outputs ``wm, ia, Te, Va, duty,
+    iL, Vterm, Va_cmd, Va_lim, duty_cmd`` (and ``Vc``, ``SOC`` on the unified plant, ``i_ref`` for the
+    PI, ``Vf`` for the measured rule)."""
+    parts, conns, inputs, outputs, feedback = loop_wiring(p, d, plant, anti_windup, break_loop)
     return compose(parts, conns, inputs, outputs, name=f"{d.kind}_{d.designed_on}_on_{plant}_{d.rule}",
-                   info={"design": d, "plant": plant, "feedback": K if d.kind == "lqr" else None})
+                   info={"design": d, "plant": plant, "feedback": feedback})
 
 
 def equilibrium(p: Parameters, sys, wm_ref: float, T_load: float) -> tuple[np.ndarray, np.ndarray]:

@@ -87,10 +87,21 @@ def compose(parts: Sequence, connections: Sequence[tuple[str, str]], inputs: Map
     for q in list(inputs.values()) + list(outputs.values()) + [c for pair in connections for c in pair]:
         if q not in signals:
             raise ValueError(f"{q!r}: not a signal of the subsystems; have {signals}")
+    part_inputs = {f"{s.name}.{n}" for s in parts for n in s.input_labels}
+    part_outputs = {f"{s.name}.{n}" for s in parts for n in s.output_labels}
+    for d, src in connections:
+        if d not in part_inputs:
+            raise ValueError(f"connection ({d!r}, {src!r}): {d!r} is not an input of a subsystem (a connection feeds "
+                             "an input from an output)")
+        if src not in part_outputs:
+            raise ValueError(f"connection ({d!r}, {src!r}): {src!r} is not an output of a subsystem")
+    for q in inputs.values():
+        if q not in part_inputs:
+            raise ValueError(f"input {q!r}: not an input of a subsystem")
     dst = [c[0] for c in connections]
-    twice = sorted({q for q in dst if dst.count(q) > 1})
+    twice = sorted({q for q in dst if dst.count(q) > 1} | (set(dst) & set(inputs.values())))
     if twice:
-        raise ValueError(f"{twice}: each input can be connected once")
+        raise ValueError(f"{twice}: each input can be connected once (to one output, or as one composed input)")
     qstates = _qualified_states(parts)
     short = [x for _, x in qstates]
     labels = [x if short.count(x) == 1 else f"{s}.{x}" for s, x in qstates]

@@ -151,8 +151,9 @@ def _equilibrium_nonlinear(sys, u, integrators, x_guess=None, *, unknowns=None, 
         # curve feeds back, so it is no pure integrator, but it still has no equilibrium under load:
         # a quasi-static operating point holds it)
         free = sorted(set(integrator_states(sys, x, u)) | {j for j, n in enumerate(names) if integrators and n in integrators})
-        for j in free:
-            x[j] = (integrators or {}).get(names[j], 0.0)
+        for j in free:                                   # held: at integrators' value, else x_guess's (default 0)
+            if integrators and names[j] in integrators:
+                x[j] = integrators[names[j]]
     else:
         missing = [n for n in unknowns if n not in names]
         if missing:

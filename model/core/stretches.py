@@ -91,7 +91,7 @@ def integrate_stretches(sys, t, u, x0, method, rtol, atol, carry=False, quadratu
     change = np.nonzero(np.any(np.diff(u, axis=0) != 0, axis=1))[0] + 1
     starts = np.concatenate([[0], change])
     ends = np.concatenate([change, [t.size - 1]])
-    nfev = steps = 0
+    nfev = 0
     dx0 = np.zeros(n)
     fallbacks: list[dict] = []
     Qtot = None
@@ -135,7 +135,6 @@ def integrate_stretches(sys, t, u, x0, method, rtol, atol, carry=False, quadratu
             x[a + 1:b + 1] = x0 + sol.y.T[1:]
             dx0 = sol.y[:, -1]
             nfev += sol.nfev
-            steps += sol.t.size
         if Q is not None:
             Qtot = Q if Qtot is None else Qtot + Q
     info = {"solver": method, "rtol": rtol, "atol": atol.tolist(), "nfev": int(nfev)}

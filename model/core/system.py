@@ -238,8 +238,9 @@ def as_system(sys) -> System:
         return linear(sys.A, sys.B, sys.C, sys.D, states=sys.state_labels, inputs=sys.input_labels,
                       outputs=sys.output_labels, name=sys.name)
     if isinstance(sys, ct.NonlinearIOSystem):
-        f = (lambda t, x, u: sys.updfcn(t, x, u, None)) if sys.nstates else None
-        h = (lambda t, x, u: sys.outfcn(t, x, u, None)) if sys.outfcn is not None else (lambda t, x, u: np.asarray(x))
+        params = sys.params                           # the system's own parameters, as python-control passes them
+        f = (lambda t, x, u: sys.updfcn(t, x, u, params)) if sys.nstates else None
+        h = (lambda t, x, u: sys.outfcn(t, x, u, params)) if sys.outfcn is not None else (lambda t, x, u: np.asarray(x))
         return nonlinear(f, h, states=sys.state_labels,
                          inputs=sys.input_labels, outputs=sys.output_labels, name=sys.name)
     raise TypeError(f"{sys!r}: not a model.System or a python-control system")

@@ -193,12 +193,10 @@ def run(s: Setup, t_cycle, v_cycle, dt_out: float | None = DT_OUT, rtol: float =
     start state (:data:`model.vehicle.plant.CLOSED_LOOP_STATES`).  ``balance``: integrate the power terms
     with the loop (:func:`power_integrands`; ``meta["energy"]``, read by :func:`energy_balance`)."""
     t, u = cycle_inputs(t_cycle, v_cycle, dt_out)
-    if x0 is None:
-        x0 = np.zeros(7)
-        x0[1] = s.soc0
-        x0[4] = float(v_cycle[0])
-        x0[3] = float(s.vehicle.motor_speed(v_cycle[0]))
     system = s.system if grade is None else graded_system(s, t_cycle, grade)
+    if x0 is None:                  # from rest at the cycle's first speed: states by name, the rest 0
+        start = {"SOC": s.soc0, "v_ref": float(v_cycle[0]), "wm": float(s.vehicle.motor_speed(v_cycle[0]))}
+        x0 = np.array([start.get(n, 0.0) for n in system.state_labels])
     pw = power_integrands(system) if balance else None
     sim = simulate(system, t, u, x0, meta={"vehicle": s.name}, rtol=rtol, atol=np.asarray(atol, float), carry=True,
                    quadratures=pw.powers if pw else None)
