@@ -7,7 +7,7 @@ inverter, driver, vehicle drivetrain) is built by :func:`model.core.compose.comp
 right-hand side is :class:`model.core.compose.Wiring` (names resolved once into index arrays, an
 evaluation order found once).  The reference below is the same loop written by hand, in the loop's
 one order, each part's own functions called directly on positional slices: the code that
-``model/plant.py`` carried before issue 19, kept here only as the yardstick.  Both are timed
+``model/plant.py`` (now ``model/vehicle/plant.py``) carried before issue 19, kept here only as the yardstick.  Both are timed
 interleaved, in the same process, at the same points (best of ``--rounds``); the ratio is
 printed with the largest difference of the two right-hand sides (they agree to the last bit).
 """
@@ -34,13 +34,16 @@ def hand_written(st):
     def rhs(t, x, u):
         xb, xt, xd = x[0:2], x[2:4], x[4:7]
         ia, wm = x[2], x[3]
-        ud = [u[0], wm, ia, ocv(x[1])]
+        # the parts get numpy arrays, as the composition passes them (the driver's law is then evaluated
+        # once for its output and its update at the same point, in both)
+        ud = np.array([u[0], wm, ia, ocv(x[1])])
         yd = hd(t, xd, ud)                        # duty_cmd, T_req, T_cmd, T_brake, ...
         duty = clip(yd[0], -1.0, 1.0)
         idc = duty * ia
-        yb = hb(t, xb, [idc])                      # Vc, SOC, Vterm, OCV
+        ub = np.array([idc])
+        yb = hb(t, xb, ub)                         # Vc, SOC, Vterm, OCV
         Va = duty * yb[2]
-        return np.concatenate([fb(t, xb, [idc]), ft(t, xt, [Va, yd[3]]), fd(t, xd, ud)])
+        return np.concatenate([fb(t, xb, ub), ft(t, xt, np.array([Va, yd[3]])), fd(t, xd, ud)])
 
     return rhs
 

@@ -226,7 +226,7 @@ properties:
         type: object
         additionalProperties: false
         default: {}
-        description: "closed-loop speed control (studies/control.py, model/control.py); every key has a default"
+        description: "closed-loop speed control (studies/control.py, model/control/); every key has a default"
         # the defaults are the model's (model.control.DEFAULTS, the one copy): studies/settings.py fills them in
         x-defaults-from: model.control.DEFAULTS
         properties:

@@ -35,7 +35,7 @@ def report_section(t: dict, ctx: dict) -> list[str]:
             f"{u[u['natural_freq_rad_s'] > 0]['real'].max():.4g} 1/s; poles at the origin: "
             f"{int((u['natural_freq_rad_s'] == 0).sum())} ({', '.join(u[u['natural_freq_rad_s'] == 0]['mode'])}) |",
             "", md_table(u[["real", "imag", "natural_freq_rad_s", "damping_ratio", "time_constant_s", "mode"]]), "",
-            "Mode labels come from participation factors (`model/modes.py`), not from position.", "",
+            "Mode labels come from participation factors (`model/analysis/modes.py`), not from position.", "",
             "![poles](figures/poles.png)", ""]
 
 

@@ -50,7 +50,7 @@ last row).  That is exactly what the integrator would produce for extra states `
 need no Newton iteration), without putting them into the Newton system or the step-size control.
 For an energy balance whose powers are ``P(x) = grad E(x) . f(x)`` this quadrature is the
 method's own: the balance closes to the Newton and quadrature error of the steps, not to the
-step's local error (:mod:`model.drive_cycle`).
+step's local error (:mod:`model.vehicle.drive_cycle`).
 """
 
 from __future__ import annotations

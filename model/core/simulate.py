@@ -1,11 +1,12 @@
-"""One simulation API for linear and nonlinear systems, equilibria, linearisation and the studies' input scenarios.
+"""One simulation API for linear and nonlinear systems, and the studies' input scenarios.
 
-:func:`simulate` takes a python-control ``StateSpace`` (exact zero-order hold, below) or any
-``NonlinearIOSystem`` (the project's :func:`model.core.subsystems.nonlinear_battery`, a composition
-with one, or a system a user builds with ``ct.nlsys``), and returns the same :class:`Simulation`
-with named signals.  :func:`linearize` turns a nonlinear system into the ``StateSpace`` that the
-analysis functions (:func:`model.modes`, :func:`model.frequency_response`, :func:`model.bandwidth`,
-:func:`equilibrium`) take.
+:func:`simulate` takes a :class:`model.core.system.System` (or a python-control system, wrapped):
+a linear one is simulated exactly (zero-order hold, below), a nonlinear one (the project's
+:func:`model.core.subsystems.nonlinear_battery`, a composition with one, or a system a user builds
+with ``ct.nlsys``) by a stiff integrator; both return the same :class:`Simulation` with named
+signals.  :func:`model.core.equilibria.linearize` (re-exported here) turns a nonlinear system into the
+linear :class:`System` that the analysis functions (:func:`model.modes`,
+:func:`model.frequency_response`, :func:`model.bandwidth`, :func:`equilibrium`) take.
 
 Nonlinear systems are integrated by ``scipy.integrate.solve_ivp`` (stiff ``Radau`` by default;
 ``BDF`` and ``LSODA`` also fit these stiff models), one call per stretch of constant input, so no

@@ -173,7 +173,7 @@ def quasi_static_soc_pole(p: Parameters, vehicle: Vehicle, v0: float, slope: flo
 
 
 def affine(sys, x0, u0) -> tuple[System, np.ndarray]:
-    """``(lin, y0)``: the affine linearisation of ``sys`` at ``(x0, u0)`` as a ``StateSpace`` in
+    """``(lin, y0)``: the affine linearisation of ``sys`` at ``(x0, u0)`` as a linear ``System`` in
     deviation variables with one extra input ``drift`` (held at 1: ``f(x0, u0)``), and ``y0`` the
     outputs at the point."""
     lin = linearize(sys, x0, u0)

@@ -1,7 +1,7 @@
 """The closed-loop vehicle: battery + inverter + driver + vehicle drivetrain, for drive cycles (issue 12).
 
-Subsystems (each a python-control ``NonlinearIOSystem`` with named signals and a ``physics``
-declaration, like :mod:`model.core.subsystems`):
+Subsystems (each a nonlinear :class:`model.System` with named signals, declared feedthrough and a
+``physics`` declaration, like :mod:`model.core.subsystems`; the inverter lives there):
 
 inverter (lossless, averaged; no states)
     inputs  ``duty_cmd`` [1], ``Vdc`` [V] DC-link (battery terminal) voltage, ``ia`` [A] motor current
