@@ -224,7 +224,6 @@ class Wiring:
         self.all_plan = self._plan(set(known), {slot[q] for q in signals} | {slot[q] for q in out_q})
         self.sig = np.array([slot[q] for q in signals], int)
         self.out_sel = np.array([slot[q] for q in out_q], int)
-        self.sources = src
         # what _fill and rhs index with: a slice where the slots are contiguous (a view, no copy)
         sl = self._index
         self._x, self._in, self._out = [sl(a) for a in self.x_slots], [sl(a) for a in self.in_slots], \
@@ -234,7 +233,6 @@ class Wiring:
         self._rhs_steps = [(self.funcs[i], self._x[i], self._in[i], self._out[i]) for i in self.rhs_plan]
         self._all_steps = [(self.funcs[i], self._x[i], self._in[i], self._out[i]) for i in self.all_plan]
         self._dyn_steps = [(self.dyns[i], self._x[i], self._in[i], self._at[i]) for i in self.dyn_parts]
-        self._steps = {id(self.rhs_plan): self._rhs_steps, id(self.all_plan): self._all_steps}
 
     @staticmethod
     def _index(a):
@@ -252,16 +250,17 @@ class Wiring:
         i, j = p.output_labels.index(o), p.state_labels.index(o)
         return C[i, j] == 1.0 and np.count_nonzero(C[i]) == 1 and not np.any(D[i])
 
+    def _owner(self) -> dict[int, tuple[int, str]]:
+        """``{slot: (part index, output name)}`` of every part output."""
+        return {self.slot[f"{p.name}.{o}"]: (i, o) for i, p in enumerate(self.parts) for o in p.output_labels}
+
     def _deps(self, i, o) -> set[int]:
         p = self.parts[i]
         return {self.slot[f"{p.name}.{n}"] for n in p.ft(o)}
 
     def _plan(self, known: set[int], need: set[int]) -> list[int]:
         # close the need over the feedthrough of the outputs that are needed
-        owner = {}
-        for i, p in enumerate(self.parts):
-            for o in p.output_labels:
-                owner.setdefault(self.slot[f"{p.name}.{o}"], (i, o))
+        owner = self._owner()
         need = set(need)
         stack = list(need)
         while stack:
@@ -298,7 +297,7 @@ class Wiring:
             known |= {self.slot[f"{p.name}.{o}"] for o in p.output_labels if self._deps(i, o) <= known}
         return plan
 
-    def _fill(self, t, x, u, plan):
+    def _fill(self, t, x, u, steps):
         x = np.asarray(x)
         u = np.asarray(u)
         dt = float if x.dtype == float and u.dtype == float else np.result_type(x, u, float)
@@ -307,34 +306,28 @@ class Wiring:
         buf[self._state] = x
         if self._so:
             buf[self.so_dst] = buf[self.so_src]
-        steps = self._steps.get(id(plan))
-        if steps is None:
-            steps = [(self.funcs[i], self._x[i], self._in[i], self._out[i]) for i in plan]
         for fn, xs, ins, outs in steps:
             buf[outs] = fn(t, buf[xs], buf[ins])
         return buf
 
     def rhs(self, t, x, u):
-        buf = self._fill(t, x, u, self.rhs_plan)
+        buf = self._fill(t, x, u, self._rhs_steps)
         dx = np.empty(len(self.perm), buf.dtype)
         for fn, xs, ins, at in self._dyn_steps:
             dx[at] = fn(t, buf[xs], buf[ins])
         return dx
 
     def out(self, t, x, u):
-        return self._fill(t, x, u, self.all_plan)[self.out_sel]
+        return self._fill(t, x, u, self._all_steps)[self.out_sel]
 
     def signal_values(self, t, x, u):
         """Every qualified signal (:func:`signal_names` order) at ``(t, x, u)``."""
-        return self._fill(t, x, u, self.all_plan)[self.sig]
+        return self._fill(t, x, u, self._all_steps)[self.sig]
 
     def feedthrough(self, ext_names, out_names) -> dict[str, frozenset]:
         """For each composed output, the external inputs it reads directly (through the parts' feedthrough)."""
         ext_slot = dict(zip(self.ext.tolist(), ext_names))
-        owner = {}
-        for i, p in enumerate(self.parts):
-            for o in p.output_labels:
-                owner.setdefault(self.slot[f"{p.name}.{o}"], (i, o))
+        owner = self._owner()
         state_out = set(self.so_dst.tolist())
 
         def reach(s, seen):
