@@ -505,7 +505,7 @@ def _sequential(Ad, d, x0):
 def test_block_recurrence_equals_the_sequential_loop(paper_params, case):
     """The vectorised block scheme against the step-by-step loop, including a defective matrix (a
     double pole, Jordan block: no eigenvector basis) and a growing mode."""
-    from model.core.simulate import phi_matrices, recurrence
+    from model.core.zoh import phi_matrices, recurrence
 
     if case == "unified":
         A = np.asarray(model.unified(paper_params).A)

@@ -33,19 +33,17 @@ breakpoint on the grid.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-import scipy.integrate
 
 from .equilibria import equilibrium, integrator_states, linearize  # noqa: F401 (re-exported)
 from .system import System, as_system, is_linear
 from .parameters import show_value
 from .stretches import FALLBACK, integrate_stretches, output_function  # noqa: F401 (FALLBACK re-exported)
 from .statespace import SIGNAL_UNITS
-from .zoh import phi_matrices, recurrence, run_blocks, discretise, expm_balanced  # noqa: F401 (re-exported)
+from .zoh import discretise, phi_matrices, run_blocks  # noqa: F401 (discretise: re-exported, in __all__)
 
 __all__ = ["Simulation", "simulate", "time_grid", "step_inputs", "equilibrium", "integrator_states",
            "discretise", "linearize", "is_linear", "RTOL", "ATOL", "METHOD"]
